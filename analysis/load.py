@@ -1,0 +1,313 @@
+"""Find run records under some folders and read them into tidy pandas frames.
+
+A folder is a record folder because of the files it holds (docs/records.md), never because of
+its name: ``landscape.csv`` makes a landscape record; ``summary.json`` or ``generations.csv``
+makes an optimisation run; a bare ``.hydra/config.yaml`` is a job that wrote nothing yet (it is
+listed, with status ``no records``). Every run found appears in ``Records.runs`` whatever its
+status; the statistics use ``Records.selected()`` (complete runs by default).
+
+Labels: ``method`` is summary.json's ``optimizer`` (the config name, e.g. ``surge_nodecay``),
+falling back to ``optimizer.name`` of ``.hydra/config.yaml``; ``objective`` likewise. When runs of
+one (objective, method) differ in other config keys (seed and ``hydra.*`` excluded, see
+:data:`IGNORED_KEYS`), the differing keys become the run's ``variant``, e.g. ``eta0=0.3``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+from analysis import style
+
+SUMMARY, GENERATIONS, POPULATION, LANDSCAPE = "summary.json", "generations.csv", "population.csv", "landscape.csv"
+HYDRA_CONFIG = Path(".hydra") / "config.yaml"
+
+# Config keys that never make a variant: the seed (it is what varies across repetitions) and
+# anything Hydra adds. A key matches when it equals an entry or its last dotted part does.
+IGNORED_KEYS = ("seed",)
+IGNORED_PREFIXES = ("hydra",)
+
+STATUS_COMPLETE = "complete"
+
+
+@dataclass
+class Landscape:
+    """A landscape record: a grid over two parameters (landscape.csv) and where it came from."""
+
+    path: Path
+    objective: str  # objective config name ("" when the record does not say)
+    params: tuple[str, str]
+    frame: pd.DataFrame
+
+
+@dataclass
+class Records:
+    """Everything loaded. Frames are tidy: one row per run, per run × generation, per candidate."""
+
+    runs: pd.DataFrame  # one row per run folder, every status
+    generations: pd.DataFrame  # run_id + generations.csv columns
+    population: pd.DataFrame  # run_id + population.csv columns
+    landscapes: list[Landscape] = field(default_factory=list)
+    statuses: tuple[str, ...] = (STATUS_COMPLETE,)
+
+    def selected(self, statuses: tuple[str, ...] | None = None) -> "Records":
+        """The records of runs whose status is in ``statuses`` (default: the loader's choice)."""
+        statuses = statuses or self.statuses
+        keep = self.runs[self.runs["status"].isin(statuses)]
+        ids = set(keep["run_id"])
+        return Records(
+            runs=keep.reset_index(drop=True),
+            generations=self.generations[self.generations["run_id"].isin(ids)].reset_index(drop=True),
+            population=self.population[self.population["run_id"].isin(ids)].reset_index(drop=True),
+            landscapes=self.landscapes,
+            statuses=statuses,
+        )
+
+    def not_selected(self) -> pd.DataFrame:
+        """Runs left out of the statistics (failed, running, unreadable, ...), for runs.md."""
+        return self.runs[~self.runs["status"].isin(self.statuses)].reset_index(drop=True)
+
+
+# ---------------------------------------------------------------- discovery
+
+
+def find_record_dirs(paths) -> tuple[list[Path], list[Path]]:
+    """(run folders, landscape folders) under the given paths, sorted, without duplicates."""
+    runs, lands, seen = [], [], set()
+    for root in paths:
+        root = Path(root)
+        if not root.is_dir():
+            continue
+        for dirpath, dirnames, filenames in os.walk(root):
+            dirnames[:] = sorted(d for d in dirnames if d != ".hydra")
+            here = Path(dirpath)
+            key = here.resolve()
+            if key in seen:
+                continue
+            files = set(filenames)
+            has_hydra = (here / HYDRA_CONFIG).is_file()
+            if LANDSCAPE in files:
+                seen.add(key)
+                lands.append(here)
+            elif SUMMARY in files or GENERATIONS in files or has_hydra:
+                seen.add(key)
+                runs.append(here)
+    return sorted(runs), sorted(lands)
+
+
+# ---------------------------------------------------------------- one folder
+
+
+def read_config(run_dir: Path) -> dict:
+    """.hydra/config.yaml as a plain dict (interpolations resolved where possible)."""
+    path = Path(run_dir) / HYDRA_CONFIG
+    if not path.is_file():
+        return {}
+    cfg = OmegaConf.load(path)
+    try:
+        return OmegaConf.to_container(cfg, resolve=True)
+    except Exception:  # e.g. ${hydra:...} outside a Hydra app: compare the unresolved text
+        return OmegaConf.to_container(cfg, resolve=False)
+
+
+def flatten(mapping, prefix: str = "") -> dict:
+    """{"a": {"b": 1}} -> {"a.b": 1}; lists are kept as values."""
+    out = {}
+    for key, value in (mapping or {}).items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def read_summary(run_dir: Path) -> tuple[dict, str | None]:
+    """(summary dict, problem text or None)."""
+    path = Path(run_dir) / SUMMARY
+    if not path.is_file():
+        return {}, f"no {SUMMARY}"
+    try:
+        return json.loads(path.read_text()), None
+    except (OSError, ValueError) as exc:
+        return {}, f"{SUMMARY} unreadable: {type(exc).__name__}: {exc}"
+
+
+def read_csv(path: Path) -> pd.DataFrame:
+    """A record CSV; a torn last line (a run killed mid-write) is skipped, not fatal."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return pd.DataFrame()
+    try:
+        return pd.read_csv(path, on_bad_lines="skip")
+    except pd.errors.EmptyDataError:
+        return pd.DataFrame()
+
+
+def _cfg_get(cfg: dict, dotted: str):
+    node = cfg
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _first(*values):
+    for value in values:
+        if value is not None and not (isinstance(value, float) and math.isnan(value)) and value != "":
+            return value
+    return None
+
+
+def _params_from_columns(columns) -> list[str]:
+    return [c[len("mean_"):] for c in columns if c.startswith("mean_") and not c.startswith("mean_fitness")]
+
+
+def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
+    """(run row, generations, population, flat config) of one run folder."""
+    summary, problem = read_summary(run_dir)
+    cfg = read_config(run_dir)
+    gens = read_csv(run_dir / GENERATIONS)
+    pop = read_csv(run_dir / POPULATION)
+    if summary:
+        status = str(summary.get("status") or "unknown")
+    elif not gens.empty:
+        status = "unknown"
+    else:
+        status = "no records"
+    seed = _first(summary.get("seed"), cfg.get("seed"))
+    params = summary.get("params") or _params_from_columns(gens.columns)
+    units = summary.get("units") or [style.PARAM_UNITS.get(p, "") for p in params]
+    row = {
+        "run_id": str(run_dir),
+        "path": str(run_dir),
+        "status": status,
+        "error": _first(summary.get("error"), problem if status != STATUS_COMPLETE and not summary else None),
+        "method": str(_first(summary.get("optimizer"), _cfg_get(cfg, "optimizer.name")) or "unknown"),
+        "objective": str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "unknown"),
+        "seed": int(seed) if seed is not None else np.nan,
+        "generations_planned": _first(summary.get("generations"), cfg.get("generations")),
+        "generations_done": int(len(gens)) if not gens.empty else int(summary.get("generations_done") or 0),
+        "params": tuple(params),
+        "units": tuple(units),
+        "best_design": summary.get("best_design") or {},
+        "summary_final_bsf": summary.get("final_bsf"),
+        "git_commit": summary.get("git_commit"),
+    }
+    return row, gens, pop, flatten(cfg)
+
+
+def read_landscape(land_dir: Path) -> Landscape:
+    frame = read_csv(land_dir / LANDSCAPE)
+    summary, _ = read_summary(land_dir)
+    cfg = read_config(land_dir)
+    params = [c for c in frame.columns if f"x_{c}" in frame.columns]
+    if len(params) != 2:
+        raise ValueError(f"{land_dir / LANDSCAPE}: expected 2 parameters with x_<p> columns, found {params}")
+    objective = str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "")
+    return Landscape(path=land_dir, objective=objective, params=(params[0], params[1]), frame=frame)
+
+
+# ---------------------------------------------------------------- variants
+
+
+def _ignored(key: str) -> bool:
+    last = key.rsplit(".", 1)[-1]
+    return key in IGNORED_KEYS or last in IGNORED_KEYS or key.split(".", 1)[0] in IGNORED_PREFIXES
+
+
+def _text(value) -> str:
+    return "unset" if value is _MISSING else (f"{value:g}" if isinstance(value, float) else str(value))
+
+
+_MISSING = object()
+
+
+def variant_labels(configs: dict[str, dict], groups: dict[str, tuple]) -> dict[str, str]:
+    """run_id -> variant label from the config keys that differ inside its (objective, method) group.
+
+    ``configs`` maps run_id to a flat config; ``groups`` maps run_id to its group key. Keys are
+    shown by their last dotted part unless two differing keys share it.
+    """
+    members: dict[tuple, list[str]] = {}
+    for run_id, key in groups.items():
+        members.setdefault(key, []).append(run_id)
+    out = {run_id: "" for run_id in groups}
+    for ids in members.values():
+        if len(ids) < 2:
+            continue
+        keys = sorted({k for rid in ids for k in configs.get(rid, {}) if not _ignored(k)})
+        differing = [
+            k for k in keys if len({repr(configs.get(rid, {}).get(k, _MISSING)) for rid in ids}) > 1
+        ]
+        if not differing:
+            continue
+        short = [k.rsplit(".", 1)[-1] for k in differing]
+        names = [s if short.count(s) == 1 else k for s, k in zip(short, differing)]
+        for rid in ids:
+            cfg = configs.get(rid, {})
+            out[rid] = ", ".join(f"{n}={_text(cfg.get(k, _MISSING))}" for n, k in zip(names, differing))
+    return out
+
+
+# ---------------------------------------------------------------- everything
+
+
+RUN_COLUMNS = (
+    "run_id", "path", "status", "error", "method", "variant", "label", "objective", "seed",
+    "generations_planned", "generations_done", "params", "units", "best_design", "summary_final_bsf",
+    "git_commit",
+)
+
+
+def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
+    """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
+    run_dirs, land_dirs = find_record_dirs(paths)
+    rows, gens, pops, configs = [], [], [], {}
+    for run_dir in run_dirs:
+        row, g, p, cfg = read_run(run_dir)
+        rows.append(row)
+        configs[row["run_id"]] = cfg
+        if not g.empty:
+            gens.append(g.assign(run_id=row["run_id"]))
+        if not p.empty:
+            pops.append(p.assign(run_id=row["run_id"]))
+    groups = {r["run_id"]: (r["objective"], r["method"]) for r in rows}
+    variants = variant_labels(configs, groups)
+    for row in rows:
+        row["variant"] = variants[row["run_id"]]
+        row["label"] = style.run_label(row["method"], row["variant"])
+    runs = pd.DataFrame(rows, columns=list(RUN_COLUMNS))
+    if not runs.empty:
+        order = sorted(range(len(runs)), key=lambda i: (
+            runs["objective"][i], style.sort_key(runs["method"][i], runs["variant"][i]),
+            runs["seed"][i] if runs["seed"][i] == runs["seed"][i] else math.inf, runs["path"][i]))
+        runs = runs.iloc[order].reset_index(drop=True)
+    landscapes = []
+    for land_dir in land_dirs:
+        try:
+            landscapes.append(read_landscape(land_dir))
+        except (ValueError, OSError) as exc:
+            print(f"analysis: skipping landscape {land_dir}: {exc}", file=sys.stderr)
+    return Records(
+        runs=runs,
+        generations=_concat(gens, ["run_id", "generation"]),
+        population=_concat(pops, ["run_id", "generation"]),
+        landscapes=landscapes,
+        statuses=tuple(statuses),
+    )
+
+
+def _concat(frames: list[pd.DataFrame], columns: list[str]) -> pd.DataFrame:
+    if not frames:
+        return pd.DataFrame(columns=columns)
+    frame = pd.concat(frames, ignore_index=True)
+    first = [c for c in ("run_id",) if c in frame]
+    return frame[first + [c for c in frame.columns if c not in first]]

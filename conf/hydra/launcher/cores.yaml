@@ -1,0 +1,6 @@
+# The default multirun launcher: joblib (loky processes), one worker per core.
+# Swap without touching code:  hydra/launcher=submitit_local  (or submitit_slurm on a cluster).
+defaults:
+  - joblib
+
+n_jobs: -1        # joblib: -1 = as many workers as cores

@@ -1,0 +1,12 @@
+# SurGE (paper Algorithm 1): CMA-ES + covariance-preconditioned surrogate-gradient mean shift,
+# cosine-annealed step eta_g (facts §7.1).
+_target_: optimizers.surge.SurGE
+name: surge
+popsize: 16
+sigma0: 0.2
+eta0: 0.1
+schedule: cosine        # cosine | constant | linear
+decay_end_frac: 1.0     # eta_g = 0 from floor(decay_end_frac * G) on
+generations: ${generations}
+grad_clip: 1.0
+mean_update: shift      # shift (paper) | inject (es.inject, Hansen 2011) | ask_gradf (pycma ask(gradf=...))

@@ -1,0 +1,1 @@
+"""Objective plugins: design spaces, synthetic landscapes, bbob, and the MuJoCo MUPS v2 hopper (mups/)."""

@@ -1,0 +1,81 @@
+"""The objective plugin interface every optimizer talks to.
+
+An objective owns a DesignSpace and answers two questions in *normalised* coordinates:
+- ``evaluate(X) -> f``: the true objective of a batch X (P, n) -> (P,); batched, deterministic,
+  never raises on a bad candidate (a diverged candidate gets a large finite penalty and a flag);
+- ``surrogate(x) -> (value, grad)``: the surrogate objective and its gradient at one design (n,),
+  for objectives that have one. ``value`` is the true objective at x (state alignment makes this
+  hold for MUPS; synthetic landscapes keep the same contract), so it costs one evaluation.
+
+``evaluate_detailed`` / ``surrogate_detailed`` return the same numbers plus what the records need
+(flags, per-term totals); the plain methods are thin views of them.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from objectives.space import ConfigError, DesignSpace
+
+
+class NoSurrogateError(ConfigError):
+    """Raised when a gradient-using optimizer meets a value-only objective."""
+
+
+@dataclass
+class Evaluation:
+    """Result of evaluating a batch of P designs."""
+
+    fitness: np.ndarray  # (P,) float64, finite (penalised where flagged)
+    flagged: np.ndarray  # (P,) bool: fell, diverged or otherwise penalised
+    terms: dict[str, np.ndarray] = field(default_factory=dict)  # per-term totals, each (P,)
+    reasons: list[str] | None = None  # (P,) short text per candidate, "" when fine
+
+    def __post_init__(self):
+        self.fitness = np.asarray(self.fitness, dtype=float).reshape(-1)
+        P = self.fitness.shape[0]
+        self.flagged = np.zeros(P, bool) if self.flagged is None else np.asarray(self.flagged, bool).reshape(P)
+        self.terms = {k: np.asarray(v, dtype=float).reshape(P) for k, v in self.terms.items()}
+        if self.reasons is None:
+            self.reasons = [""] * P
+
+
+@dataclass
+class SurrogateResult:
+    value: float  # true objective at x
+    grad: np.ndarray  # (n,) surrogate gradient w.r.t. normalised x
+    evaluation: Evaluation | None = None  # the rollout at x as a 1-candidate Evaluation, if available
+    info: dict = field(default_factory=dict)  # extra diagnostics (per-term / per-path gradients, ...)
+
+
+class Objective(ABC):
+    """Base class of objective plugins. Subclasses set ``self.space`` and ``self.name``."""
+
+    space: DesignSpace
+    name: str = "objective"
+    has_surrogate: bool = False
+    #: fitness given to a candidate whose evaluation diverged (documented per objective)
+    penalty: float = 1e6
+
+    @abstractmethod
+    def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
+        """True objective of a batch X (P, n) in normalised coordinates."""
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
+        return self.evaluate_detailed(X).fitness
+
+    def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
+        raise NoSurrogateError(
+            f"objective '{self.name}' has no surrogate gradient; optimizer.name must be a value-only "
+            f"optimizer (cmaes) for this objective"
+        )
+
+    def surrogate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        r = self.surrogate_detailed(x)
+        return r.value, r.grad
+
+    def describe(self) -> dict:
+        """Static facts for summary.json (override to add more)."""
+        return {"name": self.name, "params": list(self.space.names), "dim": self.space.dim}

@@ -1,0 +1,92 @@
+"""Design spaces: names, units, nominal values and bounds of the optimised parameters.
+
+Optimizers work in normalised coordinates x = d / nominal (as the SurGE code does), so that
+the paper's sigma0 = 0.2 and eta0 = 0.1 mean the same on every objective. Records carry both.
+Shapes: a design is (n,), a population is (P, n).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class ConfigError(ValueError):
+    """A setting that cannot run; the message names the field and the allowed values."""
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    names: tuple[str, ...]
+    nominal: np.ndarray  # physical value of x = 1, shape (n,)
+    lower: np.ndarray  # normalised lower bounds, shape (n,)
+    upper: np.ndarray  # normalised upper bounds, shape (n,)
+    x0: np.ndarray  # normalised initial design, shape (n,)
+    units: tuple[str, ...] = field(default=())
+
+    def __post_init__(self):
+        n = len(self.names)
+        for name in ("nominal", "lower", "upper", "x0"):
+            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if arr.shape != (n,):
+                raise ConfigError(
+                    f"objective.{name}: expected {n} values (one per parameter {list(self.names)}), got {arr.size}"
+                )
+            if not np.all(np.isfinite(arr)):
+                raise ConfigError(f"objective.{name}: values must be finite, got {arr.tolist()}")
+            object.__setattr__(self, name, arr)
+        units = tuple(self.units) if self.units else ("",) * n
+        if len(units) != n:
+            raise ConfigError(f"objective.units: expected {n} entries, got {len(units)}")
+        object.__setattr__(self, "units", units)
+        object.__setattr__(self, "names", tuple(self.names))
+        if np.any(self.nominal == 0):
+            raise ConfigError(f"objective.nominal: must be non-zero (it scales x = d / nominal), got {self.nominal.tolist()}")
+        bad = np.flatnonzero(self.lower >= self.upper)
+        if bad.size:
+            i = bad[0]
+            raise ConfigError(
+                f"objective.bounds: lower must be < upper for every parameter; "
+                f"'{self.names[i]}' has lower={self.lower[i]} >= upper={self.upper[i]}"
+            )
+        out = np.flatnonzero((self.x0 < self.lower) | (self.x0 > self.upper))
+        if out.size:
+            i = out[0]
+            raise ConfigError(
+                f"objective.x0: start point outside the bounds; '{self.names[i]}' = {self.x0[i]} "
+                f"not in [{self.lower[i]}, {self.upper[i]}]"
+            )
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def to_physical(self, x: np.ndarray) -> np.ndarray:
+        """Normalised (.., n) -> physical (.., n)."""
+        return np.asarray(x, dtype=float) * self.nominal
+
+    def to_normalised(self, d: np.ndarray) -> np.ndarray:
+        """Physical (.., n) -> normalised (.., n)."""
+        return np.asarray(d, dtype=float) / self.nominal
+
+    def clip(self, x: np.ndarray) -> np.ndarray:
+        """Element-wise projection onto the box (the original code's projection)."""
+        return np.clip(np.asarray(x, dtype=float), self.lower, self.upper)
+
+    def check_batch(self, X: np.ndarray) -> np.ndarray:
+        """Return X as a float (P, n) array or raise a ConfigError naming the mismatch."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.dim:
+            raise ConfigError(f"design batch: expected shape (P, {self.dim}) for {list(self.names)}, got {X.shape}")
+        return X
+
+
+def box_space(dim: int, lower: float | list, upper: float | list, x0: float | list, names: list | None = None) -> DesignSpace:
+    """A unit-nominal box for synthetic landscapes (normalised == physical)."""
+    if not isinstance(dim, int) or dim < 1:
+        raise ConfigError(f"objective.dim: must be an integer >= 1, got {dim!r}")
+    names = tuple(names) if names else tuple(f"x{i}" for i in range(dim))
+    as_vec = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (dim,)).copy() if np.ndim(v) == 0 else np.asarray(v, dtype=float)
+    return DesignSpace(names=names, nominal=np.ones(dim), lower=as_vec(lower), upper=as_vec(upper), x0=as_vec(x0))

@@ -1,0 +1,129 @@
+"""Shared optimizer template: one generation = prepare (gradient work) -> ask -> evaluate -> tell.
+
+Plugins fill in ``_prepare``, ``_ask``, ``_tell`` (and optionally ``_evaluate``); the base owns the
+bookkeeping every record needs (evaluation counts, timings, best-so-far), so no plugin can count
+evaluations differently from another. Shapes: design (n,), population (P, n), fitness (P,).
+"""
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from objectives.base import Evaluation, NoSurrogateError, Objective, SurrogateResult
+from objectives.space import ConfigError, DesignSpace
+
+
+@dataclass
+class Generation:
+    """What one generation produced; the recorder turns it into CSV rows."""
+
+    candidates: np.ndarray  # (P, n) normalised, exactly what was evaluated
+    evaluation: Evaluation  # fitness (P,), flags, per-term totals
+    mean: np.ndarray  # (n,) normalised sampling mean (feasible image) of this generation
+    sigma: float  # step size used to sample (GD: learning rate)
+    evaluations: int  # objective evaluations spent this generation (candidates + surrogate rollouts)
+    extras: dict = field(default_factory=dict)  # eta, grad_norm, grad_norm_clipped, shift_norm, grad_skipped, ...
+    timings: dict = field(default_factory=dict)  # grad_s, eval_s, update_s
+
+
+class CountingObjective:
+    """Proxy that counts every objective evaluation an optimizer asks for (one per row / rollout)."""
+
+    def __init__(self, objective: Objective):
+        self.inner = objective
+        self.space = objective.space
+        self.count = 0
+
+    def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
+        X = np.array(X, dtype=float, copy=True)  # the objective gets a copy; the optimizer keeps its own
+        self.count += X.shape[0]
+        return self.inner.evaluate_detailed(X)
+
+    def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
+        self.count += 1
+        return self.inner.surrogate_detailed(np.array(x, dtype=float, copy=True))
+
+
+def require_positive(field_name: str, value, allowed: str = "> 0") -> None:
+    if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
+        raise ConfigError(f"{field_name}: must be a number {allowed}, got {value!r}")
+
+
+def clip_norm(g: np.ndarray, max_norm: float | None) -> np.ndarray:
+    """Rescale g to norm max_norm if it is longer (torch's clip_grad_norm_ rule)."""
+    norm = float(np.linalg.norm(g))
+    if max_norm is not None and norm > max_norm:
+        return g * (max_norm / norm)
+    return g
+
+
+class Optimizer(ABC):
+    """Base class. Subclasses are built by Hydra with ``space`` and ``rng`` given by the harness."""
+
+    needs_surrogate: bool = False
+
+    def __init__(self, space: DesignSpace, rng: np.random.Generator, popsize: int = 16, name: str | None = None):
+        if isinstance(popsize, bool) or not isinstance(popsize, (int, np.integer)) or popsize < 2:
+            raise ConfigError(f"optimizer.popsize: must be an integer >= 2, got {popsize!r}")
+        self.space = space
+        self.rng = rng
+        self.popsize = int(popsize)
+        self.name = name or type(self).__name__.lower()
+
+    def check_objective(self, objective: Objective) -> None:
+        """Fail before the run if this optimizer needs a gradient the objective cannot give."""
+        if objective.space.dim != self.space.dim:
+            raise ConfigError(f"optimizer: dimension mismatch, optimizer built for {self.space.dim}-D, objective is {objective.space.dim}-D")
+        if self.needs_surrogate and not objective.has_surrogate:
+            raise NoSurrogateError(
+                f"optimizer '{self.name}' needs a surrogate gradient, but objective '{objective.name}' has none; "
+                f"use optimizer=cmaes there, or an objective with a surrogate"
+            )
+
+    def step(self, objective: Objective, generation: int) -> Generation:
+        counted = CountingObjective(objective)
+        t0 = time.perf_counter()
+        extras = self._prepare(counted, generation)
+        t1 = time.perf_counter()
+        X = self._ask()
+        evaluation = self._evaluate(counted, X)
+        t2 = time.perf_counter()
+        self._tell(X, evaluation)
+        t3 = time.perf_counter()
+        return Generation(
+            candidates=np.array(X, dtype=float),
+            evaluation=evaluation,
+            mean=np.array(self.sampling_mean, dtype=float),
+            sigma=float(self.step_size),
+            evaluations=counted.count,
+            extras=extras,
+            timings={"grad_s": t1 - t0, "eval_s": t2 - t1, "update_s": t3 - t2},
+        )
+
+    def _prepare(self, objective: CountingObjective, generation: int) -> dict:
+        """Work before sampling (surrogate gradient, mean shift); returns record extras."""
+        return {}
+
+    @abstractmethod
+    def _ask(self) -> np.ndarray:
+        """Candidates (P, n) in normalised coordinates, inside the bounds."""
+
+    def _evaluate(self, objective: CountingObjective, X: np.ndarray) -> Evaluation:
+        return objective.evaluate_detailed(X)
+
+    @abstractmethod
+    def _tell(self, X: np.ndarray, evaluation: Evaluation) -> None:
+        """Update the search state from the evaluated candidates."""
+
+    @property
+    @abstractmethod
+    def sampling_mean(self) -> np.ndarray:
+        """(n,) normalised mean the current generation was sampled around (feasible)."""
+
+    @property
+    @abstractmethod
+    def step_size(self) -> float:
+        """Scalar step size for the records."""

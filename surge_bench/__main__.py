@@ -1,0 +1,38 @@
+"""``python -m surge_bench [overrides]``: the Hydra entry point (thin; the work is in run.py)."""
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig
+
+from objectives.space import ConfigError
+from surge_bench.run import run
+
+log = logging.getLogger("surge_bench")
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="config")
+def main(cfg: DictConfig) -> float:
+    hc = HydraConfig.get()
+    single = hc.mode == RunMode.RUN
+    try:
+        summary = run(cfg, Path(hc.runtime.output_dir), progress=single and sys.stderr.isatty(),
+                      choices=dict(hc.runtime.choices))
+    except ConfigError as exc:
+        log.error("config error: %s", exc)
+        print(f"surge-bench: config error: {exc}", file=sys.stderr)
+        if single:
+            sys.exit(2)
+        raise
+    log.info("done: bsf %.6g after %d evaluations -> %s", summary["final_bsf"], summary["evaluations"],
+             hc.runtime.output_dir)
+    return summary["final_bsf"]
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,160 @@
+"""Run records: generations.csv, population.csv and summary.json (names in docs/records.md).
+
+Rows are appended and flushed every generation and summary.json is rewritten atomically, so a
+run that dies leaves everything it had, with status ``running`` or ``failed``, never
+``complete``. Timing columns are the trailing ``time_*`` columns of generations.csv, so records
+of the same config and seed compare byte for byte once :func:`strip_timing` cuts them off.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from objectives.space import DesignSpace
+from optimizers.base import Generation
+
+EXTRA_COLUMNS = ("eta", "grad_norm", "grad_norm_clipped", "shift_norm", "grad_skipped", "surrogate_value")
+TIME_COLUMNS = ("time_s", "time_grad_s", "time_eval_s", "time_update_s")
+
+
+def now_iso() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def fmt(value) -> str:
+    """Exact, platform-independent text for a number (repr round-trips floats)."""
+    if isinstance(value, (bool, np.bool_)):
+        return str(int(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, str):
+        return value
+    return repr(float(value))
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return None if not math.isfinite(float(obj)) else float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def strip_timing(path: Path) -> bytes:
+    """generations.csv without its trailing time_* columns (for byte comparisons)."""
+    lines = Path(path).read_text().splitlines()
+    header = lines[0].split(",")
+    cut = header.index(TIME_COLUMNS[0])
+    return "\n".join(",".join(line.split(",")[:cut]) for line in lines).encode()
+
+
+class Recorder:
+    def __init__(self, run_dir: Path, space: DesignSpace, meta: dict):
+        self.dir = Path(run_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.space = space
+        self.generations_path = self.dir / "generations.csv"
+        self.population_path = self.dir / "population.csv"
+        self.summary_path = self.dir / "summary.json"
+        self.evaluations = 0
+        self.bsf = math.inf
+        self.bsf_x = space.x0.copy()
+        self.gen_times: list[float] = []
+        self._gen_header: list[str] | None = None
+        self._pop_header: list[str] | None = None
+        self._last_pop_mean = math.nan
+        self.summary = {"status": "running", "error": None, **meta, "generations_done": 0,
+                        "params": list(space.names), "units": list(space.units), "final_bsf": None,
+                        "best_design": None, "best_x": None, "final_population_gap": None,
+                        "median_time_per_generation_s": None, "evaluations": 0, "start_time": now_iso(),
+                        "end_time": None}
+        self._write_summary()
+
+    # -- rows ---------------------------------------------------------------------------------
+    def write(self, generation: int, gen: Generation) -> dict:
+        """Append one generation; returns the generation row (for logging)."""
+        ev, X = gen.evaluation, gen.candidates
+        self.evaluations += gen.evaluations
+        best = int(np.argmin(ev.fitness))
+        if ev.fitness[best] < self.bsf:
+            self.bsf, self.bsf_x = float(ev.fitness[best]), X[best].copy()
+        self._last_pop_mean = float(np.mean(ev.fitness))
+        time_s = float(sum(gen.timings.values()))
+        self.gen_times.append(time_s)
+        row = {"generation": generation, "evaluations": self.evaluations, "gen_best": float(ev.fitness[best]),
+               "bsf": self.bsf, "pop_mean_fitness": self._last_pop_mean, "pop_std_fitness": float(np.std(ev.fitness)),
+               "n_flagged": int(np.sum(ev.flagged)), "sigma": gen.sigma}
+        row.update({k: gen.extras.get(k, 0.0 if k in ("eta", "shift_norm", "grad_skipped") else math.nan)
+                    for k in EXTRA_COLUMNS})
+        mean_phys, bsf_phys = self.space.to_physical(gen.mean), self.space.to_physical(self.bsf_x)
+        row.update({f"mean_{p}": v for p, v in zip(self.space.names, mean_phys)})
+        row.update({f"bsf_{p}": v for p, v in zip(self.space.names, bsf_phys)})
+        row.update({f"x_mean_{p}": v for p, v in zip(self.space.names, gen.mean)})
+        row.update({k: v for k, v in sorted(gen.extras.items()) if k not in EXTRA_COLUMNS})
+        row.update({"time_s": time_s, "time_grad_s": gen.timings.get("grad_s", math.nan),
+                    "time_eval_s": gen.timings.get("eval_s", math.nan),
+                    "time_update_s": gen.timings.get("update_s", math.nan)})
+        self._gen_header = self._append(self.generations_path, self._gen_header, [row])
+        self._pop_header = self._append(self.population_path, self._pop_header, self._population_rows(generation, gen))
+        self._update_summary(generation)
+        return row
+
+    def _population_rows(self, generation: int, gen: Generation) -> list[dict]:
+        ev, X = gen.evaluation, gen.candidates
+        phys = self.space.to_physical(X)
+        rows = []
+        for i in range(X.shape[0]):
+            row = {"generation": generation, "index": i}
+            row.update({p: phys[i, j] for j, p in enumerate(self.space.names)})
+            row.update({f"x_{p}": X[i, j] for j, p in enumerate(self.space.names)})
+            row.update({"fitness": ev.fitness[i], "flagged": bool(ev.flagged[i])})
+            row.update({f"term_{t}": v[i] for t, v in ev.terms.items()})
+            row["reason"] = (ev.reasons[i] or "").replace(",", ";").replace("\n", " ")
+            rows.append(row)
+        return rows
+
+    @staticmethod
+    def _append(path: Path, header: list[str] | None, rows: list[dict]) -> list[str]:
+        new = header is None
+        if new:
+            header = list(rows[0].keys())
+        with open(path, "w" if new else "a", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            if new:
+                writer.writerow(header)
+            for row in rows:
+                writer.writerow([fmt(row.get(col, math.nan)) for col in header])
+            fh.flush()
+        return header
+
+    # -- summary ------------------------------------------------------------------------------
+    def _update_summary(self, generation: int) -> None:
+        self.summary.update({
+            "generations_done": generation + 1,
+            "final_bsf": self.bsf,
+            "best_design": dict(zip(self.space.names, self.space.to_physical(self.bsf_x).tolist())),
+            "best_x": self.bsf_x.tolist(),
+            "final_population_gap": self._last_pop_mean - self.bsf,
+            "median_time_per_generation_s": float(np.median(self.gen_times)),
+            "evaluations": self.evaluations,
+        })
+        self._write_summary()
+
+    def finish(self, status: str, error: str | None = None, **extra) -> None:
+        self.summary.update({"status": status, "error": error, "end_time": now_iso(), **extra})
+        self._write_summary()
+
+    def _write_summary(self) -> None:
+        tmp = self.summary_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(_json_safe(self.summary), indent=2) + "\n")
+        os.replace(tmp, self.summary_path)

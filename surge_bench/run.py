@@ -1,0 +1,102 @@
+"""One optimisation run: build objective and optimizer from the config, step, record.
+
+Kept free of Hydra's globals (the entry point passes the run directory and mode in), so tests and
+other launchers can call :func:`run` directly.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import hydra.utils
+from hydra.errors import InstantiationException
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from objectives.space import ConfigError
+from surge_bench.provenance import git_commit, versions
+from surge_bench.records import Recorder, now_iso
+from surge_bench.seeding import generators
+
+log = logging.getLogger("surge_bench")
+
+
+def _instantiate(node: DictConfig, group: str, **kwargs):
+    """hydra.utils.instantiate, with the plugin's own ConfigError surfaced as itself."""
+    if "_target_" not in node:
+        raise ConfigError(f"{group}: the config has no _target_ (choose one of the {group}/ configs)")
+    try:
+        factory = hydra.utils.instantiate(node, _convert_="all", _partial_=True)
+        return factory(**kwargs)
+    except InstantiationException as exc:
+        cause = exc.__cause__
+        while cause is not None and not isinstance(cause, ConfigError) and cause.__cause__ is not None:
+            cause = cause.__cause__
+        if isinstance(cause, ConfigError):
+            raise cause from None
+        if isinstance(cause, TypeError) and "unexpected keyword argument" in str(cause):
+            raise ConfigError(f"{group}: {cause}") from None
+        raise
+
+
+def build(cfg: DictConfig):
+    """Objective and optimizer for cfg (raises ConfigError before anything runs)."""
+    generations = cfg.get("generations")
+    if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
+        raise ConfigError(f"generations: must be an integer >= 1, got {generations!r}")
+    rngs = generators(cfg.get("seed"))
+    objective = _instantiate(cfg.objective, "objective", rng=rngs["objective"])
+    optimizer = _instantiate(cfg.optimizer, "optimizer", space=objective.space, rng=rngs["optimizer"])
+    optimizer.check_objective(objective)
+    return objective, optimizer
+
+
+def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
+    choices = choices or {}
+    return {
+        "optimizer": choices.get("optimizer") or cfg.optimizer.get("name"),
+        "optimizer_target": cfg.optimizer.get("_target_"),
+        "objective": choices.get("objective") or cfg.objective.get("name"),
+        "seed": cfg.get("seed"),
+        "generations": cfg.get("generations"),
+        "versions": versions(),
+        "git_commit": git_commit(),
+    }
+
+
+def write_failed(run_dir: Path, meta: dict, error: str) -> None:
+    """A trace for a run that could not even start (invalid config)."""
+    from surge_bench.records import _json_safe
+    import json
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    summary = {"status": "failed", "error": error, **meta, "generations_done": 0,
+               "start_time": now_iso(), "end_time": now_iso()}
+    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+
+
+def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None) -> dict:
+    """Run cfg.generations generations into run_dir; returns the final summary."""
+    run_dir = Path(run_dir)
+    meta = run_meta(cfg, choices)
+    try:
+        objective, optimizer = build(cfg)
+    except ConfigError as exc:
+        write_failed(run_dir, meta, f"{type(exc).__name__}: {exc}")
+        raise
+    meta["objective_info"] = objective.describe()
+    recorder = Recorder(run_dir, objective.space, meta)
+    try:
+        for g in tqdm(range(cfg.generations), disable=not progress, desc=f"{meta['optimizer']}/{meta['objective']}",
+                      leave=False):
+            gen = optimizer.step(objective, g)
+            row = recorder.write(g, gen)
+            log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
+                     row["gen_best"], row["sigma"], row["eta"], row["time_s"])
+    except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
+        recorder.finish("failed", f"{type(exc).__name__}: {exc}")
+        raise
+    stop = getattr(getattr(optimizer, "es", None), "stop", None)
+    recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None)
+    return recorder.summary
