@@ -30,7 +30,7 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, out_dir: 
     ax.set_ylabel("best-so-far objective (BSF)")
     ax.set_title(f"objective: {objective}", fontsize="medium")
     zoomed = _zoom_to_tail(ax, part)
-    style.legend_above(fig, [ax], ncol=min(len(seeds), 3))
+    style.legend_above(fig, [ax])
     n = f"{min(seeds)}" if min(seeds) == max(seeds) else f"{min(seeds)}–{max(seeds)}"
     caption = (f"BSF objective vs generation on `{objective}`; lines are the mean and shaded bands ± one "
                f"standard deviation across {n} seeds per method (cf. paper Fig. 3)"

@@ -100,8 +100,7 @@ def pick_path_runs(runs: pd.DataFrame, land: Landscape, methods=("cmaes", "surge
     return picked
 
 
-def _paths(ax, generations: pd.DataFrame, runs: pd.DataFrame, run_ids, params) -> list[str]:
-    pal = style.palette(runs)
+def _paths(ax, generations: pd.DataFrame, runs: pd.DataFrame, run_ids, params, pal) -> list[str]:
     p0, p1 = params
     drawn = []
     halo = [patheffects.withStroke(linewidth=3.2, foreground="white")]
@@ -120,8 +119,11 @@ def _paths(ax, generations: pd.DataFrame, runs: pd.DataFrame, run_ids, params) -
     return drawn
 
 
-def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFrame, out_dir: Path) -> style.Written:
-    """Filled contour (20 levels), −∇̂/‖∇̂‖ arrows of the surrogate gradient, and mean paths."""
+def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFrame, out_dir: Path,
+                   all_runs: pd.DataFrame | None = None) -> style.Written:
+    """Filled contour (20 levels), −∇/‖∇‖ arrows of the surrogate gradient, and mean paths.
+
+    ``runs``: the runs to pick the paths from; ``all_runs``: the full frame (for colours)."""
     fig, axes = style.new_figure(width=5.6, height=4.8)
     ax = axes[0, 0]
     cs = _contour(ax, land)
@@ -129,7 +131,8 @@ def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFram
     arrows = has_gradients(land, "ad")
     if arrows:
         _arrows(ax, land, "ad")
-    drawn = _paths(ax, generations, runs, pick_path_runs(runs, land), land.params)
+    pal = style.palette(all_runs if all_runs is not None else runs)
+    drawn = _paths(ax, generations, runs, pick_path_runs(runs, land), land.params, pal)
     if drawn:
         ax.plot([], [], marker="o", mfc="white", mec="0.3", ls="none", label="start")
         ax.plot([], [], marker="*", ms=11, color="0.3", ls="none", label="end")

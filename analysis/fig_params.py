@@ -36,8 +36,7 @@ def plot_params(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, params
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("generation")
-    style.legend_above(fig, flat[:1], ncol=3)
-    fig.suptitle(f"objective: {objective}", fontsize="medium")
+    style.legend_above(fig, flat[:1], title=f"objective: {objective}")
     caption = (f"Design parameters ({', '.join(params)}; sampling mean of each generation, physical units) vs "
                f"generation on `{objective}`; lines are the mean and bands ± one standard deviation across "
                f"seeds (cf. paper Fig. 4).")

@@ -244,8 +244,10 @@ def variant_labels(configs: dict[str, dict], groups: dict[str, tuple]) -> dict[s
         if len(ids) < 2:
             continue
         keys = sorted({k for rid in ids for k in configs.get(rid, {}) if not _ignored(k)})
+        # a run whose config lacks a key (e.g. a job that wrote only part of it) does not make
+        # the key differ; only two present, unequal values do
         differing = [
-            k for k in keys if len({repr(configs.get(rid, {}).get(k, _MISSING)) for rid in ids}) > 1
+            k for k in keys if len({repr(configs[rid][k]) for rid in ids if k in configs.get(rid, {})}) > 1
         ]
         if not differing:
             continue

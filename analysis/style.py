@@ -169,8 +169,8 @@ def save(fig, out_dir: Path, stem: str, caption: str) -> Written:
     return Written(stem=stem, paths=paths, caption=caption)
 
 
-def legend_above(fig, axes, ncol: int | None = None) -> None:
-    """One legend for the figure, outside the axes at the top, from the first axes' handles."""
+def legend_above(fig, axes, ncol: int | None = None, title: str | None = None) -> None:
+    """One legend for the figure, outside the axes at the top, from the axes' handles."""
     handles, labels = [], []
     for ax in list(axes):
         for h, l in zip(*ax.get_legend_handles_labels()):
@@ -178,4 +178,5 @@ def legend_above(fig, axes, ncol: int | None = None) -> None:
                 handles.append(h)
                 labels.append(l)
     if handles:
-        fig.legend(handles, labels, loc="outside upper center", ncol=ncol or min(len(labels), 4))
+        fig.legend(handles, labels, loc="outside upper center", ncol=ncol or min(len(labels), 4), title=title,
+                   title_fontsize="medium")

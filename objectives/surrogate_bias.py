@@ -128,17 +128,23 @@ def _number(key: str, value) -> float:
 
 
 def _shift_vector(value, dim: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1) if np.ndim(value) else np.full(dim, _number("shift", value))
+    if np.ndim(value) == 0:
+        return np.full(dim, _number("shift", value))
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        arr = np.full(0, np.nan)
     if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"objective.surrogate.shift: expected a finite scalar or {dim} values, got {np.asarray(value).tolist()}")
+        raise ConfigError(f"objective.surrogate.shift: expected a finite scalar or {dim} finite values, got {value!r}")
     return arr
 
 
 def _kinds(kind) -> tuple[str, ...]:
-    kinds = (kind,) if isinstance(kind, str) else tuple(kind)
+    kinds = (kind,) if isinstance(kind, str) else tuple(kind) if isinstance(kind, (list, tuple)) else (kind,)
     bad = [k for k in kinds if k not in KINDS]
     if bad or not kinds:
-        raise ConfigError(f"objective.surrogate.kind: unknown kind {bad[0] if bad else kind!r}; allowed: {list(KINDS)} (or a list of them)")
+        raise ConfigError(f"objective.surrogate.kind: unknown kind {bad[0] if bad else kind!r}; "
+                          f"allowed: {list(KINDS)} (or a list of them, applied innermost first)")
     return kinds
 
 

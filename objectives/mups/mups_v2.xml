@@ -49,8 +49,8 @@
        the simulator from its gain setting. The spring actuators carry the UPS torque (and the
        part of the motor+spring clip the motor clip does not already apply). -->
   <actuator>
-    <general name="hip_pd" joint="Hip" gainprm="40" biasprm="0 -40 -1" forcerange="-35 35"/>
-    <general name="knee_pd" joint="Knee" gainprm="40" biasprm="0 -40 -1" forcerange="-35 35"/>
+    <general name="hip_pd" joint="Hip" gainprm="40" biastype="affine" biasprm="0 -40 -1" forcerange="-35 35"/>
+    <general name="knee_pd" joint="Knee" gainprm="40" biastype="affine" biasprm="0 -40 -1" forcerange="-35 35"/>
     <motor name="knee_spring" joint="Knee"/>
   </actuator>
 

@@ -1,0 +1,65 @@
+"""Command line: ``python -m analysis [RUN_OR_SWEEP_DIRS ...] [--out DIR]``."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from analysis import load, report, style
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m analysis",
+        description=(
+            "Regenerate the paper's tables and figures from surge-bench run records. Finds every "
+            "run folder (summary.json / generations.csv / population.csv + .hydra/config.yaml) and "
+            "landscape record (landscape.csv) under the given folders, whatever their names, and "
+            "writes table.md, table.tex, figures.md (captions), runs.md (every run with its status; "
+            "failed and incomplete runs are listed, not dropped silently), the figures as PNG and "
+            "PDF, and the tidy frames as CSV."),
+        epilog=("Runs are grouped by (objective, optimizer config name); runs of one group whose "
+                "configs differ in other keys (seed and hydra.* excluded) are split into variants, "
+                "e.g. 'SurGE (eta0=0.3)'. Only complete runs enter the statistics unless "
+                "--include-incomplete is given."),
+    )
+    p.add_argument("dirs", nargs="*", type=Path, metavar="RUN_OR_SWEEP_DIRS",
+                   default=[Path("outputs")],
+                   help="run, multirun or landscape folders to search recursively (default: outputs)")
+    p.add_argument("--out", type=Path, default=Path("outputs/report"), help="report folder (default: outputs/report)")
+    p.add_argument("--include-incomplete", action="store_true",
+                   help="also use running and failed runs (up to their last generation) in the statistics")
+    p.add_argument("--baseline", default=style.BASELINE,
+                   help="optimizer config name the rank-sum p-values compare against (default: %(default)s)")
+    p.add_argument("--bootstrap", type=int, default=10_000, help="bootstrap resamples for the 95%% CI (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap generator (default: %(default)s)")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    missing = [str(d) for d in args.dirs if not d.is_dir()]
+    if missing:
+        print(f"analysis: not a folder: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    statuses = (load.STATUS_COMPLETE, "running", "failed", "unknown") if args.include_incomplete else (
+        load.STATUS_COMPLETE,)
+    rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
+                       n_boot=args.bootstrap, seed=args.seed)
+    runs, left = rep.records.runs, rep.records.not_selected()
+    print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
+          f"{len(rep.records.landscapes)} landscapes -> {args.out}")
+    for _, r in left.iterrows():
+        err = f": {r['error']}" if isinstance(r["error"], str) and r["error"] else ""
+        print(f"  left out [{r['status']}] {r['label']} {r['objective']} seed={r['seed']} {r['path']}{err}")
+    print(f"  wrote table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
+          + (f"; skipped {len(rep.skipped)}" if rep.skipped else "")
+          + (f"; FAILED {len(rep.failed)}: " + ", ".join(n for n, _ in rep.failed) if rep.failed else ""))
+    if runs.empty:
+        print("analysis: no run records found", file=sys.stderr)
+        return 1
+    return 1 if rep.failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

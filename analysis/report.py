@@ -1,0 +1,166 @@
+"""Orchestration: load → metrics → tables and figures → report folder.
+
+Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
+every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
+out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
+(``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``).
+"""
+from __future__ import annotations
+
+import sys
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from analysis import fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, load, metrics, style, table
+
+
+@dataclass
+class Report:
+    out_dir: Path
+    records: load.Records
+    summary: pd.DataFrame
+    figures: list[style.Written] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)  # (figure, reason)
+    failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
+
+
+def _try(report: Report, name: str, make) -> None:
+    """Run one figure; absent inputs are a skip, anything else is reported and the report goes on."""
+    try:
+        report.figures.append(make())
+    except style.SkipFigure as exc:
+        report.skipped.append((name, str(exc)))
+    except Exception as exc:  # one broken figure must not cost the tables and the other figures
+        report.failed.append((name, f"{type(exc).__name__}: {exc}"))
+        traceback.print_exc(file=sys.stderr)
+
+
+def _objective_params(runs: pd.DataFrame, objective: str) -> tuple[tuple, tuple]:
+    part = runs[runs["objective"] == objective]
+    if part.empty:
+        return (), ()
+    row = part.iloc[0]
+    return tuple(row["params"]), tuple(row["units"])
+
+
+def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
+          n_boot: int = 10_000, seed: int = 0) -> Report:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    records = load.load(paths, statuses=tuple(statuses))
+    sel = records.selected()
+    all_runs = records.runs
+    finals = metrics.run_finals(sel.generations, sel.population)
+    summary = metrics.summarise(sel.runs, finals, baseline=baseline, n_boot=n_boot, seed=seed)
+    report = Report(out_dir=out_dir, records=records, summary=summary)
+
+    objectives = sorted(set(sel.runs["objective"]))
+    curves = metrics.bsf_curves(sel.generations, sel.runs)
+    targets = metrics.ecdf_targets(finals, sel.runs)
+    hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
+    ecdf = metrics.ecdf(hits)
+    for objective in objectives:
+        params, units = _objective_params(sel.runs, objective)
+        pcurves = metrics.param_curves(sel.generations, sel.runs[sel.runs["objective"] == objective], params)
+        _try(report, f"bsf ({objective})", lambda: fig_bsf.plot_bsf(curves, all_runs, objective, out_dir))
+        _try(report, f"params ({objective})",
+             lambda: fig_params.plot_params(pcurves, all_runs, objective, params, units, out_dir))
+        _try(report, f"ecdf ({objective})",
+             lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, objective, targets.get(objective, []), out_dir))
+        if fig_spring.eligible(params):
+            _try(report, f"spring ({objective})",
+                 lambda: fig_spring.plot_spring(sel.runs, sel.generations, finals, objective, out_dir, all_runs))
+        else:
+            report.skipped.append((f"spring ({objective})",
+                                   f"parameters {params} are not a subset of {fig_spring.SPRING_PARAMS}"))
+    if not objectives:
+        report.skipped.append(("bsf, params, ecdf, spring", "no complete runs"))
+    if not records.landscapes:
+        report.skipped.append(("landscape, gradient fields", "no landscape.csv under the given folders"))
+    for land in records.landscapes:
+        name = land.objective or str(land.path)
+        _try(report, f"landscape ({name})",
+             lambda: fig_landscape.plot_landscape(land, sel.generations, sel.runs, out_dir, all_runs))
+        _try(report, f"gradient fields ({name})", lambda: fig_landscape.plot_gradient_fields(land, out_dir))
+
+    _write_tables(report, sel.runs)
+    _write_figures_md(report)
+    _write_runs_md(report)
+    _write_frames(report, finals, curves)
+    return report
+
+
+def _write_tables(report: Report, runs: pd.DataFrame) -> None:
+    md = ["# Results (paper Table II layout)", "",
+          "BSF: final best-so-far, mean ± std over seeds; L̄ − L*: final population mean minus BSF "
+          "(— where a method has one candidate per generation); Time/Iter: median over runs of the "
+          "median wall time per generation, with its gradient and evaluation parts; CI: bootstrap "
+          "95 % CI of the mean BSF; p: two-sided Mann–Whitney test of the final BSF against CMA-ES; "
+          "Evaluations: median objective evaluations per run. Bold: best per column.", ""]
+    tex = ["% generated by python -m analysis; needs \\usepackage{booktabs,graphicx}", ""]
+    if report.summary.empty:
+        md.append("No complete runs.")
+    for objective in sorted(set(report.summary["objective"])) if not report.summary.empty else []:
+        part = report.summary[report.summary["objective"] == objective]
+        params, _ = _objective_params(runs, objective)
+        md.append(table.to_markdown(part, objective, params))
+        tex.append(table.to_latex(part, objective, params))
+    (report.out_dir / "table.md").write_text("\n".join(md) + "\n")
+    (report.out_dir / "table.tex").write_text("\n".join(tex) + "\n")
+
+
+def _write_figures_md(report: Report) -> None:
+    lines = ["# Figures", ""]
+    for fig in report.figures:
+        png, pdf = fig.paths
+        lines.append(f"- **{fig.stem}** ([png]({png.name}), [pdf]({pdf.name})): {fig.caption}")
+    if report.skipped:
+        lines += ["", "## Skipped", ""] + [f"- {name}: {why}" for name, why in report.skipped]
+    if report.failed:
+        lines += ["", "## Failed", ""] + [f"- {name}: {err}" for name, err in report.failed]
+    (report.out_dir / "figures.md").write_text("\n".join(lines) + "\n")
+
+
+def _cell(value) -> str:
+    if value is None or (isinstance(value, float) and value != value):
+        return ""
+    return str(value).replace("|", "\\|").replace("\n", " ")
+
+
+def _write_runs_md(report: Report) -> None:
+    records = report.records
+    runs, left = records.runs, records.not_selected()
+    cols = ["status", "label", "objective", "seed", "generations_done", "generations_planned", "error", "path"]
+
+    def rows(frame):
+        out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        for _, r in frame.iterrows():
+            seed = "" if r["seed"] != r["seed"] else int(r["seed"])
+            vals = [r["status"], r["label"], r["objective"], seed, r["generations_done"],
+                    r["generations_planned"], r["error"], r["path"]]
+            out.append("| " + " | ".join(_cell(v) for v in vals) + " |")
+        return out
+
+    lines = ["# Runs", "", f"{len(runs)} run folders found; {len(runs) - len(left)} used in the statistics "
+             f"(status in {list(records.statuses)}); {len(left)} left out.", ""]
+    if len(left):
+        lines += ["## Left out of the statistics (incomplete, failed, unreadable)", ""] + rows(left) + [""]
+    lines += ["## All runs", ""] + rows(runs) + [""]
+    if records.landscapes:
+        lines += ["## Landscape records", ""] + [
+            f"- `{land.path}`: objective `{land.objective or '?'}`, parameters {land.params}, "
+            f"{len(land.frame)} grid points" for land in records.landscapes] + [""]
+    (report.out_dir / "runs.md").write_text("\n".join(lines))
+
+
+def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame) -> None:
+    runs = report.records.runs.drop(columns=["best_design"]).copy()
+    runs["params"] = runs["params"].map(" ".join)
+    runs["units"] = runs["units"].map(" ".join)
+    runs.to_csv(report.out_dir / "runs.csv", index=False)
+    finals.to_csv(report.out_dir / "finals.csv", index=False)
+    report.summary.to_csv(report.out_dir / "summary.csv", index=False)
+    curves.to_csv(report.out_dir / "bsf_curves.csv", index=False)

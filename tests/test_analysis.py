@@ -1,0 +1,411 @@
+"""Tests of analysis/: metrics on hand-made records with known answers, loading a synthetic sweep
+(with one failed, one running and one empty job), every figure, and the CLI end to end.
+
+The synthetic sweep is written in the record format of docs/records.md by a small simulated ES
+(no MuJoCo). Folder names are deliberately meaningless (Hydra multirun job numbers), so nothing
+can be inferred from them.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from analysis import fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, load, metrics, report, style, table
+
+REPO = Path(__file__).resolve().parents[1]
+
+# ---------------------------------------------------------------- synthetic records
+
+SPACES = {
+    "mups": dict(params=("k_s", "l_0", "l_r", "l_c"), units=("N/m", "m", "m", "m"),
+                 nominal=(4115.0, 0.138, 0.10, 0.02), lower=(0.2, 0.7, 0.8, 1.0), upper=(2.2, 1.2, 1.4, 2.0),
+                 x0=(1.94411, 0.79710, 1.3, 1.0), xstar=(1.2, 0.98, 1.0, 1.3)),
+    "mups_slice": dict(params=("k_s", "l_0"), units=("N/m", "m"), nominal=(4115.0, 0.138),
+                       lower=(0.2, 0.7), upper=(2.2, 1.2), x0=(1.94411, 0.72464), xstar=(1.1, 0.98)),
+    "sphere": dict(params=("x0", "x1"), units=("", ""), nominal=(1.0, 1.0), lower=(-3.0, -3.0),
+                   upper=(3.0, 3.0), x0=(2.0, 2.0), xstar=(0.0, 0.0)),
+}
+RATES = {"cmaes": 0.15, "gd": 0.3, "guided_es": 0.2, "surge_nodecay": 0.22, "surge": 0.27, "random_search": 0.08}
+
+
+def true_objective(X, space):
+    X = np.atleast_2d(X)
+    d = (X - np.asarray(space["xstar"])) * np.array([1.0, 4.0, 2.0, 2.0])[: X.shape[1]]
+    return 26.9 + 10.0 * (d ** 2).sum(axis=1)
+
+
+def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generations: int = 10, popsize: int = 6,
+              status: str = "complete", stop_after: int | None = None, error: str | None = None,
+              extra_optimizer: dict | None = None) -> Path:
+    """Write one run folder (records + .hydra/) as the harness does; return it."""
+    space = SPACES[objective]
+    params, n = space["params"], len(space["params"])
+    nom, lo, hi = (np.asarray(space[k]) for k in ("nominal", "lower", "upper"))
+    rng = np.random.default_rng(1000 * seed + sum(map(ord, optimizer + objective)))
+    rate = RATES[optimizer] * (1.0 + (extra_optimizer or {}).get("eta0", 0.1))
+    is_gd = optimizer == "gd"
+    has_grad = optimizer in ("gd", "surge", "surge_nodecay", "guided_es")
+    P = 1 if is_gd else popsize
+    mean = np.asarray(space["x0"], float)
+    sigma = 0.01 if is_gd else 0.2
+    bsf, bsf_x, evals = np.inf, mean.copy(), 0
+    gen_rows, pop_rows = [], []
+    done = generations if stop_after is None else stop_after
+    for g in range(done):
+        X = mean[None, :] if is_gd else np.clip(mean + sigma * rng.standard_normal((P, n)), lo, hi)
+        f = true_objective(X, space)
+        flagged = (rng.random(P) < 0.05).astype(int)
+        f = np.where(flagged == 1, f + 50.0, f)
+        evals += P + (1 if has_grad else 0)
+        if f.min() < bsf:
+            bsf, bsf_x = float(f.min()), X[np.argmin(f)].copy()
+        t_grad = 0.6 + 0.02 * rng.random() if has_grad else 0.0
+        t_eval = (0.05 if is_gd else 0.5) + 0.02 * rng.random()
+        row = dict(generation=g, evaluations=evals, gen_best=float(f.min()), bsf=bsf,
+                   pop_mean_fitness=float(f.mean()), pop_std_fitness=float(f.std()), n_flagged=int(flagged.sum()),
+                   sigma=sigma, eta=0.1 if "surge" in optimizer else 0.0,
+                   grad_norm=1.3 if has_grad else np.nan, grad_norm_clipped=1.0 if has_grad else np.nan,
+                   shift_norm=0.04 if "surge" in optimizer else 0.0, grad_skipped=0,
+                   surrogate_value=float(true_objective(mean, space)[0]) if has_grad else np.nan)
+        row.update({f"mean_{p}": float(v) for p, v in zip(params, mean * nom)})
+        row.update({f"bsf_{p}": float(v) for p, v in zip(params, bsf_x * nom)})
+        row.update({f"x_mean_{p}": float(v) for p, v in zip(params, mean)})
+        row.update(time_s=t_grad + t_eval + 0.01, time_grad_s=t_grad, time_eval_s=t_eval, time_update_s=0.01)
+        gen_rows.append(row)
+        for i in range(P):
+            cand = dict(generation=g, index=i)
+            cand.update({p: float(v) for p, v in zip(params, X[i] * nom)})
+            cand.update({f"x_{p}": float(v) for p, v in zip(params, X[i])})
+            cand.update(fitness=float(f[i]), flagged=int(flagged[i]), term_height=float(f[i]) * 0.9,
+                        term_heat=float(f[i]) * 0.1, reason="fall" if flagged[i] else "")
+            pop_rows.append(cand)
+        mean = np.clip(mean + rate * (np.asarray(space["xstar"]) - mean) + 0.02 * rng.standard_normal(n), lo, hi)
+        sigma *= 0.93
+    (run_dir / ".hydra").mkdir(parents=True, exist_ok=True)
+    cfg = dict(seed=seed, generations=generations,
+               optimizer=dict(name=optimizer, _target_=f"optimizers.{optimizer}.Optimizer", sigma0=0.2,
+                              popsize=popsize, **(extra_optimizer or {})),
+               objective=dict(name=objective, params=list(params), nominal=list(space["nominal"])),
+               record=dict(gradient_check=False))
+    from omegaconf import OmegaConf
+
+    OmegaConf.save(OmegaConf.create(cfg), run_dir / ".hydra" / "config.yaml")
+    (run_dir / ".hydra" / "overrides.yaml").write_text(f"- optimizer={optimizer}\n- seed={seed}\n")
+    (run_dir / ".hydra" / "hydra.yaml").write_text("hydra:\n  mode: MULTIRUN\n")
+    pd.DataFrame(gen_rows).to_csv(run_dir / "generations.csv", index=False)
+    pd.DataFrame(pop_rows).to_csv(run_dir / "population.csv", index=False)
+    last = gen_rows[-1]
+    summary = dict(status=status, error=error, optimizer=optimizer, optimizer_target=cfg["optimizer"]["_target_"],
+                   objective=objective, seed=seed, generations=generations, generations_done=done,
+                   params=list(params), units=list(space["units"]), final_bsf=bsf,
+                   best_design={p: float(v) for p, v in zip(params, bsf_x * nom)}, best_x=list(map(float, bsf_x)),
+                   final_population_gap=last["pop_mean_fitness"] - bsf,
+                   median_time_per_generation_s=float(np.median([r["time_s"] for r in gen_rows])),
+                   evaluations=evals, versions=dict(python="3.11"), git_commit="0" * 40,
+                   start_time="2026-01-01T00:00:00Z", end_time=None if status == "running" else "2026-01-01T00:01:00Z")
+    (run_dir / "summary.json").write_text(json.dumps(summary))
+    return run_dir
+
+
+def write_landscape(land_dir: Path, objective: str = "mups_slice", nx: int = 16, ny: int = 12) -> Path:
+    space = SPACES[objective]
+    (p0, p1), nom = space["params"], np.asarray(space["nominal"])
+    xs = np.linspace(space["lower"][0], space["upper"][0], nx)
+    ys = np.linspace(space["lower"][1], space["upper"][1], ny)
+    rows = []
+    eps = 1e-4
+    for iy, y in enumerate(ys):
+        for ix, x in enumerate(xs):
+            X = np.array([x, y])
+            f = float(true_objective(X, space)[0])
+            fd = [(true_objective(X + eps * e, space) - true_objective(X - eps * e, space))[0] / (2 * eps)
+                  for e in np.eye(2)]
+            ad = np.array(fd) + np.array([0.3, -0.2]) * np.linalg.norm(fd)  # a biased "surrogate"
+            rows.append({"ix": ix, "iy": iy, p0: x * nom[0], p1: y * nom[1], f"x_{p0}": x, f"x_{p1}": y,
+                         "objective": f, "term_height": 0.9 * f, "term_heat": 0.1 * f, "flagged": int(f > 60),
+                         f"grad_ad_{p0}": ad[0], f"grad_ad_{p1}": ad[1],
+                         f"grad_fd_{p0}": fd[0], f"grad_fd_{p1}": fd[1]})
+    (land_dir / ".hydra").mkdir(parents=True, exist_ok=True)
+    (land_dir / ".hydra" / "config.yaml").write_text(f"seed: 1\nobjective:\n  name: {objective}\n")
+    (land_dir / "summary.json").write_text(json.dumps({"kind": "landscape", "status": "complete",
+                                                        "objective": objective}))
+    pd.DataFrame(rows).to_csv(land_dir / "landscape.csv", index=False)
+    return land_dir
+
+
+def make_sweep(root: Path) -> Path:
+    """A sweep over three objectives: methods × seeds, an eta0 ablation, an unknown method,
+    one failed run, one running run, one job that wrote nothing, and a landscape record."""
+    jobs = []
+    for opt in ("cmaes", "gd", "surge_nodecay", "surge"):
+        for seed in (1, 2, 3):
+            jobs.append(dict(optimizer=opt, objective="mups", seed=seed))
+    for opt in ("cmaes", "surge"):
+        for seed in (1, 2):
+            jobs.append(dict(optimizer=opt, objective="mups_slice", seed=seed, generations=8))
+    for seed in (1, 2):
+        jobs.append(dict(optimizer="cmaes", objective="sphere", seed=seed))
+        jobs.append(dict(optimizer="random_search", objective="sphere", seed=seed))
+        for eta0 in (0.1, 0.3):
+            jobs.append(dict(optimizer="surge", objective="sphere", seed=seed, extra_optimizer=dict(eta0=eta0)))
+    jobs.append(dict(optimizer="surge", objective="mups", seed=4, status="failed", stop_after=3,
+                     error="FloatingPointError: simulator diverged"))
+    jobs.append(dict(optimizer="cmaes", objective="mups", seed=5, status="running", stop_after=5))
+    sweep = root / "multirun" / "2026-01-01" / "12-00-00"
+    for i, job in enumerate(jobs):
+        write_run(sweep / str(i), **job)
+    (sweep / str(len(jobs)) / ".hydra").mkdir(parents=True)  # a job killed before its first record
+    (sweep / str(len(jobs)) / ".hydra" / "config.yaml").write_text(
+        "seed: 9\ngenerations: 10\noptimizer:\n  name: surge\nobjective:\n  name: mups\n")
+    (sweep / "multirun.yaml").write_text("hydra: {}\n")
+    write_landscape(root / "runs" / "2026-01-02" / "09-30-00")
+    return root
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    return make_sweep(tmp_path_factory.mktemp("outputs"))
+
+
+@pytest.fixture(scope="module")
+def records(sweep) -> load.Records:
+    return load.load([sweep])
+
+
+# ---------------------------------------------------------------- metrics with known answers
+
+
+def hand_generations() -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Two runs of method A and two of B on objective "f" (3 generations each)."""
+    g = pd.DataFrame({
+        "run_id": ["a1"] * 3 + ["a2"] * 3 + ["b1"] * 3 + ["b2"] * 3,
+        "generation": [0, 1, 2] * 4,
+        "evaluations": [4, 8, 12] * 2 + [1, 2, 3] * 2,
+        "bsf": [3, 2, 1, 5, 3, 3, 9, 8, 7, 9, 9, 9],
+        "pop_mean_fitness": [5, 4, 4, 8, 6, 5, 9, 8, 7, 9, 9, 9],
+        "time_s": [1, 2, 3, 1, 1, 1, 5, 5, 6, 4, 4, 4],
+        "time_grad_s": [0.0] * 6 + [1.0] * 6,
+        "time_eval_s": [1, 2, 3, 1, 1, 1, 4, 4, 5, 3, 3, 3],
+    }).astype({"time_s": float, "time_eval_s": float})
+    runs = pd.DataFrame({
+        "run_id": ["a1", "a2", "b1", "b2"], "objective": ["f"] * 4,
+        "method": ["cmaes", "cmaes", "gd", "gd"], "variant": [""] * 4,
+        "label": ["CMA-ES", "CMA-ES", "GD", "GD"],
+    })
+    pop = pd.DataFrame({"run_id": ["a1", "a1", "a2", "a2", "b1", "b2"], "generation": [2, 2, 2, 2, 2, 2],
+                        "fitness": [1.0, 7.0, 3.0, 7.0, 7.0, 9.0]})
+    return g, runs, pop
+
+
+def test_bsf_curves_known_answer():
+    g, runs, _ = hand_generations()
+    c = metrics.bsf_curves(g, runs)
+    a = c[c["label"] == "CMA-ES"].sort_values("generation")
+    np.testing.assert_allclose(a["mean"], [4.0, 2.5, 2.0])
+    np.testing.assert_allclose(a["std"], [np.sqrt(2), np.sqrt(0.5), np.sqrt(2)])  # sample std, ddof=1
+    np.testing.assert_allclose(a["median"], [4.0, 2.5, 2.0])
+    np.testing.assert_allclose(a["q75"] - a["q25"], [1.0, 0.5, 1.0])  # IQR of two values = half the range
+    assert (a["n"] == 2).all()
+
+
+def test_run_finals_gap_time_and_gd_without_population_gap():
+    g, _, pop = hand_generations()
+    f = metrics.run_finals(g, pop).set_index("run_id")
+    assert f.loc["a1", "final_bsf"] == 1 and f.loc["a2", "final_bsf"] == 3
+    assert f.loc["a1", "final_gap"] == 3 and f.loc["a2", "final_gap"] == 2  # pop mean − bsf, last generation
+    assert np.isnan(f.loc["b1", "final_gap"])  # one candidate in the final generation: undefined
+    assert f.loc["a1", "time_s"] == 2 and f.loc["b1", "time_s"] == 5  # median over generations
+    assert f.loc["a1", "evaluations"] == 12 and f.loc["b1", "evaluations"] == 3
+    assert f.loc["a1", "start_bsf"] == 3
+
+
+def test_summary_mean_std_gap_p_and_times():
+    g, runs, pop = hand_generations()
+    s = metrics.summarise(runs, metrics.run_finals(g, pop), n_boot=2000).set_index("method")
+    assert s.loc["cmaes", "bsf_mean"] == 2.0 and s.loc["cmaes", "bsf_std"] == pytest.approx(np.sqrt(2))
+    assert s.loc["cmaes", "gap_mean"] == 2.5 and np.isnan(s.loc["gd", "gap_mean"])
+    assert s.loc["cmaes", "time_s"] == pytest.approx(1.5)  # median of the run medians 2 and 1
+    assert s.loc["gd", "time_grad_s"] == 1.0 and s.loc["gd", "evaluations"] == 3
+    assert s.loc["cmaes", "seeds"] == 2
+    assert np.isnan(s.loc["cmaes", "p_value"])  # the baseline itself
+    expected = stats.mannwhitneyu([7, 9], [1, 3], alternative="two-sided").pvalue
+    assert s.loc["gd", "p_value"] == pytest.approx(expected)
+    assert s.loc["gd", "bsf_ci_lo"] == 7.0 and s.loc["gd", "bsf_ci_hi"] == 9.0
+
+
+def test_rank_sum_p_known_answer_and_nan_cases():
+    assert metrics.rank_sum_p([1, 2, 3], [4, 5, 6]) == pytest.approx(0.1)  # exact two-sided: 2/20
+    assert np.isnan(metrics.rank_sum_p([1.0], [4, 5, 6]))
+    assert np.isnan(metrics.rank_sum_p([1, 2], []))
+
+
+def test_bootstrap_ci_known_answer_and_deterministic():
+    x = [1.0, 2.0, 3.0, 4.0, 5.0]
+    lo, hi = metrics.bootstrap_ci(x, n_boot=20_000, seed=3)
+    # the mean of 5 draws has sd sqrt(2/5) = 0.632, so the 95 % interval is about 3 ± 1.24
+    assert lo == pytest.approx(1.8, abs=0.15) and hi == pytest.approx(4.2, abs=0.15)
+    assert metrics.bootstrap_ci(x, n_boot=20_000, seed=3) == (lo, hi)
+    assert metrics.bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    assert all(np.isnan(metrics.bootstrap_ci([1.0])))
+
+
+def test_evaluations_to_target_and_ecdf_known_answer():
+    g, runs, pop = hand_generations()
+    finals = metrics.run_finals(g, pop)
+    targets = {"f": np.array([3.0, 1.0])}
+    hits = metrics.evaluations_to_target(g, runs, targets).set_index(["run_id", "target"])["evaluations"]
+    assert hits[("a1", 3.0)] == 4 and hits[("a1", 1.0)] == 12
+    assert hits[("a2", 3.0)] == 8 and np.isinf(hits[("a2", 1.0)])
+    assert np.isinf(hits[("b1", 3.0)])
+    e = metrics.ecdf(metrics.evaluations_to_target(g, runs, targets))
+    a = e[e["label"] == "CMA-ES"]
+    np.testing.assert_allclose(a["evaluations"], [4, 8, 12])
+    np.testing.assert_allclose(a["fraction"], [0.25, 0.5, 0.75])  # 3 of 4 (run, target) pairs
+    assert e[e["label"] == "GD"]["fraction"].max() == 0.0
+    t = metrics.ecdf_targets(finals, runs)["f"]
+    # best final 1, median start bsf over runs (3, 5, 9, 9) = 7: 1 + 6·10^k
+    np.testing.assert_allclose(t, 1 + 6 * 10.0 ** np.array(metrics.TARGET_EXPONENTS))
+
+
+def test_variant_labels_from_differing_config_keys():
+    configs = {
+        "r1": {"seed": 1, "optimizer.name": "surge", "optimizer.eta0": 0.1, "hydra.job.num": 0},
+        "r2": {"seed": 2, "optimizer.name": "surge", "optimizer.eta0": 0.1, "hydra.job.num": 1},
+        "r3": {"seed": 1, "optimizer.name": "surge", "optimizer.eta0": 0.3, "hydra.job.num": 2},
+        "c1": {"seed": 1, "optimizer.name": "cmaes"},
+        "c2": {"seed": 2, "optimizer.name": "cmaes"},
+    }
+    groups = {"r1": ("f", "surge"), "r2": ("f", "surge"), "r3": ("f", "surge"), "c1": ("f", "cmaes"), "c2": ("f", "cmaes")}
+    v = load.variant_labels(configs, groups)
+    assert v == {"r1": "eta0=0.1", "r2": "eta0=0.1", "r3": "eta0=0.3", "c1": "", "c2": ""}
+    assert style.run_label("surge", v["r3"]) == "SurGE (eta0=0.3)"
+
+
+def test_style_order_colours_and_fallback():
+    runs = pd.DataFrame({"method": ["surge", "zzz", "cmaes", "surge", "gd"],
+                         "variant": ["eta0=0.3", "", "", "eta0=0.1", ""]})
+    pal = style.palette(runs)
+    assert list(pal) == ["CMA-ES", "GD", "SurGE (eta0=0.1)", "SurGE (eta0=0.3)", "zzz"]
+    assert pal["CMA-ES"].colour == style.METHOD_COLOURS["cmaes"]
+    assert pal["SurGE (eta0=0.1)"].colour == style.METHOD_COLOURS["surge"]
+    assert pal["SurGE (eta0=0.3)"].colour != pal["SurGE (eta0=0.1)"].colour
+    assert pal["zzz"].colour == style.method_colour("zzz") == style.palette(runs.iloc[::-1])["zzz"].colour
+
+
+def test_table_marks_best_and_formats():
+    g, runs, pop = hand_generations()
+    s = metrics.summarise(runs, metrics.run_finals(g, pop), n_boot=500)
+    md = table.to_markdown(s, "f", ("a",))
+    lines = [l for l in md.splitlines() if l.startswith("| CMA-ES") or l.startswith("| GD")]
+    assert lines[0].startswith("| CMA-ES | **2.00 ± 1.41** | **2.50** | **1.50**")
+    assert "| — |" in lines[1]  # GD has no population gap
+    assert "**3**" in lines[1]  # fewest evaluations
+    tex = table.to_latex(s, "f")
+    assert r"\textbf{2.00 $\pm$ 1.41}" in tex and r"\toprule" in tex and "---" in tex
+
+
+# ---------------------------------------------------------------- loading a sweep
+
+
+def test_load_lists_failed_incomplete_and_empty_runs(records):
+    runs = records.runs
+    assert len(runs) == 12 + 4 + 8 + 2 + 1
+    left = records.not_selected().set_index("status")
+    assert set(left.index) == {"failed", "running", "no records"}
+    assert left.loc["failed", "error"] == "FloatingPointError: simulator diverged"
+    assert left.loc["failed", "generations_done"] == 3 and left.loc["running", "generations_done"] == 5
+    sel = records.selected()
+    assert (sel.runs["status"] == "complete").all() and len(sel.runs) == 24
+    assert set(sel.generations["run_id"]) == set(sel.runs["run_id"])
+    assert len(records.landscapes) == 1 and records.landscapes[0].objective == "mups_slice"
+    assert records.landscapes[0].params == ("k_s", "l_0")
+
+
+def test_load_labels_runs_by_config_not_folder(records):
+    runs = records.selected().runs
+    assert set(runs[runs["objective"] == "mups"]["label"]) == {"CMA-ES", "GD", "SurGE w/o decay", "SurGE"}
+    sphere = set(runs[runs["objective"] == "sphere"]["label"])
+    assert sphere == {"CMA-ES", "SurGE (eta0=0.1)", "SurGE (eta0=0.3)", "random_search"}
+    gens = records.generations
+    assert {"run_id", "generation", "bsf", "mean_k_s", "time_grad_s"} <= set(gens.columns)
+    assert len(records.population) > len(gens)
+
+
+# ---------------------------------------------------------------- figures
+
+
+def _check(written: style.Written):
+    assert [p.suffix for p in written.paths] == [".png", ".pdf"]
+    for path in written.paths:
+        assert path.is_file() and path.stat().st_size > 1000, path
+    assert written.caption
+
+
+def test_every_figure_function_writes_png_and_pdf(records, tmp_path):
+    sel = records.selected()
+    finals = metrics.run_finals(sel.generations, sel.population)
+    curves = metrics.bsf_curves(sel.generations, sel.runs)
+    targets = metrics.ecdf_targets(finals, sel.runs)
+    ecdf = metrics.ecdf(metrics.evaluations_to_target(sel.generations, sel.runs, targets))
+    mups = sel.runs[sel.runs["objective"] == "mups"]
+    pcurves = metrics.param_curves(sel.generations, mups, SPACES["mups"]["params"])
+    land = records.landscapes[0]
+    _check(fig_bsf.plot_bsf(curves, records.runs, "mups", tmp_path))
+    _check(fig_params.plot_params(pcurves, records.runs, "mups", SPACES["mups"]["params"],
+                                  SPACES["mups"]["units"], tmp_path))
+    _check(fig_ecdf.plot_ecdf(ecdf, records.runs, "mups", targets["mups"], tmp_path))
+    _check(fig_spring.plot_spring(sel.runs, sel.generations, finals, "mups", tmp_path, records.runs))
+    _check(fig_landscape.plot_landscape(land, sel.generations, sel.runs, tmp_path, records.runs))
+    _check(fig_landscape.plot_gradient_fields(land, tmp_path))
+    assert fig_landscape.pick_path_runs(sel.runs, land) and len(fig_landscape.pick_path_runs(sel.runs, land)) == 2
+    with pytest.raises(style.SkipFigure):
+        fig_spring.plot_spring(sel.runs, sel.generations, finals, "sphere", tmp_path)
+
+
+def test_spring_designs_fill_inactive_parameters_with_nominal():
+    d = fig_spring.full_design({"k_s": 8000.0, "l_0": 0.10})
+    np.testing.assert_allclose(d, [8000.0, 0.10, 0.10, 0.02])
+    q, tau = fig_spring.torque_curve(d, n=50)
+    assert q.shape == tau.shape == (50,) and np.isfinite(tau).all()
+
+
+def test_report_skips_landscape_figures_without_landscape(tmp_path):
+    root = tmp_path / "out"
+    for seed in (1, 2):
+        write_run(root / f"job{seed}", "cmaes", "sphere", seed, generations=4)
+    rep = report.build([root], tmp_path / "report", n_boot=200)
+    assert not rep.failed
+    figures_md = (tmp_path / "report" / "figures.md").read_text()
+    assert "no landscape.csv" in figures_md and "spring (sphere)" in figures_md
+    assert (tmp_path / "report" / "bsf_sphere.png").stat().st_size > 0
+
+
+# ---------------------------------------------------------------- end to end
+
+
+def test_cli_end_to_end(sweep, tmp_path):
+    out = tmp_path / "report"
+    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "500"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "left out [failed]" in proc.stdout and "left out [running]" in proc.stdout
+    for name in ("table.md", "table.tex", "figures.md", "runs.md", "runs.csv", "summary.csv"):
+        assert (out / name).stat().st_size > 0, name
+    stems = ["bsf_mups", "params_mups", "ecdf_mups", "spring_mups", "bsf_sphere", "landscape_mups_slice",
+             "gradient_fields_mups_slice"]
+    for stem in stems:
+        for ext in ("png", "pdf"):
+            assert (out / f"{stem}.{ext}").stat().st_size > 1000, stem
+    figures_md = (out / "figures.md").read_text()
+    assert all(f"**{stem}**" in figures_md for stem in stems) and "## Failed" not in figures_md
+    table_md = (out / "table.md").read_text()
+    assert "| SurGE w/o decay |" in table_md and "SurGE (eta0=0.3)" in table_md and "**" in table_md
+    runs_md = (out / "runs.md").read_text()
+    assert "FloatingPointError: simulator diverged" in runs_md and "running" in runs_md and "no records" in runs_md
