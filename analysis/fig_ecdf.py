@@ -36,7 +36,10 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, targets,
         ax.step(x, y, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label)
         ax.plot(budget, y[-1], marker="x", ms=8, mew=2, color=st.colour, ls="none")
     ax.set_xscale("log")
-    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    x_max = float(part["budget"].max())
+    few_decades = np.log10(max(x_max, x_min + 1) / max(x_min, 1e-12)) < 1.5
+    subs = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0) if few_decades else (1.0, 2.0, 5.0)
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=subs))
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_ylim(-0.02, 1.02)

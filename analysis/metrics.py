@@ -67,7 +67,8 @@ def run_finals(generations: pd.DataFrame, population: pd.DataFrame | None = None
     out = pd.DataFrame(index=last.index)
     out["final_bsf"] = last["bsf"].astype(float)
     out["start_bsf"] = first["bsf"].astype(float)
-    out["final_gap"] = last["pop_mean_fitness"].astype(float) - last["bsf"].astype(float)
+    out["final_gap"] = (last["pop_mean_fitness"].astype(float) - last["bsf"].astype(float)
+                        if "pop_mean_fitness" in last else np.nan)
     out["evaluations"] = last["evaluations"].astype(float) if "evaluations" in last else np.nan
     out["generations"] = g.groupby("run_id")["generation"].count()
     for col in ("time_s", "time_grad_s", "time_eval_s"):

@@ -76,6 +76,12 @@ class Objective(ABC):
         r = self.surrogate_detailed(x)
         return r.value, r.grad
 
+    def surrogate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Surrogate values (P,) and gradients (P, n) at many designs; objectives with a batched
+        pipeline (MUPS) override this, the result must equal per-design ``surrogate`` calls."""
+        results = [self.surrogate_detailed(x) for x in np.asarray(X, dtype=float)]
+        return np.array([r.value for r in results]), np.stack([np.asarray(r.grad, dtype=float) for r in results])
+
     def describe(self) -> dict:
         """Static facts for summary.json (override to add more)."""
         return {"name": self.name, "params": list(self.space.names), "dim": self.space.dim}
