@@ -48,9 +48,12 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, targets,
     ax.set_title(f"objective: {objective}", fontsize="medium")
     style.legend_above(fig, [ax])
     ks = ", ".join(f"{k:g}" for k in metrics.TARGET_EXPONENTS)
+    if len(targets) == len(metrics.TARGET_EXPONENTS):
+        how = (f"{len(targets)} targets f_best + (f_start − f_best)·10^k, k ∈ {{{ks}}}, with f_best the best "
+               f"final BSF over all runs and f_start the median initial BSF")
+    else:
+        how = "one target, the best final BSF over all runs (the runs did not improve on their start)"
     caption = (f"Runtime ECDF on `{objective}`: fraction of (run, target) pairs whose BSF reached the "
-               f"target within the evaluations on the x-axis (× marks each method's budget). "
-               f"{len(targets)} targets f_best + (f_start − f_best)·10^k, k ∈ {{{ks}}}, with f_best the best "
-               f"final BSF over all runs and f_start the median initial BSF "
+               f"target within the evaluations on the x-axis (× marks each method's budget). {how} "
                f"(targets {', '.join(f'{t:.4g}' for t in targets)}).")
     return style.save(fig, out_dir, f"ecdf_{style.safe_name(objective)}", caption)

@@ -81,7 +81,9 @@ def _arrows(ax, land: Landscape, kind: str, colour: str = "white") -> float:
 
 
 def has_gradients(land: Landscape, kind: str) -> bool:
-    return all(f"grad_{kind}_{p}" in land.frame for p in land.params)
+    """Columns present and not all NaN (value-only objectives write NaN surrogate columns)."""
+    cols = [f"grad_{kind}_{p}" for p in land.params]
+    return all(c in land.frame for c in cols) and bool(np.isfinite(land.frame[cols].to_numpy(float)).any())
 
 
 def pick_path_runs(runs: pd.DataFrame, land: Landscape, methods=("cmaes", "surge")) -> list[str]:

@@ -56,6 +56,7 @@ class Records:
     population: pd.DataFrame  # run_id + population.csv columns
     landscapes: list[Landscape] = field(default_factory=list)
     statuses: tuple[str, ...] = (STATUS_COMPLETE,)
+    landscape_issues: list[tuple[str, str]] = field(default_factory=list)  # (folder, why unusable)
 
     def selected(self, statuses: tuple[str, ...] | None = None) -> "Records":
         """The records of runs whose status is in ``statuses`` (default: the loader's choice)."""
@@ -68,6 +69,7 @@ class Records:
             population=self.population[self.population["run_id"].isin(ids)].reset_index(drop=True),
             landscapes=self.landscapes,
             statuses=statuses,
+            landscape_issues=self.landscape_issues,
         )
 
     def not_selected(self) -> pd.DataFrame:
@@ -167,7 +169,7 @@ def _first(*values):
 
 
 def _params_from_columns(columns) -> list[str]:
-    return [c[len("mean_"):] for c in columns if c.startswith("mean_") and not c.startswith("mean_fitness")]
+    return [c[len("mean_"):] for c in columns if c.startswith("mean_")]
 
 
 def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
@@ -176,12 +178,15 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
     cfg = read_config(run_dir)
     gens = read_csv(run_dir / GENERATIONS)
     pop = read_csv(run_dir / POPULATION)
+    error = summary.get("error") or (problem if not summary else None)
     if summary:
         status = str(summary.get("status") or "unknown")
     elif not gens.empty:
         status = "unknown"
     else:
         status = "no records"
+    if status == STATUS_COMPLETE and gens.empty:  # never let a complete run vanish from the statistics
+        status, error = "unreadable", f"status complete but {GENERATIONS} is missing or empty"
     seed = _first(summary.get("seed"), cfg.get("seed"))
     params = summary.get("params") or _params_from_columns(gens.columns)
     units = summary.get("units") or [style.PARAM_UNITS.get(p, "") for p in params]
@@ -189,7 +194,8 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
         "run_id": str(run_dir),
         "path": str(run_dir),
         "status": status,
-        "error": _first(summary.get("error"), problem if status != STATUS_COMPLETE and not summary else None),
+        "kind": str(summary.get("kind") or "run"),
+        "error": error,
         "method": str(_first(summary.get("optimizer"), _cfg_get(cfg, "optimizer.name")) or "unknown"),
         "objective": str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "unknown"),
         "seed": int(seed) if seed is not None else np.nan,
@@ -272,9 +278,12 @@ RUN_COLUMNS = (
 def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
-    rows, gens, pops, configs = [], [], [], {}
+    rows, gens, pops, configs, issues = [], [], [], {}, []
     for run_dir in run_dirs:
         row, g, p, cfg = read_run(run_dir)
+        if row.pop("kind") == "landscape":  # a landscape job that has not written landscape.csv
+            issues.append((str(run_dir), f"no {LANDSCAPE} (status {row['status']}; {row['error'] or 'no error'})"))
+            continue
         rows.append(row)
         configs[row["run_id"]] = cfg
         if not g.empty:
@@ -296,14 +305,16 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     for land_dir in land_dirs:
         try:
             landscapes.append(read_landscape(land_dir))
-        except (ValueError, OSError) as exc:
+        except (ValueError, OSError, KeyError) as exc:
             print(f"analysis: skipping landscape {land_dir}: {exc}", file=sys.stderr)
+            issues.append((str(land_dir), f"{type(exc).__name__}: {exc}"))
     return Records(
         runs=runs,
         generations=_concat(gens, ["run_id", "generation"]),
         population=_concat(pops, ["run_id", "generation"]),
         landscapes=landscapes,
         statuses=tuple(statuses),
+        landscape_issues=issues,
     )
 
 

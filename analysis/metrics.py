@@ -124,8 +124,9 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     for key, part in f.groupby(GROUP, sort=False):
         objective = key[0]
         base = f[(f["objective"] == objective) & (f["method"] == baseline)]
-        if not base.empty:  # a baseline with variants: compare with its first variant
-            base = base[base["variant"] == sorted(base["variant"].unique())[0]]
+        if not base.empty:  # a baseline with variants: the same variant if it has one, else its first
+            variants = set(base["variant"])
+            base = base[base["variant"] == (key[2] if key[2] in variants else sorted(variants)[0])]
         is_base = key[1] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()

@@ -149,10 +149,11 @@ def _write_runs_md(report: Report) -> None:
     if len(left):
         lines += ["## Left out of the statistics (incomplete, failed, unreadable)", ""] + rows(left) + [""]
     lines += ["## All runs", ""] + rows(runs) + [""]
-    if records.landscapes:
+    if records.landscapes or records.landscape_issues:
         lines += ["## Landscape records", ""] + [
             f"- `{land.path}`: objective `{land.objective or '?'}`, parameters {land.params}, "
-            f"{len(land.frame)} grid points" for land in records.landscapes] + [""]
+            f"{len(land.frame)} grid points" for land in records.landscapes] + [
+            f"- `{path}`: not usable: {why}" for path, why in records.landscape_issues] + [""]
     (report.out_dir / "runs.md").write_text("\n".join(lines))
 
 

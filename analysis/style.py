@@ -150,7 +150,7 @@ def apply_theme() -> None:
 
 def new_figure(nrows: int = 1, ncols: int = 1, width: float = FIG_WIDTH, height: float | None = None, **kw):
     apply_theme()
-    height = height if height is not None else 0.72 * width * nrows / max(1, ncols) ** 0.5
+    height = height if height is not None else 0.62 * width
     return plt.subplots(nrows, ncols, figsize=(width, height), layout="constrained", squeeze=False, **kw)
 
 

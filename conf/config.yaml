@@ -11,7 +11,9 @@ seed: 0            # any integer >= 0 (0 is valid: seeding goes through numpy Se
 generations: 50    # G
 
 record:
-  gradient_check: false   # per-generation surrogate-vs-FD check (costs 2n extra evaluations)
+  gradient_check: false   # per generation: surrogate gradient vs FD of the true objective at the mean
+                          # (costs 2n extra evaluations + 1 surrogate call; gc_* columns; not counted)
+  gradient_check_step: 0.02   # FD step, normalised units
 
 hydra:
   run:

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from objectives.space import ConfigError
+from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, now_iso
 from surge_bench.seeding import generators
@@ -87,10 +88,14 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
         raise
     meta["objective_info"] = objective.describe()
     recorder = Recorder(run_dir, objective.space, meta)
+    record = cfg.get("record") or {}
+    check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
         for g in tqdm(range(cfg.generations), disable=not progress, desc=f"{meta['optimizer']}/{meta['objective']}",
                       leave=False):
             gen = optimizer.step(objective, g)
+            if check_step:
+                gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
             row = recorder.write(g, gen)
             log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
                      row["gen_best"], row["sigma"], row["eta"], row["time_s"])

@@ -338,6 +338,20 @@ def test_load_labels_runs_by_config_not_folder(records):
     assert len(records.population) > len(gens)
 
 
+def test_load_never_drops_broken_records_silently(tmp_path):
+    ok = write_run(tmp_path / "a", "cmaes", "sphere", 1, generations=3)
+    broken = write_run(tmp_path / "b", "cmaes", "sphere", 2, generations=3)
+    (broken / "generations.csv").unlink()  # says complete, but its generations are gone
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "summary.json").write_text(json.dumps({"kind": "landscape", "status": "failed",
+                                                               "error": "RuntimeError: boom"}))
+    rec = load.load([tmp_path])
+    status = dict(zip(rec.runs["path"], rec.runs["status"]))
+    assert status == {str(ok): "complete", str(broken): "unreadable"}
+    assert rec.landscape_issues and "RuntimeError: boom" in rec.landscape_issues[0][1]
+    assert not rec.landscapes
+
+
 # ---------------------------------------------------------------- figures
 
 
@@ -408,4 +422,11 @@ def test_cli_end_to_end(sweep, tmp_path):
     table_md = (out / "table.md").read_text()
     assert "| SurGE w/o decay |" in table_md and "SurGE (eta0=0.3)" in table_md and "**" in table_md
     runs_md = (out / "runs.md").read_text()
+    assert "Landscape records" in runs_md
     assert "FloatingPointError: simulator diverged" in runs_md and "running" in runs_md and "no records" in runs_md
+
+
+def test_cli_help_documents_usage():
+    proc = subprocess.run([sys.executable, "-m", "analysis", "--help"], cwd=REPO, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0 and "RUN_OR_SWEEP_DIRS" in proc.stdout and "--out" in proc.stdout

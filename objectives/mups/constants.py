@@ -22,6 +22,7 @@ Q0 = np.array([0.9, -1.8])
 ACTION_CLIP = 6.0
 ACTION_SCALE = 0.25
 TORQUE_CLIP = 35.0
+ARMATURE = 0.01  # kg·m² on Hip and Knee
 GAINS_SIM_ORIGINAL = (35.0, 1.5)  # the original simulator PD (K_p, K_d)
 GAINS_OBJECTIVE = (40.0, 1.0)  # the original objective / surrogate PD
 

@@ -58,10 +58,16 @@ class PolicyParams:
     min_stroke: float = 0.02  # m, stroke below which the energy force is not increased further
     pitch_kp: float = 12.0  # N·m/rad, stance hip on torso pitch
     pitch_kd: float = 1.2  # N·m·s/rad
+    leg_momentum_ratio: float = 0.15  # share of the hip's relative rate that the torso takes over in flight
+    swing_kp: float = 10.0  # N·m/rad, flight hip servo: soft, its reaction pitches the torso
+    swing_kd: float = 0.5  # N·m·s/rad
+    swing_max: float = 5.0  # N·m
     placement_kv: float = 0.08  # s, Raibert gain on the speed error
     position_k: float = 0.5  # 1/s, desired speed per metre of drift from the start
     max_drift_speed: float = 0.3  # m/s, bound of that correction
     max_placement: float = 0.12  # m, bound of the foot placement
+    knee_inertia: float = C.ARMATURE + 0.0014  # kg·m², knee rotor + shank and foot about the knee
+    hip_rotor_inertia: float = C.ARMATURE  # kg·m²; its reaction pitches the torso
     kp: float = C.GAINS_OBJECTIVE[0]  # the simulator's PD gains (set from its settings)
     kd: float = C.GAINS_OBJECTIVE[1]
     spring: SpringParams = DEFAULT_SPRING
@@ -101,21 +107,26 @@ def action(obs, design, params: PolicyParams = PolicyParams()):
 
     # stance: SLIP leg force with energy injection during extension
     k_v = p.leg_stiffness
+    mg = p.mass * C.GRAVITY
     squeeze = xp.maximum(ell_td - ell, 0.0)
-    energy = 0.5 * p.mass * vz * vz + p.mass * C.GRAVITY * z + 0.5 * k_v * squeeze * squeeze
-    deficit = p.mass * C.GRAVITY * p.apex_height - energy
+    energy = 0.5 * p.mass * vz * vz + mg * z + 0.5 * k_v * squeeze * squeeze
+    deficit = mg * p.apex_height - energy
     f_energy = _clip(xp, deficit / xp.maximum(squeeze, p.min_stroke), -p.max_energy_force, p.max_energy_force)
-    f_leg = xp.maximum(k_v * squeeze + ((vz >= 0.0) * 1.0) * f_energy, 0.0)
-    tau_knee_stance = f_leg * dell - tau_s
-    tau_hip_stance = p.pitch_kp * pitch + p.pitch_kd * pitch_rate
+    extending = ((vz >= 0.0) * 1.0) * ((squeeze > 0.0) * 1.0)
+    f_leg = xp.maximum(k_v * squeeze + extending * f_energy, 0.0)
+    knee_acc = (f_leg - mg) / (p.mass * dell)  # foot pinned: m z̈ = F − m g with z̈ ≈ ∂ℓ/∂q · q̈
+    tau_knee_stance = f_leg * dell + p.knee_inertia * knee_acc - tau_s
+    hip_acc = -0.5 * knee_acc  # the thigh counter-rotates by half the knee motion
+    flight_rate = pitch_rate + p.leg_momentum_ratio * qd1  # torso rate once the leg stops swinging
+    tau_hip_stance = p.pitch_kp * pitch + p.pitch_kd * flight_rate + p.hip_rotor_inertia * hip_acc
 
     # flight: knee back to the touchdown angle (spring held off), hip places the foot
     tau_knee_flight = p.kp * (p.touchdown_knee - q2m) - p.kd * qd2 - tau_s
     v_des = p.forward_speed - _clip(xp, p.position_k * x, -p.max_drift_speed, p.max_drift_speed)
     x_foot = _clip(xp, 0.5 * p.stance_time * vx + p.placement_kv * (vx - v_des), -p.max_placement, p.max_placement)
     leg_angle = -xp.arcsin(x_foot / ell_td)
-    q1_flight = leg_angle - pitch - 0.5 * (q2m + C.FOOT_OFFSET_ANGLE)
-    tau_hip_flight = p.kp * (q1_flight - q1m) - p.kd * qd1
+    q1_flight = leg_angle - pitch - 0.5 * (p.touchdown_knee + C.FOOT_OFFSET_ANGLE)
+    tau_hip_flight = _clip(xp, p.swing_kp * (q1_flight - q1m) - p.swing_kd * qd1, -p.swing_max, p.swing_max)
 
     tau_hip = tau_hip_flight + stance * (tau_hip_stance - tau_hip_flight)
     tau_knee = tau_knee_flight + stance * (tau_knee_stance - tau_knee_flight)

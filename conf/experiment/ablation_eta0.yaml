@@ -1,0 +1,13 @@
+# @package _global_
+# SurGE step-size ablation on 4-D MUPS: eta0 in {0.03, 0.1, 0.3} x five seeds.
+defaults:
+  - override /objective: mups
+  - override /optimizer: surge
+generations: 50
+hydra:
+  sweep:
+    dir: outputs/experiments/ablation_eta0/${now:%Y-%m-%d_%H-%M-%S}
+  sweeper:
+    params:
+      optimizer.eta0: 0.03,0.1,0.3
+      seed: range(5)

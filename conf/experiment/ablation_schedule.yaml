@@ -1,0 +1,13 @@
+# @package _global_
+# SurGE schedule ablation on 4-D MUPS: cosine (paper), constant (w/o decay), linear x five seeds.
+defaults:
+  - override /objective: mups
+  - override /optimizer: surge
+generations: 50
+hydra:
+  sweep:
+    dir: outputs/experiments/ablation_schedule/${now:%Y-%m-%d_%H-%M-%S}
+  sweeper:
+    params:
+      optimizer.schedule: cosine,constant,linear
+      seed: range(5)
