@@ -33,7 +33,7 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, out_dir: 
     style.legend_above(fig, [ax])
     n = f"{min(seeds)}" if min(seeds) == max(seeds) else f"{min(seeds)}–{max(seeds)}"
     caption = (f"BSF objective vs generation on `{objective}`; lines are the mean and shaded bands ± one "
-               f"standard deviation across {n} seeds per method (cf. paper Fig. 3)"
+               f"standard deviation across {n} seed{'s' if max(seeds) > 1 else ''} per method (cf. paper Fig. 3)"
                + ("; the y-axis is cut to the range of the later 90 % of generations." if zoomed else "."))
     return style.save(fig, out_dir, f"bsf_{style.safe_name(objective)}", caption)
 

@@ -122,7 +122,7 @@ def _paths(ax, generations: pd.DataFrame, runs: pd.DataFrame, run_ids, params, p
 
 
 def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFrame, out_dir: Path,
-                   all_runs: pd.DataFrame | None = None) -> style.Written:
+                   all_runs: pd.DataFrame | None = None, suffix: str = "") -> style.Written:
     """Filled contour (20 levels), −∇/‖∇‖ arrows of the surrogate gradient, and mean paths.
 
     ``runs``: the runs to pick the paths from; ``all_runs``: the full frame (for colours)."""
@@ -147,10 +147,10 @@ def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFram
                + ("; population-mean paths of " + " and ".join(drawn) + ", ○ start, ★ end" if drawn else
                   "; no CMA-ES or SurGE run on this objective to overlay")
                + ") (cf. paper Fig. 1a).")
-    return style.save(fig, out_dir, f"landscape_{style.safe_name(name)}", caption)
+    return style.save(fig, out_dir, f"landscape_{style.safe_name(name)}{suffix}", caption)
 
 
-def plot_gradient_fields(land: Landscape, out_dir: Path) -> style.Written:
+def plot_gradient_fields(land: Landscape, out_dir: Path, suffix: str = "") -> style.Written:
     """AD (surrogate) and FD (true objective) gradient directions over the same contour."""
     missing = [k for k in ("ad", "fd") if not has_gradients(land, k)]
     if missing:
@@ -169,7 +169,7 @@ def plot_gradient_fields(land: Landscape, out_dir: Path) -> style.Written:
     caption = (f"Gradient fields on `{name}` over ({', '.join(land.params)}): −∇/‖∇‖ of the surrogate "
                f"gradient (left) and of a finite-difference gradient of the true objective (right), "
                f"normalised coordinates, over the objective contour; median cosine similarity {med:.2f}.")
-    return style.save(fig, out_dir, f"gradient_fields_{style.safe_name(name)}", caption)
+    return style.save(fig, out_dir, f"gradient_fields_{style.safe_name(name)}{suffix}", caption)
 
 
 def cosine_similarity(land: Landscape) -> np.ndarray:

@@ -80,11 +80,13 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
         report.skipped.append(("bsf, params, ecdf, spring", "no complete runs"))
     if not records.landscapes:
         report.skipped.append(("landscape, gradient fields", "no landscape.csv under the given folders"))
-    for land in records.landscapes:
-        name = land.objective or str(land.path)
-        _try(report, f"landscape ({name})",
-             lambda: fig_landscape.plot_landscape(land, sel.generations, sel.runs, out_dir, all_runs))
-        _try(report, f"gradient fields ({name})", lambda: fig_landscape.plot_gradient_fields(land, out_dir))
+    names = [land.objective or "landscape" for land in records.landscapes]
+    for i, (land, name) in enumerate(zip(records.landscapes, names)):
+        suffix = f"_{names[:i].count(name) + 1}" if names.count(name) > 1 else ""  # several on one objective
+        _try(report, f"landscape ({name}{suffix})",
+             lambda: fig_landscape.plot_landscape(land, sel.generations, sel.runs, out_dir, all_runs, suffix))
+        _try(report, f"gradient fields ({name}{suffix})",
+             lambda: fig_landscape.plot_gradient_fields(land, out_dir, suffix))
 
     _write_tables(report, sel.runs)
     _write_figures_md(report)

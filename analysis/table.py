@@ -51,6 +51,8 @@ def fmt_sig(x, digits: int = 3) -> str:
         return DASH
     if x == 0:
         return "0"
+    if abs(x) < 1e-3 or abs(x) >= 1e7:
+        return f"{x:.{digits - 1}e}"
     decimals = max(0, digits - 1 - math.floor(math.log10(abs(x))))
     return f"{x:.{decimals}f}"
 

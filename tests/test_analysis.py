@@ -240,6 +240,19 @@ def test_summary_mean_std_gap_p_and_times():
     assert s.loc["gd", "bsf_ci_lo"] == 7.0 and s.loc["gd", "bsf_ci_hi"] == 9.0
 
 
+def test_p_value_compares_with_the_baseline_of_the_same_variant():
+    runs = pd.DataFrame({"run_id": list("abcdefgh"), "objective": ["f"] * 8,
+                         "method": ["cmaes"] * 4 + ["surge"] * 4,
+                         "variant": ["angle_deg=0", "angle_deg=0", "angle_deg=90", "angle_deg=90"] * 2})
+    runs["label"] = [style.run_label(m, v) for m, v in zip(runs["method"], runs["variant"])]
+    finals = pd.DataFrame({"run_id": list("abcdefgh"), "final_bsf": [5, 6, 1, 2, 3, 4, 3, 4],
+                           "final_gap": 1.0, "time_s": 1.0, "time_grad_s": 0.0, "time_eval_s": 1.0,
+                           "evaluations": 10.0})
+    s = metrics.summarise(runs, finals, n_boot=100).set_index("label")
+    assert s.loc["SurGE (angle_deg=0)", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [5, 6]))
+    assert s.loc["SurGE (angle_deg=90)", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
+
+
 def test_rank_sum_p_known_answer_and_nan_cases():
     assert metrics.rank_sum_p([1, 2, 3], [4, 5, 6]) == pytest.approx(0.1)  # exact two-sided: 2/20
     assert np.isnan(metrics.rank_sum_p([1.0], [4, 5, 6]))

@@ -61,5 +61,7 @@
     <contact name="back_weight_contact" body1="Back_Weight" data="force" reduce="netforce"/>
     <contact name="thigh_contact" body1="Thigh" data="force" reduce="netforce"/>
     <contact name="shank_contact" body1="Shank" data="force" reduce="netforce"/>
+    <subtreeangmom name="angmom" body="Torso"/>
+    <subtreecom name="com" body="Torso"/>
   </sensor>
 </mujoco>

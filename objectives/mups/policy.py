@@ -54,13 +54,13 @@ class PolicyParams:
     stance_time: float = STANCE_FRACTION * 0.4  # s
     touchdown_knee: float = -1.5  # rad, knee angle held in flight
     mass: float = C.TOTAL_MASS  # kg, the SLIP model's mass
-    max_energy_force: float = 120.0  # N, bound on the energy-injection force
+    max_energy_force: float = 60.0  # N, bound on the energy-injection force
     min_stroke: float = 0.02  # m, stroke below which the energy force is not increased further
-    pitch_kp: float = 12.0  # N·m/rad, stance hip on torso pitch
-    pitch_kd: float = 1.2  # N·m·s/rad
-    leg_momentum_ratio: float = 0.15  # share of the hip's relative rate that the torso takes over in flight
-    swing_kp: float = 10.0  # N·m/rad, flight hip servo: soft, its reaction pitches the torso
-    swing_kd: float = 0.5  # N·m·s/rad
+    pitch_kp: float = 7.0  # N·m/rad, stance hip on torso pitch
+    pitch_kd: float = 2.5  # N·m·s/rad, on the flight pitch rate H / I
+    pitch_inertia: float = 0.059  # kg·m², whole robot about its CoM (facts §1.2)
+    swing_kp: float = 20.0  # N·m/rad, flight hip servo: soft, its reaction pitches the torso
+    swing_kd: float = 1.0  # N·m·s/rad
     swing_max: float = 5.0  # N·m
     placement_kv: float = 0.08  # s, Raibert gain on the speed error
     position_k: float = 0.5  # 1/s, desired speed per metre of drift from the start
@@ -117,8 +117,12 @@ def action(obs, design, params: PolicyParams = PolicyParams()):
     knee_acc = (f_leg - mg) / (p.mass * dell)  # foot pinned: m z̈ = F − m g with z̈ ≈ ∂ℓ/∂q · q̈
     tau_knee_stance = f_leg * dell + p.knee_inertia * knee_acc - tau_s
     hip_acc = -0.5 * knee_acc  # the thigh counter-rotates by half the knee motion
-    flight_rate = pitch_rate + p.leg_momentum_ratio * qd1  # torso rate once the leg stops swinging
-    tau_hip_stance = p.pitch_kp * pitch + p.pitch_kd * flight_rate + p.hip_rotor_inertia * hip_acc
+    flight_rate = obs.angmom / p.pitch_inertia  # the torso's rate once the leg stops swinging in flight
+    psi = pitch + q1m + 0.5 * (q2m + C.FOOT_OFFSET_ANGLE)  # leg angle: foot at −ℓ(sin ψ, cos ψ) from the hip
+    f_x, f_z = f_leg * xp.sin(psi), f_leg * xp.cos(psi)
+    tau_through_com = obs.com[..., 0] * f_z - obs.com[..., 1] * f_x  # aims the ground force at the CoM
+    tau_hip_stance = (tau_through_com + p.pitch_kp * pitch + p.pitch_kd * flight_rate
+                      + p.hip_rotor_inertia * hip_acc)
 
     # flight: knee back to the touchdown angle (spring held off), hip places the foot
     tau_knee_flight = p.kp * (p.touchdown_knee - q2m) - p.kd * qd2 - tau_s

@@ -38,6 +38,12 @@ INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                "euler": mujoco.mjtIntegrator.mjINT_EULER}
 
+# The last physics step of a control step also computes the position and velocity stages, so that
+# the velocity-stage sensors (CoM, angular momentum) describe the new state; the contact-force
+# sensors keep the values of that last step, as the original's contact forces do.
+VEL_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
+NO_STAGE = int(mujoco.mjtStage.mjSTAGE_NONE)
+
 # Column layout of Trajectory.base / base_vel and of the controller's observation.
 BASE_FIELDS = ("x", "z", "pitch")
 
@@ -74,6 +80,8 @@ class Observation:
     q: np.ndarray  # (..., 2) hip, knee
     qd: np.ndarray  # (..., 2)
     contact: np.ndarray  # (...,) 1.0 when the foot's vertical contact force exceeds 1 N, else 0.0
+    angmom: np.ndarray  # (...,) whole-robot angular momentum about its CoM, y (kg·m²/s)
+    com: np.ndarray  # (..., 2) whole-robot CoM minus the hip, world x and z (m)
 
 
 @dataclass
@@ -89,6 +97,8 @@ class Trajectory:
     q: np.ndarray  # (P, N+1, 2)
     qd: np.ndarray  # (P, N+1, 2)
     contact: np.ndarray  # (P, N+1) float 0/1, the foot contact flag the controller saw
+    angmom: np.ndarray  # (P, N+1) angular momentum about the CoM (y)
+    com: np.ndarray  # (P, N+1, 2) CoM minus hip (world x, z)
     action: np.ndarray  # (P, N, 2) policy action after the ±6 clip
     tau_motor_sim: np.ndarray  # (P, N, 2) simulator motor torque (clipped, no spring), substep mean
     tau_spring_sim: np.ndarray  # (P, N) spring torque applied after the sum clip, substep mean
@@ -113,7 +123,8 @@ class Trajectory:
 
     def observation(self, k: slice | int = slice(None, -1)) -> Observation:
         """The controller's inputs at the recorded steps (default: all N steps, (P, N, ...))."""
-        return Observation(self.base[:, k], self.base_vel[:, k], self.q[:, k], self.qd[:, k], self.contact[:, k])
+        return Observation(self.base[:, k], self.base_vel[:, k], self.q[:, k], self.qd[:, k], self.contact[:, k],
+                           self.angmom[:, k], self.com[:, k])
 
 
 Controller = Callable[[Observation, np.ndarray], np.ndarray]
@@ -145,6 +156,8 @@ class Simulator:
         m = self.model
         adr = lambda name: int(m.sensor_adr[m.sensor(name).id])
         self._foot_fz = adr("foot_contact") + 2
+        self._angmom_y = adr("angmom") + 1
+        self._com = adr("com") + np.array([0, 2])
         self._term_adr = np.array([adr(f"{b.lower()}_contact") for b in C.TERMINATION_BODIES])
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
@@ -153,7 +166,7 @@ class Simulator:
 
     def _batch(self, P: int) -> mujoco.batch.Batch:
         if P not in self._batches:
-            self._batches[P] = mujoco.batch.Batch(self.model, P, nthread=min(self.threads, P))
+            self._batches[P] = mujoco.batch.Batch(self.model, P, nthread=min(self.threads, P), persistent=True)
         return self._batches[P]
 
     def rollout(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> Trajectory:
@@ -179,10 +192,13 @@ class Simulator:
         spring_sum = np.empty(P)
         zero_action = np.zeros((P, 2))
         contact = np.zeros(P)
+        angmom = np.zeros(P)
+        com = np.zeros((P, 2))
+        last = C.DECIMATION - 1
 
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
-                _record_state(tr, k, qpos, qvel, contact)
+                _record_state(tr, k, qpos, qvel, contact, angmom, com)
                 with np.errstate(invalid="ignore", over="ignore"):
                     action = np.asarray(controller(tr.observation(k), design), dtype=float)
                 action = np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
@@ -195,25 +211,27 @@ class Simulator:
             kp_target = kp * target[:, 1]
             motor_sum[:] = 0.0
             spring_sum[:] = 0.0
-            for _ in range(C.DECIMATION):
+            for sub in range(C.DECIMATION):
                 tau_s = spring_torque(q_knee, design, spring)
                 tau_m = kp_target - kp * q_knee - kd * qd_knee
                 tau_m = np.minimum(np.maximum(tau_m, -C.TORQUE_CLIP), C.TORQUE_CLIP)
                 tau_sum = np.minimum(np.maximum(tau_m + tau_s, -C.TORQUE_CLIP), C.TORQUE_CLIP)
                 ctrl[:, 2] = tau_sum - tau_m
                 spring_sum += ctrl[:, 2]
-                b.step()
+                b.step(stage=VEL_STAGE if sub == last else NO_STAGE)
                 motor_sum += b.actuator_force[:, 0:2]
             contact = (np.abs(sensor[:, self._foot_fz]) > C.FOOT_CONTACT_FORCE).astype(float)
+            angmom = sensor[:, self._angmom_y].copy()
+            com = sensor[:, self._com] - qpos[:, 0:2]
             if k >= 0:
                 tr.action[:, k] = action
                 tr.tau_motor_sim[:, k] = motor_sum / C.DECIMATION
                 tr.tau_spring_sim[:, k] = spring_sum / C.DECIMATION
                 alive = self._check_failures(tr, k, alive, qpos, qvel, sensor, warning, warn0)
                 if not alive.any():
-                    _record_state(tr, k + 1, qpos, qvel, contact)
+                    _record_state(tr, k + 1, qpos, qvel, contact, angmom, com)
                     break
-        _record_state(tr, N, qpos, qvel, contact)
+        _record_state(tr, N, qpos, qvel, contact, angmom, com)
         _freeze_failed(tr)
         return tr
 
@@ -243,18 +261,21 @@ def _empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
     P = design.shape[0]
     nan = lambda *shape: np.full(shape, np.nan)
     return Trajectory(design=design.copy(), base=nan(P, N + 1, 3), base_vel=nan(P, N + 1, 3), q=nan(P, N + 1, 2),
-                      qd=nan(P, N + 1, 2), contact=np.zeros((P, N + 1)), action=np.zeros((P, N, 2)),
+                      qd=nan(P, N + 1, 2), contact=np.zeros((P, N + 1)), angmom=np.zeros((P, N + 1)),
+                      com=np.zeros((P, N + 1, 2)), action=np.zeros((P, N, 2)),
                       tau_motor_sim=np.zeros((P, N, 2)), tau_spring_sim=np.zeros((P, N)),
                       fell=np.zeros(P, bool), diverged=np.zeros(P, bool), fail_step=np.full(P, -1),
                       reason=[""] * P, kp_kd=tuple(kp_kd))
 
 
-def _record_state(tr: Trajectory, k: int, qpos, qvel, contact) -> None:
+def _record_state(tr: Trajectory, k: int, qpos, qvel, contact, angmom, com) -> None:
     tr.base[:, k] = qpos[:, 0:3]
     tr.base_vel[:, k] = qvel[:, 0:3]
     tr.q[:, k] = qpos[:, 3:5]
     tr.qd[:, k] = qvel[:, 3:5]
     tr.contact[:, k] = contact
+    tr.angmom[:, k] = angmom
+    tr.com[:, k] = com
 
 
 def _freeze_failed(tr: Trajectory) -> None:
@@ -263,7 +284,7 @@ def _freeze_failed(tr: Trajectory) -> None:
     for i in np.flatnonzero(tr.fail_step >= 0):
         k = tr.fail_step[i]
         last = k if tr.diverged[i] else k + 1  # a fall's landing state is real and finite
-        for arr in (tr.base, tr.base_vel, tr.q, tr.qd, tr.contact):
+        for arr in (tr.base, tr.base_vel, tr.q, tr.qd, tr.contact, tr.angmom, tr.com):
             arr[i, last + 1:] = arr[i, last]
         tr.action[i, k + 1:] = 0.0
         tr.tau_motor_sim[i, k + 1:] = 0.0
