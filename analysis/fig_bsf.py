@@ -1,49 +1,103 @@
-"""Paper Fig. 3: best-so-far objective vs generation, mean ± std band over seeds, per method."""
+"""Paper Fig. 3: best-so-far objective vs generation or vs evaluations, mean ± std band over seeds.
+
+``x="generation"`` (the paper's view, input :func:`analysis.metrics.bsf_curves`, file
+``bsf_<problem>``) or ``x="evaluations"`` (cumulative objective evaluations, input
+:func:`analysis.metrics.bsf_vs_evaluations`, file ``bsf_evals_<problem>``): methods spend very
+different numbers of evaluations per generation (GD 1, SurGE popsize + 1), so the second view
+compares them at equal cost. One figure per problem, one line per method (variant).
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from analysis import style
 
+X_AXES = {"generation": ("generation", "bsf"), "evaluations": ("objective evaluations (cumulative)", "bsf_evals")}
 
-def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, out_dir: Path) -> style.Written:
-    """``curves``: :func:`analysis.metrics.bsf_curves`; ``runs``: the full runs frame (colours)."""
-    part = curves[curves["objective"] == objective]
-    if part.empty:
-        raise style.SkipFigure(f"no generations recorded for objective {objective!r}")
+
+def auto_logx(x_values) -> bool:
+    """Log x when the positive x values span two decades or more (e.g. GD's 50 vs SurGE's 850)."""
+    x = np.asarray(x_values, dtype=float)
+    x = x[np.isfinite(x) & (x > 0)]
+    return bool(x.size) and x.max() / x.min() >= 100
+
+
+def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Path, x: str = "generation",
+             logx: bool | None = None) -> style.Written:
+    """``curves``: :func:`analysis.metrics.bsf_curves` (``x="generation"``) or
+    :func:`analysis.metrics.bsf_vs_evaluations` (``x="evaluations"``); ``runs``: the full runs
+    frame (colours); ``problem``: a problem label (the objective name when nothing else varies);
+    ``logx``: log x-axis (None: only for evaluations, when they span two decades)."""
+    if x not in X_AXES:
+        raise ValueError(f"x must be one of {sorted(X_AXES)}, not {x!r}")
+    xlabel, prefix = X_AXES[x]
+    part = style.select_problem(curves, problem)
+    if part.empty or x not in part:
+        raise style.SkipFigure(f"no BSF per {x} recorded for {problem!r}")
+    part = part[np.isfinite(part[x].to_numpy(float))]
+    if logx is None:
+        logx = x == "evaluations" and auto_logx(part[x])
+    if logx:
+        part = part[part[x] > 0]
     pal = style.palette(runs)
     fig, axes = style.new_figure(height=3.8)
     ax = axes[0, 0]
-    seeds = []
+    seeds, budgets = [], []
     for label, st in pal.items():
-        c = part[part["label"] == label].sort_values("generation")
+        c = part[part["label"] == label].sort_values(x)
         if c.empty:
             continue
         seeds.append(int(c["n"].max()))
-        x, m, s = c["generation"].to_numpy(), c["mean"].to_numpy(float), np.nan_to_num(c["std"].to_numpy(float))
-        ax.plot(x, m, color=st.colour, ls=st.linestyle, lw=1.8, label=label)
-        ax.fill_between(x, m - s, m + s, color=st.colour, alpha=0.18, lw=0)
-    ax.set_xlabel("generation")
+        xs, m, s = c[x].to_numpy(float), c["mean"].to_numpy(float), np.nan_to_num(c["std"].to_numpy(float))
+        if x == "evaluations":  # the BSF is a step function of the evaluations spent
+            ax.step(xs, m, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label)
+            ax.fill_between(xs, m - s, m + s, step="post", color=st.colour, alpha=0.18, lw=0)
+            ax.plot(xs[-1], m[-1], marker="x", ms=7, mew=2, color=st.colour, ls="none")
+            budgets.append(f"{label} {xs[-1]:g}")
+        else:
+            ax.plot(xs, m, color=st.colour, ls=st.linestyle, lw=1.8, label=label)
+            ax.fill_between(xs, m - s, m + s, color=st.colour, alpha=0.18, lw=0)
+    if not seeds:
+        raise style.SkipFigure(f"no method of the palette has BSF curves on {problem!r}")
+    if logx:
+        ax.set_xscale("log")
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel(xlabel + (" (log scale)" if logx else ""))
     ax.set_ylabel("best-so-far objective (BSF)")
-    ax.set_title(f"objective: {objective}", fontsize="medium")
-    zoomed = _zoom_to_tail(ax, part)
+    ax.set_title(f"objective: {problem}", fontsize="medium")
+    zoomed = _zoom_to_tail(ax, part, x)
     style.legend_above(fig, [ax])
     n = f"{min(seeds)}" if min(seeds) == max(seeds) else f"{min(seeds)}–{max(seeds)}"
-    caption = (f"BSF objective vs generation on `{objective}`; lines are the mean and shaded bands ± one "
-               f"standard deviation across {n} seed{'s' if max(seeds) > 1 else ''} per method (cf. paper Fig. 3)"
-               + ("; the y-axis is cut to the range of the later 90 % of generations." if zoomed else "."))
-    return style.save(fig, out_dir, f"bsf_{style.safe_name(objective)}", caption)
+    spread = f"across {n} seed{'s' if max(seeds) > 1 else ''} per method"
+    zoom = "; the y-axis is cut to the range of each method's later 90 % of the x range" if zoomed else ""
+    if x == "evaluations":
+        caption = (f"BSF objective vs cumulative objective evaluations on `{problem}`"
+                   + (" (log x-axis)" if logx else "") + f"; step lines are the mean and shaded bands ± one "
+                   f"standard deviation {spread}, each run's BSF read as a step function of its evaluations; "
+                   f"× marks each method's budget ({', '.join(budgets)}){zoom}.")
+    else:
+        caption = (f"BSF objective vs generation on `{problem}`; lines are the mean and shaded bands ± one "
+                   f"standard deviation {spread} (cf. paper Fig. 3){zoom}.")
+    return style.save(fig, out_dir, f"{prefix}_{style.stem_name(problem)}", caption)
 
 
-def _zoom_to_tail(ax, part: pd.DataFrame) -> bool:
-    """Keep the later generations readable when the first ones are far above the final values."""
+def _zoom_to_tail(ax, part: pd.DataFrame, x: str = "generation") -> bool:
+    """Keep the later part readable when the start is far above the final values. "Later" is
+    per method (its own x range), so a method with a small budget is not cut off."""
     lo = float((part["mean"] - part["std"].fillna(0)).min())
-    late = part[part["generation"] >= part["generation"].max() * 0.1]
-    hi_late = float((late["mean"] + late["std"].fillna(0)).max())
     hi_all = float((part["mean"] + part["std"].fillna(0)).max())
+    late = []
+    for _, c in part.groupby("label", sort=False):
+        x0, x1 = float(c[x].min()), float(c[x].max())
+        late.append(c[c[x] >= x0 + 0.1 * (x1 - x0)])
+    late = pd.concat(late) if late else part
+    hi_late = float((late["mean"] + late["std"].fillna(0)).max())
     if np.isfinite([lo, hi_late, hi_all]).all() and hi_all - lo > 4 * (hi_late - lo) > 0:
         pad = 0.05 * (hi_late - lo)
         ax.set_ylim(lo - pad, hi_late + pad)

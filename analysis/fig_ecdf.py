@@ -2,7 +2,7 @@
 
 A budget-fair comparison: GD spends a few evaluations per generation, the ES methods a whole
 population, so curves are drawn against evaluations (log axis), not generations. Each curve ends
-at its method's budget (×).
+at its method's budget (×). One figure per problem, with that problem's own targets.
 """
 from __future__ import annotations
 
@@ -15,11 +15,12 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from analysis import metrics, style
 
 
-def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, targets, out_dir: Path) -> style.Written:
-    """``curves``: :func:`analysis.metrics.ecdf`; ``targets``: this objective's target values."""
-    part = curves[curves["objective"] == objective]
+def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, targets, out_dir: Path) -> style.Written:
+    """``curves``: :func:`analysis.metrics.ecdf`; ``targets``: this problem's target values;
+    ``problem``: a problem label (the objective name when nothing else varies)."""
+    part = style.select_problem(curves, problem)
     if part.empty:
-        raise style.SkipFigure(f"no runs with evaluations on {objective!r}")
+        raise style.SkipFigure(f"no runs with evaluations on {problem!r}")
     pal = style.palette(runs)
     fig, axes = style.new_figure(width=5.6, height=3.9)
     ax = axes[0, 0]
@@ -45,7 +46,7 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, targets,
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("objective evaluations")
     ax.set_ylabel("fraction of (run, target) pairs reached")
-    ax.set_title(f"objective: {objective}", fontsize="medium")
+    ax.set_title(f"objective: {problem}", fontsize="medium")
     style.legend_above(fig, [ax])
     ks = ", ".join(f"{k:g}" for k in metrics.TARGET_EXPONENTS)
     if len(targets) == len(metrics.TARGET_EXPONENTS):
@@ -53,7 +54,7 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, targets,
                f"final BSF over all runs and f_start the median initial BSF")
     else:
         how = "one target, the best final BSF over all runs (the runs did not improve on their start)"
-    caption = (f"Runtime ECDF on `{objective}`: fraction of (run, target) pairs whose BSF reached the "
+    caption = (f"Runtime ECDF on `{problem}`: fraction of (run, target) pairs whose BSF reached the "
                f"target within the evaluations on the x-axis (× marks each method's budget). {how} "
                f"(targets {', '.join(f'{t:.4g}' for t in targets)}).")
-    return style.save(fig, out_dir, f"ecdf_{style.safe_name(objective)}", caption)
+    return style.save(fig, out_dir, f"ecdf_{style.stem_name(problem)}", caption)

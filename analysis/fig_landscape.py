@@ -86,12 +86,36 @@ def has_gradients(land: Landscape, kind: str) -> bool:
     return all(c in land.frame for c in cols) and bool(np.isfinite(land.frame[cols].to_numpy(float)).any())
 
 
+def _landscape_problem(same: pd.DataFrame, land: Landscape) -> pd.DataFrame:
+    """The runs of ``same`` on the problem the landscape was computed for: those whose differing
+    ``objective.*`` values the landscape's config shares; else the first problem in sort order."""
+    if "problem" not in same or same["problem"].nunique() < 2:
+        return same
+    cfg = land.config or {}
+
+    def matches(problem_config) -> bool:
+        items = (problem_config or {}).items()
+        known = [(k, v) for k, v in items if f"objective.{k}" in cfg]
+        return bool(known) and all(cfg[f"objective.{k}"] == v for k, v in known)
+
+    hit = same[same["problem_config"].map(matches)] if "problem_config" in same else same.iloc[0:0]
+    if not hit.empty and hit["problem"].nunique() == 1:
+        return hit
+    first = min(zip(same["objective"], same["problem_variant"], same["problem"]),
+                key=lambda t: style.problem_sort_key(t[0], t[1]))[2]
+    return same[same["problem"] == first]
+
+
 def pick_path_runs(runs: pd.DataFrame, land: Landscape, methods=("cmaes", "surge")) -> list[str]:
     """One run per method on the landscape's objective (or, if the landscape does not name one,
-    any objective over exactly its two parameters): the lowest seed of the first variant."""
+    any objective over exactly its two parameters): the lowest seed of the first variant, on one
+    problem (the landscape's own, when its config names the differing ``objective.*`` values)."""
     same = runs[runs["objective"] == land.objective] if land.objective else runs.iloc[0:0]
     if same.empty:
         same = runs[runs["params"].map(lambda p: tuple(p) in (land.params, land.params[::-1]))]
+    if same.empty:
+        return []
+    same = _landscape_problem(same, land)
     picked = []
     for method in methods:
         m = same[same["method"] == method]

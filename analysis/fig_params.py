@@ -1,4 +1,7 @@
-"""Paper Fig. 4: design parameters (sampling mean, physical units) vs generation, mean ± std over seeds."""
+"""Paper Fig. 4: design parameters (sampling mean, physical units) vs generation, mean ± std over seeds.
+
+One figure per problem (``params_<problem>``).
+"""
 from __future__ import annotations
 
 import math
@@ -10,12 +13,13 @@ import pandas as pd
 from analysis import style
 
 
-def plot_params(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, params, units, out_dir: Path) -> style.Written:
-    """``curves``: :func:`analysis.metrics.param_curves` (long: one row per group × param × generation)."""
-    part = curves[curves["objective"] == objective]
+def plot_params(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, params, units, out_dir: Path) -> style.Written:
+    """``curves``: :func:`analysis.metrics.param_curves` (long: one row per group × param × generation);
+    ``problem``: a problem label (the objective name when nothing else varies)."""
+    part = style.select_problem(curves, problem)
     params = [p for p in params if p in set(part["param"])]
     if not params:
-        raise style.SkipFigure(f"no mean_<param> columns recorded for objective {objective!r}")
+        raise style.SkipFigure(f"no mean_<param> columns recorded on {problem!r}")
     unit_of = dict(zip(params, units)) if units else {}
     ncols = 2 if len(params) == 4 else min(len(params), 3)
     nrows = math.ceil(len(params) / ncols)
@@ -36,8 +40,8 @@ def plot_params(curves: pd.DataFrame, runs: pd.DataFrame, objective: str, params
         ax.set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("generation")
-    style.legend_above(fig, flat[:1], title=f"objective: {objective}")
+    style.legend_above(fig, flat[:1], title=f"objective: {problem}")
     caption = (f"Design parameters ({', '.join(params)}; sampling mean of each generation, physical units) vs "
-               f"generation on `{objective}`; lines are the mean and bands ± one standard deviation across "
+               f"generation on `{problem}`; lines are the mean and bands ± one standard deviation across "
                f"seeds (cf. paper Fig. 4).")
-    return style.save(fig, out_dir, f"params_{style.safe_name(objective)}", caption)
+    return style.save(fig, out_dir, f"params_{style.stem_name(problem)}", caption)

@@ -3,6 +3,7 @@
 The torque formula is the project's own (``objectives.mups.spring.spring_torque``), so the figure
 shows exactly the spring the simulator applies. Only objectives whose parameters are a subset of
 the UPS parameters qualify; parameters a run does not optimise stay at their nominal values.
+One figure per problem.
 """
 from __future__ import annotations
 
@@ -49,28 +50,29 @@ def torque_curve(design: np.ndarray, n: int = 200) -> tuple[np.ndarray, np.ndarr
     return q, np.asarray(spring_torque(q, np.broadcast_to(design, (n, 4))), dtype=float)
 
 
-def _best_runs(runs: pd.DataFrame, finals: pd.DataFrame, objective: str) -> pd.DataFrame:
-    f = runs[runs["objective"] == objective].merge(finals[["run_id", "final_bsf"]], on="run_id")
+def _best_runs(runs: pd.DataFrame, finals: pd.DataFrame, problem: str) -> pd.DataFrame:
+    f = style.select_problem(runs, problem).merge(finals[["run_id", "final_bsf"]], on="run_id")
     f = f.dropna(subset=["final_bsf"]).sort_values(["final_bsf", "path"])
     return f.groupby("label", sort=False).head(1)
 
 
-def plot_spring(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFrame, objective: str,
+def plot_spring(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFrame, problem: str,
                 out_dir: Path, all_runs: pd.DataFrame | None = None) -> style.Written:
-    """``runs``: the runs in the statistics; ``all_runs``: the full frame (for colours)."""
-    part = runs[runs["objective"] == objective]
+    """``runs``: the runs in the statistics; ``all_runs``: the full frame (for colours); ``problem``:
+    a problem label (the objective name when nothing else varies)."""
+    part = style.select_problem(runs, problem)
     if part.empty:
-        raise style.SkipFigure(f"no runs on {objective!r}")
+        raise style.SkipFigure(f"no runs on {problem!r}")
     params = tuple(part["params"].iloc[0])
     if not eligible(params):
-        raise style.SkipFigure(f"{objective!r} optimises {params}, not a subset of {SPRING_PARAMS}")
+        raise style.SkipFigure(f"{problem!r} optimises {params}, not a subset of {SPRING_PARAMS}")
     try:
         import objectives.mups.spring  # noqa: F401
     except ImportError as exc:
         raise style.SkipFigure(f"objectives.mups.spring not importable ({exc})") from exc
-    best = _best_runs(part, finals, objective)
+    best = _best_runs(part, finals, problem)
     if best.empty:
-        raise style.SkipFigure(f"no finished run with a best design on {objective!r}")
+        raise style.SkipFigure(f"no finished run with a best design on {problem!r}")
     pal = style.palette(all_runs if all_runs is not None else runs)
     fig, axes = style.new_figure(width=5.6, height=4.0)
     ax = axes[0, 0]
@@ -89,8 +91,8 @@ def plot_spring(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFr
     ax.set_ylabel(r"spring torque $\tau_s$ [N$\cdot$m]")
     ax.set_xlim(*KNEE_RANGE)
     style.legend_above(fig, [ax], ncol=2)
-    caption = (f"Spring torque vs knee angle on `{objective}` for the initial design ("
+    caption = (f"Spring torque vs knee angle on `{problem}` for the initial design ("
                + ", ".join(f"{p}={v:.4g}" for p, v in zip(SPRING_PARAMS, d0))
                + ") and the best design of each method's best run: " + "; ".join(entries)
                + f"; parameters not optimised stay at nominal {NOMINAL} (cf. paper Fig. 1c).")
-    return style.save(fig, out_dir, f"spring_{style.safe_name(objective)}", caption)
+    return style.save(fig, out_dir, f"spring_{style.stem_name(problem)}", caption)

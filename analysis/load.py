@@ -7,9 +7,17 @@ listed, with status ``no records``). Every run found appears in ``Records.runs``
 status; the statistics use ``Records.selected()`` (complete runs by default).
 
 Labels: ``method`` is summary.json's ``optimizer`` (the config name, e.g. ``surge_nodecay``),
-falling back to ``optimizer.name`` of ``.hydra/config.yaml``; ``objective`` likewise. When runs of
-one (objective, method) differ in other config keys (seed and ``hydra.*`` excluded, see
-:data:`IGNORED_KEYS`), the differing keys become the run's ``variant``, e.g. ``eta0=0.3``.
+falling back to ``optimizer.name`` of ``.hydra/config.yaml``; ``objective`` likewise. Runs whose
+configs differ in other keys are told apart by :func:`split_configs` (pure, on flat configs):
+
+- **problem**: keys under ``objective.`` that differ between runs of one objective (all methods
+  pooled) define the problem a run solves, e.g. ``rosenbrock (surrogate.angle_deg=30)``
+  (``problem_variant`` is the part in brackets, ``problem_config`` the {key: value} it stands
+  for). Every problem is a facet of the report: its own table, figures, ECDF targets and
+  p-values against CMA-ES on the same problem.
+- **variant**: every other key (``optimizer.*``, ``generations``, ``record.*``, ...; seed and
+  ``hydra.*`` excluded, see :data:`IGNORED_KEYS`) that differs between runs of one
+  (objective, method) makes a method variant, e.g. ``SurGE (eta0=0.3)``.
 """
 from __future__ import annotations
 
@@ -45,6 +53,7 @@ class Landscape:
     objective: str  # objective config name ("" when the record does not say)
     params: tuple[str, str]
     frame: pd.DataFrame
+    config: dict = field(default_factory=dict)  # flat .hydra/config.yaml (matches it to a problem)
 
 
 @dataclass
@@ -218,15 +227,22 @@ def read_landscape(land_dir: Path) -> Landscape:
     if len(params) != 2:
         raise ValueError(f"{land_dir / LANDSCAPE}: expected 2 parameters with x_<p> columns, found {params}")
     objective = str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "")
-    return Landscape(path=land_dir, objective=objective, params=(params[0], params[1]), frame=frame)
+    return Landscape(path=land_dir, objective=objective, params=(params[0], params[1]), frame=frame,
+                     config=flatten(cfg))
 
 
-# ---------------------------------------------------------------- variants
+# ---------------------------------------------------------------- problems and variants
+
+PROBLEM_PREFIX = "objective."  # config keys below this prefix define the problem, not the method
 
 
 def _ignored(key: str) -> bool:
     last = key.rsplit(".", 1)[-1]
     return key in IGNORED_KEYS or last in IGNORED_KEYS or key.split(".", 1)[0] in IGNORED_PREFIXES
+
+
+def _is_problem_key(key: str) -> bool:
+    return key.startswith(PROBLEM_PREFIX)
 
 
 def _text(value) -> str:
@@ -236,25 +252,36 @@ def _text(value) -> str:
 _MISSING = object()
 
 
-def variant_labels(configs: dict[str, dict], groups: dict[str, tuple]) -> dict[str, str]:
-    """run_id -> variant label from the config keys that differ inside its (objective, method) group.
+def _differing(configs: dict[str, dict], ids: list[str], keep) -> list[str]:
+    """Sorted keys (passing ``keep``) with two present, unequal values among the runs ``ids``.
 
-    ``configs`` maps run_id to a flat config; ``groups`` maps run_id to its group key. Keys are
-    shown by their last dotted part unless two differing keys share it.
-    """
-    members: dict[tuple, list[str]] = {}
+    A run whose config lacks a key (e.g. a job that wrote only part of it) does not make the key
+    differ; only two present, unequal values do."""
+    keys = sorted({k for rid in ids for k in configs.get(rid, {}) if keep(k) and not _ignored(k)})
+    return [k for k in keys if len({repr(configs[rid][k]) for rid in ids if k in configs.get(rid, {})}) > 1]
+
+
+def _members(groups: dict[str, object]) -> dict[object, list[str]]:
+    members: dict[object, list[str]] = {}
     for run_id, key in groups.items():
         members.setdefault(key, []).append(run_id)
+    return members
+
+
+def variant_labels(configs: dict[str, dict], groups: dict[str, tuple],
+                   exclude=lambda key: key.startswith(PROBLEM_PREFIX)) -> dict[str, str]:
+    """run_id -> method-variant label from the config keys that differ inside its (objective, method) group.
+
+    ``configs`` maps run_id to a flat config; ``groups`` maps run_id to its group key. Keys for
+    which ``exclude`` is true (by default the ``objective.*`` keys: they define the problem, see
+    :func:`problem_configs`) never make a variant. Keys are shown by their last dotted part
+    unless two differing keys share it.
+    """
     out = {run_id: "" for run_id in groups}
-    for ids in members.values():
+    for ids in _members(groups).values():
         if len(ids) < 2:
             continue
-        keys = sorted({k for rid in ids for k in configs.get(rid, {}) if not _ignored(k)})
-        # a run whose config lacks a key (e.g. a job that wrote only part of it) does not make
-        # the key differ; only two present, unequal values do
-        differing = [
-            k for k in keys if len({repr(configs[rid][k]) for rid in ids if k in configs.get(rid, {})}) > 1
-        ]
+        differing = _differing(configs, ids, lambda k: not exclude(k))
         if not differing:
             continue
         short = [k.rsplit(".", 1)[-1] for k in differing]
@@ -265,11 +292,51 @@ def variant_labels(configs: dict[str, dict], groups: dict[str, tuple]) -> dict[s
     return out
 
 
+def problem_configs(configs: dict[str, dict], objectives: dict[str, str]) -> dict[str, dict]:
+    """run_id -> {key: value} of the ``objective.*`` keys that differ between the runs of its objective.
+
+    Keys are given relative to ``objective.`` (``surrogate.angle_deg``); a run that lacks a
+    differing key gets the value ``None``. All methods of one objective are pooled, so CMA-ES and
+    SurGE on the same surrogate angle land on the same problem."""
+    out = {run_id: {} for run_id in objectives}
+    for ids in _members(objectives).values():
+        if len(ids) < 2:
+            continue
+        differing = _differing(configs, ids, _is_problem_key)
+        for rid in ids:
+            cfg = configs.get(rid, {})
+            out[rid] = {k[len(PROBLEM_PREFIX):]: cfg.get(k) for k in differing}
+    return out
+
+
+def problem_variant(problem_config: dict) -> str:
+    """{"surrogate.angle_deg": 30} -> "surrogate.angle_deg=30" ("" for no keys)."""
+    return ", ".join(f"{k}={'unset' if v is None else _text(v)}" for k, v in problem_config.items())
+
+
+def split_configs(configs: dict[str, dict], objectives: dict[str, str],
+                  methods: dict[str, str]) -> dict[str, dict]:
+    """run_id -> {problem_config, problem_variant, problem, variant}: the problem/method-variant split.
+
+    ``configs``: run_id -> flat config; ``objectives`` / ``methods``: run_id -> config names.
+    Differing ``objective.*`` keys make the problem (pooled over methods); every other differing
+    key (seed and ``hydra.*`` aside) makes a method variant inside (objective, method)."""
+    problems = problem_configs(configs, objectives)
+    variants = variant_labels(configs, {rid: (objectives[rid], methods[rid]) for rid in objectives})
+    out = {}
+    for rid in objectives:
+        pv = problem_variant(problems[rid])
+        out[rid] = dict(problem_config=problems[rid], problem_variant=pv,
+                        problem=style.problem_label(objectives[rid], pv), variant=variants[rid])
+    return out
+
+
 # ---------------------------------------------------------------- everything
 
 
 RUN_COLUMNS = (
-    "run_id", "path", "status", "error", "method", "variant", "label", "objective", "seed",
+    "run_id", "path", "status", "error", "method", "variant", "label", "objective", "problem",
+    "problem_variant", "problem_config", "seed",
     "generations_planned", "generations_done", "params", "units", "best_design", "summary_final_bsf",
     "git_commit",
 )
@@ -290,15 +357,16 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             gens.append(g.assign(run_id=row["run_id"]))
         if not p.empty:
             pops.append(p.assign(run_id=row["run_id"]))
-    groups = {r["run_id"]: (r["objective"], r["method"]) for r in rows}
-    variants = variant_labels(configs, groups)
+    split = split_configs(configs, {r["run_id"]: r["objective"] for r in rows},
+                          {r["run_id"]: r["method"] for r in rows})
     for row in rows:
-        row["variant"] = variants[row["run_id"]]
+        row.update(split[row["run_id"]])
         row["label"] = style.run_label(row["method"], row["variant"])
     runs = pd.DataFrame(rows, columns=list(RUN_COLUMNS))
     if not runs.empty:
         order = sorted(range(len(runs)), key=lambda i: (
-            runs["objective"][i], style.sort_key(runs["method"][i], runs["variant"][i]),
+            style.problem_sort_key(runs["objective"][i], runs["problem_variant"][i]),
+            style.sort_key(runs["method"][i], runs["variant"][i]),
             runs["seed"][i] if runs["seed"][i] == runs["seed"][i] else math.inf, runs["path"][i]))
         runs = runs.iloc[order].reset_index(drop=True)
     landscapes = []

@@ -10,8 +10,18 @@ Definitions (the paper's, Sec. V):
   for ``time_grad_s`` and ``time_eval_s``).
 - Final BSF: mean ± std over runs, a percentile bootstrap 95 % CI of the mean (fixed-seed
   ``numpy.random.Generator``, so reports are reproducible) and a two-sided Mann–Whitney rank-sum
-  p-value against the baseline (CMA-ES) of the same objective.
-- Evaluations-to-target (COCO-style ECDF): see :func:`ecdf_targets`.
+  p-value against the baseline (CMA-ES) on the same problem.
+- Evaluations-to-target (COCO-style ECDF): see :func:`ecdf_targets` (targets per problem).
+- BSF vs evaluations: :func:`bsf_vs_evaluations` (each run's BSF as a step function of its
+  cumulative evaluations, aggregated on the union of the group's evaluation counts).
+- Problem sweeps: :func:`problem_sweeps` / :func:`bias_points` (final BSF, median and IQR over
+  seeds, against a single numeric ``objective.*`` key that varies, e.g. the surrogate angle).
+- Per-term costs: :func:`term_columns`, :func:`best_terms` (the ``term_<t>`` columns of each
+  run's best candidate) and :func:`term_summary` (their mean over seeds).
+
+Everything is grouped by :data:`GROUP`: a *problem* (objective plus the ``objective.*`` keys
+that differ, see :mod:`analysis.load`) and a method *label* (method plus its variant). Runs
+frames without a ``problem`` column (hand-made ones) use the objective as the problem.
 """
 from __future__ import annotations
 
@@ -19,11 +29,18 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-GROUP = ["objective", "method", "variant", "label"]
+GROUP = ["objective", "problem", "method", "variant", "label"]
+
+
+def with_problem(runs: pd.DataFrame) -> pd.DataFrame:
+    """``runs`` with a ``problem`` column (the objective where the frame has none)."""
+    if "problem" in runs:
+        return runs
+    return runs.assign(problem=runs["objective"])
 
 
 def _with_groups(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
-    return frame.merge(runs[["run_id"] + GROUP], on="run_id", how="inner")
+    return frame.merge(with_problem(runs)[["run_id"] + GROUP], on="run_id", how="inner")
 
 
 # ---------------------------------------------------------------- small statistics
@@ -122,12 +139,12 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     f = _with_groups(finals, runs)
     rows = []
     for key, part in f.groupby(GROUP, sort=False):
-        objective = key[0]
-        base = f[(f["objective"] == objective) & (f["method"] == baseline)]
+        g = dict(zip(GROUP, key))
+        base = f[(f["problem"] == g["problem"]) & (f["method"] == baseline)]
         if not base.empty:  # a baseline with variants: the same variant if it has one, else its first
             variants = set(base["variant"])
-            base = base[base["variant"] == (key[2] if key[2] in variants else sorted(variants)[0])]
-        is_base = key[1] == baseline
+            base = base[base["variant"] == (g["variant"] if g["variant"] in variants else sorted(variants)[0])]
+        is_base = g["method"] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()
         rows.append(dict(
@@ -153,22 +170,22 @@ TARGET_EXPONENTS = (-0.5, -1.0, -1.5, -2.0, -2.5, -3.0)
 
 
 def ecdf_targets(finals: pd.DataFrame, runs: pd.DataFrame, exponents=TARGET_EXPONENTS) -> dict[str, np.ndarray]:
-    """Targets per objective: f_best + (f_start − f_best) · 10^k.
+    """Targets per problem (keyed by the problem label): f_best + (f_start − f_best) · 10^k.
 
-    f_best is the lowest final BSF of all runs on the objective (pooled over methods), f_start
+    f_best is the lowest final BSF of all runs on the problem (pooled over methods), f_start
     the median generation-0 BSF. Objectives have arbitrary offsets and scales, so targets are set
     relative to the range the runs covered: k = −0.5 is "about two thirds of the way from the
     start to the best found", k = −3 is "within 0.1 % of that range of the best found".
     """
     f = _with_groups(finals, runs)
     out = {}
-    for objective, part in f.groupby("objective", sort=True):
+    for problem, part in f.groupby("problem", sort=True):
         best, start = part["final_bsf"].min(), part["start_bsf"].median()
         span = start - best
         if not np.isfinite(span) or span <= 0:
-            out[objective] = np.array([best])
+            out[problem] = np.array([best])
         else:
-            out[objective] = best + span * 10.0 ** np.asarray(exponents, dtype=float)
+            out[problem] = best + span * 10.0 ** np.asarray(exponents, dtype=float)
     return out
 
 
@@ -178,10 +195,10 @@ def evaluations_to_target(generations: pd.DataFrame, runs: pd.DataFrame, targets
     g = _with_groups(generations, runs).sort_values(["run_id", "generation"])
     rows = []
     for run_id, part in g.groupby("run_id", sort=False):
-        objective = part["objective"].iloc[0]
+        problem = part["problem"].iloc[0]
         bsf = part["bsf"].to_numpy(float)
         evals = part["evaluations"].to_numpy(float)
-        for target in targets.get(objective, []):
+        for target in targets.get(problem, []):
             hit = np.flatnonzero(bsf <= target)
             rows.append(dict(
                 run_id=run_id, **{k: part[k].iloc[0] for k in GROUP}, target=float(target),
@@ -205,3 +222,152 @@ def ecdf(hits: pd.DataFrame) -> pd.DataFrame:
         if not len(xs):
             rows.append(dict(zip(GROUP, key), evaluations=np.nan, fraction=0.0, budget=budget))
     return pd.DataFrame(rows, columns=GROUP + ["evaluations", "fraction", "budget"])
+
+
+# ---------------------------------------------------------------- BSF vs evaluations
+
+
+def _nan_stats(M: np.ndarray) -> dict[str, np.ndarray]:
+    """Column statistics over the finite entries of M (rows: runs), as :func:`_aggregate` gives them."""
+    n = np.isfinite(M).sum(axis=0)
+    out = dict(n=n, mean=np.full(M.shape[1], np.nan), std=np.full(M.shape[1], np.nan),
+               median=np.full(M.shape[1], np.nan), q25=np.full(M.shape[1], np.nan), q75=np.full(M.shape[1], np.nan))
+    for j in np.flatnonzero(n > 0):
+        v = M[:, j][np.isfinite(M[:, j])]
+        out["mean"][j] = v.mean()
+        out["std"][j] = v.std(ddof=1) if v.size > 1 else np.nan
+        out["median"][j] = np.median(v)
+        out["q25"][j], out["q75"][j] = np.quantile(v, [0.25, 0.75])
+    return out
+
+
+def bsf_vs_evaluations(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """Per group and evaluation count: n, mean, std, median, q25, q75 of the BSF over runs.
+
+    Each run's BSF is a step function of its cumulative evaluations (after evaluation e it is the
+    BSF of the last generation whose ``evaluations`` ≤ e). It is read at every evaluation count
+    that any run of the group recorded, from the run's first generation to its last; outside that
+    range the run does not count (``n`` says how many did). Groups differ in evaluations per
+    generation (GD: 1, SurGE: popsize + 1), which is what this view makes comparable.
+    """
+    cols = GROUP + ["evaluations", "n", "mean", "std", "median", "q25", "q75"]
+    g = _with_groups(generations, runs)
+    if g.empty or "evaluations" not in g:
+        return pd.DataFrame(columns=cols)
+    g = g.sort_values(["run_id", "generation"])
+    frames = []
+    for key, part in g.groupby(GROUP, sort=False):
+        per_run = []
+        for _, p in part.groupby("run_id", sort=True):
+            e, b = p["evaluations"].to_numpy(float), p["bsf"].to_numpy(float)
+            ok = np.isfinite(e)
+            if ok.any():
+                per_run.append((e[ok], b[ok]))
+        if not per_run:
+            continue
+        grid = np.unique(np.concatenate([e for e, _ in per_run]))
+        M = np.full((len(per_run), grid.size), np.nan)
+        for i, (e, b) in enumerate(per_run):
+            idx = np.searchsorted(e, grid, side="right") - 1
+            inside = (idx >= 0) & (grid <= e[-1])
+            M[i, inside] = b[idx[inside]]
+        frames.append(pd.DataFrame({**dict(zip(GROUP, key)), "evaluations": grid, **_nan_stats(M)})[cols])
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+
+
+# ---------------------------------------------------------------- problem sweeps (e.g. surrogate bias)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and bool(
+        np.isfinite(value))
+
+
+def problem_sweeps(runs: pd.DataFrame) -> dict[str, str]:
+    """objective -> the one ``objective.*`` key (relative, e.g. ``surrogate.angle_deg``) its problems
+    differ in, for objectives with ≥ 2 problems that differ in exactly one key whose value is a
+    number in every run. Objectives that do not qualify are left out."""
+    if "problem_config" not in runs or runs.empty:
+        return {}
+    out = {}
+    for objective, part in runs.groupby("objective", sort=True):
+        configs = [c if isinstance(c, dict) else {} for c in part["problem_config"]]
+        keys = {k for c in configs for k in c}
+        if len(keys) != 1:
+            continue
+        key = keys.pop()
+        values = [c.get(key) for c in configs]
+        if all(_is_number(v) for v in values) and len(set(float(v) for v in values)) >= 2:
+            out[objective] = key
+    return out
+
+
+def bias_points(finals: pd.DataFrame, runs: pd.DataFrame, sweeps: dict[str, str] | None = None) -> pd.DataFrame:
+    """Final BSF against the swept key: one row per (objective, method label, key value) with n,
+    median, q25, q75 and mean over runs (seeds). ``sweeps``: :func:`problem_sweeps` (default)."""
+    cols = ["objective", "key", "value", "method", "variant", "label", "n", "median", "q25", "q75", "mean"]
+    sweeps = problem_sweeps(runs) if sweeps is None else sweeps
+    if not sweeps:
+        return pd.DataFrame(columns=cols)
+    r = runs[runs["objective"].isin(list(sweeps))]
+    r = r.assign(key=r["objective"].map(sweeps))
+    r = r.assign(value=[float(c[k]) for c, k in zip(r["problem_config"], r["key"])])
+    f = r[["run_id", "objective", "key", "value", "method", "variant", "label"]].merge(
+        finals[["run_id", "final_bsf"]], on="run_id", how="inner")
+    if f.empty:
+        return pd.DataFrame(columns=cols)
+    out = f.groupby(["objective", "key", "value", "method", "variant", "label"], sort=True)["final_bsf"].agg(
+        n="count", median="median", q25=lambda v: v.quantile(0.25), q75=lambda v: v.quantile(0.75),
+        mean="mean").reset_index()
+    return out[cols]
+
+
+# ---------------------------------------------------------------- per-term costs
+
+TERM_PREFIX = "term_"
+# Terms shown first where present (MUPS: heat and height tracking are the trade-off of interest).
+TERM_ORDER = ("heat", "height", "mech", "speed", "fall_penalty")
+
+
+def _term_rank(column: str) -> tuple:
+    name = column[len(TERM_PREFIX):]
+    return (TERM_ORDER.index(name), "") if name in TERM_ORDER else (len(TERM_ORDER), name)
+
+
+def term_columns(population: pd.DataFrame, run_ids=None) -> list[str]:
+    """``term_<t>`` columns with at least one finite value (among the runs ``run_ids`` if given),
+    in :data:`TERM_ORDER`, then alphabetically."""
+    p = population if run_ids is None else population[population["run_id"].isin(set(run_ids))]
+    cols = [c for c in p.columns if c.startswith(TERM_PREFIX)]
+    cols = [c for c in cols if np.isfinite(pd.to_numeric(p[c], errors="coerce").to_numpy(float)).any()]
+    return sorted(cols, key=_term_rank)
+
+
+def best_terms(population: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: its best candidate (lowest fitness; ties: earliest generation, then lowest
+    index) with GROUP, seed, generation, index, fitness and every ``term_<t>`` column."""
+    terms = term_columns(population) if not population.empty else []
+    base = ["run_id"] + GROUP + ["seed", "generation", "index", "fitness"]
+    if population.empty or "fitness" not in population:
+        return pd.DataFrame(columns=base + terms)
+    r = with_problem(runs)
+    p = population.merge(r[["run_id"] + GROUP + (["seed"] if "seed" in r else [])], on="run_id", how="inner")
+    if "seed" not in p:
+        p["seed"] = np.nan
+    if "index" not in p:
+        p["index"] = 0
+    p = p[np.isfinite(pd.to_numeric(p["fitness"], errors="coerce"))]
+    p = p.sort_values(["run_id", "fitness", "generation", "index"], kind="mergesort")
+    best = p.groupby("run_id", sort=False).head(1)
+    return best[base + terms].sort_values("run_id").reset_index(drop=True)
+
+
+def term_summary(best: pd.DataFrame, terms=None) -> pd.DataFrame:
+    """Per group: seeds and the mean over runs of the best candidate's fitness and terms."""
+    terms = list(terms) if terms is not None else [c for c in best.columns if c.startswith(TERM_PREFIX)]
+    if best.empty:
+        return pd.DataFrame(columns=GROUP + ["seeds", "fitness"] + terms)
+    g = best.groupby(GROUP, sort=False)
+    out = g[["fitness"] + terms].mean()
+    out.insert(0, "seeds", g["fitness"].count())
+    return out.reset_index()

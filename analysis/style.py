@@ -3,10 +3,13 @@
 Figures never pick colours themselves; they ask :func:`palette` with the full runs frame, so one
 method has one colour in every figure of a report (cocopp keeps its styles in one module too).
 Variants of a method (e.g. an eta0 ablation) share the method's hue, shaded and dashed by rank.
+Problems (objective plus the ``objective.*`` keys that differ, :mod:`analysis.load`) are not
+styled: each gets its own figures; :func:`problem_label` / :func:`stem_name` name them.
 """
 from __future__ import annotations
 
 import colorsys
+import re
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,6 +72,28 @@ def run_label(method: str, variant: str = "") -> str:
     """Display label of a (method, variant): "SurGE" or "SurGE (eta0=0.3)"."""
     base = method_label(method)
     return f"{base} ({variant})" if variant else base
+
+
+def problem_label(objective: str, problem_variant: str = "") -> str:
+    """Display label of a problem: "rosenbrock" or "rosenbrock (surrogate.angle_deg=30)"."""
+    return f"{objective} ({problem_variant})" if problem_variant else objective
+
+
+def select_problem(frame, problem: str):
+    """Rows of a tidy frame on one problem (by its ``problem`` column, else by ``objective``)."""
+    column = "problem" if "problem" in frame else "objective"
+    return frame[frame[column] == problem]
+
+
+def problem_sort_key(objective: str, problem_variant: str = "") -> tuple:
+    """Problems sort by objective, then the plain problem first, then numerically by their values."""
+    return (objective, _variant_key(problem_variant))
+
+
+def stem_name(text: str) -> str:
+    """File-name part of a label: "rosenbrock (surrogate.angle_deg=30)" -> "rosenbrock_surrogate.angle_deg_30"."""
+    out = re.sub(r"_+", "_", safe_name(text)).strip("_")
+    return out or "_"
 
 
 def method_rank(method: str) -> tuple[int, str]:

@@ -18,9 +18,11 @@ except ImportError:  # pragma: no cover
 class NumpyMath:
     name = "numpy"
     pi = np.pi
-    sin, cos, tan, sqrt, exp, log1p, tanh = np.sin, np.cos, np.tan, np.sqrt, np.exp, np.log1p, np.tanh
-    arcsin, arctan2, abs, sign = np.arcsin, np.arctan2, np.abs, np.sign
-    where, maximum, minimum = np.where, np.maximum, np.minimum
+    # staticmethod: numpy 2's dispatcher objects (np.where) would otherwise bind as methods
+    sin, cos, tan, sqrt, exp, log1p, tanh = (staticmethod(f) for f in (np.sin, np.cos, np.tan, np.sqrt, np.exp,
+                                                                        np.log1p, np.tanh))
+    arcsin, arctan2, abs, sign = (staticmethod(f) for f in (np.arcsin, np.arctan2, np.abs, np.sign))
+    where, maximum, minimum = (staticmethod(f) for f in (np.where, np.maximum, np.minimum))
     stack = staticmethod(lambda xs, axis=-1: np.stack(xs, axis=axis))
 
     @staticmethod

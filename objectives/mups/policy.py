@@ -17,14 +17,18 @@ off in flight) or too late all cost motor torque, i.e. heat.
 
 Phases (from the contact flag c and the vertical velocity; no internal memory):
 - stance (c = 1): leg force F = k_v (ℓ_td − ℓ) + F_e, with the energy term
-  F_e = ΔE / (ℓ_td − ℓ) (clipped) during extension (ż ≥ 0) and 0 during compression, where
+  F_e = ΔE / (ℓ_td − ℓ) (clipped to ±60 N) during extension (ż ≥ 0, ℓ < ℓ_td) and 0 otherwise, where
   ΔE = m g z_apex − (½ m ż² + m g z + ½ k_v (ℓ_td − ℓ)²) is the energy the SLIP still lacks.
-  The knee needs τ_knee = F · ∂ℓ/∂q_knee (massless leg, hip torque 0); the motor gives
-  τ_knee − τ_s(q; d). The hip holds the torso level: τ_hip = k_θ θ + d_θ θ̇ (a positive hip torque
-  pitches the torso nose-up while the foot is on the ground).
+  Knee: τ_knee = F ∂ℓ/∂q_knee + I_knee q̈_knee (massless leg, foot pinned, the knee rotor
+  accelerated as m z̈ = F − m g demands); the motor gives τ_knee − τ_s(q; d).
+  Hip: τ_hip = c_x F_z − c_z F_x (aims the ground force at the CoM c, measured from the hip)
+  + k_θ θ + d_θ H / I (H: whole-body angular momentum, i.e. the pitch rate the torso keeps in
+  flight) + a_hip q̈_hip (the hip rotor follows the thigh's counter-rotation q̈_hip = −q̈_knee / 2;
+  without it the rotor's reaction pitches the torso during every thrust).
 - flight (c = 0): the knee returns to the touchdown angle q_td with the actuator's own PD, the
   motor holding off the spring's torque τ_s(q; d) there; the hip places the foot (Raibert)
-  at x_f = ẋ T_stance / 2 + k_v,x (ẋ − v_des) ahead of the hip, v_des = v_cmd − k_x x (clipped).
+  at x_f = ẋ T_stance / 2 + k_v,x (ẋ − v_des) ahead of the hip, v_des = v_cmd − k_x x (clipped),
+  with a soft, torque-limited servo, because its reaction pitches the torso.
 
 Torque → action: a PD target held for the 20 ms control step mis-tracks a torque command while
 the joint moves, so each target is computed at the joint angle predicted for mid-step,
@@ -78,8 +82,12 @@ class PolicyParams:
         return self.mass * (3.141592653589793 / self.stance_time) ** 2
 
 
-def _clip(xp, x, lo, hi):
-    return xp.minimum(xp.maximum(x, lo), hi)
+def _clip(xp, x, lo=None, hi=None):
+    """Clip to scalar bounds (np.clip costs ~5× two ufuncs on the small arrays of the loop)."""
+    if xp.name == "torch":
+        return x.clamp(min=lo, max=hi)
+    x = x if lo is None else xp.maximum(x, lo)
+    return x if hi is None else xp.minimum(x, hi)
 
 
 def leg_length(q_knee, xp=math):
@@ -108,12 +116,12 @@ def action(obs, design, params: PolicyParams = PolicyParams()):
     # stance: SLIP leg force with energy injection during extension
     k_v = p.leg_stiffness
     mg = p.mass * C.GRAVITY
-    squeeze = xp.maximum(ell_td - ell, 0.0)
+    squeeze = _clip(xp, ell_td - ell, lo=0.0)
     energy = 0.5 * p.mass * vz * vz + mg * z + 0.5 * k_v * squeeze * squeeze
     deficit = mg * p.apex_height - energy
-    f_energy = _clip(xp, deficit / xp.maximum(squeeze, p.min_stroke), -p.max_energy_force, p.max_energy_force)
+    f_energy = _clip(xp, deficit / _clip(xp, squeeze, lo=p.min_stroke), -p.max_energy_force, p.max_energy_force)
     extending = ((vz >= 0.0) * 1.0) * ((squeeze > 0.0) * 1.0)
-    f_leg = xp.maximum(k_v * squeeze + extending * f_energy, 0.0)
+    f_leg = _clip(xp, k_v * squeeze + extending * f_energy, lo=0.0)
     knee_acc = (f_leg - mg) / (p.mass * dell)  # foot pinned: m z̈ = F − m g with z̈ ≈ ∂ℓ/∂q · q̈
     tau_knee_stance = f_leg * dell + p.knee_inertia * knee_acc - tau_s
     hip_acc = -0.5 * knee_acc  # the thigh counter-rotates by half the knee motion

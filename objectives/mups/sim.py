@@ -158,7 +158,7 @@ class Simulator:
         self._foot_fz = adr("foot_contact") + 2
         self._angmom_y = adr("angmom") + 1
         self._com = adr("com") + np.array([0, 2])
-        self._term_adr = np.array([adr(f"{b.lower()}_contact") for b in C.TERMINATION_BODIES])
+        self._term_idx = np.array([adr(f"{b.lower()}_contact") + np.arange(3) for b in C.TERMINATION_BODIES])
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         if not (np.array_equal(self._qadr, np.arange(5)) and np.array_equal(self._vadr, np.arange(5))):
@@ -173,18 +173,25 @@ class Simulator:
         """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         P, N = design.shape[0], int(n_steps)
-        kp, kd = self.settings.kp_kd
-        spring = self.settings.spring
         b = self._batch(P)
         b.reset()
+        b.qpos = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
+        b.qvel = 0.0
+        b.ctrl = 0.0
+        b.forward()
+        tr = _empty_trajectory(design, N, self.settings.kp_kd)
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
+            self._loop(b, design, controller, tr, N)
+        _freeze_failed(tr)
+        return tr
+
+    def _loop(self, b, design, controller, tr, N) -> None:
+        """Warm-up step, then N control steps; the hot loop, so state lives in bound views."""
+        kp, kd = self.settings.kp_kd
+        spring = self.settings.spring
+        P = design.shape[0]
         qpos, qvel, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         sensor, warning = b.bind("sensordata"), b.warning
-        qpos[:] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
-        qvel[:] = 0.0
-        ctrl[:] = 0.0
-        b.forward()
-
-        tr = _empty_trajectory(design, N, self.settings.kp_kd)
         alive = np.ones(P, bool)
         warn0 = warning[:, :, 0].sum(axis=1).copy()
         q_knee, qd_knee = qpos[:, 4], qvel[:, 4]
@@ -195,12 +202,10 @@ class Simulator:
         angmom = np.zeros(P)
         com = np.zeros((P, 2))
         last = C.DECIMATION - 1
-
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
                 _record_state(tr, k, qpos, qvel, contact, angmom, com)
-                with np.errstate(invalid="ignore", over="ignore"):
-                    action = np.asarray(controller(tr.observation(k), design), dtype=float)
+                action = np.asarray(controller(tr.observation(k), design), dtype=float)
                 action = np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
                 if not alive.all():
                     action[~alive] = 0.0
@@ -230,31 +235,29 @@ class Simulator:
                 alive = self._check_failures(tr, k, alive, qpos, qvel, sensor, warning, warn0)
                 if not alive.any():
                     _record_state(tr, k + 1, qpos, qvel, contact, angmom, com)
-                    break
+                    return
         _record_state(tr, N, qpos, qvel, contact, angmom, com)
-        _freeze_failed(tr)
-        return tr
 
     def _check_failures(self, tr, k, alive, qpos, qvel, sensor, warning, warn0) -> np.ndarray:
         """Flag candidates that fell or diverged during step k; returns the new alive mask."""
-        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        warned = warning[:, :, 0].sum(axis=1) > warn0
-        diverged = alive & (~finite | warned)
-        forces = np.stack([np.linalg.norm(sensor[:, a:a + 3], axis=1) for a in self._term_adr], axis=1)
-        hit = forces > C.TERMINATION_FORCE
-        pitched = np.abs(qpos[:, 2]) > self.settings.pitch_limit
-        fell = alive & ~diverged & (hit.any(axis=1) | pitched)
-        for i in np.flatnonzero(diverged | fell):
+        forces = sensor[:, self._term_idx]  # (P, bodies, 3)
+        hit = (forces * forces).sum(axis=2) > C.TERMINATION_FORCE ** 2
+        state_ok = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        bad = ~state_ok | (warning[:, :, 0].sum(axis=1) > warn0) | hit.any(axis=1) \
+            | (np.abs(qpos[:, 2]) > self.settings.pitch_limit)
+        new = alive & bad
+        for i in np.flatnonzero(new):
             tr.fail_step[i] = k
-            if diverged[i]:
+            warned = warning[i, :, 0].sum() > warn0[i]
+            if warned or not state_ok[i]:
                 tr.diverged[i] = True
-                tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned[i] else " (non-finite state)")
+                tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned else " (non-finite state)")
             else:
                 tr.fell[i] = True
                 bodies = [C.TERMINATION_BODIES[j] for j in np.flatnonzero(hit[i])]
                 what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {qpos[i, 2]:+.2f} rad beyond the limit"
                 tr.reason[i] = f"fell at step {k}: {what}"
-        return alive & ~(diverged | fell)
+        return alive & ~new
 
 
 def _empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
