@@ -5,4 +5,11 @@
 paper's statistics (:mod:`analysis.metrics`) and writes the Table II layout (:mod:`analysis.table`)
 and the figures (``fig_*`` modules, styled by :mod:`analysis.style`) into a report folder
 (:mod:`analysis.report`).
+
+Runs are faceted by *problem* (objective plus the ``objective.*`` config keys that differ, e.g.
+``rosenbrock (surrogate.angle_deg=30)``) and labelled by *method variant* (optimizer plus the
+other differing keys, e.g. ``SurGE (eta0=0.3)``); see :mod:`analysis.load`. Figures per problem:
+:mod:`analysis.fig_bsf` (vs generation and vs evaluations), :mod:`analysis.fig_params`,
+:mod:`analysis.fig_ecdf`, :mod:`analysis.fig_terms`, :mod:`analysis.fig_spring`; across problems:
+:mod:`analysis.fig_bias`; from landscape records: :mod:`analysis.fig_landscape`.
 """

@@ -17,11 +17,19 @@ def parser() -> argparse.ArgumentParser:
             "landscape record (landscape.csv) under the given folders, whatever their names, and "
             "writes table.md, table.tex, figures.md (captions), runs.md (every run with its status; "
             "failed and incomplete runs are listed, not dropped silently), the figures as PNG and "
-            "PDF, and the tidy frames as CSV."),
-        epilog=("Runs are grouped by (objective, optimizer config name); runs of one group whose "
-                "configs differ in other keys (seed and hydra.* excluded) are split into variants, "
-                "e.g. 'SurGE (eta0=0.3)'. Only complete runs enter the statistics unless "
-                "--include-incomplete is given."),
+            "PDF, and the tidy frames as CSV. Per problem: BSF vs generation (bsf_*), BSF vs "
+            "cumulative evaluations (bsf_evals_*), design parameters (params_*), runtime ECDF "
+            "(ecdf_*), per-term costs when population.csv has term_<t> columns (terms_* plus a "
+            "table), the spring torque for UPS parameters (spring_*); for a sweep over one numeric "
+            "objective key, final BSF vs that key (bias_*); landscapes where landscape.csv exists."),
+        epilog=("Problems vs methods: config keys under objective.* that differ between the runs of "
+                "one objective define the PROBLEM, a facet with its own table section, figures, "
+                "ECDF targets and p-values against CMA-ES on the same problem, e.g. "
+                "'rosenbrock (surrogate.angle_deg=30)'. Other differing keys (optimizer.*, "
+                "generations, ...; seed and hydra.* excluded) split a method into VARIANTS, e.g. "
+                "'SurGE (eta0=0.3)'. Table numbers have 4 significant digits, scientific below 1e-3 "
+                "and from 1e5. Only complete runs enter the statistics unless --include-incomplete "
+                "is given."),
     )
     p.add_argument("dirs", nargs="*", type=Path, metavar="RUN_OR_SWEEP_DIRS",
                    default=[Path("outputs")],
@@ -33,7 +41,16 @@ def parser() -> argparse.ArgumentParser:
                    help="optimizer config name the rank-sum p-values compare against (default: %(default)s)")
     p.add_argument("--bootstrap", type=int, default=10_000, help="bootstrap resamples for the 95%% CI (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap generator (default: %(default)s)")
+    p.add_argument("--evals-axis", choices=("auto", "log", "linear"), default="auto",
+                   help="x-axis of the BSF-vs-evaluations figures; auto: log when the evaluations span "
+                        "two decades or more (default: %(default)s)")
+    p.add_argument("--bsf-yscale", choices=("auto", "log", "linear"), default="auto",
+                   help="y-axis of both BSF figures; auto: log when the mean BSF curves are positive and "
+                        "span three decades or more (default: %(default)s)")
     return p
+
+
+_SCALE = {"auto": None, "log": True, "linear": False}
 
 
 def main(argv=None) -> int:
@@ -45,13 +62,14 @@ def main(argv=None) -> int:
     statuses = (load.STATUS_COMPLETE, "running", "failed", "unknown") if args.include_incomplete else (
         load.STATUS_COMPLETE,)
     rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
-                       n_boot=args.bootstrap, seed=args.seed)
+                       n_boot=args.bootstrap, seed=args.seed,
+                       evals_logx=_SCALE[args.evals_axis], bsf_logy=_SCALE[args.bsf_yscale])
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
           f"{len(rep.records.landscapes)} landscapes -> {args.out}")
     for _, r in left.iterrows():
         err = f": {r['error']}" if isinstance(r["error"], str) and r["error"] else ""
-        print(f"  left out [{r['status']}] {r['label']} {r['objective']} seed={r['seed']} {r['path']}{err}")
+        print(f"  left out [{r['status']}] {r['label']} {r['problem']} seed={r['seed']} {r['path']}{err}")
     print(f"  wrote table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
           + (f"; skipped {len(rep.skipped)}" if rep.skipped else "")
           + (f"; FAILED {len(rep.failed)}: " + ", ".join(n for n, _ in rep.failed) if rep.failed else ""))

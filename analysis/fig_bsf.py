@@ -1,4 +1,8 @@
-"""Paper Fig. 3: best-so-far objective vs generation or vs evaluations, mean ± std band over seeds.
+"""Paper Fig. 3: best-so-far objective vs generation or vs evaluations, spread over seeds as a band.
+
+Lines are the mean with a ± one std band (the paper's); on a log y-axis (chosen when the curves
+span three decades, or asked for) they are the median with an interquartile band instead, which
+stays positive and reads correctly on a log scale.
 
 ``x="generation"`` (the paper's view, input :func:`analysis.metrics.bsf_curves`, file
 ``bsf_<problem>``) or ``x="evaluations"`` (cumulative objective evaluations, input
@@ -16,7 +20,8 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from analysis import style
 
-X_AXES = {"generation": ("generation", "bsf"), "evaluations": ("objective evaluations (cumulative)", "bsf_evals")}
+X_AXES = {"generation": ("generation", "bsf"), "evaluations": ("cumulative objective evaluations", "bsf_evals")}
+LOG_Y_DECADES = 3  # auto log y when the mean curves span this many decades (e.g. 4 → 1e-9 on a sphere)
 
 
 def auto_logx(x_values) -> bool:
@@ -26,12 +31,24 @@ def auto_logx(x_values) -> bool:
     return bool(x.size) and x.max() / x.min() >= 100
 
 
+def auto_logy(curves: pd.DataFrame) -> bool:
+    """Log y when the mean curves span :data:`LOG_Y_DECADES` decades or more and every value drawn
+    on a log axis (median, quartiles) is positive."""
+    m = curves["mean"].to_numpy(float)
+    m = m[np.isfinite(m)]
+    drawn = curves[[c for c in ("median", "q25", "q75") if c in curves]].to_numpy(float)
+    drawn = drawn[np.isfinite(drawn)]
+    return (bool(m.size) and (m > 0).all() and (drawn > 0).all()
+            and m.max() / m.min() >= 10.0 ** LOG_Y_DECADES)
+
+
 def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Path, x: str = "generation",
-             logx: bool | None = None) -> style.Written:
+             logx: bool | None = None, logy: bool | None = None) -> style.Written:
     """``curves``: :func:`analysis.metrics.bsf_curves` (``x="generation"``) or
     :func:`analysis.metrics.bsf_vs_evaluations` (``x="evaluations"``); ``runs``: the full runs
     frame (colours); ``problem``: a problem label (the objective name when nothing else varies);
-    ``logx``: log x-axis (None: only for evaluations, when they span two decades)."""
+    ``logx``: log x-axis (None: only for evaluations, when they span two decades); ``logy``: log
+    y-axis with median/IQR (None: when the means span three decades, e.g. a sphere run to 1e-9)."""
     if x not in X_AXES:
         raise ValueError(f"x must be one of {sorted(X_AXES)}, not {x!r}")
     xlabel, prefix = X_AXES[x]
@@ -43,24 +60,32 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
         logx = x == "evaluations" and auto_logx(part[x])
     if logx:
         part = part[part[x] > 0]
+    if logy is None:
+        logy = auto_logy(part)
     pal = style.palette(runs)
     fig, axes = style.new_figure(height=3.8)
     ax = axes[0, 0]
     seeds, budgets = [], []
+    centre, low, high = ("median", "q25", "q75") if logy else ("mean", None, None)
     for label, st in pal.items():
         c = part[part["label"] == label].sort_values(x)
         if c.empty:
             continue
         seeds.append(int(c["n"].max()))
-        xs, m, s = c[x].to_numpy(float), c["mean"].to_numpy(float), np.nan_to_num(c["std"].to_numpy(float))
+        xs, m = c[x].to_numpy(float), c[centre].to_numpy(float)
+        if logy:  # median and interquartile range: positive, and meaningful on a log axis
+            lo_, hi_ = c[low].to_numpy(float), c[high].to_numpy(float)
+        else:  # mean ± one standard deviation, as in the paper
+            s = np.nan_to_num(c["std"].to_numpy(float))
+            lo_, hi_ = m - s, m + s
         if x == "evaluations":  # the BSF is a step function of the evaluations spent
             ax.step(xs, m, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label)
-            ax.fill_between(xs, m - s, m + s, step="post", color=st.colour, alpha=0.18, lw=0)
+            ax.fill_between(xs, lo_, hi_, step="post", color=st.colour, alpha=0.18, lw=0)
             ax.plot(xs[-1], m[-1], marker="x", ms=7, mew=2, color=st.colour, ls="none")
             budgets.append(f"{label} {xs[-1]:g}")
         else:
             ax.plot(xs, m, color=st.colour, ls=st.linestyle, lw=1.8, label=label)
-            ax.fill_between(xs, m - s, m + s, color=st.colour, alpha=0.18, lw=0)
+            ax.fill_between(xs, lo_, hi_, color=st.colour, alpha=0.18, lw=0)
     if not seeds:
         raise style.SkipFigure(f"no method of the palette has BSF curves on {problem!r}")
     if logx:
@@ -68,22 +93,25 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
         ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
+    if logy:
+        ax.set_yscale("log")
     ax.set_xlabel(xlabel + (" (log scale)" if logx else ""))
-    ax.set_ylabel("best-so-far objective (BSF)")
+    ax.set_ylabel("best-so-far objective (BSF)" + (" (log scale)" if logy else ""))
     ax.set_title(f"objective: {problem}", fontsize="medium")
-    zoomed = _zoom_to_tail(ax, part, x)
-    style.legend_above(fig, [ax])
+    zoomed = False if logy else _zoom_to_tail(ax, part, x)
+    style.legend_above(fig, [ax], ncol=min(len(seeds), 5))
     n = f"{min(seeds)}" if min(seeds) == max(seeds) else f"{min(seeds)}–{max(seeds)}"
-    spread = f"across {n} seed{'s' if max(seeds) > 1 else ''} per method"
+    across = f"across {n} seed{'s' if max(seeds) > 1 else ''} per method"
+    spread = (f"the median and shaded bands the interquartile range {across} (log y-axis)" if logy else
+              f"the mean and shaded bands ± one standard deviation {across}")
     zoom = "; the y-axis is cut to the range of each method's later 90 % of the x range" if zoomed else ""
     if x == "evaluations":
         caption = (f"BSF objective vs cumulative objective evaluations on `{problem}`"
-                   + (" (log x-axis)" if logx else "") + f"; step lines are the mean and shaded bands ± one "
-                   f"standard deviation {spread}, each run's BSF read as a step function of its evaluations; "
+                   + (" (log x-axis)" if logx else "") + f"; step lines are {spread}, each run's BSF read as "
+                   f"a step function of its evaluations; "
                    f"× marks each method's budget ({', '.join(budgets)}){zoom}.")
     else:
-        caption = (f"BSF objective vs generation on `{problem}`; lines are the mean and shaded bands ± one "
-                   f"standard deviation {spread} (cf. paper Fig. 3){zoom}.")
+        caption = f"BSF objective vs generation on `{problem}`; lines are {spread} (cf. paper Fig. 3){zoom}."
     return style.save(fig, out_dir, f"{prefix}_{style.stem_name(problem)}", caption)
 
 

@@ -47,7 +47,7 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, targets, o
     ax.set_xlabel("objective evaluations")
     ax.set_ylabel("fraction of (run, target) pairs reached")
     ax.set_title(f"objective: {problem}", fontsize="medium")
-    style.legend_above(fig, [ax])
+    style.legend_above(fig, [ax], ncol=min(len(pal), 5))
     ks = ", ".join(f"{k:g}" for k in metrics.TARGET_EXPONENTS)
     if len(targets) == len(metrics.TARGET_EXPONENTS):
         how = (f"{len(targets)} targets f_best + (f_start − f_best)·10^k, k ∈ {{{ks}}}, with f_best the best "

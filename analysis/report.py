@@ -1,9 +1,17 @@
 """Orchestration: load → metrics → tables and figures → report folder.
 
+Every *problem* (objective plus the ``objective.*`` keys that differ between its runs, e.g.
+``rosenbrock (surrogate.angle_deg=30)``; :mod:`analysis.load`) is a facet: its own section in
+table.md / table.tex (Table II, then the per-term cost of the best designs where population.csv
+has ``term_<t>`` columns) and its own figures: ``bsf_`` (vs generation), ``bsf_evals_`` (vs
+cumulative evaluations), ``params_``, ``ecdf_``, ``terms_`` and, for UPS parameters, ``spring_``.
+When an objective's problems differ in one numeric key, ``bias_<key>`` sums the sweep up.
+
 Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
-(``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``).
+(``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
+``bias.csv``, ``terms.csv``).
 """
 from __future__ import annotations
 
@@ -14,7 +22,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, load, metrics, style, table
+from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
+                      style, table)
 
 
 @dataclass
@@ -23,6 +32,7 @@ class Report:
     records: load.Records
     summary: pd.DataFrame
     figures: list[style.Written] = field(default_factory=list)
+    terms: pd.DataFrame = field(default_factory=pd.DataFrame)  # metrics.term_summary per problem
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (figure, reason)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
 
@@ -38,16 +48,27 @@ def _try(report: Report, name: str, make) -> None:
         traceback.print_exc(file=sys.stderr)
 
 
-def _objective_params(runs: pd.DataFrame, objective: str) -> tuple[tuple, tuple]:
-    part = runs[runs["objective"] == objective]
+def _problem_params(runs: pd.DataFrame, problem: str) -> tuple[tuple, tuple]:
+    part = style.select_problem(runs, problem)
     if part.empty:
         return (), ()
     row = part.iloc[0]
     return tuple(row["params"]), tuple(row["units"])
 
 
+def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """(problem, objective, problem_variant) of the runs frame, sorted (objective, then values)."""
+    runs = metrics.with_problem(runs)
+    variants = runs["problem_variant"] if "problem_variant" in runs else pd.Series("", index=runs.index)
+    triples = {(p, o, v) for p, o, v in zip(runs["problem"], runs["objective"], variants)}
+    return sorted(triples, key=lambda t: style.problem_sort_key(t[1], t[2]))
+
+
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
-          n_boot: int = 10_000, seed: int = 0) -> Report:
+          n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
+          bsf_logy: bool | None = None) -> Report:
+    """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
+    ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     records = load.load(paths, statuses=tuple(statuses))
@@ -55,29 +76,39 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     all_runs = records.runs
     finals = metrics.run_finals(sel.generations, sel.population)
     summary = metrics.summarise(sel.runs, finals, baseline=baseline, n_boot=n_boot, seed=seed)
-    report = Report(out_dir=out_dir, records=records, summary=summary)
+    best = metrics.best_terms(sel.population, sel.runs)
+    report = Report(out_dir=out_dir, records=records, summary=summary, terms=metrics.term_summary(best))
 
-    objectives = sorted(set(sel.runs["objective"]))
+    problems = problems_in_order(sel.runs)
     curves = metrics.bsf_curves(sel.generations, sel.runs)
+    ecurves = metrics.bsf_vs_evaluations(sel.generations, sel.runs)
     targets = metrics.ecdf_targets(finals, sel.runs)
     hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
     ecdf = metrics.ecdf(hits)
-    for objective in objectives:
-        params, units = _objective_params(sel.runs, objective)
-        pcurves = metrics.param_curves(sel.generations, sel.runs[sel.runs["objective"] == objective], params)
-        _try(report, f"bsf ({objective})", lambda: fig_bsf.plot_bsf(curves, all_runs, objective, out_dir))
-        _try(report, f"params ({objective})",
-             lambda: fig_params.plot_params(pcurves, all_runs, objective, params, units, out_dir))
-        _try(report, f"ecdf ({objective})",
-             lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, objective, targets.get(objective, []), out_dir))
+    for problem, _, _ in problems:
+        params, units = _problem_params(sel.runs, problem)
+        pcurves = metrics.param_curves(sel.generations, style.select_problem(sel.runs, problem), params)
+        _try(report, f"bsf ({problem})", lambda: fig_bsf.plot_bsf(curves, all_runs, problem, out_dir, logy=bsf_logy))
+        _try(report, f"bsf vs evaluations ({problem})",
+             lambda: fig_bsf.plot_bsf(ecurves, all_runs, problem, out_dir, x="evaluations", logx=evals_logx,
+                                      logy=bsf_logy))
+        _try(report, f"params ({problem})",
+             lambda: fig_params.plot_params(pcurves, all_runs, problem, params, units, out_dir))
+        _try(report, f"ecdf ({problem})",
+             lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, problem, targets.get(problem, []), out_dir))
+        _try(report, f"terms ({problem})",
+             lambda: fig_terms.plot_terms(sel.population, sel.runs, problem, out_dir, all_runs))
         if fig_spring.eligible(params):
-            _try(report, f"spring ({objective})",
-                 lambda: fig_spring.plot_spring(sel.runs, sel.generations, finals, objective, out_dir, all_runs))
+            _try(report, f"spring ({problem})",
+                 lambda: fig_spring.plot_spring(sel.runs, sel.generations, finals, problem, out_dir, all_runs))
         else:
-            report.skipped.append((f"spring ({objective})",
+            report.skipped.append((f"spring ({problem})",
                                    f"parameters {params} are not a subset of {fig_spring.SPRING_PARAMS}"))
-    if not objectives:
-        report.skipped.append(("bsf, params, ecdf, spring", "no complete runs"))
+    if not problems:
+        report.skipped.append(("bsf, bsf vs evaluations, params, ecdf, terms, spring", "no complete runs"))
+    sweeps = metrics.problem_sweeps(sel.runs)
+    bias = metrics.bias_points(finals, sel.runs, sweeps)
+    _try(report, "bias (final BSF vs swept objective key)", lambda: fig_bias.plot_bias(bias, all_runs, out_dir))
     if not records.landscapes:
         report.skipped.append(("landscape, gradient fields", "no landscape.csv under the given folders"))
     names = [land.objective or "landscape" for land in records.landscapes]
@@ -88,28 +119,38 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
         _try(report, f"gradient fields ({name}{suffix})",
              lambda: fig_landscape.plot_gradient_fields(land, out_dir, suffix))
 
-    _write_tables(report, sel.runs)
+    _write_tables(report, sel.runs, problems)
     _write_figures_md(report)
     _write_runs_md(report)
-    _write_frames(report, finals, curves)
+    _write_frames(report, finals, curves, ecurves, bias, best)
     return report
 
 
-def _write_tables(report: Report, runs: pd.DataFrame) -> None:
+def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
     md = ["# Results (paper Table II layout)", "",
+          "One section per problem (objective plus the objective.* settings that differ between runs). "
           "BSF: final best-so-far, mean ± std over seeds; L̄ − L*: final population mean minus BSF "
           "(— where a method has one candidate per generation); Time/Iter: median over runs of the "
           "median wall time per generation, with its gradient and evaluation parts; CI: bootstrap "
-          "95 % CI of the mean BSF; p: two-sided Mann–Whitney test of the final BSF against CMA-ES; "
-          "Evaluations: median objective evaluations per run. Bold: best per column.", ""]
+          "95 % CI of the mean BSF; p: two-sided Mann–Whitney test of the final BSF against CMA-ES on "
+          "the same problem; Evaluations: median objective evaluations per run. Bold: best per column. "
+          f"Numbers: {table.SIG_DIGITS} significant digits, scientific below 1e-3 and from 1e5.", ""]
     tex = ["% generated by python -m analysis; needs \\usepackage{booktabs,graphicx}", ""]
     if report.summary.empty:
         md.append("No complete runs.")
-    for objective in sorted(set(report.summary["objective"])) if not report.summary.empty else []:
-        part = report.summary[report.summary["objective"] == objective]
-        params, _ = _objective_params(runs, objective)
-        md.append(table.to_markdown(part, objective, params))
-        tex.append(table.to_latex(part, objective, params))
+    for problem, objective, variant in problems if not report.summary.empty else []:
+        part = style.select_problem(report.summary, problem)
+        if part.empty:
+            continue
+        params, _ = _problem_params(runs, problem)
+        md.append(table.to_markdown(part, objective, params, variant))
+        tex.append(table.to_latex(part, objective, params, variant))
+        terms = style.select_problem(report.terms, problem) if not report.terms.empty else report.terms
+        ids = style.select_problem(runs, problem)["run_id"]
+        columns = metrics.term_columns(report.records.population, ids) if not terms.empty else []
+        if columns:
+            md.append(table.terms_to_markdown(terms, columns, objective, variant))
+            tex.append(table.terms_to_latex(terms, columns, objective, variant))
     (report.out_dir / "table.md").write_text("\n".join(md) + "\n")
     (report.out_dir / "table.tex").write_text("\n".join(tex) + "\n")
 
@@ -135,13 +176,13 @@ def _cell(value) -> str:
 def _write_runs_md(report: Report) -> None:
     records = report.records
     runs, left = records.runs, records.not_selected()
-    cols = ["status", "label", "objective", "seed", "generations_done", "generations_planned", "error", "path"]
+    cols = ["status", "label", "problem", "seed", "generations_done", "generations_planned", "error", "path"]
 
     def rows(frame):
         out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for _, r in frame.iterrows():
             seed = "" if r["seed"] != r["seed"] else int(r["seed"])
-            vals = [r["status"], r["label"], r["objective"], seed, r["generations_done"],
+            vals = [r["status"], r["label"], r["problem"], seed, r["generations_done"],
                     r["generations_planned"], r["error"], r["path"]]
             out.append("| " + " | ".join(_cell(v) for v in vals) + " |")
         return out
@@ -159,11 +200,15 @@ def _write_runs_md(report: Report) -> None:
     (report.out_dir / "runs.md").write_text("\n".join(lines))
 
 
-def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame) -> None:
-    runs = report.records.runs.drop(columns=["best_design"]).copy()
+def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame, ecurves: pd.DataFrame,
+                  bias: pd.DataFrame, best: pd.DataFrame) -> None:
+    runs = report.records.runs.drop(columns=["best_design", "problem_config"]).copy()
     runs["params"] = runs["params"].map(" ".join)
     runs["units"] = runs["units"].map(" ".join)
     runs.to_csv(report.out_dir / "runs.csv", index=False)
     finals.to_csv(report.out_dir / "finals.csv", index=False)
     report.summary.to_csv(report.out_dir / "summary.csv", index=False)
     curves.to_csv(report.out_dir / "bsf_curves.csv", index=False)
+    ecurves.to_csv(report.out_dir / "bsf_evals.csv", index=False)
+    bias.to_csv(report.out_dir / "bias.csv", index=False)
+    best.to_csv(report.out_dir / "terms.csv", index=False)

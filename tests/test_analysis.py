@@ -1,5 +1,7 @@
-"""Tests of analysis/: metrics on hand-made records with known answers, loading a synthetic sweep
-(with one failed, one running and one empty job), every figure, and the CLI end to end.
+"""Tests of analysis/: metrics on hand-made records with known answers (incl. the problem /
+method-variant split, BSF vs evaluations, bias sweeps, per-term costs, number formatting),
+loading a synthetic sweep (with one failed, one running and one empty job), every figure, a
+report on a surrogate-angle problem sweep, and the CLI end to end.
 
 The synthetic sweep is written in the record format of docs/records.md by a small simulated ES
 (no MuJoCo). Folder names are deliberately meaningless (Hydra multirun job numbers), so nothing
@@ -17,7 +19,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis import fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, load, metrics, report, style, table
+from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
+                      report, style, table)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -43,13 +46,16 @@ def true_objective(X, space):
 
 def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generations: int = 10, popsize: int = 6,
               status: str = "complete", stop_after: int | None = None, error: str | None = None,
-              extra_optimizer: dict | None = None) -> Path:
+              extra_optimizer: dict | None = None, extra_objective: dict | None = None, terms: bool = True) -> Path:
     """Write one run folder (records + .hydra/) as the harness does; return it."""
     space = SPACES[objective]
     params, n = space["params"], len(space["params"])
     nom, lo, hi = (np.asarray(space[k]) for k in ("nominal", "lower", "upper"))
     rng = np.random.default_rng(1000 * seed + sum(map(ord, optimizer + objective)))
     rate = RATES[optimizer] * (1.0 + (extra_optimizer or {}).get("eta0", 0.1))
+    angle = ((extra_objective or {}).get("surrogate") or {}).get("angle_deg", 0)
+    if optimizer != "cmaes":  # a biased surrogate slows the gradient methods down
+        rate *= 1.0 - angle / 180.0
     is_gd = optimizer == "gd"
     has_grad = optimizer in ("gd", "surge", "surge_nodecay", "guided_es")
     P = 1 if is_gd else popsize
@@ -83,8 +89,10 @@ def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generati
             cand = dict(generation=g, index=i)
             cand.update({p: float(v) for p, v in zip(params, X[i] * nom)})
             cand.update({f"x_{p}": float(v) for p, v in zip(params, X[i])})
-            cand.update(fitness=float(f[i]), flagged=int(flagged[i]), term_height=float(f[i]) * 0.9,
-                        term_heat=float(f[i]) * 0.1, reason="fall" if flagged[i] else "")
+            cand.update(fitness=float(f[i]), flagged=int(flagged[i]))
+            if terms:
+                cand.update(term_height=float(f[i]) * 0.9, term_heat=float(f[i]) * 0.1)
+            cand.update(reason="fall" if flagged[i] else "")
             pop_rows.append(cand)
         mean = np.clip(mean + rate * (np.asarray(space["xstar"]) - mean) + 0.02 * rng.standard_normal(n), lo, hi)
         sigma *= 0.93
@@ -92,7 +100,8 @@ def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generati
     cfg = dict(seed=seed, generations=generations,
                optimizer=dict(name=optimizer, _target_=f"optimizers.{optimizer}.Optimizer", sigma0=0.2,
                               popsize=popsize, **(extra_optimizer or {})),
-               objective=dict(name=objective, params=list(params), nominal=list(space["nominal"])),
+               objective=dict(name=objective, params=list(params), nominal=list(space["nominal"]),
+                              **(extra_objective or {})),
                record=dict(gradient_check=False))
     from omegaconf import OmegaConf
 
@@ -301,6 +310,151 @@ def test_variant_labels_from_differing_config_keys():
     assert style.run_label("surge", v["r3"]) == "SurGE (eta0=0.3)"
 
 
+def test_objective_keys_make_problems_and_other_keys_make_method_variants():
+    """objective.* keys that differ define the problem (pooled over methods); optimizer.* and other
+    top-level keys (generations) make method variants; seed and hydra.* make neither."""
+    def cfg(method, angle, seed, **extra):
+        c = {"seed": seed, "generations": 50, "optimizer.name": method, "objective.name": "rosenbrock",
+             "objective.surrogate.angle_deg": angle, "objective.surrogate.kind": "rotated", "hydra.job.num": seed}
+        c.update(extra)
+        return c
+
+    configs = {
+        "c0": cfg("cmaes", 0, 1), "c30": cfg("cmaes", 30, 1),
+        "s0a": cfg("surge", 0, 1, **{"optimizer.eta0": 0.1}), "s0b": cfg("surge", 0, 1, **{"optimizer.eta0": 0.3}),
+        "s30a": cfg("surge", 30, 2, **{"optimizer.eta0": 0.1}), "s30b": cfg("surge", 30, 2, **{"optimizer.eta0": 0.3}),
+        "g0": cfg("gd", 0, 1), "g0long": cfg("gd", 0, 1, generations=100),
+        "p1": {"seed": 1, "optimizer.name": "cmaes", "objective.name": "sphere", "objective.dim": 4},
+        "p2": {"seed": 2, "optimizer.name": "cmaes", "objective.name": "sphere", "objective.dim": 4},
+    }
+    objectives = {rid: c["objective.name"] for rid, c in configs.items()}
+    methods = {rid: c["optimizer.name"] for rid, c in configs.items()}
+    split = load.split_configs(configs, objectives, methods)
+    problem = {rid: v["problem"] for rid, v in split.items()}
+    variant = {rid: v["variant"] for rid, v in split.items()}
+    assert problem["c0"] == problem["s0a"] == problem["g0long"] == "rosenbrock (surrogate.angle_deg=0)"
+    assert problem["c30"] == problem["s30b"] == "rosenbrock (surrogate.angle_deg=30)"
+    assert problem["p1"] == problem["p2"] == "sphere"  # nothing differs: the plain objective name
+    assert split["c30"]["problem_config"] == {"surrogate.angle_deg": 30}
+    assert split["c30"]["problem_variant"] == "surrogate.angle_deg=30" and split["p1"]["problem_config"] == {}
+    assert variant["c0"] == variant["c30"] == ""  # the angle no longer makes a CMA-ES variant
+    assert variant["s0a"] == variant["s30a"] == "eta0=0.1" and variant["s30b"] == "eta0=0.3"
+    assert variant["g0"] == "generations=50" and variant["g0long"] == "generations=100"
+    assert style.run_label("surge", variant["s0b"]) == "SurGE (eta0=0.3)"
+    # a key that differs only in some runs, the others lacking it, does not split them
+    partial = {"a": {"objective.name": "f", "objective.w": 1.0}, "b": {"objective.name": "f"}}
+    assert load.problem_configs(partial, {"a": "f", "b": "f"}) == {"a": {}, "b": {}}
+    two = {"a": {"objective.w": 1.0}, "b": {"objective.w": 2.0}, "c": {}}
+    assert load.problem_configs(two, {"a": "f", "b": "f", "c": "f"})["c"] == {"w": None}
+    assert load.problem_variant({"w": None}) == "w=unset"
+
+
+def _problem_runs():
+    """CMA-ES and SurGE on two problems of "f" (angle 0 and 90), two seeds each."""
+    runs = pd.DataFrame({
+        "run_id": [f"{m}{a}_{s}" for m in ("c", "s") for a in (0, 90) for s in (1, 2)],
+        "objective": "f", "method": ["cmaes"] * 4 + ["surge"] * 4, "variant": "",
+        "seed": [1, 2] * 4,
+    })
+    runs["label"] = runs["method"].map(style.method_label)
+    angles = [0, 0, 90, 90] * 2
+    runs["problem_config"] = [{"surrogate.angle_deg": a} for a in angles]
+    runs["problem_variant"] = [load.problem_variant(c) for c in runs["problem_config"]]
+    runs["problem"] = [style.problem_label("f", v) for v in runs["problem_variant"]]
+    finals = pd.DataFrame({"run_id": runs["run_id"], "final_bsf": [5.0, 6.0, 5.0, 6.0, 1.0, 2.0, 8.0, 9.0],
+                           "start_bsf": 10.0, "final_gap": 1.0, "time_s": 1.0, "time_grad_s": 0.0,
+                           "time_eval_s": 1.0, "evaluations": 10.0})
+    return runs, finals
+
+
+def test_p_values_and_targets_are_per_problem():
+    runs, finals = _problem_runs()
+    s = metrics.summarise(runs, finals, n_boot=100).set_index(["problem", "label"])
+    p0, p90 = "f (surrogate.angle_deg=0)", "f (surrogate.angle_deg=90)"
+    assert s.loc[(p0, "SurGE"), "p_value"] == pytest.approx(metrics.rank_sum_p([1, 2], [5, 6]))
+    assert s.loc[(p90, "SurGE"), "p_value"] == pytest.approx(metrics.rank_sum_p([8, 9], [5, 6]))
+    assert np.isnan(s.loc[(p0, "CMA-ES"), "p_value"])
+    t = metrics.ecdf_targets(finals, runs)
+    assert set(t) == {p0, p90}
+    assert t[p0][0] == pytest.approx(1 + 9 * 10 ** -0.5) and t[p90][0] == pytest.approx(5 + 5 * 10 ** -0.5)
+
+
+def test_problem_sweeps_and_bias_points_known_answer():
+    runs, finals = _problem_runs()
+    assert metrics.problem_sweeps(runs) == {"f": "surrogate.angle_deg"}
+    b = metrics.bias_points(finals, runs).set_index(["label", "value"])
+    assert b.loc[("SurGE", 90.0), "median"] == 8.5 and b.loc[("SurGE", 90.0), "n"] == 2
+    assert b.loc[("SurGE", 90.0), "q25"] == 8.25 and b.loc[("SurGE", 90.0), "q75"] == 8.75
+    assert b.loc[("CMA-ES", 0.0), "median"] == 5.5
+    # not applicable: no problem keys, two keys, a non-numeric key
+    plain = runs.assign(problem_config=[{}] * len(runs))
+    two = runs.assign(problem_config=[{"a": 1, "b": i} for i in range(len(runs))])
+    text = runs.assign(problem_config=[{"kind": k} for k in ["x", "y"] * 4])
+    assert metrics.problem_sweeps(plain) == metrics.problem_sweeps(two) == metrics.problem_sweeps(text) == {}
+    assert metrics.bias_points(finals, plain).empty
+    with pytest.raises(style.SkipFigure):
+        fig_bias.plot_bias(metrics.bias_points(finals, plain), plain, Path("/nonexistent"))
+
+
+def test_landscape_paths_come_from_the_landscape_problem():
+    runs, _ = _problem_runs()
+    runs = runs.assign(path=runs["run_id"], params=[("x0", "x1")] * len(runs))
+    land = lambda cfg: load.Landscape(path=Path("l"), objective="f", params=("x0", "x1"), frame=pd.DataFrame(),
+                                      config=cfg)
+    assert fig_landscape.pick_path_runs(runs, land({"objective.surrogate.angle_deg": 90})) == ["c90_1", "s90_1"]
+    assert fig_landscape.pick_path_runs(runs, land({})) == ["c0_1", "s0_1"]  # unknown: the first problem
+
+
+def test_bsf_vs_evaluations_reads_each_run_as_a_step_function():
+    g = pd.DataFrame({"run_id": ["b1"] * 3 + ["b2"] * 3, "generation": [0, 1, 2] * 2,
+                      "evaluations": [1, 2, 3, 2, 4, 6], "bsf": [9.0, 8.0, 7.0, 9.0, 6.0, 5.0]})
+    runs = pd.DataFrame({"run_id": ["b1", "b2"], "objective": "f", "method": "gd", "variant": "", "label": "GD"})
+    c = metrics.bsf_vs_evaluations(g, runs).set_index("evaluations")
+    assert list(c.index) == [1, 2, 3, 4, 6]
+    np.testing.assert_allclose(c["n"], [1, 2, 2, 1, 1])  # b2 starts at 2, b1 ends at 3
+    np.testing.assert_allclose(c["mean"], [9.0, 8.5, 8.0, 6.0, 5.0])
+    assert np.isnan(c.loc[1, "std"]) and c.loc[2, "std"] == pytest.approx(np.sqrt(0.5))
+    # equal evaluations per generation: the same numbers as the per-generation curves
+    h, hruns, _ = hand_generations()
+    e = metrics.bsf_vs_evaluations(h, hruns)
+    a = e[e["label"] == "CMA-ES"]
+    np.testing.assert_allclose(a["mean"], metrics.bsf_curves(h, hruns).query("label == 'CMA-ES'")["mean"])
+
+
+def test_best_terms_and_term_summary_known_answer():
+    pop = pd.DataFrame({"run_id": ["a1"] * 3 + ["a2"] * 2, "generation": [0, 1, 1, 0, 1], "index": [0, 0, 1, 0, 0],
+                        "fitness": [3.0, 1.0, 1.0, 2.0, 4.0], "term_heat": [1.0, 0.2, 0.9, 0.5, 1.0],
+                        "term_height": [2.0, 0.8, 0.1, 1.5, 3.0], "term_zz": np.nan})
+    runs = pd.DataFrame({"run_id": ["a1", "a2"], "objective": "f", "method": "surge", "variant": "",
+                         "label": "SurGE", "seed": [1, 2]})
+    assert metrics.term_columns(pop) == ["term_heat", "term_height"]  # all-NaN columns are left out
+    best = metrics.best_terms(pop, runs).set_index("run_id")
+    assert best.loc["a1", "index"] == 0 and best.loc["a1", "term_heat"] == 0.2  # tie: lowest index
+    assert best.loc["a2", "generation"] == 0 and best.loc["a2", "term_height"] == 1.5
+    t = metrics.term_summary(best.reset_index(), ["term_heat", "term_height"]).iloc[0]
+    assert t["seeds"] == 2 and t["fitness"] == 1.5
+    assert t["term_heat"] == pytest.approx(0.35) and t["term_height"] == pytest.approx(1.15)
+    md = table.terms_to_markdown(metrics.term_summary(best.reset_index(), ["term_heat", "term_height"]),
+                                 ["term_heat", "term_height"], "f")
+    assert "| SurGE | 2 | 1.500 | 0.3500 | 1.150 |" in md and "| Method | Seeds | fitness | heat | height |" in md
+
+
+def test_fmt_num_significant_digits_and_scientific_ends():
+    assert table.fmt_num(1.0022) == "1.002" and table.fmt_num(26.9012) == "26.90" and table.fmt_num(1234.5) == "1234"
+    assert table.fmt_num(0.0123456) == "0.01235" and table.fmt_num(0.001) == "0.001000"
+    assert table.fmt_num(1.53e-4) == "1.530e-04" and table.fmt_num(-2.5e-9) == "-2.500e-09"
+    assert table.fmt_num(123456.0) == "1.235e+05" and table.fmt_num(99999.6) == "1.000e+05"  # rounds up to 1e5
+    assert table.fmt_num(0) == "0" and table.fmt_num(np.nan) == table.fmt_num(None) == "—"
+    runs = pd.DataFrame({"run_id": list("abcd"), "objective": "f", "method": ["cmaes"] * 2 + ["surge"] * 2,
+                         "variant": "", "label": ["CMA-ES"] * 2 + ["SurGE"] * 2})
+    finals = pd.DataFrame({"run_id": list("abcd"), "final_bsf": [1e-9, 3e-9, 2.0e-7, 2.2e-7], "final_gap": 1e-8,
+                           "time_s": 1e-4, "time_grad_s": 0.0, "time_eval_s": 1e-4, "evaluations": 10.0})
+    s = metrics.summarise(runs, finals, n_boot=100)
+    md, tex = table.to_markdown(s, "f"), table.to_latex(s, "f")
+    assert "| CMA-ES | **2.000e-09 ± 1.414e-09** |" in md and "0.000000" not in md  # never all zeros
+    assert r"\textbf{2.000e-09 $\pm$ 1.414e-09}" in tex and "2.100e-07" in md and "2.100e-07" in tex
+
+
 def test_style_order_colours_and_fallback():
     runs = pd.DataFrame({"method": ["surge", "zzz", "cmaes", "surge", "gd"],
                          "variant": ["eta0=0.3", "", "", "eta0=0.1", ""]})
@@ -317,11 +471,11 @@ def test_table_marks_best_and_formats():
     s = metrics.summarise(runs, metrics.run_finals(g, pop), n_boot=500)
     md = table.to_markdown(s, "f", ("a",))
     lines = [l for l in md.splitlines() if l.startswith("| CMA-ES") or l.startswith("| GD")]
-    assert lines[0].startswith("| CMA-ES | **2.00 ± 1.41** | **2.50** | **1.50**")
+    assert lines[0].startswith("| CMA-ES | **2.000 ± 1.414** | **2.500** | **1.500**")
     assert "| — |" in lines[1]  # GD has no population gap
     assert "**3**" in lines[1]  # fewest evaluations
     tex = table.to_latex(s, "f")
-    assert r"\textbf{2.00 $\pm$ 1.41}" in tex and r"\toprule" in tex and "---" in tex
+    assert r"\textbf{2.000 $\pm$ 1.414}" in tex and r"\toprule" in tex and "---" in tex
 
 
 # ---------------------------------------------------------------- loading a sweep
@@ -385,6 +539,11 @@ def test_every_figure_function_writes_png_and_pdf(records, tmp_path):
     pcurves = metrics.param_curves(sel.generations, mups, SPACES["mups"]["params"])
     land = records.landscapes[0]
     _check(fig_bsf.plot_bsf(curves, records.runs, "mups", tmp_path))
+    ecurves = metrics.bsf_vs_evaluations(sel.generations, sel.runs)
+    written = fig_bsf.plot_bsf(ecurves, records.runs, "mups", tmp_path, x="evaluations", logx=True)
+    _check(written)
+    assert written.stem == "bsf_evals_mups" and "GD 20" in written.caption  # budgets: 1 candidate + 1 gradient
+    _check(fig_terms.plot_terms(sel.population, sel.runs, "mups", tmp_path, records.runs))
     _check(fig_params.plot_params(pcurves, records.runs, "mups", SPACES["mups"]["params"],
                                   SPACES["mups"]["units"], tmp_path))
     _check(fig_ecdf.plot_ecdf(ecdf, records.runs, "mups", targets["mups"], tmp_path))
@@ -394,6 +553,40 @@ def test_every_figure_function_writes_png_and_pdf(records, tmp_path):
     assert fig_landscape.pick_path_runs(sel.runs, land) and len(fig_landscape.pick_path_runs(sel.runs, land)) == 2
     with pytest.raises(style.SkipFigure):
         fig_spring.plot_spring(sel.runs, sel.generations, finals, "sphere", tmp_path)
+    no_terms = sel.population.drop(columns=[c for c in sel.population if c.startswith("term_")])
+    with pytest.raises(style.SkipFigure, match="no term_"):
+        fig_terms.plot_terms(no_terms, sel.runs, "mups", tmp_path)
+    with pytest.raises(style.SkipFigure):
+        fig_bias.plot_bias(metrics.bias_points(finals, sel.runs), records.runs, tmp_path)  # no problem sweep
+
+
+def test_report_on_a_problem_sweep_facets_by_problem(tmp_path):
+    """A surrogate-angle sweep: the angle makes problems (sections, figures, targets), not variants."""
+    root = tmp_path / "multirun"
+    i = 0
+    for opt in ("cmaes", "surge"):
+        for angle in (0, 60):
+            for seed in (1, 2):
+                write_run(root / str(i), opt, "sphere", seed, generations=4, terms=False,
+                          extra_objective=dict(surrogate=dict(kind="rotated", angle_deg=angle)))
+                i += 1
+    rep = report.build([root], tmp_path / "report", n_boot=200)
+    assert not rep.failed, rep.failed
+    runs = rep.records.runs
+    assert set(runs["label"]) == {"CMA-ES", "SurGE"}
+    assert set(runs["problem"]) == {"sphere (surrogate.angle_deg=0)", "sphere (surrogate.angle_deg=60)"}
+    assert len(rep.summary) == 4 and rep.summary["p_value"].notna().sum() == 2  # SurGE vs CMA-ES, per problem
+    out = tmp_path / "report"
+    table_md = (out / "table.md").read_text()
+    assert "### Objective `sphere`, surrogate.angle_deg=0 " in table_md
+    assert "### Objective `sphere`, surrogate.angle_deg=60 " in table_md and "angle_deg=60)" not in table_md
+    assert "Per-term cost" not in table_md
+    for stem in ("bsf_sphere_surrogate.angle_deg_60", "bsf_evals_sphere_surrogate.angle_deg_0",
+                 "ecdf_sphere_surrogate.angle_deg_60", "params_sphere_surrogate.angle_deg_0", "bias_surrogate.angle_deg"):
+        assert (out / f"{stem}.png").stat().st_size > 1000, stem
+    figures_md = (out / "figures.md").read_text()
+    assert "terms (sphere (surrogate.angle_deg=0)): no term_<t> columns" in figures_md
+    assert "sphere (surrogate.angle_deg=60)" in (out / "runs.md").read_text()
 
 
 def test_spring_designs_fill_inactive_parameters_with_nominal():
@@ -425,8 +618,8 @@ def test_cli_end_to_end(sweep, tmp_path):
     assert "left out [failed]" in proc.stdout and "left out [running]" in proc.stdout
     for name in ("table.md", "table.tex", "figures.md", "runs.md", "runs.csv", "summary.csv"):
         assert (out / name).stat().st_size > 0, name
-    stems = ["bsf_mups", "params_mups", "ecdf_mups", "spring_mups", "bsf_sphere", "landscape_mups_slice",
-             "gradient_fields_mups_slice"]
+    stems = ["bsf_mups", "bsf_evals_mups", "params_mups", "ecdf_mups", "terms_mups", "spring_mups", "bsf_sphere",
+             "landscape_mups_slice", "gradient_fields_mups_slice"]
     for stem in stems:
         for ext in ("png", "pdf"):
             assert (out / f"{stem}.{ext}").stat().st_size > 1000, stem
@@ -434,6 +627,8 @@ def test_cli_end_to_end(sweep, tmp_path):
     assert all(f"**{stem}**" in figures_md for stem in stems) and "## Failed" not in figures_md
     table_md = (out / "table.md").read_text()
     assert "| SurGE w/o decay |" in table_md and "SurGE (eta0=0.3)" in table_md and "**" in table_md
+    assert "#### Per-term cost of the best design, `mups`" in table_md and "| heat | height |" in table_md
+    assert "bias (final BSF vs swept objective key): no objective" in figures_md  # no problem sweep here
     runs_md = (out / "runs.md").read_text()
     assert "Landscape records" in runs_md
     assert "FloatingPointError: simulator diverged" in runs_md and "running" in runs_md and "no records" in runs_md
@@ -443,3 +638,4 @@ def test_cli_help_documents_usage():
     proc = subprocess.run([sys.executable, "-m", "analysis", "--help"], cwd=REPO, capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0 and "RUN_OR_SWEEP_DIRS" in proc.stdout and "--out" in proc.stdout
+    assert "PROBLEM" in proc.stdout and "--evals-axis" in proc.stdout and "--bsf-yscale" in proc.stdout

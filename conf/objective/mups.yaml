@@ -27,3 +27,7 @@ sim:
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
   contact_solref: [0.01, 1.0]  # soft, critically damped contact (MuJoCo has no restitution)
 policy_params: {}  # overrides of objectives.mups.policy.PolicyParams
+surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
+  srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
+  contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule
+  detail: false  # per-term gradients in SurrogateResult.info (one extra backward per term)

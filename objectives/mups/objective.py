@@ -8,8 +8,10 @@ per-step cost of :mod:`cost`. Failure rule (documented in NOTES.md):
 - a diverged state: the fixed ``diverged_penalty``, above any fall.
 Both are flagged, with the reason, and never raise.
 
-The surrogate (a colleague's) needs: `rollout(X)` (the Trajectory), `full_design(X)` (physical
-(P, 4)), `policy_params`, `cost_settings` and `evaluation_from(trajectory)`.
+The surrogate (`surrogate_detailed(x)`, `surrogate_batch(X)`; the pipeline is in :mod:`surrogate`,
+measured in SURROGATE.md) is one no-grad rollout through the same path as `evaluate` plus one
+batched torch pass over all its control steps; its value equals `evaluate` (state alignment).
+Settings under `surrogate:` (srb: model | original, contact: sim | srb, detail: false).
 """
 from __future__ import annotations
 
@@ -17,11 +19,12 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from objectives.base import Evaluation, Objective
+from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups import policy
 from objectives.mups.cost import CostSettings, pd_torque, step_costs
 from objectives.mups.sim import SimSettings, Simulator, Trajectory
+from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
 from objectives.space import ConfigError, DesignSpace
 
 PHYSICAL_LOWER = C.BOUNDS_LOWER * C.DESIGN_NOMINAL
@@ -33,13 +36,13 @@ FIXED_PRESETS = {
 
 
 class MupsObjective(Objective):
-    has_surrogate = False
+    has_surrogate = True
 
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
                  cost: Mapping | None = None, sim: Mapping | None = None, policy_params: Mapping | None = None,
                  threads: int | None = None, n_steps: int = C.N_STEPS, fall_penalty_per_step: float = 10.0,
-                 diverged_penalty: float = 1.0e4, rng=None):
+                 diverged_penalty: float = 1.0e4, rng=None, surrogate: Mapping | None = None):
         self.name = name
         self.active = tuple(active)
         unknown = [p for p in self.active if p not in C.PARAM_NAMES]
@@ -65,6 +68,8 @@ class MupsObjective(Objective):
             raise ConfigError(f"objective.n_steps: must be >= 1, got {n_steps!r}")
         self.fall_penalty_per_step = float(fall_penalty_per_step)
         self.penalty = float(diverged_penalty)
+        self.surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
+        self.srb_params = srb_params_for(self.surrogate_settings.srb, self.simulator.model)
 
     def full_design(self, X: np.ndarray) -> np.ndarray:
         """Normalised active parameters (P, n) -> physical (P, 4) with the fixed ones filled in."""
@@ -104,10 +109,33 @@ class MupsObjective(Objective):
             v[tr.diverged] = 0.0
         return Evaluation(fitness=fitness, flagged=tr.failed, terms=totals, reasons=list(tr.reason))
 
+    # ------------------------------------------------------------------ surrogate (SurGE, GD)
+
+    def surrogate_batch_detailed(self, X: np.ndarray, detail: bool | None = None) -> tuple[SurrogatePass, Evaluation]:
+        """One no-grad rollout of all P designs (the evaluate path) + one batched torch pass.
+
+        Returns the pass (values (P,), grads (P, n), per-path and, with detail, per-term gradients)
+        and the rollout's Evaluation (identical to ``evaluate_detailed(X)``)."""
+        X = self.space.check_batch(X)
+        tr = self.rollout(X)
+        detail = self.surrogate_settings.detail if detail is None else bool(detail)
+        return surrogate_pass(self, tr, X, detail=detail), self.evaluation_from(tr)
+
+    def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
+        X = self.space.check_batch(np.asarray(x, dtype=float).reshape(1, -1))
+        res, ev = self.surrogate_batch_detailed(X)
+        return SurrogateResult(value=float(res.values[0]), grad=res.grads[0].copy(), evaluation=ev, info=res.row(0))
+
+    def surrogate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        res, _ = self.surrogate_batch_detailed(X, detail=False)
+        return res.values, res.grads
+
     def describe(self) -> dict:
         return {**super().describe(), "fixed": {C.PARAM_NAMES[i]: float(self.base_design[i])
                                                for i in range(4) if i not in self._idx},
-                "gains": self.sim_settings.gains, "threads": self.simulator.threads}
+                "gains": self.sim_settings.gains, "threads": self.simulator.threads,
+                "surrogate": {"srb": self.surrogate_settings.srb, "contact": self.surrogate_settings.contact,
+                              "mass": self.srb_params.mass, "pitch_inertia": self.srb_params.pitch_inertia}}
 
 
 def _fixed_design(fixed) -> np.ndarray:

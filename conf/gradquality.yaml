@@ -1,0 +1,19 @@
+# python -m surge_bench.gradquality [objective=mups_slice] [grid=8] [n_random=32] [step=0.02]
+# Surrogate gradient vs a central finite difference of the TRUE objective, per design, per cost
+# term and per path -> gradquality.csv + summary.json (medians and quartiles of every cosine).
+defaults:
+  - objective: mups_slice
+  - _self_
+
+seed: 0
+grid: 8             # 2-D objectives: grid x grid designs over the normalised box
+n_random: null      # an integer: that many designs drawn uniformly in the box with `seed` (any dimension)
+step: 0.02          # FD step h, normalised units (x ± h e_i; one-sided at the box edges)
+compare_steps: []   # FD step study, e.g. [0.005,0.01,0.02,0.05]: cos_h<h>, agree_h<h>, ratio_h<h> columns
+batch: 1024         # designs per batched surrogate pass
+
+hydra:
+  run:
+    dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+  job:
+    chdir: false

@@ -1,0 +1,275 @@
+"""SurGE's surrogate gradient for MUPS v2: one batched torch pass over a recorded rollout (facts §6).
+
+Given a :class:`sim.Trajectory` recorded by the no-grad simulator path and the normalised designs
+X (P, n), every control step k of every design is handled at once, as one (P, N) batch:
+
+    d(x)     = the physical design (P, 4): active parameters x ⊙ nominal, the fixed ones filled in
+    a_k      = ā_k + π(o_k, d) − stopgrad π(o_k, d)     the simulator's action ā_k, the policy's gradient
+    τ_m,k    = PD(q_k, q̇_k, a_k; K_p, K_d)              the objective's PD (cost.kp, cost.kd), no spring
+    s^srb    = SRB(s_k, τ_m,k, d)                        Kino-SRB one step from the detached simulator
+                                                         state s_k (srb.srb_step), spring τ_s(q_k; d)
+    z_k+1    = z^sim_k+1 + z^srb − stopgrad z^srb         state alignment (ẋ likewise, for the speed term)
+    l_k      = cost.step_costs(τ_m,k, z_k+1, ẋ_k+1, q̇^sim_k+1)
+
+The observations o_k, the states s_k, the contact flags and q̇_k+1 are constants (the simulator's).
+So the forward value equals the true objective (``evaluate``) and no gradient crosses time steps:
+∇𝓛 is a sum of one-step terms, which is why one batched forward and one backward call give it.
+
+Steps that the simulator did not take are not summed: a fallen candidate counts steps 0..fail_step
+(its landing) plus the constant fall penalty, a diverged one is the constant ``diverged_penalty``
+with zero gradient; exactly the rule of ``MupsObjective.evaluation_from``.
+
+Paths. The design enters twice, through two leaves that both hold X:
+- ``policy``: the policy's design input (π(o_k, d)), which reaches the heat term through τ_m and
+  the height/speed terms through τ_m inside the SRB;
+- ``spring``: the spring torque τ_s(q_k; d) inside the SRB dynamics (the height/speed terms only).
+∂𝓛/∂x is the sum of the two leaves' gradients (chain rule), so the path split is free: one backward.
+Per-term gradients (``detail=True``) need one backward per term with a non-zero weight.
+
+Options (``objective.surrogate``):
+- ``srb: model`` (default) — SrbParams.from_model of the simulator's MjModel: total mass 1.9498 kg
+  and pitch inertia about the CoM at the default pose (≈ 0.059 kg·m²), the hip point kept as the
+  SRB's reference point; ``original`` — the original code's 2.5 kg, 0.05 kg·m², hip as CoM.
+- ``contact: sim`` (default) — the simulator's foot-contact flag at the start of step k (the one
+  the policy saw, |F_z| > 1 N); ``srb`` — the SRB's own 8 mm rule on its foot point.
+- ``cost.torque: sim_motor`` — the heat term's torque is then the simulator's substep-mean motor
+  torque, a recorded constant. Its value is kept (state alignment again) and its gradient is that
+  of the simulator's PD at the start of the step, PD(q_k, q̇_k, a_k; the simulator's gains), i.e.
+  τ = τ̄_sim + PD − stopgrad PD. The SRB always uses the objective's PD, as the original.
+
+``anchor`` (tests and diagnostics): with ``anchor=X₀`` every ``stopgrad`` above is replaced by the
+same quantity evaluated at X₀ instead of at X, which makes the pass an ordinary function
+F(X; X₀) of X with F(X₀; X₀) = the true objective and ∇F(X₀; X₀) = the surrogate gradient at X₀, so
+a finite difference of F checks the autograd result exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from objectives.mups import constants as C
+from objectives.mups import policy
+from objectives.mups.cost import CostSettings
+from objectives.mups.sim import Observation, Trajectory
+from objectives.mups.srb import SrbParams, SrbState, srb_step
+from objectives.space import ConfigError
+
+F64 = torch.float64
+SRB_CHOICES = ("model", "original")
+CONTACT_CHOICES = ("sim", "srb")
+PATHS = ("spring", "policy")
+COST_TERMS = ("heat", "mech", "height", "speed")
+
+
+@dataclass(frozen=True)
+class SurrogateSettings:
+    """``objective.surrogate`` in the config (see the module doc)."""
+
+    srb: str = "model"  # model | original
+    contact: str = "sim"  # sim | srb
+    detail: bool = False  # per-term gradients in SurrogateResult.info (one extra backward per term)
+
+    def __post_init__(self):
+        if self.srb not in SRB_CHOICES:
+            raise ConfigError(f"objective.surrogate.srb: expected one of {list(SRB_CHOICES)}, got {self.srb!r}")
+        if self.contact not in CONTACT_CHOICES:
+            raise ConfigError(f"objective.surrogate.contact: expected one of {list(CONTACT_CHOICES)}, "
+                              f"got {self.contact!r}")
+        if not isinstance(self.detail, bool):
+            raise ConfigError(f"objective.surrogate.detail: expected true or false, got {self.detail!r}")
+
+
+def srb_params_for(choice: str, model) -> SrbParams:
+    """The SRB constants of ``surrogate.srb``: the model's own mass/inertia, or the original's."""
+    if choice == "original":
+        return SrbParams.original()
+    if choice == "model":
+        return SrbParams.from_model(model)
+    raise ConfigError(f"objective.surrogate.srb: expected one of {list(SRB_CHOICES)}, got {choice!r}")
+
+
+@dataclass
+class SurrogatePass:
+    """Result of :func:`surrogate_pass` for P designs (numpy)."""
+
+    values: np.ndarray  # (P,) surrogate value = the true objective (state alignment)
+    grads: np.ndarray  # (P, n) ∂/∂x, normalised active parameters
+    grad_paths: dict[str, np.ndarray]  # {'spring', 'policy'}: (P, n) each; they sum to grads
+    grad_terms: dict[str, np.ndarray] | None = None  # {term: (P, n)} for non-zero-weight terms (detail)
+    grad_term_paths: dict[str, np.ndarray] | None = None  # {'<term>/<path>': (P, n)} (detail)
+    terms: dict[str, np.ndarray] = field(default_factory=dict)  # per-term totals (P,) of the torch pass
+    diagnostics: dict = field(default_factory=dict)  # scalar checks (action recomputation error, ...)
+
+    def row(self, p: int) -> dict:
+        """The info dict of design p, as SurrogateResult.info carries it."""
+        info = {"grad_paths": {k: v[p].copy() for k, v in self.grad_paths.items()}}
+        if self.grad_terms is not None:
+            info["grad_terms"] = {k: v[p].copy() for k, v in self.grad_terms.items()}
+            info["grad_term_paths"] = {k: v[p].copy() for k, v in self.grad_term_paths.items()}
+        info.update(self.diagnostics)
+        return info
+
+
+# cost.pd_torque / cost.step_costs are the formulas; their torch path fails today because
+# arraymath's TorchMath.maximum/minimum are torch.maximum/minimum, which reject a Python scalar
+# bound. Until that is fixed these two mirror them term by term with clamp (tested against the
+# numpy functions: the surrogate's value equals evaluate's to ≤ 1e-12).
+
+def pd_torque(q, qd, action, kp: float, kd: float) -> torch.Tensor:
+    """cost.pd_torque in torch: PD on q0 + 0.25·clip(a, ±6), clipped at ±35, no spring."""
+    a = action.clamp(-C.ACTION_CLIP, C.ACTION_CLIP)
+    target = torch.as_tensor(C.Q0, dtype=q.dtype) + C.ACTION_SCALE * a
+    return (kp * (target - q) - kd * qd).clamp(-C.TORQUE_CLIP, C.TORQUE_CLIP)
+
+
+def step_costs(tau_m, z_next, vx_next, qd_next, s: CostSettings) -> dict:
+    """cost.step_costs in torch: weighted per-step 'heat', 'mech', 'height', 'speed' (..., N)."""
+    squash = torch.log1p if s.use_log1p else (lambda e: e)
+    e_heat = (tau_m * tau_m).sum(-1) * (s.resistance / s.torque_constant ** 2) * s.dt
+    e_mech = (tau_m * qd_next).sum(-1).clamp(min=0.0) * s.dt
+    dz = z_next - s.z_des
+    dv = vx_next - s.v_des
+    return {"heat": s.w_heat * squash(e_heat), "mech": s.w_mech * squash(e_mech),
+            "height": s.w_height * dz * dz, "speed": s.w_speed * dv * dv}
+
+
+def counted_steps(tr: Trajectory) -> np.ndarray:
+    """(P, N) bool: the steps the simulator really took and the objective sums (evaluation_from's rule)."""
+    N = tr.n_steps
+    last = np.where(tr.fail_step >= 0, tr.fail_step, N)
+    counted = np.arange(N)[None, :] <= last[:, None]
+    counted[tr.diverged] = False
+    return counted
+
+
+def _t(a: np.ndarray) -> torch.Tensor:
+    # frozen failed candidates are finite already; nan_to_num only guards the masked-out steps
+    return torch.from_numpy(np.nan_to_num(np.ascontiguousarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
+
+
+def physical_design(objective, X: torch.Tensor) -> torch.Tensor:
+    """Normalised active (P, n) tensor -> physical (P, 4) tensor; differentiable in X."""
+    base = torch.as_tensor(objective.base_design, dtype=F64)
+    nominal = objective.space.nominal
+    slot = {int(i): j for j, i in enumerate(objective._idx)}
+    cols = [X[:, slot[i]] * float(nominal[slot[i]]) if i in slot else base[i].expand(X.shape[0])
+            for i in range(base.shape[0])]
+    return torch.stack(cols, dim=-1)
+
+
+def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
+                   anchor: np.ndarray | None = None, backward: bool = True):
+    """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
+
+    ``objective`` is a MupsObjective (its cost, policy and SRB settings, design slots, penalties).
+    Returns a :class:`SurrogatePass`; with ``backward=False`` returns the (P,) value tensor instead
+    (for finite differences of F(X; anchor), see the module doc).
+    """
+    X = objective.space.check_batch(X)
+    P, N = tr.action.shape[:2]
+    if X.shape[0] != P:
+        raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")
+    cs = objective.cost_settings
+    settings = objective.surrogate_settings
+    counted_np = counted_steps(tr)
+    counted = torch.from_numpy(counted_np)
+
+    # constants from the simulator (P, N, ...): observation / state at the start of each step
+    obs = Observation(*(_t(getattr(tr, f)[:, :-1]) for f in ("base", "base_vel", "q", "qd", "contact",
+                                                             "angmom", "com")))
+    a_sim = _t(tr.action)
+    z_sim, vx_sim, qd_next = _t(tr.base[:, 1:, 1]), _t(tr.base_vel[:, 1:, 0]), _t(tr.qd[:, 1:])
+    state = SrbState(x=obs.base[..., 0], z=obs.base[..., 1], pitch=obs.base[..., 2], vx=obs.base_vel[..., 0],
+                     vz=obs.base_vel[..., 1], pitch_rate=obs.base_vel[..., 2], q=obs.q, qd=obs.qd)
+    contact = obs.contact if settings.contact == "sim" else None
+    srb = objective.srb_params
+
+    # two leaves holding the same X: the policy's design input and the SRB's spring
+    x_pol = torch.tensor(X, dtype=F64, requires_grad=backward)
+    x_spr = torch.tensor(X, dtype=F64, requires_grad=backward)
+    d_pol = physical_design(objective, x_pol)[:, None, :]
+    d_spr = physical_design(objective, x_spr)[:, None, :]
+    sim_gains = tuple(tr.kp_kd)
+
+    def heat_torque(a, tau_objective_pd):
+        if cs.torque == "sim_motor":  # recorded substep mean; gradient of the simulator's PD
+            return pd_torque(obs.q, obs.qd, a, *sim_gains)
+        return tau_objective_pd
+
+    pi = policy.action(obs, d_pol, objective.policy_params)  # (P, N, 2), one call for all P×N steps
+    if anchor is None:
+        pi_ref = pi.detach()
+    else:
+        anchor = objective.space.check_batch(anchor)
+        with torch.no_grad():
+            d_anchor = physical_design(objective, torch.as_tensor(anchor, dtype=F64))[:, None, :]
+            pi_ref = policy.action(obs, d_anchor, objective.policy_params)
+            tau_a = pd_torque(obs.q, obs.qd, a_sim, cs.kp, cs.kd)
+            nxt_a, _ = srb_step(state, tau_a, d_anchor, srb, contact=contact)
+            z_anchor, vx_anchor = nxt_a.z, nxt_a.vx
+            heat_anchor = heat_torque(a_sim, tau_a)
+    a = a_sim + (pi - pi_ref)  # the simulator's action, the policy's gradient
+    tau = pd_torque(obs.q, obs.qd, a, cs.kp, cs.kd)
+    nxt, _ = srb_step(state, tau, d_spr, srb, contact=contact)
+    tau_h = heat_torque(a, tau)
+    if anchor is None:
+        z_anchor, vx_anchor = nxt.z.detach(), nxt.vx.detach()
+        heat_anchor = tau_h.detach()
+    z = z_sim + (nxt.z - z_anchor)  # state alignment: the simulator's value, the SRB's gradient
+    vx = vx_sim + (nxt.vx - vx_anchor)
+    if cs.torque == "sim_motor":
+        tau_h = _t(tr.tau_motor_sim) + (tau_h - heat_anchor)
+
+    per_step = step_costs(tau_h, z, vx, qd_next, cs)
+    zero = torch.zeros((), dtype=F64)
+    totals = {k: torch.where(counted, v, zero).sum(dim=1) for k, v in per_step.items()}
+    objective_sum = sum(totals.values())
+    constant = _constant_part(objective, tr)
+    diverged = torch.from_numpy(np.asarray(tr.diverged, bool))
+    values = torch.where(diverged, torch.tensor(float(objective.penalty), dtype=F64),
+                         objective_sum + torch.from_numpy(constant))
+    if not backward:
+        return values
+
+    diagnostics = {}
+    with torch.no_grad():
+        mismatch = torch.where(counted[..., None], (pi.detach() - a_sim).abs(), zero)
+        diagnostics["action_recompute_max_err"] = float(mismatch.max()) if mismatch.numel() else 0.0
+
+    leaves = [x_pol, x_spr]
+    n = X.shape[1]
+    zeros = lambda: np.zeros((P, n))
+    as_np = lambda g: zeros() if g is None else g.detach().numpy().copy()
+    if not detail:
+        g_pol, g_spr = torch.autograd.grad(objective_sum.sum(), leaves, allow_unused=True)  # the one backward
+        paths = {"spring": as_np(g_spr), "policy": as_np(g_pol)}
+        return SurrogatePass(values=values.detach().numpy().copy(), grads=paths["spring"] + paths["policy"],
+                             grad_paths=paths, terms={k: v.detach().numpy().copy() for k, v in totals.items()},
+                             diagnostics=diagnostics)
+
+    active_terms = [k for k in per_step if _weight(cs, k) != 0.0]
+    grad_terms, term_paths = {}, {}
+    for i, k in enumerate(active_terms):
+        g_pol, g_spr = torch.autograd.grad(totals[k].sum(), leaves, allow_unused=True,
+                                           retain_graph=i < len(active_terms) - 1)
+        term_paths[f"{k}/policy"], term_paths[f"{k}/spring"] = as_np(g_pol), as_np(g_spr)
+        grad_terms[k] = term_paths[f"{k}/policy"] + term_paths[f"{k}/spring"]
+    paths = {p: sum((term_paths[f"{k}/{p}"] for k in active_terms), zeros()) for p in PATHS}
+    with torch.no_grad():
+        err = torch.where(counted, (nxt.z - z_sim).abs(), zero).sum(1) / counted.sum(1).clamp(min=1)
+        diagnostics["srb_z_abs_err_mean"] = float(err.mean())
+    return SurrogatePass(values=values.detach().numpy().copy(), grads=paths["spring"] + paths["policy"],
+                         grad_paths=paths, grad_terms=grad_terms, grad_term_paths=term_paths,
+                         terms={k: v.detach().numpy().copy() for k, v in totals.items()}, diagnostics=diagnostics)
+
+
+def _weight(cs, term: str) -> float:
+    return {"heat": cs.w_heat, "mech": cs.w_mech, "height": cs.w_height, "speed": cs.w_speed}[term]
+
+
+def _constant_part(objective, tr: Trajectory) -> np.ndarray:
+    """(P,) the part of the objective with zero gradient: the fall penalty (evaluation_from's rule)."""
+    remaining = np.where(tr.fell, tr.n_steps - 1 - tr.fail_step, 0)
+    return objective.fall_penalty_per_step * remaining.astype(float)

@@ -1,0 +1,439 @@
+"""``python -m surge_bench.render objective=mups design=[9040,0.1196,0.1115,0.0236]``: look at a rollout.
+
+Rolls one design out on the objective's own simulator (``MupsObjective.rollout``, so fitness and
+flags are exactly the optimizer's) and writes into its run directory (``conf/render.yaml``):
+
+- ``rollout.gif``: the rollout rendered offscreen with MuJoCo, a tracking side view of the x-z
+  (gantry) plane. The frames are replayed, not re-simulated: the Trajectory's base (x, z, pitch)
+  and joint angles (hip, knee) are the model's qpos in its joint order, so each frame is
+  ``qpos = (x, z, pitch, hip, knee)``, ``mj_forward``, render. The render model is the objective's
+  MJCF plus visual-only additions (checker floor, light, target-height line) made with MjSpec; the
+  objective's physics is untouched.
+- ``timeseries.png``: hip height (with the target), pitch, knee angle, spring torque, motor
+  torques and foot contact on one time axis; a fall or divergence is marked.
+- ``summary.json``: design, fitness and its terms, flags, a few gait numbers, paths.
+
+Rendering needs an OpenGL backend: ``gl`` (default egl) sets ``MUJOCO_GL`` before mujoco is
+imported, unless the environment already sets it. If EGL fails, the run is retried once in a fresh
+process with OSMesa (``apt-get install libosmesa6``); if that fails too, one line names both errors
+(exit code 3). Config errors (e.g. a ``design`` of the wrong length) exit with code 2.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from objectives.space import ConfigError
+from surge_bench.provenance import git_commit, versions
+from surge_bench.records import _json_safe, now_iso
+
+log = logging.getLogger("surge_bench.render")
+
+GL_BACKENDS = ("egl", "osmesa", "glfw")
+QPOS_JOINTS = ("root_x", "root_z", "root_pitch", "Hip", "Knee")  # Trajectory base (x, z, pitch) + q (hip, knee)
+EGL_ERROR_ENV = "SURGE_RENDER_EGL_ERROR"  # set on the OSMesa retry: the EGL failure, for the final message
+
+
+class RenderError(RuntimeError):
+    """No OpenGL backend could render (the message says which were tried and why they failed)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# config
+
+
+def _check_settings(cfg: DictConfig) -> None:
+    for key, lo in (("width", 16), ("height", 16), ("fps", 1)):
+        v = cfg.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ConfigError(f"{key}: must be an integer >= {lo}, got {v!r}")
+    for key in ("steps", "max_frames"):
+        v = cfg.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise ConfigError(f"{key}: must be null or an integer >= 1, got {v!r}")
+    if cfg.gl not in GL_BACKENDS:
+        raise ConfigError(f"gl: unknown backend {cfg.gl!r}; allowed: {', '.join(GL_BACKENDS)}")
+    cam = cfg.camera
+    if not (isinstance(cam.lookat, ListConfig) and len(cam.lookat) == 3):
+        raise ConfigError(f"camera.lookat: expected [x, y, z] in m, got {cam.lookat!r}")
+    if not float(cam.distance) > 0:
+        raise ConfigError(f"camera.distance: must be > 0 m, got {cam.distance!r}")
+
+
+def select_gl(requested: str) -> str:
+    """Set MUJOCO_GL (before mujoco is imported) and return the backend mujoco will use."""
+    env = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if "mujoco" in sys.modules:  # the backend was fixed when mujoco was imported
+        if env != requested:
+            log.warning("mujoco is already imported with MUJOCO_GL=%r; gl=%s has no effect", env, requested)
+        return env or "default"
+    if env:
+        if env != requested:
+            log.warning("MUJOCO_GL=%s from the environment overrides gl=%s", env, requested)
+        return env
+    os.environ["MUJOCO_GL"] = requested
+    return requested
+
+
+def check_design(objective, design) -> np.ndarray:
+    """The physical active design (n,) from the config value (None = the objective's x0)."""
+    space = objective.space
+    names = list(space.names)
+    if design is None:
+        return space.to_physical(space.x0)
+    values = OmegaConf.to_container(design) if isinstance(design, ListConfig) else design
+    expect = f"a list of {space.dim} physical values for the objective's active parameters {names}"
+    if not isinstance(values, (list, tuple)):
+        raise ConfigError(f"design: expected {expect}, got {values!r}")
+    if len(values) != space.dim:
+        raise ConfigError(f"design: expected {expect}, got {len(values)} value(s) {list(values)}")
+    try:
+        d = np.array([float(v) for v in values])
+    except (TypeError, ValueError):
+        raise ConfigError(f"design: expected {expect}, got {list(values)}") from None
+    if not np.all(np.isfinite(d)):
+        raise ConfigError(f"design: values must be finite, got {list(values)}")
+    x = space.to_normalised(d)
+    out = np.flatnonzero((x < space.lower - 1e-12) | (x > space.upper + 1e-12))
+    for i in out:
+        lo, hi = space.to_physical(space.lower)[i], space.to_physical(space.upper)[i]
+        log.warning("design: %s = %g is outside the objective's box [%g, %g]", names[i], d[i], lo, hi)
+    return d
+
+
+# ---------------------------------------------------------------------------------------------
+# rendering
+
+
+def render_model(objective, cfg: DictConfig):
+    """The objective's MJCF with visual-only additions; same bodies, joints and qpos layout."""
+    import mujoco
+
+    from objectives.mups import constants as C
+
+    spec = mujoco.MjSpec.from_file(str(C.MODEL_XML))
+    floor = spec.geom("floor")
+    if floor is not None and not floor.material:
+        spec.add_texture(name="floor_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
+                         rgb1=[0.62, 0.66, 0.70], rgb2=[0.48, 0.52, 0.57],
+                         mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.75, 0.78, 0.8])
+        mat = spec.add_material(name="floor_checker", texrepeat=[10, 10], texuniform=True, reflectance=0.0)
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_checker"
+        floor.material = "floor_checker"
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     width=64, height=64, rgb1=[0.75, 0.82, 0.9], rgb2=[0.97, 0.98, 1.0])
+    for geom, rgba in (("torso", (0.85, 0.45, 0.15, 1)), ("front_weight", (0.35, 0.35, 0.4, 1)),
+                       ("back_weight", (0.35, 0.35, 0.4, 1)), ("thigh", (0.2, 0.45, 0.8, 1)),
+                       ("shank", (0.2, 0.65, 0.45, 1)), ("foot", (0.15, 0.15, 0.15, 1))):
+        g = spec.geom(geom)
+        if g is not None:
+            g.rgba = rgba
+    # The URDF collision boxes leave gaps at the joints; thin visual-only links (group 2, no contact,
+    # no mass: every body has an explicit <inertial>) show the chain torso - hip - knee - foot.
+
+    bone = dict(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.005, 0, 0], rgba=[0.15, 0.15, 0.18, 1], contype=0,
+                conaffinity=0, group=2, mass=0)
+    links = {"Torso": [(0, 0, 0), (0, 0, 0.0525)], "Thigh": [(0, 0, 0), (0, 0, -C.THIGH_LENGTH)],
+             "Shank": [(0, 0, 0), tuple(_child_pos(spec, "Shank", "Foot"))]}
+    for body, (a, b) in links.items():
+        spec.body(body).add_geom(name=f"link_{body.lower()}", fromto=[*a, *b], **bone)
+    for body in ("Thigh", "Shank"):  # joint markers at the hip and the knee
+        spec.body(body).add_geom(name=f"joint_{body.lower()}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.011, 0, 0],
+                                 rgba=[0.9, 0.9, 0.9, 1], contype=0, conaffinity=0, group=2, mass=0)
+    spec.worldbody.add_light(name="key", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, -1.0, 3.0],
+                             dir=[0.0, 0.3, -1.0], diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1], castshadow=True)
+    if cfg.show_target:
+        z = float(objective.cost_settings.z_des)
+        spec.worldbody.add_geom(name="target_height", type=mujoco.mjtGeom.mjGEOM_BOX, size=[3.0, 0.0015, 0.0015],
+                                pos=[0, 0.05, z], rgba=[0.1, 0.65, 0.1, 0.8], contype=0, conaffinity=0,
+                                group=2, mass=0)
+    vis = spec.visual
+    vis.global_.offwidth = max(int(cfg.width), 640)
+    vis.global_.offheight = max(int(cfg.height), 480)
+    vis.quality.shadowsize = 2048
+    model = spec.compile()
+    adr = [int(model.jnt_qposadr[model.joint(j).id]) for j in QPOS_JOINTS]
+    if adr != list(range(5)) or model.nq != 5:
+        raise RuntimeError(f"mups_v2.xml: expected qpos ordered {QPOS_JOINTS}, got addresses {adr} (nq {model.nq})")
+    return model
+
+
+def _child_pos(spec, parent: str, child: str) -> np.ndarray:
+    """Position of a child body in its parent's frame, as the MJCF gives it."""
+    body = spec.body(child)
+    if body is None or body.parent.name != parent:
+        raise RuntimeError(f"mups_v2.xml: expected body {child!r} inside {parent!r}")
+    return np.asarray(body.pos, dtype=float)
+
+
+def make_renderer(model, width: int, height: int, backend: str):
+    """mujoco.Renderer, or RenderError naming the backend and its failure."""
+    import mujoco
+
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # ImportError, RuntimeError, AttributeError, mujoco.FatalError ...
+        raise RenderError(f"MUJOCO_GL={backend}: {type(exc).__name__}: {exc}") from exc
+
+
+def frame_steps(tr, stride: int, max_frames: int | None) -> np.ndarray:
+    """Recorded state indices to render: every stride-th up to the last real state."""
+    N = tr.n_steps
+    k = int(tr.fail_step[0])
+    last = N if k < 0 else (k if tr.diverged[0] else min(k + 1, N))
+    idx = np.arange(0, last + 1, stride)
+    if idx[-1] != last:
+        idx = np.append(idx, last)
+    return idx[:max_frames] if max_frames else idx
+
+
+def render_frames(renderer, model, tr, steps: np.ndarray, cfg: DictConfig, dt: float) -> list[np.ndarray]:
+    import mujoco
+
+    data = mujoco.MjData(model)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance = float(cfg.camera.distance)
+    cam.azimuth = float(cfg.camera.azimuth)
+    cam.elevation = float(cfg.camera.elevation)
+    lookat = np.array(cfg.camera.lookat, dtype=float)
+    opt = mujoco.MjvOption()
+    opt.geomgroup[2] = 1
+    fail = int(tr.fail_step[0])
+    frames = []
+    for k in steps:
+        data.qpos[:] = np.concatenate([tr.base[0, k], tr.q[0, k]])
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(model, data)
+        cam.lookat[:] = lookat
+        if cfg.camera.track:
+            cam.lookat[0] = tr.base[0, k, 0]
+        renderer.update_scene(data, camera=cam, scene_option=opt)
+        img = renderer.render().copy()
+        if cfg.overlay:
+            status = ""
+            if fail >= 0 and k >= (fail if tr.diverged[0] else fail + 1):
+                status = tr.reason[0]
+            img = _overlay(img, f"t = {k * dt:4.2f} s", status)
+        frames.append(img)
+    return frames
+
+
+def _overlay(img: np.ndarray, text: str, status: str) -> np.ndarray:
+    from PIL import Image, ImageDraw, ImageFont
+
+    size = max(11, img.shape[0] // 24)
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: fixed bitmap font
+        font = ImageFont.load_default()
+    im = Image.fromarray(img)
+    draw = ImageDraw.Draw(im)
+    draw.text((8, 6), text, fill=(20, 20, 20), font=font)
+    if status:
+        draw.text((8, 8 + size + 2), status.upper(), fill=(200, 20, 20), font=font)
+    return np.asarray(im)
+
+
+def write_gif(path: Path, frames: list[np.ndarray], frame_s: float, hold_s: float) -> None:
+    """Real-time frames, the last one held for hold_s (marks the loop's end); loops forever."""
+    import imageio.v3 as iio
+
+    ms = lambda s: max(10, int(round(s * 100)) * 10)  # GIF durations are whole centiseconds
+    durations = [ms(frame_s)] * (len(frames) - 1) + [ms(max(frame_s, hold_s))]
+    iio.imwrite(path, np.stack(frames), duration=durations, loop=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# time series
+
+
+def plot_timeseries(path: Path, objective, tr, ev, design: np.ndarray, dt: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    N = tr.n_steps
+    t = np.arange(N + 1) * dt  # states at the start of control step k, and after the last
+    hold = lambda a: np.concatenate([a, a[-1:]])  # per-step values held over [t_k, t_k+1): steps-post
+    fail = int(tr.fail_step[0])
+    z_des = objective.cost_settings.z_des
+    base, q, contact = tr.base[0].copy(), tr.q[0].copy(), tr.contact[0].copy()
+    tau_spring, tau_motor = tr.tau_spring_sim[0].copy(), tr.tau_motor_sim[0].copy()
+    tau_cost = objective.motor_torque(tr)[0].copy()
+    if fail >= 0:  # the Trajectory repeats the last state after a failure: plot nothing there
+        last = fail if tr.diverged[0] else fail + 1
+        for a in (base, q, contact):
+            a[last + 1:] = np.nan
+        for a in (tau_spring, tau_motor, tau_cost):
+            a[fail + 1:] = np.nan
+    fig, axes = plt.subplots(6, 1, sharex=True, figsize=(8.5, 11), constrained_layout=True,
+                             gridspec_kw={"height_ratios": [1.3, 1, 1, 1, 1.2, 0.45]})
+    ax = axes[0]
+    ax.plot(t, base[:, 1], color="C0", label="hip (torso origin)")
+    ax.axhline(z_des, color="C2", ls="--", lw=1, label=f"target {z_des:g} m")
+    ax.set_ylabel("hip height [m]")
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), fontsize=8, ncol=2, frameon=False,
+              borderaxespad=0.2)
+    ax = axes[1]
+    ax.plot(t, base[:, 2], color="C1")
+    limit = objective.sim_settings.pitch_limit
+    if np.nanmax(np.abs(base[:, 2])) > 0.5 * limit:
+        for s in (-1, 1):
+            ax.axhline(s * limit, color="0.5", ls=":", lw=1)
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.set_ylabel("pitch [rad]")
+    ax = axes[2]
+    ax.plot(t, q[:, 1], color="C4")
+    ax.set_ylabel("knee angle [rad]")
+    ax = axes[3]
+    ax.plot(t, hold(tau_spring), color="C5", drawstyle="steps-post")
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.set_ylabel("spring torque [N·m]")
+    ax = axes[4]
+    for j, (name, c) in enumerate((("hip", "C0"), ("knee", "C3"))):
+        ax.plot(t, hold(tau_motor[:, j]), color=c, drawstyle="steps-post", label=f"{name} (sim)")
+        if objective.cost_settings.torque != "sim_motor":
+            ax.plot(t, hold(tau_cost[:, j]), color=c, ls=":", lw=1, drawstyle="steps-post",
+                    label=f"{name} (cost PD)")
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.set_ylabel("motor torque [N·m]")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    ax = axes[5]
+    ax.fill_between(t, np.nan_to_num(contact), step="post", color="0.35", alpha=0.6, lw=0)
+    ax.set_ylim(-0.1, 1.1)
+    ax.set_yticks([0, 1], ["flight", "stance"])
+    ax.set_ylabel("foot contact")
+    ax.set_xlabel("time [s]")
+    ax.set_xlim(0, N * dt)
+    if fail >= 0:
+        t_fail = (fail + 1) * dt
+        for ax in axes:
+            ax.axvline(t_fail, color="red", lw=1.5)
+            ax.axvspan(t_fail, N * dt, color="red", alpha=0.08, lw=0)
+        right = fail > 0.6 * N  # a late fall: the text goes left of the line
+        axes[0].annotate(tr.reason[0], (t_fail, 0.6), xycoords=("data", "axes fraction"), color="red", fontsize=9,
+                         ha="right" if right else "left", va="center", xytext=(-5 if right else 5, 0),
+                         textcoords="offset points", bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    names = objective.space.names
+    dtext = ", ".join(f"{n} {v:.4g}" for n, v in zip(names, design))
+    status = "ok" if not tr.failed[0] else ("DIVERGED" if tr.diverged[0] else "FELL")
+    fig.suptitle(f"{objective.name}: {dtext}\nfitness {ev.fitness[0]:.4g} ({status}), {N} steps of {dt * 1e3:g} ms",
+                 fontsize=11)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------
+# the tool
+
+
+def render(cfg: DictConfig, run_dir: Path) -> dict:
+    _check_settings(cfg)
+    backend = select_gl(cfg.gl)
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's "no OpenGL_accelerate" INFO line
+    try:  # mujoco sets its GL backend up on import; a broken one (e.g. osmesa without libOSMesa) fails here
+        import mujoco  # noqa: F401
+    except Exception as exc:
+        raise RenderError(f"MUJOCO_GL={backend}: import mujoco failed: {type(exc).__name__}: {exc}") from exc
+    from surge_bench.run import _instantiate  # imports nothing of mujoco; the objective does
+
+    kwargs = {"n_steps": int(cfg.steps)} if cfg.get("steps") is not None else {}
+    node = cfg.objective
+    if "_target_" in node and not str(node._target_).startswith("objectives.mups."):
+        raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {node.get('name')!r}")
+    objective = _instantiate(node, "objective", **kwargs)
+    if not hasattr(objective, "rollout"):
+        raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {objective.name!r}")
+    design = check_design(objective, cfg.design)
+    from objectives.mups import constants as C
+
+    model = render_model(objective, cfg)
+    renderer = make_renderer(model, int(cfg.width), int(cfg.height), backend)  # before the work: a GL failure is cheap
+
+    X = objective.space.to_normalised(design)[None]
+    tr = objective.rollout(X)
+    ev = objective.evaluation_from(tr)
+    dt = C.CONTROL_DT
+    stride = max(1, int(round(1.0 / (cfg.fps * dt))))
+    steps = frame_steps(tr, stride, cfg.max_frames)
+    try:
+        frames = render_frames(renderer, model, tr, steps, cfg, dt)
+    finally:
+        renderer.close()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    gif, png = run_dir / "rollout.gif", run_dir / "timeseries.png"
+    write_gif(gif, frames, stride * dt, hold_s=1.5 if tr.failed[0] else 0.5)
+    plot_timeseries(png, objective, tr, ev, design, dt)
+
+    names = list(objective.space.names)
+    real = frame_steps(tr, 1, None)  # the recorded states that happened (a failure's frozen repeats excluded)
+    base = tr.base[0, real]
+    summary = {
+        "kind": "render", "status": "complete", "objective": objective.name, "params": names,
+        "design": dict(zip(names, design.tolist())), "design_normalised": X[0].tolist(),
+        "full_design": dict(zip(C.PARAM_NAMES, objective.full_design(X)[0].tolist())),
+        "fitness": float(ev.fitness[0]), "terms": {k: float(v[0]) for k, v in ev.terms.items()},
+        "flagged": bool(ev.flagged[0]), "fell": bool(tr.fell[0]), "diverged": bool(tr.diverged[0]),
+        "fail_step": int(tr.fail_step[0]), "reason": tr.reason[0], "steps": tr.n_steps,
+        "gait": {"max_hip_height_m": float(base[:, 1].max()), "peak_abs_pitch_rad": float(np.abs(base[:, 2]).max()),
+                 "x_drift_m": float(base[-1, 0] - base[0, 0]), "stance_fraction": float(tr.contact[0, real[1:]].mean())},
+        "frames": len(frames), "frame_stride_steps": stride, "gif_fps": 1.0 / (stride * dt),
+        "size": [int(cfg.width), int(cfg.height)], "gl": backend,
+        "files": {"gif": str(gif), "timeseries": str(png), "run_dir": str(run_dir)},
+        "versions": versions(), "git_commit": git_commit(), "end_time": now_iso(),
+    }
+    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    log.info("%s %s: fitness %.4g%s; %d frames (%s) -> %s", objective.name, summary["design"], ev.fitness[0],
+             f" ({tr.reason[0]})" if tr.reason[0] else "", len(frames), backend, run_dir)
+    return summary
+
+
+def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
+    """A fresh process with MUJOCO_GL=osmesa (the GL backend is fixed when mujoco is imported)."""
+    drop = ("hydra.run.dir=", "gl=", "+gl=", "++gl=")
+    args = [a for a in sys.argv[1:] if not a.startswith(drop)]
+    env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", **{EGL_ERROR_ENV: egl_error})
+    print(f"surge-bench: EGL rendering failed ({egl_error}); retrying with OSMesa", file=sys.stderr, flush=True)
+    cmd = [sys.executable, "-m", "surge_bench.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa"]
+    return subprocess.run(cmd, env=env).returncode
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="render")
+def main(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    run_dir = Path(hc.runtime.output_dir)
+    try:
+        render(cfg, run_dir)
+    except ConfigError as exc:
+        print(f"surge-bench: config error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    except RenderError as exc:
+        msg = str(exc)
+        first = os.environ.get(EGL_ERROR_ENV)
+        if first is None and msg.startswith("MUJOCO_GL=egl") and hc.mode == RunMode.RUN and "'" not in str(run_dir):
+            sys.exit(_retry_with_osmesa(run_dir, msg))
+        tried = f"{first}; {msg}" if first else msg
+        print(f"surge-bench: render error: no OpenGL backend could render offscreen ({tried}). EGL needs a GPU "
+              f"driver or Mesa's libEGL; OSMesa needs `apt-get install libosmesa6`; choose with gl=egl|osmesa "
+              f"or MUJOCO_GL", file=sys.stderr)
+        sys.exit(3)
+
+
+if __name__ == "__main__":
+    main()
