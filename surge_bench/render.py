@@ -345,18 +345,18 @@ def plot_timeseries(path: Path, objective, tr, ev, design: np.ndarray, dt: float
 
 def render(cfg: DictConfig, run_dir: Path) -> dict:
     _check_settings(cfg)
+    node = cfg.objective
+    if "_target_" in node and not str(node._target_).startswith("objectives.mups."):
+        raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {node.get('name')!r}")
     backend = select_gl(cfg.gl)
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's "no OpenGL_accelerate" INFO line
     try:  # mujoco sets its GL backend up on import; a broken one (e.g. osmesa without libOSMesa) fails here
         import mujoco  # noqa: F401
     except Exception as exc:
         raise RenderError(f"MUJOCO_GL={backend}: import mujoco failed: {type(exc).__name__}: {exc}") from exc
-    from surge_bench.run import _instantiate  # imports nothing of mujoco; the objective does
+    from surge_bench.run import _instantiate
 
     kwargs = {"n_steps": int(cfg.steps)} if cfg.get("steps") is not None else {}
-    node = cfg.objective
-    if "_target_" in node and not str(node._target_).startswith("objectives.mups."):
-        raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {node.get('name')!r}")
     objective = _instantiate(node, "objective", **kwargs)
     if not hasattr(objective, "rollout"):
         raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {objective.name!r}")
