@@ -11,7 +11,7 @@ import pytest
 from conftest import run_cli
 from objectives.mups import cost
 from objectives.mups.objective import MupsObjective
-from objectives.mups.surrogate import pd_torque, step_costs, surrogate_pass
+from objectives.mups.surrogate import surrogate_pass
 from objectives.space import ConfigError
 
 START_4D = np.array([8000.0, 0.11, 0.13, 0.02]) / np.array([4115.0, 0.138, 0.10, 0.02])
@@ -39,17 +39,17 @@ def _fd_of_surrogate(obj, tr, X, h):
     return g
 
 
-def test_torch_cost_mirrors_equal_the_numpy_formulas(obj4):
+def test_cost_formulas_give_the_same_numbers_in_torch_and_numpy(obj4):
     tr = obj4.rollout(START_4D[None])
     q, qd, a = tr.q[:, :-1], tr.qd[:, :-1], tr.action
     import torch
     T = lambda v: torch.as_tensor(v, dtype=torch.float64)
-    np.testing.assert_allclose(pd_torque(T(q), T(qd), T(a), 40.0, 1.0).numpy(), cost.pd_torque(q, qd, a, 40.0, 1.0),
+    np.testing.assert_allclose(cost.pd_torque(T(q), T(qd), T(a), 40.0, 1.0).numpy(), cost.pd_torque(q, qd, a, 40.0, 1.0),
                                rtol=0, atol=1e-12)
     tau = cost.pd_torque(q, qd, a, 40.0, 1.0)
     s = cost.CostSettings(w_mech=0.3, w_speed=2.0)
     ref = cost.step_costs(tau, tr.z_next, tr.base_vel[:, 1:, 0], tr.qd[:, 1:], s)
-    got = step_costs(T(tau), T(tr.z_next), T(tr.base_vel[:, 1:, 0]), T(tr.qd[:, 1:]), s)
+    got = cost.step_costs(T(tau), T(tr.z_next), T(tr.base_vel[:, 1:, 0]), T(tr.qd[:, 1:]), s)
     for k in ref:
         np.testing.assert_allclose(got[k].numpy(), ref[k], rtol=1e-13, atol=1e-15)
 

@@ -47,6 +47,23 @@ class TorchMath:
     def __getattr__(self, item):  # sin, cos, sqrt, exp, log1p, tanh, abs, sign, where, maximum, minimum
         return getattr(torch, item)
 
+    @staticmethod
+    def maximum(a, b):
+        """torch.maximum that also takes a Python scalar on either side (as np.maximum does)."""
+        if not isinstance(b, torch.Tensor):
+            return torch.clamp(a, min=b)
+        if not isinstance(a, torch.Tensor):
+            return torch.clamp(b, min=a)
+        return torch.maximum(a, b)
+
+    @staticmethod
+    def minimum(a, b):
+        if not isinstance(b, torch.Tensor):
+            return torch.clamp(a, max=b)
+        if not isinstance(a, torch.Tensor):
+            return torch.clamp(b, max=a)
+        return torch.minimum(a, b)
+
     arcsin = staticmethod(lambda x: torch.asin(x))
     arctan2 = staticmethod(lambda y, x: torch.atan2(y, x))
     stack = staticmethod(lambda xs, axis=-1: torch.stack(xs, dim=axis))

@@ -69,7 +69,7 @@ class MupsObjective(Objective):
         self.fall_penalty_per_step = float(fall_penalty_per_step)
         self.penalty = float(diverged_penalty)
         self.surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
-        self.srb_params = srb_params_for(self.surrogate_settings.srb, self.simulator.model)
+        self.srb_params = srb_params_for(self.surrogate_settings.srb, self.simulator.model, self.sim_settings.spring)
 
     def full_design(self, X: np.ndarray) -> np.ndarray:
         """Normalised active parameters (P, n) -> physical (P, 4) with the fixed ones filled in."""

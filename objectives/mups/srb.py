@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import torch
 
-from objectives.mups.spring import spring_torque
+from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
 
 DEFAULT_JOINT_POS = (0.9, -1.8)  # Hip, Knee default angles (rad), facts §1.6
 
@@ -49,6 +49,7 @@ class SrbParams:
     torque_clip: float = 35.0  # on motor + spring
     com_offset: tuple[float, float] = (0.0, 0.0)  # CoM − hip in the body frame (x, z)
     rotate_grf: bool = False  # rotate the body-frame GRF into the world by R(θ)
+    spring: SpringParams = DEFAULT_SPRING  # smoothing of the UPS formula: the simulator's own
 
     @classmethod
     def original(cls) -> "SrbParams":
@@ -228,7 +229,7 @@ def srb_step(state: SrbState, tau_motor: torch.Tensor, design: torch.Tensor,
     design = _as_tensor(design, x)
     m, inertia, g, dt = params.mass, params.pitch_inertia, params.gravity, params.dt
 
-    tau_spring = spring_torque(q[..., 1], design)
+    tau_spring = spring_torque(q[..., 1], design, params.spring)
     tau = torch.stack((tau_motor[..., 0], tau_motor[..., 1] + tau_spring), dim=-1)
     tau = torch.clamp(tau, -params.torque_clip, params.torque_clip)
 

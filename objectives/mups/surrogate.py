@@ -44,6 +44,7 @@ a finite difference of F checks the autograd result exactly.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,8 +52,9 @@ import torch
 
 from objectives.mups import constants as C
 from objectives.mups import policy
-from objectives.mups.cost import CostSettings
+from objectives.mups.cost import CostSettings, pd_torque, step_costs
 from objectives.mups.sim import Observation, Trajectory
+from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
 from objectives.space import ConfigError
 
@@ -81,12 +83,13 @@ class SurrogateSettings:
             raise ConfigError(f"objective.surrogate.detail: expected true or false, got {self.detail!r}")
 
 
-def srb_params_for(choice: str, model) -> SrbParams:
-    """The SRB constants of ``surrogate.srb``: the model's own mass/inertia, or the original's."""
+def srb_params_for(choice: str, model, spring: SpringParams = DEFAULT_SPRING) -> SrbParams:
+    """The SRB constants of ``surrogate.srb``: the model's own mass/inertia, or the original's;
+    the spring smoothing is always the simulator's, so both apply the same τ_s."""
     if choice == "original":
-        return SrbParams.original()
+        return dataclasses.replace(SrbParams.original(), spring=spring)
     if choice == "model":
-        return SrbParams.from_model(model)
+        return dataclasses.replace(SrbParams.from_model(model), spring=spring)
     raise ConfigError(f"objective.surrogate.srb: expected one of {list(SRB_CHOICES)}, got {choice!r}")
 
 
@@ -110,29 +113,6 @@ class SurrogatePass:
             info["grad_term_paths"] = {k: v[p].copy() for k, v in self.grad_term_paths.items()}
         info.update(self.diagnostics)
         return info
-
-
-# cost.pd_torque / cost.step_costs are the formulas; their torch path fails today because
-# arraymath's TorchMath.maximum/minimum are torch.maximum/minimum, which reject a Python scalar
-# bound. Until that is fixed these two mirror them term by term with clamp (tested against the
-# numpy functions: the surrogate's value equals evaluate's to ≤ 1e-12).
-
-def pd_torque(q, qd, action, kp: float, kd: float) -> torch.Tensor:
-    """cost.pd_torque in torch: PD on q0 + 0.25·clip(a, ±6), clipped at ±35, no spring."""
-    a = action.clamp(-C.ACTION_CLIP, C.ACTION_CLIP)
-    target = torch.as_tensor(C.Q0, dtype=q.dtype) + C.ACTION_SCALE * a
-    return (kp * (target - q) - kd * qd).clamp(-C.TORQUE_CLIP, C.TORQUE_CLIP)
-
-
-def step_costs(tau_m, z_next, vx_next, qd_next, s: CostSettings) -> dict:
-    """cost.step_costs in torch: weighted per-step 'heat', 'mech', 'height', 'speed' (..., N)."""
-    squash = torch.log1p if s.use_log1p else (lambda e: e)
-    e_heat = (tau_m * tau_m).sum(-1) * (s.resistance / s.torque_constant ** 2) * s.dt
-    e_mech = (tau_m * qd_next).sum(-1).clamp(min=0.0) * s.dt
-    dz = z_next - s.z_des
-    dv = vx_next - s.v_des
-    return {"heat": s.w_heat * squash(e_heat), "mech": s.w_mech * squash(e_mech),
-            "height": s.w_height * dz * dz, "speed": s.w_speed * dv * dv}
 
 
 def counted_steps(tr: Trajectory) -> np.ndarray:
@@ -159,6 +139,7 @@ def physical_design(objective, X: torch.Tensor) -> torch.Tensor:
     return torch.stack(cols, dim=-1)
 
 
+@torch.enable_grad()  # also when a caller is inside torch.no_grad()
 def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
                    anchor: np.ndarray | None = None, backward: bool = True):
     """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
