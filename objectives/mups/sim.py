@@ -15,9 +15,23 @@ thigh or shank, read at the end of each control step as the original does), a pi
 ``pitch_limit``, or a diverged state (non-finite state or a MuJoCo warning) are recorded in the
 Trajectory with the step at which they happened; the candidate is then frozen (its recorded
 states repeat), so it can neither disturb the others nor emit NaN downstream.
+
+Speed: the loop reads and writes the batch's live views through preallocated buffers, and the two
+formulas it evaluates for all P candidates at every step, the knee command (spring + motor clip,
+per physics step) and the controller (per control step), run as compiled numpy programs: the
+formula (one for numpy and torch, in spring.py / policy.py) is traced once with symbolic arrays and
+replayed as the same ufunc calls into fixed buffers, design-only calls hoisted to once per rollout,
+so results are bit-identical to calling it (see "Compiled numpy programs" below). Controllers must
+be pure functions of (observation, design): the simulator calls each once per rollout on traced
+arrays; one it cannot trace is called per step as before.
+
+MuJoCo's warnings (a diverging candidate) go to the Python logger of this module, never to a
+MUJOCO_LOG.TXT in the working directory (:func:`route_mujoco_warnings`).
 """
 from __future__ import annotations
 
+import logging
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Callable
@@ -29,6 +43,29 @@ import numpy as np
 from objectives.mups import constants as C
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
 from objectives.space import ConfigError
+
+_LOG = logging.getLogger(__name__)
+
+
+def _log_mujoco_warning(message: str) -> None:
+    _LOG.warning("MuJoCo: %s", message)
+
+
+def route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to Python logging instead of stdout + MUJOCO_LOG.TXT in the cwd.
+
+    Process-wide and idempotent: MuJoCo's own log file is switched off, and its legacy warning hook
+    is set to this module's logger unless some other handler was installed first. The hook is
+    called from the Batch's worker threads too; the bindings take the GIL for it (the Batch releases
+    it while stepping), and logging is thread-safe.
+    """
+    cfg = mujoco.MjLogConfig.get()
+    if cfg.logto_file:
+        cfg.logto_file = False
+        cfg.set()
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_log_mujoco_warning)
+
 
 GAIN_CHOICES = {
     "consistent": C.GAINS_OBJECTIVE,  # simulator PD = the objective's PD (40, 1.0)
@@ -143,16 +180,33 @@ def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
     return model
 
 
+def knee_command(q_knee, qd_knee, kp_target, design, kp: float, kd: float, spring: SpringParams = DEFAULT_SPRING):
+    """Command of the spring actuator for one physics step: clip(τ_m + τ_s, ±35) − τ_m, where τ_m is
+    the clipped PD torque kp·target − kp·q − kd·q̇ of the knee motor and τ_s the UPS torque."""
+    tau_s = spring_torque(q_knee, design, spring)
+    tau_m = kp_target - kp * q_knee - kd * qd_knee
+    tau_m = np.minimum(np.maximum(tau_m, -C.TORQUE_CLIP), C.TORQUE_CLIP)
+    tau_sum = np.minimum(np.maximum(tau_m + tau_s, -C.TORQUE_CLIP), C.TORQUE_CLIP)
+    return tau_sum - tau_m
+
+
+def clipped_action(controller: Controller, obs: Observation, design):
+    """The controller's action after the simulator's ±6 clip."""
+    action = controller(obs, design)
+    return np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
+
+
 class Simulator:
     """Reusable batched simulator; `rollout(design, controller)` runs one closed-loop episode."""
 
     def __init__(self, settings: SimSettings = SimSettings(), threads: int | None = None):
+        route_mujoco_warnings()
         self.settings = settings
         self.model = load_model(settings)
         self.threads = int(threads) if threads else (os.cpu_count() or 1)
         if self.threads < 1:
             raise ConfigError(f"objective.threads: must be >= 1, got {threads!r}")
-        self._batches: dict[int, mujoco.batch.Batch] = {}
+        self._spaces: dict[int, _Workspace] = {}
         m = self.model
         adr = lambda name: int(m.sensor_adr[m.sensor(name).id])
         self._foot_fz = adr("foot_contact") + 2
@@ -164,79 +218,79 @@ class Simulator:
         if not (np.array_equal(self._qadr, np.arange(5)) and np.array_equal(self._vadr, np.arange(5))):
             raise RuntimeError("mups_v2.xml: expected qpos/qvel ordered root_x, root_z, root_pitch, Hip, Knee")
 
+    def _space(self, P: int) -> "_Workspace":
+        if P not in self._spaces:
+            self._spaces[P] = _Workspace(self, P)
+        return self._spaces[P]
+
     def _batch(self, P: int) -> mujoco.batch.Batch:
-        if P not in self._batches:
-            self._batches[P] = mujoco.batch.Batch(self.model, P, nthread=min(self.threads, P), persistent=True)
-        return self._batches[P]
+        return self._space(P).batch
 
     def rollout(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> Trajectory:
         """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         P, N = design.shape[0], int(n_steps)
-        b = self._batch(P)
-        b.reset()
-        b.qpos = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
-        b.qvel = 0.0
-        b.ctrl = 0.0
-        b.forward()
+        ws = self._space(P)
+        ws.reset(design)
         tr = _empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
-            self._loop(b, design, controller, tr, N)
+            self._loop(ws, ws.controller_program(controller), tr, N)
         _freeze_failed(tr)
         return tr
 
-    def _loop(self, b, design, controller, tr, N) -> None:
-        """Warm-up step, then N control steps; the hot loop, so state lives in bound views."""
-        kp, kd = self.settings.kp_kd
-        spring = self.settings.spring
-        P = design.shape[0]
-        qpos, qvel, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        sensor, warning = b.bind("sensordata"), b.warning
-        alive = np.ones(P, bool)
-        warn0 = warning[:, :, 0].sum(axis=1).copy()
-        q_knee, qd_knee = qpos[:, 4], qvel[:, 4]
-        motor_sum = np.empty((P, 2))
-        spring_sum = np.empty(P)
-        zero_action = np.zeros((P, 2))
-        contact = np.zeros(P)
-        angmom = np.zeros(P)
-        com = np.zeros((P, 2))
-        last = C.DECIMATION - 1
+    def _loop(self, ws: "_Workspace", control, tr: Trajectory, N: int) -> None:
+        """Warm-up step, then N control steps. The hot loop: every array is a live view of the batch
+        or a preallocated buffer, and the two formulas run as compiled programs (see _Program)."""
+        b, P = ws.batch, ws.P
+        qpos, qvel, extras, action = ws.qpos, ws.qvel, ws.extras, ws.action
+        motor_sum, spring_sum, motor_force, spring_cmd = ws.motor_sum, ws.spring_sum, ws.motor_force, ws.ctrl_spring
+        physics, step, last = ws.physics, b.step, C.DECIMATION - 1
+        rec_q, rec_v = np.full((N + 1, P, 5), np.nan), np.full((N + 1, P, 5), np.nan)
+        rec_x = np.zeros((N + 1, P, 4))  # contact, angmom, com x, com z
+        rec_a, rec_m, rec_s = np.zeros((N, P, 2)), np.zeros((N, P, 2)), np.zeros((N, P))
+        alive, dead = np.ones(P, bool), None
+        warn0 = ws.warning[:, :, 0].sum(axis=1)
+        ws.warn_seen[...] = ws.warning[:, :, 0]
+        end = N
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
-                _record_state(tr, k, qpos, qvel, contact, angmom, com)
-                action = np.asarray(controller(tr.observation(k), design), dtype=float)
-                action = np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
-                if not alive.all():
-                    action[~alive] = 0.0
+                np.copyto(rec_q[k], qpos)
+                np.copyto(rec_v[k], qvel)
+                np.copyto(rec_x[k], extras)
+                if control is not None:
+                    control()
+                else:
+                    obs = Observation(rec_q[k, :, 0:3], rec_v[k, :, 0:3], rec_q[k, :, 3:5], rec_v[k, :, 3:5],
+                                      rec_x[k, :, 0], rec_x[k, :, 1], rec_x[k, :, 2:4])
+                    np.copyto(action, clipped_action(ws.controller, obs, ws.design_view))
+                if dead is not None:
+                    action[dead] = 0.0
             else:
-                action = zero_action
-            target = C.Q0 + C.ACTION_SCALE * action
-            ctrl[:, 0:2] = target
-            kp_target = kp * target[:, 1]
-            motor_sum[:] = 0.0
-            spring_sum[:] = 0.0
+                action.fill(0.0)
+            ws.set_targets()
+            motor_sum.fill(0.0)
+            spring_sum.fill(0.0)
             for sub in range(C.DECIMATION):
-                tau_s = spring_torque(q_knee, design, spring)
-                tau_m = kp_target - kp * q_knee - kd * qd_knee
-                tau_m = np.minimum(np.maximum(tau_m, -C.TORQUE_CLIP), C.TORQUE_CLIP)
-                tau_sum = np.minimum(np.maximum(tau_m + tau_s, -C.TORQUE_CLIP), C.TORQUE_CLIP)
-                ctrl[:, 2] = tau_sum - tau_m
-                spring_sum += ctrl[:, 2]
-                b.step(stage=VEL_STAGE if sub == last else NO_STAGE)
-                motor_sum += b.actuator_force[:, 0:2]
-            contact = (np.abs(sensor[:, self._foot_fz]) > C.FOOT_CONTACT_FORCE).astype(float)
-            angmom = sensor[:, self._angmom_y].copy()
-            com = sensor[:, self._com] - qpos[:, 0:2]
+                physics()
+                np.add(spring_sum, spring_cmd, spring_sum)
+                step(stage=VEL_STAGE if sub == last else NO_STAGE)
+                np.add(motor_sum, motor_force, motor_sum)
+            ws.read_extras()
             if k >= 0:
-                tr.action[:, k] = action
-                tr.tau_motor_sim[:, k] = motor_sum / C.DECIMATION
-                tr.tau_spring_sim[:, k] = spring_sum / C.DECIMATION
-                alive = self._check_failures(tr, k, alive, qpos, qvel, sensor, warning, warn0)
-                if not alive.any():
-                    _record_state(tr, k + 1, qpos, qvel, contact, angmom, com)
-                    return
-        _record_state(tr, N, qpos, qvel, contact, angmom, com)
+                np.copyto(rec_a[k], action)
+                np.divide(motor_sum, C.DECIMATION, rec_m[k])
+                np.divide(spring_sum, C.DECIMATION, rec_s[k])
+                if ws.suspect(self.settings.pitch_limit):
+                    alive = self._check_failures(tr, k, alive, qpos, qvel, ws.sensor, ws.warning, warn0)
+                    ws.warn_seen[...] = ws.warning[:, :, 0]
+                    dead = None if alive.all() else ~alive
+                    if not alive.any():
+                        end = k + 1
+                        break
+        np.copyto(rec_q[end], qpos)
+        np.copyto(rec_v[end], qvel)
+        np.copyto(rec_x[end], extras)
+        _store_records(tr, rec_q, rec_v, rec_x, rec_a, rec_m, rec_s)
 
     def _check_failures(self, tr, k, alive, qpos, qvel, sensor, warning, warn0) -> np.ndarray:
         """Flag candidates that fell or diverged during step k; returns the new alive mask."""
@@ -258,6 +312,517 @@ class Simulator:
                 what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {qpos[i, 2]:+.2f} rad beyond the limit"
                 tr.reason[i] = f"fell at step {k}: {what}"
         return alive & ~new
+
+    def profile_parts(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> dict:
+        """Callables that each run one part of a rollout of these designs on its own, for the
+        benchmark (surge_bench.bench): 'step' (the Batch.step calls, replaying a rollout's controls),
+        'physics' (the knee-command program, once per physics step) and 'control' (the controller
+        program, once per control step). Each leaves the batch in some state: rollout resets it."""
+        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+        tr = self.rollout(design, controller, n_steps)
+        ws = self._space(design.shape[0])
+        ws.reset(design)
+        control = ws.controller_program(controller)
+        targets = C.Q0 + C.ACTION_SCALE * tr.action
+        N, b, last = tr.n_steps, ws.batch, C.DECIMATION - 1
+
+        def step():
+            ws.reset(design)
+            for k in range(N):
+                ws.ctrl[:, 0:2] = targets[:, k]
+                ws.ctrl_spring[:] = tr.tau_spring_sim[:, k]
+                for sub in range(C.DECIMATION):
+                    b.step(stage=VEL_STAGE if sub == last else NO_STAGE)
+
+        def physics():
+            run = ws.physics
+            for _ in range(N * C.DECIMATION):
+                run()
+
+        def control_part():
+            if control is None:
+                obs = tr.observation(0)
+                for _ in range(N):
+                    clipped_action(controller, obs, design)
+            else:
+                for _ in range(N):
+                    control()
+
+        return {"step": step, "physics": physics, "control": control_part}
+
+
+class _Workspace:
+    """One batch size's Batch, its live views, the loop's buffers and the compiled programs."""
+
+    def __init__(self, sim: Simulator, P: int):
+        self.sim, self.P = sim, P
+        self.batch = b = mujoco.batch.Batch(sim.model, P, nthread=min(sim.threads, P), persistent=True)
+        self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self.sensor, self.warning = b.bind("sensordata"), b.warning
+        self.motor_force = b.bind("actuator_force")[:, 0:2]
+        self.ctrl_target, self.ctrl_spring = self.ctrl[:, 0:2], self.ctrl[:, 2]
+        self.foot_fz = self.sensor[:, sim._foot_fz]
+        self.angmom_y = self.sensor[:, sim._angmom_y]
+        c0, c1 = (int(i) for i in sim._com)
+        self.com_xz = self.sensor[:, c0:c1 + 1:c1 - c0]
+        t = sim._term_idx.ravel()
+        contiguous = np.array_equal(t, np.arange(t[0], t[0] + t.size))
+        self.term = self.sensor[:, t[0]:t[0] + t.size] if contiguous else None
+        self.design = np.zeros((P, 4))
+        self.design_view = self.design  # what generic controllers receive (a copy of the rollout's design)
+        self.action = np.zeros((P, 2))
+        self.kp_target = np.zeros(P)
+        self.extras = np.zeros((P, 4))  # contact flag, angular momentum, CoM − hip (x, z)
+        self.motor_sum, self.spring_sum = np.zeros((P, 2)), np.zeros(P)
+        self.warn_seen = np.zeros(self.warning.shape[:2], self.warning.dtype)
+        self._scaled = np.zeros((P, 2))
+        self._abs, self._flag, self._changed = np.zeros(P), np.zeros(P, bool), np.zeros(self.warn_seen.shape, bool)
+        self._kp = np.asarray(float(sim.settings.kp_kd[0]))
+        self.obs = Observation(self.qpos[:, 0:3], self.qvel[:, 0:3], self.qpos[:, 3:5], self.qvel[:, 3:5],
+                               self.extras[:, 0], self.extras[:, 1], self.extras[:, 2:4])
+        kp, kd = sim.settings.kp_kd
+        spring = sim.settings.spring
+        self.physics = _compile_or_none(
+            lambda q, qd, kpt, d: knee_command(q, qd, kpt, d, kp, kd, spring),
+            [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.kp_target, 2), (self.design, 1)], self.ctrl_spring)
+        if self.physics is None:  # not compilable (should not happen): the same formula, called directly
+            def physics():
+                self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.kp_target, self.design,
+                                                   kp, kd, spring)
+            self.physics = physics
+        self.controller = None
+        self._controls: dict = {}
+
+    def reset(self, design: np.ndarray) -> None:
+        b = self.batch
+        b.reset()
+        self.qpos[:] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
+        self.qvel[:] = 0.0
+        self.ctrl[:] = 0.0
+        b.forward()
+        np.copyto(self.design, design)
+        self.extras.fill(0.0)
+        if isinstance(self.physics, _Program):
+            self.physics.prepare()
+
+    def controller_program(self, controller: Controller):
+        """The controller compiled against this workspace's live observation (None if it cannot be:
+        the loop then calls it with views of the recorded step). The controller is traced again for
+        every rollout, so a changed controller (or changed parameters it reads) is never missed;
+        only the code generation is cached."""
+        self.controller = controller
+        prog = _compile_or_none(lambda obs, d: clipped_action(controller, obs, d),
+                                [(self.obs, 2), (self.design, 1)], self.action, cache=self._controls)
+        if prog is not None:
+            prog.prepare()
+        return prog
+
+    def set_targets(self) -> None:
+        """PD targets q0 + 0.25·a into ctrl[:, 0:2] and kp·target of the knee for the spring command."""
+        np.multiply(C.ACTION_SCALE, self.action, self._scaled)
+        np.add(C.Q0, self._scaled, self.ctrl_target)
+        np.multiply(self._kp, self.ctrl[:, 1], self.kp_target)
+
+    def read_extras(self) -> None:
+        """The foot-contact flag, angular momentum and CoM − hip of the state the last step reached."""
+        np.absolute(self.foot_fz, self._abs)
+        np.greater(self._abs, C.FOOT_CONTACT_FORCE, self._flag)
+        np.copyto(self.extras[:, 0], self._flag)
+        np.copyto(self.extras[:, 1], self.angmom_y)
+        np.subtract(self.com_xz, self.qpos[:, 0:2], self.extras[:, 2:4])
+
+    def suspect(self, pitch_limit: float) -> bool:
+        """Cheap test that no candidate can have failed since the last check: no termination force
+        at all, |pitch| within the limit, a finite state and no change in any warning counter. Only
+        when it fails does the loop run the exact check (_check_failures), which flags no one else."""
+        if self.term is None or self.term.any():
+            return True
+        if not np.absolute(self.qpos[:, 2]).max() <= pitch_limit:
+            return True
+        if not math.isfinite(self.qpos.sum() + self.qvel.sum()):
+            return True
+        np.not_equal(self.warning[:, :, 0], self.warn_seen, self._changed)
+        return bool(self._changed.any())
+
+
+def _store_records(tr: Trajectory, rec_q, rec_v, rec_x, rec_a, rec_m, rec_s) -> None:
+    """Step-major records (N+1, P, ...) into the Trajectory's candidate-major arrays."""
+    tr.base[:] = rec_q[:, :, 0:3].transpose(1, 0, 2)
+    tr.q[:] = rec_q[:, :, 3:5].transpose(1, 0, 2)
+    tr.base_vel[:] = rec_v[:, :, 0:3].transpose(1, 0, 2)
+    tr.qd[:] = rec_v[:, :, 3:5].transpose(1, 0, 2)
+    tr.contact[:] = rec_x[:, :, 0].T
+    tr.angmom[:] = rec_x[:, :, 1].T
+    tr.com[:] = rec_x[:, :, 2:4].transpose(1, 0, 2)
+    tr.action[:] = rec_a.transpose(1, 0, 2)
+    tr.tau_motor_sim[:] = rec_m.transpose(1, 0, 2)
+    tr.tau_spring_sim[:] = rec_s.T
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled numpy programs.
+#
+# The loop evaluates two formulas for P candidates at every step: the knee command (spring and
+# motor clip, per physics step) and the controller (per control step). Each is a few dozen numpy
+# calls on (P,) arrays, so numpy's per-call overhead (allocation, scalar conversion, dispatch) is
+# most of their cost. The formulas stay written once, in spring.py / policy.py / above, for numpy
+# and torch alike; here they are *traced*: called once with _Sym inputs that record every ufunc
+# call (through __array_ufunc__), then replayed as straight-line code that calls the same ufuncs
+# with the same operands in the same order into preallocated buffers (out=), reading the batch's
+# live views directly. The results are therefore bit-identical to calling the formula (checked on
+# every compile, by replaying and comparing every buffer with the traced values). Calls whose
+# inputs depend on the design only (c = l1 + l4, l2², ...) run once per rollout (prepare()),
+# repeated calls on the same operands run once, and x·1.0 and x/1.0 (exact identities) are
+# dropped. A formula that does something the tracer does not model (data-dependent Python
+# control flow, reductions, fancy indexing, ...) raises _TraceError and is run as a plain call.
+# ---------------------------------------------------------------------------------------------
+
+
+class _TraceError(Exception):
+    """The traced function did something the compiled program cannot replay exactly."""
+
+
+_SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
+_KEYWORD_OUT = (np.maximum, np.minimum)  # numpy 2.4 deprecates (and slows down) their positional out
+
+
+class _Sym:
+    """A traced array: an input or the result of one numpy call; `value` holds its actual value."""
+
+    __slots__ = ("tracer", "idx", "value", "stage")
+
+    def __init__(self, tracer, idx, value, stage):
+        self.tracer, self.idx, self.value, self.stage = tracer, idx, value, stage
+
+    shape = property(lambda self: self.value.shape)
+    ndim = property(lambda self: self.value.ndim)
+    dtype = property(lambda self: self.value.dtype)
+    size = property(lambda self: self.value.size)
+
+    def __len__(self):
+        return len(self.value)
+
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        if method != "__call__" or kwargs or ufunc.nout != 1:
+            raise _TraceError(f"np.{ufunc.__name__}.{method} with {sorted(kwargs)}")
+        return self.tracer.ufunc(ufunc, inputs)
+
+    def __array_function__(self, func, types, args, kwargs):
+        if func is np.stack:
+            return self.tracer.stack(*args, **kwargs)
+        if func is np.where:
+            return self.tracer.where(*args, **kwargs)
+        raise _TraceError(f"np.{func.__name__}")
+
+    def __getitem__(self, key):
+        return self.tracer.view(self, key)
+
+    def __bool__(self):
+        raise _TraceError("truth value of a traced array (data-dependent control flow)")
+
+    def __array__(self, *args, **kwargs):
+        raise _TraceError("conversion of a traced array to a plain array")
+
+    def __iter__(self):
+        raise _TraceError("iteration over a traced array")
+
+    __hash__ = object.__hash__
+
+    def _op(ufunc, reflected=False):
+        if reflected:
+            return lambda self, other: self.tracer.ufunc(ufunc, (other, self))
+        return lambda self, other: self.tracer.ufunc(ufunc, (self, other))
+
+    __add__, __radd__ = _op(np.add), _op(np.add, True)
+    __sub__, __rsub__ = _op(np.subtract), _op(np.subtract, True)
+    __mul__, __rmul__ = _op(np.multiply), _op(np.multiply, True)
+    __truediv__, __rtruediv__ = _op(np.true_divide), _op(np.true_divide, True)
+    __lt__, __le__, __gt__, __ge__ = _op(np.less), _op(np.less_equal), _op(np.greater), _op(np.greater_equal)
+    __eq__, __ne__ = _op(np.equal), _op(np.not_equal)
+    __and__, __or__ = _op(np.bitwise_and), _op(np.bitwise_or)
+    del _op
+
+    def __neg__(self):
+        return self.tracer.ufunc(np.negative, (self,))
+
+    def __abs__(self):
+        return self.tracer.ufunc(np.absolute, (self,))
+
+    def __invert__(self):
+        return self.tracer.ufunc(np.invert, (self,))
+
+
+class _Tracer:
+    """Records the numpy calls of one function call on _Sym inputs (nodes in call order). Each
+    node's key (call, operands by node index, constants by value) serves both to reuse a repeated
+    call and as the trace's signature: equal key sequences compile to the same program."""
+
+    def __init__(self):
+        self.nodes: list[tuple] = []  # (kind, payload, value, stage)
+        self.keys: list = []
+        self._cse: dict = {}
+
+    def _new(self, kind, payload, value, stage, key) -> _Sym:
+        sym = _Sym(self, len(self.nodes), value, stage)
+        self.nodes.append((kind, payload, value, stage))
+        self.keys.append(key)
+        self._cse[key] = sym
+        return sym
+
+    def input(self, array: np.ndarray, stage: int) -> _Sym:
+        return self._new("input", array, array, stage, ("input", id(array), stage))
+
+    def _operands(self, inputs):
+        """(operands, key parts, values, stage) of a call's arguments: _Sym or constants."""
+        args, key, vals, stage = [], [], [], 0
+        for a in inputs:
+            if type(a) is _Sym:
+                if a.tracer is not self:
+                    raise _TraceError("a traced array of another trace")
+                key.append(a.idx)
+                vals.append(a.value)
+                stage = max(stage, a.stage)
+            elif type(a) is float:
+                key.append(("f", a.hex()))
+                vals.append(a)
+            elif isinstance(a, _SCALARS):
+                key.append((type(a).__name__, repr(a)))
+                vals.append(a)
+            elif isinstance(a, np.ndarray):
+                a = a.copy()
+                key.append(("a", a.dtype.str, a.shape, a.tobytes()))
+                vals.append(a)
+            else:
+                raise _TraceError(f"operand of type {type(a).__name__}")
+            args.append(a)
+        return args, tuple(key), vals, stage
+
+    def ufunc(self, ufunc, inputs) -> _Sym:
+        args, key, vals, stage = self._operands(inputs)
+        key = (ufunc,) + key
+        hit = self._cse.get(key)
+        if hit is not None:
+            return hit
+        value = ufunc(*vals)  # the caller holds np.errstate(all="ignore")
+        if not isinstance(value, np.ndarray):
+            raise _TraceError(f"np.{ufunc.__name__} gave a scalar")
+        # x * 1.0, 1.0 * x and x / 1.0 are exact identities on float64 x (IEEE 754)
+        if (ufunc is np.multiply or ufunc is np.true_divide) and len(args) == 2:
+            for x, one in ((args[0], args[1]), (args[1], args[0])) if ufunc is np.multiply else ((args[0], args[1]),):
+                if (type(x) is _Sym and type(one) is float and one == 1.0 and x.value.dtype == np.float64
+                        and x.value.shape == value.shape):
+                    self._cse[key] = x
+                    return x
+        return self._new("ufunc", (ufunc, args), value, stage, key)
+
+    def view(self, sym: _Sym, key) -> _Sym:
+        parts = key if isinstance(key, tuple) else (key,)
+        if not all(p is Ellipsis or p is None or isinstance(p, (int, slice)) for p in parts):
+            raise _TraceError(f"indexing with {key!r} (only basic indexing is replayed)")
+        ckey = ("view", sym.idx, repr(key))
+        hit = self._cse.get(ckey)
+        if hit is not None:
+            return hit
+        return self._new("view", (sym, key), sym.value[key], sym.stage, ckey)
+
+    def stack(self, arrays, axis=0, out=None, **kwargs):
+        if out is not None or kwargs:
+            raise _TraceError("np.stack with out/dtype/casting")
+        args, key, vals, stage = self._operands(arrays)
+        key = ("stack", axis) + key
+        hit = self._cse.get(key)
+        if hit is not None:
+            return hit
+        return self._new("stack", (args, axis), np.stack(vals, axis=axis), stage, key)
+
+    def where(self, cond, x=None, y=None):
+        if x is None or y is None:
+            raise _TraceError("np.where with one argument")
+        args, key, vals, stage = self._operands((cond, x, y))
+        key = ("where",) + key
+        hit = self._cse.get(key)
+        if hit is not None:
+            return hit
+        return self._new("where", args, np.where(*vals), stage, key)
+
+
+class _Program:
+    """A traced formula as two generated functions over preallocated buffers: `prepare()` for the
+    calls that depend on the design (stage 1) and `run()` for the rest (stage 2)."""
+
+    def __init__(self, signature, prepare, run, n_calls, source, env):
+        self.signature, self.prepare, self.run, self.n_calls = signature, prepare, run, n_calls
+        self.source, self.env = source, env  # the generated code and its objects, for inspection
+
+    def __call__(self):
+        self.run()
+
+
+def _constant(c):
+    """A call's constant operand as the replay passes it: Python scalars as 0-d arrays of the
+    dtype numpy gives them (a 0-d array skips the per-call scalar conversion; the compile-time
+    check below confirms the result is the same), arrays as private copies."""
+    if isinstance(c, np.ndarray):
+        return c.copy()
+    return np.asarray(c)
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and \
+        np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+def _trace(fn, inputs):
+    """Call fn on _Sym versions of inputs [(array or Observation, stage)]; returns tracer, result."""
+    tracer = _Tracer()
+    args = []
+    for value, stage in inputs:
+        if isinstance(value, Observation):
+            args.append(Observation(*(tracer.input(getattr(value, f), stage) for f in value.__dataclass_fields__)))
+        else:
+            args.append(tracer.input(value, stage))
+    result = fn(*args)
+    if not isinstance(result, _Sym) or result.tracer is not tracer:
+        raise _TraceError("the result does not depend on the traced inputs")
+    return tracer, result
+
+
+def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Program:
+    nodes = tracer.nodes
+    live = [False] * len(nodes)
+    uses = [0] * len(nodes)
+
+    def operands(i):
+        kind, payload = nodes[i][0], nodes[i][1]
+        if kind == "ufunc":
+            return payload[1]
+        if kind == "view":
+            return [payload[0]]
+        if kind == "stack":
+            return payload[0]
+        if kind == "where":
+            return payload
+        return []
+
+    stack = [result.idx]
+    while stack:
+        i = stack.pop()
+        if live[i]:
+            continue
+        live[i] = True
+        for a in operands(i):
+            if isinstance(a, _Sym):
+                uses[a.idx] += 1
+                stack.append(a.idx)
+    if nodes[result.idx][0] in ("input", "view"):
+        raise _TraceError("the result is an input or a view of one")
+    if result.shape != out.shape or result.dtype != out.dtype:
+        raise _TraceError(f"result {result.dtype}{result.shape} does not fit the output {out.dtype}{out.shape}")
+
+    names: dict[int, str] = {}
+    env: dict[str, object] = {}
+
+    def name(obj) -> str:
+        if id(obj) not in names:
+            names[id(obj)] = f"v{len(names)}"
+            env[names[id(obj)]] = obj
+        return names[id(obj)]
+
+    buffers: dict[int, np.ndarray] = {}
+    owned: set[int] = set()  # nodes whose buffer holds their value at the end (checked below)
+    lines: dict[int, list[str]] = {1: [], 2: []}
+
+    def arg(a) -> str:
+        return name(buffers[a.idx]) if isinstance(a, _Sym) else name(_constant(a))
+
+    for i, (kind, payload, value, stage) in enumerate(nodes):
+        if not live[i]:
+            continue
+        if kind == "input":
+            buffers[i] = payload
+            continue
+        if kind == "view":
+            buffers[i] = buffers[payload[0].idx][payload[1]]
+            continue
+        if stage == 0:
+            raise _TraceError("a call on constants only")
+        if kind == "ufunc":
+            ufunc, args = payload
+            with np.errstate(all="ignore"):  # the replay's operands give the same result (dtype, bits)
+                check = ufunc(*(a.value if isinstance(a, _Sym) else _constant(a) for a in args))
+            if not _same_bits(np.asarray(check), value):
+                raise _TraceError(f"np.{ufunc.__name__} with 0-d constants differs from the traced call")
+        buf = out if i == result.idx else None
+        if kind == "where":
+            cond, x, y = payload
+            if buf is None and isinstance(y, _Sym) and uses[y.idx] == 1 and y.idx in owned \
+                    and y.shape == value.shape and y.dtype == value.dtype:
+                buf = buffers[y.idx]  # y's only use: overwrite it in place
+                owned.discard(y.idx)
+                lines[stage].append(f"copyto({name(buf)}, {arg(x)}, where={arg(cond)})")
+            else:
+                buf = np.empty(value.shape, value.dtype) if buf is None else buf
+                lines[stage].append(f"copyto({name(buf)}, {arg(y)})")
+                lines[stage].append(f"copyto({name(buf)}, {arg(x)}, where={arg(cond)})")
+        else:
+            buf = np.empty(value.shape, value.dtype) if buf is None else buf
+            if kind == "ufunc":
+                out_arg = f"out={name(buf)}" if ufunc in _KEYWORD_OUT else name(buf)
+                lines[stage].append(f"{name(ufunc)}({', '.join(arg(a) for a in args)}, {out_arg})")
+            else:  # stack
+                arrays, axis = payload
+                axis = axis % value.ndim
+                for j, a in enumerate(arrays):
+                    slot = buf[(slice(None),) * axis + (j,)]
+                    lines[stage].append(f"copyto({name(slot)}, {arg(a)})")
+        buffers[i] = buf
+        owned.add(i)
+    env["copyto"] = np.copyto
+
+    fns, sources = {}, {}
+    for stage in (1, 2):
+        body = "\n".join(f"        {line}" for line in lines[stage]) or "        pass"
+        params = ", ".join(sorted(env))
+        src = f"def make({params}):\n    def run():\n{body}\n    return run\n"
+        sources[stage] = lines[stage]
+        namespace: dict = {}
+        exec(compile(src, f"<compiled stage {stage}>", "exec"), namespace)
+        fns[stage] = namespace["make"](**env)
+    prog = _Program(signature, fns[1], fns[2], (len(lines[1]), len(lines[2])), sources, env)
+    with np.errstate(all="ignore"):
+        prog.prepare()
+        prog.run()
+    for i in owned:
+        if not _same_bits(buffers[i], nodes[i][2]):
+            raise _TraceError(f"replay of node {i} ({nodes[i][0]}) differs from the traced value")
+    return prog
+
+
+def _compile_or_none(fn, inputs, out: np.ndarray, cache: dict | None = None) -> _Program | None:
+    """Trace fn on inputs and compile it to write `out`; None where it cannot be replayed exactly.
+    With a cache, a trace with a known signature reuses that program (same inputs, same calls)."""
+    try:
+        with np.errstate(all="ignore"):
+            tracer, result = _trace(fn, inputs)
+    except Exception as exc:  # whatever a traced function does that plain arrays allow but _Sym not
+        _LOG.debug("not compiled, called per step instead: %r", exc)
+        return None
+    signature = (tuple(tracer.keys), result.idx)
+    if cache is not None and signature in cache:
+        return cache[signature]
+    try:
+        prog = _compile(tracer, result, out, signature)
+    except _TraceError as exc:
+        _LOG.debug("not compiled, called per step instead: %s", exc)
+        return None
+    except Exception as exc:  # a bug here must not stop a rollout: the plain call gives the same numbers
+        _LOG.warning("compiling %r failed, called per step instead: %r", fn, exc)
+        return None
+    if cache is not None:
+        if len(cache) > 8:
+            cache.clear()
+        cache[signature] = prog
+    return prog
 
 
 def _empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
