@@ -3,7 +3,7 @@
 #   python -m surge_bench -m optimizer=cmaes,surge 'seed=range(5)'
 defaults:
   - optimizer: surge
-  - objective: rosenbrock
+  - objective: mups
   - override hydra/launcher: cores
   - _self_
 
