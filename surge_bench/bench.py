@@ -98,19 +98,24 @@ def breakdown(X: np.ndarray, repeats: int, n_steps: int) -> dict | None:
     total = _min_time(lambda: obj.evaluate(X), repeats)
     tr = obj.rollout(X)
     cost = _min_time(lambda: obj.evaluation_from(tr), repeats)
-    out = {name: _min_time(fn, repeats) for name, fn in parts(design, obj.controller, n_steps).items()}
-    out["cost"] = cost
-    out["bookkeeping"] = total - sum(out.values())
+    fns = parts(design, obj.controller, n_steps)
+    reset = _min_time(fns["reset"], repeats)
+    out = {"step": _min_time(fns["step"], repeats) - reset,  # Batch.step alone (its reset removed)
+           "physics": _min_time(fns["physics"], repeats),  # spring + motor clip, once per physics step
+           "control": _min_time(fns["control"], repeats),  # the policy, once per control step
+           "cost": cost}
+    out["bookkeeping"] = total - sum(out.values())  # the rest: reset, tracing, records, failure flags, ...
     out["evaluate"] = total
     return out
 
 
-def bench_optimizers(objective: MupsObjective, repeats: int) -> dict | None:
+def bench_optimizers(make_objective, threads: int, repeats: int) -> dict | None:
     """Hook for the SurGE-vs-CMA-ES time per generation (to be added by the lead).
 
-    Expected to return a JSON-able dict, e.g. {"cmaes": {"generation_s": ...}, "surge":
-    {"generation_s": ..., "surrogate_s": ...}}; `main` stores it under "optimizers" and prints it
-    when it is not None. Not implemented yet: returns None.
+    make_objective(threads) builds the benchmark's MupsObjective. Expected to return a JSON-able
+    dict, e.g. {"cmaes": {"generation_s": ...}, "surge": {"generation_s": ..., "surrogate_s": ...}};
+    run_bench stores it under "optimizers" and the table prints it when it is not None. Not
+    implemented yet: returns None.
     """
     return None
 
@@ -156,7 +161,7 @@ def run_bench(repeats: int = 5, threads: int | None = None, designs: int = 16, l
         "large_evaluate_s": {"1": t1_large, str(threads): tn_large},
         "designs_per_s": {"1": large / t1_large, str(threads): large / tn_large},
         "breakdown_s": parts,
-        "optimizers": bench_optimizers(MupsObjective(threads=threads, n_steps=n_steps), repeats),
+        "optimizers": bench_optimizers(lambda t: MupsObjective(threads=t, n_steps=n_steps), threads, repeats),
     }
     return result
 

@@ -31,7 +31,6 @@ MUJOCO_LOG.TXT in the working directory (:func:`route_mujoco_warnings`).
 from __future__ import annotations
 
 import logging
-import math
 import os
 from dataclasses import dataclass, field
 from typing import Callable
@@ -191,8 +190,10 @@ def knee_command(q_knee, qd_knee, kp_target, design, kp: float, kd: float, sprin
 
 
 def clipped_action(controller: Controller, obs: Observation, design):
-    """The controller's action after the simulator's ±6 clip."""
+    """The controller's action as float64, after the simulator's ±6 clip."""
     action = controller(obs, design)
+    if not isinstance(action, _Sym):
+        action = np.asarray(action, dtype=float)
     return np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
 
 
@@ -234,105 +235,89 @@ class Simulator:
         ws.reset(design)
         tr = _empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
-            self._loop(ws, ws.controller_program(controller), tr, N)
+            rec = self._loop(ws, ws.controller_program(controller), N)
+            _store_records(tr, rec)
+            _detect_failures(tr, rec, self.settings.pitch_limit)
         _freeze_failed(tr)
         return tr
 
-    def _loop(self, ws: "_Workspace", control, tr: Trajectory, N: int) -> None:
-        """Warm-up step, then N control steps. The hot loop: every array is a live view of the batch
-        or a preallocated buffer, and the two formulas run as compiled programs (see _Program)."""
-        b, P = ws.batch, ws.P
-        qpos, qvel, extras, action = ws.qpos, ws.qvel, ws.extras, ws.action
+    def _loop(self, ws: "_Workspace", control, N: int) -> dict:
+        """Warm-up step, then N control steps; returns the step-major records.
+
+        The hot loop: every array is a live view of the batch or a preallocated buffer, and the two
+        formulas run as compiled programs (see _Program). Failures are found afterwards from the
+        records (_detect_failures): a failed candidate keeps being simulated, independently of the
+        others, and everything it records after its failure is discarded by _freeze_failed, so
+        the Trajectory is the same as if it had been stopped."""
+        P = ws.P
+        qpos, qvel, extras, action, sums = ws.qpos, ws.qvel, ws.extras, ws.action, ws.sums
         motor_sum, spring_sum, motor_force, spring_cmd = ws.motor_sum, ws.spring_sum, ws.motor_force, ws.ctrl_spring
-        physics, step, last = ws.physics, b.step, C.DECIMATION - 1
-        rec_q, rec_v = np.full((N + 1, P, 5), np.nan), np.full((N + 1, P, 5), np.nan)
-        rec_x = np.zeros((N + 1, P, 4))  # contact, angmom, com x, com z
-        rec_a, rec_m, rec_s = np.zeros((N, P, 2)), np.zeros((N, P, 2)), np.zeros((N, P))
-        alive, dead = np.ones(P, bool), None
-        warn0 = ws.warning[:, :, 0].sum(axis=1)
-        ws.warn_seen[...] = ws.warning[:, :, 0]
-        end = N
+        physics, step, term, warn = ws.physics, ws.batch.step, ws.term, ws.warning[:, :, 0]
+        physics = physics.run if isinstance(physics, _Program) else physics
+        control = control.run if control is not None else None
+        rec = {"q": np.empty((N + 1, P, 5)), "v": np.empty((N + 1, P, 5)),
+               "x": np.empty((N + 1, P, 4)),  # contact, angmom, com x, com z
+               "a": np.empty((N, P, 2)), "s": np.empty((N, P, 3)),  # motor (2) and spring torque, substep mean
+               "t": np.empty((N, P) + term.shape[1:]), "w": np.empty((N,) + warn.shape, warn.dtype),
+               "w0": warn.sum(axis=1)}
+        rec_q, rec_v, rec_x, rec_a, rec_s, rec_t, rec_w = (rec[k] for k in "qvxastw")
+        generic, substeps = control is None, range(C.DECIMATION - 1)
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
                 np.copyto(rec_q[k], qpos)
                 np.copyto(rec_v[k], qvel)
                 np.copyto(rec_x[k], extras)
-                if control is not None:
+                if not generic:
                     control()
                 else:
                     obs = Observation(rec_q[k, :, 0:3], rec_v[k, :, 0:3], rec_q[k, :, 3:5], rec_v[k, :, 3:5],
                                       rec_x[k, :, 0], rec_x[k, :, 1], rec_x[k, :, 2:4])
-                    np.copyto(action, clipped_action(ws.controller, obs, ws.design_view))
-                if dead is not None:
-                    action[dead] = 0.0
+                    np.copyto(action, clipped_action(ws.controller, obs, ws.design))
             else:
                 action.fill(0.0)
             ws.set_targets()
-            motor_sum.fill(0.0)
-            spring_sum.fill(0.0)
-            for sub in range(C.DECIMATION):
+            sums.fill(0.0)
+            for _ in substeps:
                 physics()
                 np.add(spring_sum, spring_cmd, spring_sum)
-                step(stage=VEL_STAGE if sub == last else NO_STAGE)
+                step()
                 np.add(motor_sum, motor_force, motor_sum)
+            physics()  # the last substep also computes the velocity stage (sensors) of the new state
+            np.add(spring_sum, spring_cmd, spring_sum)
+            step(stage=VEL_STAGE)
+            np.add(motor_sum, motor_force, motor_sum)
             ws.read_extras()
             if k >= 0:
                 np.copyto(rec_a[k], action)
-                np.divide(motor_sum, C.DECIMATION, rec_m[k])
-                np.divide(spring_sum, C.DECIMATION, rec_s[k])
-                if ws.suspect(self.settings.pitch_limit):
-                    alive = self._check_failures(tr, k, alive, qpos, qvel, ws.sensor, ws.warning, warn0)
-                    ws.warn_seen[...] = ws.warning[:, :, 0]
-                    dead = None if alive.all() else ~alive
-                    if not alive.any():
-                        end = k + 1
-                        break
-        np.copyto(rec_q[end], qpos)
-        np.copyto(rec_v[end], qvel)
-        np.copyto(rec_x[end], extras)
-        _store_records(tr, rec_q, rec_v, rec_x, rec_a, rec_m, rec_s)
-
-    def _check_failures(self, tr, k, alive, qpos, qvel, sensor, warning, warn0) -> np.ndarray:
-        """Flag candidates that fell or diverged during step k; returns the new alive mask."""
-        forces = sensor[:, self._term_idx]  # (P, bodies, 3)
-        hit = (forces * forces).sum(axis=2) > C.TERMINATION_FORCE ** 2
-        state_ok = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        bad = ~state_ok | (warning[:, :, 0].sum(axis=1) > warn0) | hit.any(axis=1) \
-            | (np.abs(qpos[:, 2]) > self.settings.pitch_limit)
-        new = alive & bad
-        for i in np.flatnonzero(new):
-            tr.fail_step[i] = k
-            warned = warning[i, :, 0].sum() > warn0[i]
-            if warned or not state_ok[i]:
-                tr.diverged[i] = True
-                tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned else " (non-finite state)")
-            else:
-                tr.fell[i] = True
-                bodies = [C.TERMINATION_BODIES[j] for j in np.flatnonzero(hit[i])]
-                what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {qpos[i, 2]:+.2f} rad beyond the limit"
-                tr.reason[i] = f"fell at step {k}: {what}"
-        return alive & ~new
+                np.divide(sums, C.DECIMATION, rec_s[k])
+                np.copyto(rec_t[k], term)
+                np.copyto(rec_w[k], warn)
+        np.copyto(rec_q[N], qpos)
+        np.copyto(rec_v[N], qvel)
+        np.copyto(rec_x[N], extras)
+        return rec
 
     def profile_parts(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> dict:
         """Callables that each run one part of a rollout of these designs on its own, for the
         benchmark (surge_bench.bench): 'step' (the Batch.step calls, replaying a rollout's controls),
         'physics' (the knee-command program, once per physics step) and 'control' (the controller
-        program, once per control step). Each leaves the batch in some state: rollout resets it."""
+        program, once per control step), and 'reset' (the batch reset that 'step' starts with).
+        Each leaves the batch in some state: rollout resets it."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         tr = self.rollout(design, controller, n_steps)
         ws = self._space(design.shape[0])
         ws.reset(design)
         control = ws.controller_program(controller)
         targets = C.Q0 + C.ACTION_SCALE * tr.action
-        N, b, last = tr.n_steps, ws.batch, C.DECIMATION - 1
+        N, b = tr.n_steps, ws.batch
 
         def step():
             ws.reset(design)
             for k in range(N):
-                ws.ctrl[:, 0:2] = targets[:, k]
+                ws.ctrl_target[:] = targets[:, k]
                 ws.ctrl_spring[:] = tr.tau_spring_sim[:, k]
                 for sub in range(C.DECIMATION):
-                    b.step(stage=VEL_STAGE if sub == last else NO_STAGE)
+                    b.step(stage=VEL_STAGE if sub == C.DECIMATION - 1 else NO_STAGE)
 
         def physics():
             run = ws.physics
@@ -348,7 +333,7 @@ class Simulator:
                 for _ in range(N):
                     control()
 
-        return {"step": step, "physics": physics, "control": control_part}
+        return {"step": step, "physics": physics, "control": control_part, "reset": lambda: ws.reset(design)}
 
 
 class _Workspace:
@@ -360,32 +345,36 @@ class _Workspace:
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.sensor, self.warning = b.bind("sensordata"), b.warning
         self.motor_force = b.bind("actuator_force")[:, 0:2]
-        self.ctrl_target, self.ctrl_spring = self.ctrl[:, 0:2], self.ctrl[:, 2]
+        self.ctrl_target, self.ctrl_spring, self.ctrl_knee = self.ctrl[:, 0:2], self.ctrl[:, 2], self.ctrl[:, 1]
         self.foot_fz = self.sensor[:, sim._foot_fz]
         self.angmom_y = self.sensor[:, sim._angmom_y]
         c0, c1 = (int(i) for i in sim._com)
         self.com_xz = self.sensor[:, c0:c1 + 1:c1 - c0]
-        t = sim._term_idx.ravel()
-        contiguous = np.array_equal(t, np.arange(t[0], t[0] + t.size))
-        self.term = self.sensor[:, t[0]:t[0] + t.size] if contiguous else None
+        self.hip_xz = self.qpos[:, 0:2]
+        t = sim._term_idx
+        flat = t.ravel()
+        if np.array_equal(flat, np.arange(flat[0], flat[0] + flat.size)):  # one slice: a view
+            self.term = self.sensor[:, flat[0]:flat[0] + flat.size].reshape(P, *t.shape)
+        else:
+            raise RuntimeError("mups_v2.xml: expected the termination contact sensors to be adjacent")
         self.design = np.zeros((P, 4))
-        self.design_view = self.design  # what generic controllers receive (a copy of the rollout's design)
         self.action = np.zeros((P, 2))
         self.kp_target = np.zeros(P)
         self.extras = np.zeros((P, 4))  # contact flag, angular momentum, CoM − hip (x, z)
-        self.motor_sum, self.spring_sum = np.zeros((P, 2)), np.zeros(P)
-        self.warn_seen = np.zeros(self.warning.shape[:2], self.warning.dtype)
-        self._scaled = np.zeros((P, 2))
-        self._abs, self._flag, self._changed = np.zeros(P), np.zeros(P, bool), np.zeros(self.warn_seen.shape, bool)
-        self._kp = np.asarray(float(sim.settings.kp_kd[0]))
+        self.sums = np.zeros((P, 3))  # per control step: motor torque (2) and spring command, summed
+        self.motor_sum, self.spring_sum = self.sums[:, 0:2], self.sums[:, 2]
+        self._contact, self._angmom, self._com = self.extras[:, 0], self.extras[:, 1], self.extras[:, 2:4]
+        self._scaled, self._abs = np.zeros((P, 2)), np.zeros(P)
+        self._kp, self._scale = np.asarray(float(sim.settings.kp_kd[0])), np.asarray(C.ACTION_SCALE)
+        self._q0, self._contact_force = C.Q0.copy(), np.asarray(C.FOOT_CONTACT_FORCE)
         self.obs = Observation(self.qpos[:, 0:3], self.qvel[:, 0:3], self.qpos[:, 3:5], self.qvel[:, 3:5],
-                               self.extras[:, 0], self.extras[:, 1], self.extras[:, 2:4])
+                               self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
         spring = sim.settings.spring
         self.physics = _compile_or_none(
             lambda q, qd, kpt, d: knee_command(q, qd, kpt, d, kp, kd, spring),
             [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.kp_target, 2), (self.design, 1)], self.ctrl_spring)
-        if self.physics is None:  # not compilable (should not happen): the same formula, called directly
+        if self.physics is None:  # not compilable (it should be): the same formula, called directly
             def physics():
                 self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.kp_target, self.design,
                                                    kp, kd, spring)
@@ -395,7 +384,7 @@ class _Workspace:
 
     def reset(self, design: np.ndarray) -> None:
         b = self.batch
-        b.reset()
+        b.reset(stage=NO_STAGE)  # the forward below computes the stages of the state written here
         self.qpos[:] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
         self.qvel[:] = 0.0
         self.ctrl[:] = 0.0
@@ -418,45 +407,71 @@ class _Workspace:
         return prog
 
     def set_targets(self) -> None:
-        """PD targets q0 + 0.25·a into ctrl[:, 0:2] and kp·target of the knee for the spring command."""
-        np.multiply(C.ACTION_SCALE, self.action, self._scaled)
-        np.add(C.Q0, self._scaled, self.ctrl_target)
-        np.multiply(self._kp, self.ctrl[:, 1], self.kp_target)
+        """PD targets q0 + 0.25·a into ctrl[:, 0:2], and kp·target of the knee for the spring command."""
+        np.multiply(self._scale, self.action, self._scaled)
+        np.add(self._q0, self._scaled, self.ctrl_target)
+        np.multiply(self._kp, self.ctrl_knee, self.kp_target)
 
     def read_extras(self) -> None:
-        """The foot-contact flag, angular momentum and CoM − hip of the state the last step reached."""
+        """The foot-contact flag (1.0 / 0.0), angular momentum and CoM − hip of the state reached."""
         np.absolute(self.foot_fz, self._abs)
-        np.greater(self._abs, C.FOOT_CONTACT_FORCE, self._flag)
-        np.copyto(self.extras[:, 0], self._flag)
-        np.copyto(self.extras[:, 1], self.angmom_y)
-        np.subtract(self.com_xz, self.qpos[:, 0:2], self.extras[:, 2:4])
-
-    def suspect(self, pitch_limit: float) -> bool:
-        """Cheap test that no candidate can have failed since the last check: no termination force
-        at all, |pitch| within the limit, a finite state and no change in any warning counter. Only
-        when it fails does the loop run the exact check (_check_failures), which flags no one else."""
-        if self.term is None or self.term.any():
-            return True
-        if not np.absolute(self.qpos[:, 2]).max() <= pitch_limit:
-            return True
-        if not math.isfinite(self.qpos.sum() + self.qvel.sum()):
-            return True
-        np.not_equal(self.warning[:, :, 0], self.warn_seen, self._changed)
-        return bool(self._changed.any())
+        np.greater(self._abs, self._contact_force, self._contact)  # bool into float64: 1.0 / 0.0
+        np.copyto(self._angmom, self.angmom_y)
+        np.subtract(self.com_xz, self.hip_xz, self._com)
 
 
-def _store_records(tr: Trajectory, rec_q, rec_v, rec_x, rec_a, rec_m, rec_s) -> None:
+def _store_records(tr: Trajectory, rec: dict) -> None:
     """Step-major records (N+1, P, ...) into the Trajectory's candidate-major arrays."""
-    tr.base[:] = rec_q[:, :, 0:3].transpose(1, 0, 2)
-    tr.q[:] = rec_q[:, :, 3:5].transpose(1, 0, 2)
-    tr.base_vel[:] = rec_v[:, :, 0:3].transpose(1, 0, 2)
-    tr.qd[:] = rec_v[:, :, 3:5].transpose(1, 0, 2)
-    tr.contact[:] = rec_x[:, :, 0].T
-    tr.angmom[:] = rec_x[:, :, 1].T
-    tr.com[:] = rec_x[:, :, 2:4].transpose(1, 0, 2)
-    tr.action[:] = rec_a.transpose(1, 0, 2)
-    tr.tau_motor_sim[:] = rec_m.transpose(1, 0, 2)
-    tr.tau_spring_sim[:] = rec_s.T
+    q, v, x = rec["q"], rec["v"], rec["x"]
+    tr.base[:] = q[:, :, 0:3].transpose(1, 0, 2)
+    tr.q[:] = q[:, :, 3:5].transpose(1, 0, 2)
+    tr.base_vel[:] = v[:, :, 0:3].transpose(1, 0, 2)
+    tr.qd[:] = v[:, :, 3:5].transpose(1, 0, 2)
+    tr.contact[:] = x[:, :, 0].T
+    tr.angmom[:] = x[:, :, 1].T
+    tr.com[:] = x[:, :, 2:4].transpose(1, 0, 2)
+    tr.action[:] = rec["a"].transpose(1, 0, 2)
+    tr.tau_motor_sim[:] = rec["s"][:, :, 0:2].transpose(1, 0, 2)
+    tr.tau_spring_sim[:] = rec["s"][:, :, 2].T
+
+
+def _detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
+    """Flag, for each candidate, the first control step k after which it fell or diverged, with the
+    reason (facts §1.4 and the module doc), from the state, contact forces and MuJoCo warning
+    counters recorded at the end of every step (the same tests, on the same values, as a check
+    at the end of each step)."""
+    q_end, v_end = rec["q"][1:], rec["v"][1:]  # (N, P, 5): the state after step k
+    forces, counts = rec["t"], rec["w"]  # (N, P, bodies, 3), (N, P, warnings)
+    N, P = forces.shape[:2]
+    if N == 0:
+        return
+    # each test is skipped where a cheap one shows it cannot fire: no force at all, all finite, no warning
+    hit = np.zeros(forces.shape[:3], bool)
+    touched = forces.reshape(N, -1).any(axis=1)
+    if touched.any():
+        f = forces[touched]
+        hit[touched] = (f * f).sum(axis=3) > C.TERMINATION_FORCE ** 2
+    if np.isfinite(q_end.sum() + v_end.sum()):
+        state_ok = np.ones((N, P), bool)
+    else:
+        state_ok = np.isfinite(q_end).all(axis=2) & np.isfinite(v_end).all(axis=2)
+    if counts.any() or rec["w0"].any():
+        warned = counts.sum(axis=2) > rec["w0"]
+    else:
+        warned = np.zeros((N, P), bool)
+    bad = ~state_ok | warned | hit.any(axis=2) | (np.abs(q_end[:, :, 2]) > pitch_limit)
+    for i in np.flatnonzero(bad.any(axis=0)):
+        k = int(np.argmax(bad[:, i]))
+        tr.fail_step[i] = k
+        if warned[k, i] or not state_ok[k, i]:
+            tr.diverged[i] = True
+            tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned[k, i] else " (non-finite state)")
+        else:
+            tr.fell[i] = True
+            bodies = [C.TERMINATION_BODIES[j] for j in np.flatnonzero(hit[k, i])]
+            what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {q_end[k, i, 2]:+.2f} rad beyond the limit"
+            tr.reason[i] = f"fell at step {k}: {what}"
+
 
 
 # ---------------------------------------------------------------------------------------------
@@ -472,9 +487,13 @@ def _store_records(tr: Trajectory, rec_q, rec_v, rec_x, rec_a, rec_m, rec_s) -> 
 # live views directly. The results are therefore bit-identical to calling the formula (checked on
 # every compile, by replaying and comparing every buffer with the traced values). Calls whose
 # inputs depend on the design only (c = l1 + l4, l2², ...) run once per rollout (prepare()),
-# repeated calls on the same operands run once, and x·1.0 and x/1.0 (exact identities) are
-# dropped. A formula that does something the tracer does not model (data-dependent Python
-# control flow, reductions, fancy indexing, ...) raises _TraceError and is run as a plain call.
+# repeated calls on the same operands run once, and calls that return an operand bit for bit are
+# dropped (x·1.0, x/1.0, a clip of an already clipped value; a comparison times 1.0 becomes the
+# comparison written into a float64 buffer). A formula that does something the tracer does not
+# model (data-dependent Python control flow, reductions, fancy indexing, ...) makes tracing fail,
+# and it is then called as before, once per step, with plain arrays. Numbers on one evaluate of
+# 16 designs: the knee command is 33 numpy calls per physics step, the policy 124 per control
+# step, ~0.3 µs each; the rollout's ~25 000 calls are most of what evaluate adds to mj_step.
 # ---------------------------------------------------------------------------------------------
 
 
@@ -484,6 +503,7 @@ class _TraceError(Exception):
 
 _SCALARS = (bool, int, float, np.bool_, np.integer, np.floating)
 _KEYWORD_OUT = (np.maximum, np.minimum)  # numpy 2.4 deprecates (and slows down) their positional out
+_COMPARISONS = (np.greater, np.greater_equal, np.less, np.less_equal, np.equal, np.not_equal)
 
 
 class _Sym:
@@ -598,22 +618,80 @@ class _Tracer:
         return args, tuple(key), vals, stage
 
     def ufunc(self, ufunc, inputs) -> _Sym:
-        args, key, vals, stage = self._operands(inputs)
-        key = (ufunc,) + key
+        # fast path for the usual operands (traced arrays and Python floats); else the general one
+        key, vals, stage = [ufunc], [], 0
+        for a in inputs:
+            t = type(a)
+            if t is _Sym and a.tracer is self:
+                key.append(a.idx)
+                vals.append(a.value)
+                if a.stage > stage:
+                    stage = a.stage
+            elif t is float:
+                key.append(("f", a.hex()))
+                vals.append(a)
+            else:
+                args, key, vals, stage = self._operands(inputs)
+                key = (ufunc,) + key
+                break
+        else:
+            args, key = list(inputs), tuple(key)
         hit = self._cse.get(key)
         if hit is not None:
             return hit
+        if len(args) == 2:
+            same = self._identity(ufunc, args)
+            if same is not None:
+                self._cse[key] = same
+                return same
         value = ufunc(*vals)  # the caller holds np.errstate(all="ignore")
         if not isinstance(value, np.ndarray):
             raise _TraceError(f"np.{ufunc.__name__} gave a scalar")
-        # x * 1.0, 1.0 * x and x / 1.0 are exact identities on float64 x (IEEE 754)
-        if (ufunc is np.multiply or ufunc is np.true_divide) and len(args) == 2:
-            for x, one in ((args[0], args[1]), (args[1], args[0])) if ufunc is np.multiply else ((args[0], args[1]),):
-                if (type(x) is _Sym and type(one) is float and one == 1.0 and x.value.dtype == np.float64
-                        and x.value.shape == value.shape):
-                    self._cse[key] = x
-                    return x
+        if ufunc is np.multiply:  # bool comparison * 1.0: the comparison writes 1.0 / 0.0 into a float64 buffer
+            for b, one in ((args[0], args[1]), (args[1], args[0])):
+                if type(b) is _Sym and type(one) is float and one == 1.0 and value.dtype == np.float64 \
+                        and b.value.dtype == np.bool_ and b.value.shape == value.shape:
+                    kind, payload = self.nodes[b.idx][:2]
+                    if kind == "ufunc" and len(payload) == 2 and payload[0] in _COMPARISONS:
+                        return self._new("ufunc", (payload[0], payload[1], value.dtype), value, b.stage, key)
         return self._new("ufunc", (ufunc, args), value, stage, key)
+
+    def _identity(self, ufunc, args) -> _Sym | None:
+        """The operand that a call returns unchanged, bit for bit (IEEE 754), or None:
+        x·1.0, 1.0·x and x/1.0 on float64 x; max(max(x, a), a), min(min(x, b), b); and the second of
+        two equal clips, max(min(max(x, a'), b), a) with a' >= a, b >= a and min(max(min(x, b'), a), b)
+        with b' <= b, a <= b (the value is already in range; np.maximum/minimum return a NaN operand)."""
+        x, c = args
+        if ufunc is np.multiply or ufunc is np.true_divide:
+            for x, one in ((args[0], args[1]), (args[1], args[0])) if ufunc is np.multiply else ((x, c),):
+                if type(x) is _Sym and type(one) is float and one == 1.0 and x.value.dtype == np.float64:
+                    return x
+            return None
+        if (ufunc is not np.maximum and ufunc is not np.minimum) or type(x) is not _Sym or type(c) is not float \
+                or x.value.dtype != np.float64:
+            return None
+        inner = self._bound(x)
+        if inner is None:
+            return None
+        f, t, c1 = inner
+        if f is ufunc and c1 == c:
+            return x
+        lo_side = ufunc is np.maximum  # max(S, a): is S >= a already?
+        if f is (np.minimum if lo_side else np.maximum) and (c1 >= c if lo_side else c1 <= c):
+            inner2 = self._bound(t)
+            if inner2 is not None and inner2[0] is ufunc and (inner2[2] >= c if lo_side else inner2[2] <= c):
+                return x
+        return None
+
+    def _bound(self, sym: _Sym):
+        """(np.maximum | np.minimum, operand, float bound) if sym is such a call, else None."""
+        kind, payload = self.nodes[sym.idx][:2]
+        if kind != "ufunc" or len(payload) != 2 or payload[0] not in (np.maximum, np.minimum):
+            return None
+        t, c = payload[1]
+        if type(t) is not _Sym or type(c) is not float:
+            return None
+        return payload[0], t, c
 
     def view(self, sym: _Sym, key) -> _Sym:
         parts = key if isinstance(key, tuple) else (key,)
@@ -747,10 +825,12 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
         if stage == 0:
             raise _TraceError("a call on constants only")
         if kind == "ufunc":
-            ufunc, args = payload
+            ufunc, args = payload[:2]
             with np.errstate(all="ignore"):  # the replay's operands give the same result (dtype, bits)
-                check = ufunc(*(a.value if isinstance(a, _Sym) else _constant(a) for a in args))
-            if not _same_bits(np.asarray(check), value):
+                check = np.asarray(ufunc(*(a.value if isinstance(a, _Sym) else _constant(a) for a in args)))
+            if len(payload) == 3:  # a comparison written into a float64 buffer
+                check = check.astype(payload[2])
+            if not _same_bits(check, value):
                 raise _TraceError(f"np.{ufunc.__name__} with 0-d constants differs from the traced call")
         buf = out if i == result.idx else None
         if kind == "where":

@@ -1,0 +1,132 @@
+"""The evaluate benchmark (surge_bench.bench) and the fast evaluate path it measures.
+
+No timing assertions here: speed targets are checked by `python -m surge_bench.bench`, never by
+tests. What is tested: the bench writes every field; the compiled numpy programs of the simulator
+give exactly the numbers of the formulas they are traced from (spring.spring_torque inside
+sim.knee_command, policy.action); the compiled and the per-step loop give identical trajectories;
+and a diverging candidate's MuJoCo warning goes to logging, not into a MUJOCO_LOG.TXT in the cwd.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+
+import mujoco
+import numpy as np
+import pytest
+
+from objectives.mups import constants as C
+from objectives.mups import policy, sim
+from objectives.mups.objective import MupsObjective
+from objectives.mups.sim import Observation, clipped_action, knee_command
+from surge_bench import bench
+
+TINY = ["--repeats", "1", "--designs", "2", "--large", "3", "--n-steps", "5", "--threads", "2"]
+BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
+
+
+def _check_result(r: dict) -> None:
+    assert r["machine"]["cpu_count"] >= 1 and len(r["machine"]["load_average_start"]) == 3
+    assert {"numpy", "mujoco", "torch", "python"} <= set(r["machine"]["versions"])
+    assert r["settings"] == {"repeats": 1, "threads": 2, "designs": 2, "large_designs": 3, "n_steps": 5,
+                             "physics_per_control": C.DECIMATION, "seed": 1, "mj_step_calls": 2 * 5 * C.DECIMATION}
+    assert r["floor_s"] > 0 and r["mj_step_us"] > 0
+    for field in ("evaluate_s", "ratio_to_floor", "large_evaluate_s", "designs_per_s"):
+        assert set(r[field]) == {"1", "2"} and all(v > 0 for v in r[field].values()), field
+    assert set(r["met"]) == {"ratio_1", "ratio_multi"} and set(r["targets"]) >= {"ratio_1", "ratio_multi"}
+    parts = r["breakdown_s"]
+    assert set(parts) == {"step", "physics", "control", "cost", "bookkeeping", "evaluate"}
+    assert all(parts[k] > 0 for k in ("step", "physics", "control", "cost", "evaluate"))
+    assert "optimizers" in r  # the lead's SurGE-vs-CMA-ES hook (None until implemented)
+
+
+def test_bench_writes_all_fields(tmp_path, capsys):
+    out = tmp_path / "b.json"
+    result = bench.main([*TINY, "--out", str(out)])
+    written = json.loads(out.read_text())
+    _check_result(written)
+    assert written["evaluate_s"] == result["evaluate_s"]
+    printed = capsys.readouterr().out
+    assert "| threads |" in printed and str(out) in printed
+
+
+def test_bench_default_output_is_under_outputs_bench(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    bench.main([*TINY, "--no-breakdown"])
+    assert os.listdir(tmp_path) == ["outputs"]  # nothing written into the cwd itself
+    files = list((tmp_path / "outputs" / "bench").glob("*.json"))
+    assert len(files) == 1 and json.loads(files[0].read_text())["breakdown_s"] is None
+
+
+# --- the fast evaluate path -------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def objective():
+    return MupsObjective(threads=1)
+
+
+def _random_state(ws, rng, P):
+    ws.qpos[:] = np.column_stack([rng.uniform(-0.5, 0.5, P), rng.uniform(0.2, 0.7, P), rng.uniform(-0.5, 0.5, P),
+                                  rng.uniform(-0.6, 1.57, P), rng.uniform(-2.6, -1.3, P)])
+    ws.qvel[:] = rng.normal(0.0, 3.0, (P, 5))
+    ws.extras[:] = np.column_stack([rng.integers(0, 2, P), rng.normal(0, 0.1, P), rng.normal(0, 0.05, (P, 2))])
+
+
+def test_compiled_programs_equal_the_formulas_bit_for_bit(objective):
+    """The traced programs replay spring_torque + motor clip and the policy exactly, NaN included."""
+    rng = np.random.default_rng(3)
+    P = 64
+    ws = objective.simulator._space(P)
+    kp, kd = objective.sim_settings.kp_kd
+    assert isinstance(ws.physics, sim._Program), "the knee command is no longer compiled (see sim.py)"
+    for _ in range(3):
+        design = objective.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
+        design[0] = objective.full_design(BROKEN[None])[0]  # NaN spring torque
+        ws.reset(design)
+        _random_state(ws, rng, P)
+        ws.kp_target[:] = kp * rng.uniform(-2.6, -1.3, P)
+        with np.errstate(invalid="ignore"):
+            ws.physics()
+            expected = knee_command(ws.qpos[:, 4].copy(), ws.qvel[:, 4].copy(), ws.kp_target.copy(), design.copy(),
+                                    kp, kd, objective.sim_settings.spring)
+        assert np.isnan(expected[0]) and np.isfinite(expected[1:]).all()
+        assert ws.ctrl_spring.tobytes() == np.ascontiguousarray(expected).tobytes()
+
+        with np.errstate(invalid="ignore"):
+            program = ws.controller_program(objective.controller)
+            assert program is not None, "policy.action is no longer compiled: it does something the tracer " \
+                                        "does not replay (see 'Compiled numpy programs' in sim.py)"
+            program()
+            obs = Observation(*(np.array(getattr(ws.obs, f)) for f in Observation.__dataclass_fields__))
+            expected = clipped_action(objective.controller, obs, design.copy())
+        assert ws.action.tobytes() == np.ascontiguousarray(expected).tobytes()
+
+
+def test_compiled_and_per_step_loops_give_identical_trajectories(objective):
+    """The same controller, once compiled and once made untraceable (called per step as before)."""
+    def untraceable(obs, design):
+        np.asarray(obs.q)  # a traced array refuses conversion: the simulator falls back to per-step calls
+        return policy.action(obs, design, objective.policy_params)
+
+    design = objective.full_design(np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5], BROKEN, [2.0, 0.75, 1.3, 1.0]]))
+    assert objective.simulator._space(4).controller_program(untraceable) is None
+    fast = objective.simulator.rollout(design, objective.controller, 40)
+    slow = objective.simulator.rollout(design, untraceable, 40)
+    assert fast.diverged.tolist() == [False, False, True, False] and fast.reason == slow.reason
+    for field in ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim",
+                  "tau_spring_sim", "fell", "diverged", "fail_step"):
+        assert getattr(fast, field).tobytes() == getattr(slow, field).tobytes(), field
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_diverging_rollout_writes_nothing_into_the_cwd(tmp_path, monkeypatch, caplog, threads):
+    monkeypatch.chdir(tmp_path)
+    obj = MupsObjective(threads=threads, n_steps=10)
+    with caplog.at_level(logging.WARNING, logger="objectives.mups.sim"):
+        ev = obj.evaluate_detailed(np.stack([BROKEN, np.ones(4), np.ones(4), BROKEN]))  # both threads diverge one
+    assert ev.flagged.tolist() == [True, False, False, True] and "MuJoCo warning" in ev.reasons[0]
+    assert os.listdir(tmp_path) == []
+    assert not mujoco.MjLogConfig.get().logto_file
+    if mujoco.get_mju_user_warning() is sim._log_mujoco_warning:  # not replaced by another component
+        assert any(r.getMessage().startswith("MuJoCo: Nan, Inf or huge value") for r in caplog.records)
