@@ -109,15 +109,34 @@ def breakdown(X: np.ndarray, repeats: int, n_steps: int) -> dict | None:
     return out
 
 
-def bench_optimizers(make_objective, threads: int, repeats: int) -> dict | None:
-    """Hook for the SurGE-vs-CMA-ES time per generation (to be added by the lead).
+def bench_optimizers(make_objective, threads: int, repeats: int, generations: int = 10, seed: int = 1) -> dict:
+    """SurGE vs CMA-ES time per generation on the 4-D problem, same seed, same objective.
 
-    make_objective(threads) builds the benchmark's MupsObjective. Expected to return a JSON-able
-    dict, e.g. {"cmaes": {"generation_s": ...}, "surge": {"generation_s": ..., "surrogate_s": ...}};
-    run_bench stores it under "optimizers" and the table prints it when it is not None. Not
-    implemented yet: returns None.
+    The two optimizers step alternately, generation by generation, so a change in the machine's
+    load hits both alike; medians over ``generations`` (repeats is unused: every generation is a
+    repeat). SurGE's parts: the surrogate (one P = 1 rollout + one batched torch pass) and the
+    16-candidate evaluation. The paper (GPU, IsaacGym): 1.27 s vs 0.58 s per iteration, ratio 2.19.
     """
-    return None
+    from optimizers.cmaes import CMAES
+    from optimizers.surge import SurGE
+    from surge_bench.seeding import generators
+
+    objective = make_objective(threads)
+    cma = CMAES(objective.space, generators(seed)["optimizer"])
+    surge = SurGE(objective.space, generators(seed)["optimizer"], generations=generations)
+    times = {"cmaes": [], "surge": [], "surge_grad": [], "surge_eval": []}
+    for g in range(generations):
+        for name, opt in (("cmaes", cma), ("surge", surge)):
+            gen = opt.step(objective, g)
+            times[name].append(sum(gen.timings.values()))
+            if name == "surge":
+                times["surge_grad"].append(gen.timings["grad_s"])
+                times["surge_eval"].append(gen.timings["eval_s"])
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"generations": generations, "threads": threads, "cmaes_generation_s": med["cmaes"],
+            "surge_generation_s": med["surge"], "surge_surrogate_s": med["surge_grad"],
+            "surge_evaluate_s": med["surge_eval"], "ratio": med["surge"] / med["cmaes"], "target_ratio": 1.3,
+            "paper": {"cmaes_s": 0.58, "surge_s": 1.27, "ratio": 1.27 / 0.58}}
 
 
 def machine_facts() -> dict:
@@ -189,8 +208,12 @@ def format_table(r: dict) -> str:
         b = r["breakdown_s"]
         lines.append("breakdown of one single-thread evaluate (each part timed alone): " + ", ".join(
             f"{k} {1e3 * v:.1f} ms" for k, v in b.items()))
-    if r.get("optimizers") is not None:
-        lines.append(f"optimizers: {json.dumps(r['optimizers'])}")
+    o = r.get("optimizers")
+    if o is not None:
+        lines.append(f"SurGE vs CMA-ES on mups ({o['generations']} generations each, alternating, {o['threads']} thread(s)):")
+        lines.append(f"  CMA-ES {o['cmaes_generation_s']:.4f} s/gen | SurGE {o['surge_generation_s']:.4f} s/gen "
+                     f"(surrogate {o['surge_surrogate_s']:.4f} + evaluate {o['surge_evaluate_s']:.4f}) | "
+                     f"ratio {o['ratio']:.2f} (target <= {o['target_ratio']}; paper GPU {o['paper']['ratio']:.2f})")
     return "\n".join(lines)
 
 

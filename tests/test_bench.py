@@ -38,7 +38,9 @@ def _check_result(r: dict) -> None:
     parts = r["breakdown_s"]
     assert set(parts) == {"step", "physics", "control", "cost", "bookkeeping", "evaluate"}
     assert all(parts[k] > 0 for k in ("step", "physics", "control", "cost", "evaluate"))
-    assert "optimizers" in r  # the lead's SurGE-vs-CMA-ES hook (None until implemented)
+    o = r["optimizers"]  # SurGE vs CMA-ES per generation, same seed
+    assert o["cmaes_generation_s"] > 0 and o["surge_generation_s"] > 0 and o["surge_surrogate_s"] > 0
+    assert o["ratio"] == o["surge_generation_s"] / o["cmaes_generation_s"]
 
 
 def test_bench_writes_all_fields(tmp_path, capsys):
