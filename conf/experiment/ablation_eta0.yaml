@@ -4,6 +4,8 @@ defaults:
   - override /objective: mups
   - override /optimizer: surge
 generations: 50
+objective:
+  threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
   sweep:
     dir: outputs/experiments/ablation_eta0/${now:%Y-%m-%d_%H-%M-%S}

@@ -7,6 +7,8 @@
 defaults:
   - override /objective: mups_slice
 generations: 20
+objective:
+  threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
   sweep:
     dir: outputs/experiments/paper_slice/${now:%Y-%m-%d_%H-%M-%S}

@@ -8,6 +8,8 @@ generations: 50
 optimizer:
   popsize: 16
   sigma0: 0.2
+objective:
+  threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
   sweep:
     dir: outputs/experiments/paper_table/${now:%Y-%m-%d_%H-%M-%S}
