@@ -4,10 +4,7 @@
 #   python -m analysis outputs/experiments/paper_table --out docs/results/paper_table
 defaults:
   - override /objective: mups
-generations: 50
-optimizer:
-  popsize: 16
-  sigma0: 0.2
+generations: 50   # popsize 16, sigma0 0.2, eta0 0.1 are the optimizer configs' defaults
 objective:
   threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
