@@ -99,7 +99,7 @@ def plot_terms(population: pd.DataFrame, runs: pd.DataFrame, problem: str, out_d
     n_flagged = int(flagged.sum())
     caption = (f"Per-term costs on `{problem}`: " + "; ".join(f"{_name(b)} vs {_name(a)}" for a, b in pairs)
                + " of every candidate of one run per method (dots, translucent) and that run's best design "
-               f"(★, lowest fitness): " + "; ".join(entries)
+               "(★, lowest fitness): " + "; ".join(entries)
                + (f"; {n_flagged} flagged candidates (falls, divergence) left out" if n_flagged else "")
                + ". Table: per-term cost of the best design, mean over seeds, in table.md.")
     return style.save(fig, out_dir, f"terms_{style.stem_name(problem)}", caption)

@@ -11,6 +11,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from objectives.space import ConfigError
+from surge_bench.cli import config_error_exit
 from surge_bench.run import run
 
 log = logging.getLogger("surge_bench")
@@ -25,9 +26,8 @@ def main(cfg: DictConfig) -> float:
                       choices=dict(hc.runtime.choices))
     except ConfigError as exc:
         log.error("config error: %s", exc)
-        print(f"surge-bench: config error: {exc}", file=sys.stderr)
         if single:
-            sys.exit(2)
+            config_error_exit(exc)
         raise
     log.info("done: bsf %.6g after %d evaluations -> %s", summary["final_bsf"], summary["evaluations"],
              hc.runtime.output_dir)

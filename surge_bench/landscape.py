@@ -17,11 +17,11 @@ from pathlib import Path
 import hydra
 import numpy as np
 import pandas as pd
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from objectives.base import Evaluation, NoSurrogateError, Objective
 from objectives.space import ConfigError
+from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import _json_safe, now_iso
 from surge_bench.run import _instantiate
@@ -119,14 +119,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="landscape")
 def main(cfg: DictConfig) -> None:
-    try:
-        landscape(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as exc:
-        import sys
-
-        print(f"surge-bench: config error: {exc}", file=sys.stderr)
-        sys.exit(2)
-
+    run_tool(landscape, cfg)
 
 if __name__ == "__main__":
     main()

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import subprocess
 import sys
@@ -35,6 +34,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from objectives.space import ConfigError
+from surge_bench.cli import config_error_exit
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import _json_safe, now_iso
 
@@ -421,8 +421,7 @@ def main(cfg: DictConfig) -> None:
     try:
         render(cfg, run_dir)
     except ConfigError as exc:
-        print(f"surge-bench: config error: {exc}", file=sys.stderr)
-        sys.exit(2)
+        config_error_exit(exc)
     except RenderError as exc:
         msg = str(exc)
         first = os.environ.get(EGL_ERROR_ENV)

@@ -6,12 +6,11 @@ other launchers can call :func:`run` directly.
 from __future__ import annotations
 
 import logging
-import math
 from pathlib import Path
 
 import hydra.utils
 from hydra.errors import InstantiationException
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from objectives.space import ConfigError

@@ -7,7 +7,6 @@ import pytest
 from objectives.mups import constants as C
 from objectives.mups.cost import CostSettings, pd_torque, step_costs
 from objectives.mups.objective import MupsObjective
-from objectives.mups.sim import SimSettings, Simulator
 
 NOMINAL = np.ones(4)
 OTHER = np.array([1.5, 0.9, 1.2, 1.5])

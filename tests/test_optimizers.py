@@ -11,7 +11,6 @@ from conftest import compose_cfg
 from objectives.base import Evaluation, SurrogateResult
 from objectives.space import box_space
 from objectives.synthetic_objective import SyntheticObjective
-from optimizers.cmaes import CMAES
 from optimizers.guided_es import GuidedES
 from optimizers.schedules import constant, cosine, linear
 from optimizers.surge import SurGE, mean_shift

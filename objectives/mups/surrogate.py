@@ -50,9 +50,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from objectives.mups import constants as C
 from objectives.mups import policy
-from objectives.mups.cost import CostSettings, pd_torque, step_costs
+from objectives.mups.cost import pd_torque, step_costs
 from objectives.mups.sim import Observation, Trajectory
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
