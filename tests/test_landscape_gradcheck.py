@@ -27,7 +27,8 @@ def test_landscape_cli_on_a_2d_synthetic_objective(tmp_path):
     # exact surrogate: the AD field equals the FD field up to the FD error
     ad = frame[["grad_ad_x0", "grad_ad_x1"]].to_numpy()
     fd = frame[["grad_fd_x0", "grad_fd_x1"]].to_numpy()
-    cos = (ad * fd).sum(1) / (np.linalg.norm(ad, axis=1) * np.linalg.norm(fd, axis=1))
+    with np.errstate(invalid="ignore"):  # the optimum itself has a zero gradient
+        cos = (ad * fd).sum(1) / (np.linalg.norm(ad, axis=1) * np.linalg.norm(fd, axis=1))
     assert np.nanmedian(cos) > 0.999
     assert json.loads((out / "summary.json").read_text())["kind"] == "landscape"
 
