@@ -193,5 +193,6 @@ def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
 def main(cfg: DictConfig) -> None:
     run_tool(gradquality, cfg)
 
+
 if __name__ == "__main__":
     main()

@@ -121,5 +121,6 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
 def main(cfg: DictConfig) -> None:
     run_tool(landscape, cfg)
 
+
 if __name__ == "__main__":
     main()
