@@ -348,8 +348,12 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     rows, gens, pops, configs, issues = [], [], [], {}, []
     for run_dir in run_dirs:
         row, g, p, cfg = read_run(run_dir)
-        if row.pop("kind") == "landscape":  # a landscape job that has not written landscape.csv
+        kind = row.pop("kind")
+        if kind == "landscape":  # a landscape job that has not written landscape.csv
             issues.append((str(run_dir), f"no {LANDSCAPE} (status {row['status']}; {row['error'] or 'no error'})"))
+            continue
+        if kind != "run":  # another tool's record (e.g. gradquality): not an optimisation run
+            issues.append((str(run_dir), f"a '{kind}' record, not an optimisation run"))
             continue
         rows.append(row)
         configs[row["run_id"]] = cfg
