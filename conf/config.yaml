@@ -22,4 +22,5 @@ hydra:
     dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
   job:
+    name: surge_bench   # log file name and --help title (the module is __main__)
     chdir: false
