@@ -267,3 +267,19 @@ def test_cmaes_respects_bounds_and_counts_evaluations():
     obj, opt = make("cmaes", "sphere", extra=["objective.lower=0.5", "objective.x0=0.6"])
     gen = opt.step(obj, 0)
     assert gen.evaluations == 16 and np.all(gen.candidates >= 0.5)
+
+
+@pytest.mark.parametrize("route", ["inject", "ask_gradf"])
+def test_pycma_routes_for_the_gradient_run_and_differ_from_the_mean_shift(route):
+    """es.inject of the shifted mean (Hansen 2011) and es.ask(gradf=...) leave pycma's mean alone."""
+    obj, shift = make("surge", "sphere", extra=["objective.x0=-1.0"])
+    _, other = make("surge", "sphere", extra=["objective.x0=-1.0", f"optimizer.mean_update={route}"])
+    g_shift, g_other = shift.step(obj, 0), other.step(obj, 0)
+    assert g_other.extras["shift_norm"] > 0 and g_other.candidates.shape == (16, 4)
+    np.testing.assert_allclose(g_other.mean, obj.space.x0)  # sampled around the unshifted mean
+    assert not np.allclose(g_shift.mean, obj.space.x0)
+    if route == "inject":  # the injected solution is the shifted mean itself
+        shifted = obj.space.x0 + mean_shift(obj.true_grad(obj.space.x0), np.eye(4), 0.2, 0.1)
+        assert np.min(np.linalg.norm(g_other.candidates - shifted, axis=1)) < 1e-3
+    best = min(float(other.step(obj, g).evaluation.fitness.min()) for g in range(1, 6))
+    assert np.isfinite(best)
