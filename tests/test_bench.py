@@ -81,7 +81,7 @@ def test_compiled_programs_equal_the_formulas_bit_for_bit(objective):
     P = 64
     ws = objective.simulator._space(P)
     kp, kd = objective.sim_settings.kp_kd
-    assert isinstance(ws.physics, sim._Program), "the knee command is no longer compiled (see sim.py)"
+    assert isinstance(ws.physics, sim._Program), "the knee command is no longer compiled (see objectives/mups/numpy_program.py)"
     for _ in range(3):
         design = objective.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
         design[0] = objective.full_design(BROKEN[None])[0]  # NaN spring torque
