@@ -25,7 +25,6 @@ Speed targets are checked here, never by timed tests (tests/test_bench.py only c
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -39,6 +38,7 @@ import numpy as np
 from objectives.mups import constants as C
 from objectives.mups.objective import MupsObjective
 from surge_bench.provenance import git_commit, versions
+from surge_bench.records import write_json
 
 TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread
 TARGET_RATIO_N = 0.9  # evaluate / floor, all cores (the 2-thread target)
@@ -240,7 +240,7 @@ def main(argv=None) -> dict:
                        with_breakdown=not args.no_breakdown)
     out = args.out or default_out()
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_json(out, result)
     print(format_table(result))
     print(f"wrote {out}")
     sys.stdout.flush()

@@ -28,7 +28,6 @@ go through their own ``surrogate_detailed``.
 """
 from __future__ import annotations
 
-import json
 import logging
 import time
 from pathlib import Path
@@ -44,8 +43,8 @@ from surge_bench.gradcheck import cosine, fd_true_gradients, gradient_check, nor
 from surge_bench.landscape import grid_points
 from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import _json_safe, now_iso
-from surge_bench.run import _instantiate
+from surge_bench.records import now_iso, write_json
+from surge_bench.run import instantiate_plugin
 from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench.gradquality")
@@ -114,7 +113,7 @@ def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     extra_steps = [float(h) for h in (cfg.get("compare_steps") or [])]
     if any(not h > 0 for h in extra_steps):
         raise ConfigError(f"compare_steps: every step must be > 0, got {extra_steps}")
-    objective = _instantiate(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
+    objective = instantiate_plugin(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
     if not objective.has_surrogate:
         raise ConfigError(f"objective: '{objective.name}' has no surrogate gradient to check")
     frame, X, designs = design_set(objective, cfg.get("grid"), cfg.get("n_random"), int(cfg.seed))
@@ -178,7 +177,7 @@ def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
                       "scheme": "central, one-sided at the box edges"},
                **designs, "n_designs": int(len(X)), "n_flagged": int(frame["flagged"].sum()), "stats": stats, "timings": timings, "versions": versions(),
                "git_commit": git_commit(), "end_time": now_iso()}
-    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    write_json(run_dir / "summary.json", summary)
     lines = [f"{'column':<28} {'q25':>8} {'median':>8} {'q75':>8}  n"]
     for c in stat_cols:
         s = stats[c]

@@ -9,7 +9,6 @@ value-only objectives get NaN surrogate columns.
 """
 from __future__ import annotations
 
-import json
 import logging
 import time
 from pathlib import Path
@@ -22,9 +21,10 @@ from omegaconf import DictConfig
 from objectives.base import Evaluation, NoSurrogateError, Objective
 from objectives.space import ConfigError
 from surge_bench.cli import run_tool
+from surge_bench.gradcheck import fd_true_gradients
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import _json_safe, now_iso
-from surge_bench.run import _instantiate
+from surge_bench.records import now_iso, write_json
+from surge_bench.run import instantiate_plugin
 from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench.landscape")
@@ -56,16 +56,8 @@ def fd_gradient(objective: Objective, X: np.ndarray, f: np.ndarray, n: int, meth
         h = [(space.upper[i] - space.lower[i]) / (n - 1) for i in range(2)]
         g_y, g_x = np.gradient(F, h[1], h[0])
         return np.stack([g_x.ravel(), g_y.ravel()], axis=1)
-    grads = np.empty_like(X)
-    for i in range(X.shape[1]):
-        e = np.zeros(X.shape[1])
-        e[i] = step
-        # one-sided at the box edges, so every probe stays a feasible design
-        hi, lo = space.clip(X + e), space.clip(X - e)
-        f_hi = evaluate_batched(objective, hi, batch).fitness
-        f_lo = evaluate_batched(objective, lo, batch).fitness
-        grads[:, i] = (f_hi - f_lo) / (hi[:, i] - lo[:, i])
-    return grads
+    chunk = max(1, batch // (2 * X.shape[1]))  # gradcheck evaluates 2n probes per design in one call
+    return np.concatenate([fd_true_gradients(objective, X[i:i + chunk], step)[0] for i in range(0, len(X), chunk)])
 
 
 def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
@@ -74,7 +66,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     n = cfg.grid
     if isinstance(n, bool) or not isinstance(n, int) or n < 3:
         raise ConfigError(f"grid: must be an integer >= 3, got {n!r}")
-    objective = _instantiate(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
+    objective = instantiate_plugin(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
     if objective.space.dim != 2:
         raise ConfigError(f"objective: the landscape tool needs a 2-D objective, '{objective.name}' has "
                           f"{objective.space.dim} parameters {list(objective.space.names)}")
@@ -111,7 +103,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
                "grid": n, "fd": {"method": cfg.fd.method, "step": float(cfg.fd.step)}, "timings": timings,
                "n_flagged": int(ev.flagged.sum()), "versions": versions(), "git_commit": git_commit(),
                "end_time": now_iso()}
-    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    write_json(run_dir / "summary.json", summary)
     log.info("landscape %dx%d of %s: evaluate %.1fs, surrogate %.1fs, fd %.1fs -> %s", n, n, objective.name,
              timings["evaluate_s"], timings["surrogate_s"], timings["fd_s"], run_dir)
     return frame

@@ -50,6 +50,14 @@ def _json_safe(obj):
     return obj
 
 
+def write_json(path: Path, obj: dict) -> None:
+    """Write obj as JSON atomically (tmp + rename): a reader never sees half a file; NaN -> null."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(obj), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
 def strip_timing(path: Path) -> bytes:
     """generations.csv without its trailing time_* columns (for byte comparisons)."""
     lines = Path(path).read_text().splitlines()
@@ -155,6 +163,4 @@ class Recorder:
         self._write_summary()
 
     def _write_summary(self) -> None:
-        tmp = self.summary_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(_json_safe(self.summary), indent=2) + "\n")
-        os.replace(tmp, self.summary_path)
+        write_json(self.summary_path, self.summary)

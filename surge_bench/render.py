@@ -20,7 +20,6 @@ process with OSMesa (``apt-get install libosmesa6``); if that fails too, one lin
 """
 from __future__ import annotations
 
-import json
 import logging
 import os
 import subprocess
@@ -36,7 +35,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from objectives.space import ConfigError
 from surge_bench.cli import config_error_exit
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import _json_safe, now_iso
+from surge_bench.records import now_iso, write_json
 
 log = logging.getLogger("surge_bench.render")
 
@@ -354,10 +353,10 @@ def render(cfg: DictConfig, run_dir: Path) -> dict:
         import mujoco  # noqa: F401
     except Exception as exc:
         raise RenderError(f"MUJOCO_GL={backend}: import mujoco failed: {type(exc).__name__}: {exc}") from exc
-    from surge_bench.run import _instantiate
+    from surge_bench.run import instantiate_plugin
 
     kwargs = {"n_steps": int(cfg.steps)} if cfg.get("steps") is not None else {}
-    objective = _instantiate(node, "objective", **kwargs)
+    objective = instantiate_plugin(node, "objective", **kwargs)
     if not hasattr(objective, "rollout"):
         raise ConfigError(f"objective: the render tool needs a MUPS objective (mups, mups_slice), got {objective.name!r}")
     design = check_design(objective, cfg.design)
@@ -398,7 +397,7 @@ def render(cfg: DictConfig, run_dir: Path) -> dict:
         "files": {"gif": str(gif), "timeseries": str(png), "run_dir": str(run_dir)},
         "versions": versions(), "git_commit": git_commit(), "end_time": now_iso(),
     }
-    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    write_json(run_dir / "summary.json", summary)
     log.info("%s %s: fitness %.4g%s; %d frames (%s) -> %s", objective.name, summary["design"], ev.fitness[0],
              f" ({tr.reason[0]})" if tr.reason[0] else "", len(frames), backend, run_dir)
     return summary

@@ -16,13 +16,13 @@ from tqdm import tqdm
 from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import Recorder, now_iso
+from surge_bench.records import Recorder, now_iso, write_json
 from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench")
 
 
-def _instantiate(node: DictConfig, group: str, **kwargs):
+def instantiate_plugin(node: DictConfig, group: str, **kwargs):
     """hydra.utils.instantiate, with the plugin's own ConfigError surfaced as itself."""
     if "_target_" not in node:
         raise ConfigError(f"{group}: the config has no _target_ (choose one of the {group}/ configs)")
@@ -46,8 +46,8 @@ def build(cfg: DictConfig):
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
         raise ConfigError(f"generations: must be an integer >= 1, got {generations!r}")
     rngs = generators(cfg.get("seed"))
-    objective = _instantiate(cfg.objective, "objective", rng=rngs["objective"])
-    optimizer = _instantiate(cfg.optimizer, "optimizer", space=objective.space, rng=rngs["optimizer"])
+    objective = instantiate_plugin(cfg.objective, "objective", rng=rngs["objective"])
+    optimizer = instantiate_plugin(cfg.optimizer, "optimizer", space=objective.space, rng=rngs["optimizer"])
     optimizer.check_objective(objective)
     return objective, optimizer
 
@@ -67,13 +67,10 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
 
 def write_failed(run_dir: Path, meta: dict, error: str) -> None:
     """A trace for a run that could not even start (invalid config)."""
-    from surge_bench.records import _json_safe
-    import json
-
     run_dir.mkdir(parents=True, exist_ok=True)
     summary = {"status": "failed", "error": error, **meta, "generations_done": 0,
                "start_time": now_iso(), "end_time": now_iso()}
-    (run_dir / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    write_json(run_dir / "summary.json", summary)
 
 
 def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None) -> dict:

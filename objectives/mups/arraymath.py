@@ -50,19 +50,11 @@ class TorchMath:
     @staticmethod
     def maximum(a, b):
         """torch.maximum that also takes a Python scalar on either side (as np.maximum does)."""
-        if not isinstance(b, torch.Tensor):
-            return torch.clamp(a, min=b)
-        if not isinstance(a, torch.Tensor):
-            return torch.clamp(b, min=a)
-        return torch.maximum(a, b)
+        return _elementwise_bound(a, b, torch.maximum, "min")
 
     @staticmethod
     def minimum(a, b):
-        if not isinstance(b, torch.Tensor):
-            return torch.clamp(a, max=b)
-        if not isinstance(a, torch.Tensor):
-            return torch.clamp(b, max=a)
-        return torch.minimum(a, b)
+        return _elementwise_bound(a, b, torch.minimum, "max")
 
     arcsin = staticmethod(lambda x: torch.asin(x))
     arctan2 = staticmethod(lambda y, x: torch.atan2(y, x))
@@ -80,6 +72,15 @@ class TorchMath:
     def asarray(x, like=None):
         dtype = like.dtype if like is not None else torch.float64
         return torch.as_tensor(x, dtype=dtype)
+
+
+def _elementwise_bound(a, b, tensor_op, clamp_side: str):
+    """tensor_op(a, b) for two tensors; a clamp against the scalar when one side is a Python number."""
+    if not isinstance(b, torch.Tensor):
+        return torch.clamp(a, **{clamp_side: b})
+    if not isinstance(a, torch.Tensor):
+        return torch.clamp(b, **{clamp_side: a})
+    return tensor_op(a, b)
 
 
 NUMPY = NumpyMath()

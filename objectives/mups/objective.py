@@ -97,12 +97,10 @@ class MupsObjective(Objective):
 
     def evaluation_from(self, tr: Trajectory) -> Evaluation:
         """Fitness, flags, per-term totals and reasons of a recorded rollout (rule in the module doc)."""
-        N = tr.n_steps
         terms = step_costs(self.motor_torque(tr), tr.z_next, tr.base_vel[:, 1:, 0], tr.qd[:, 1:], self.cost_settings)
-        counted = np.arange(N)[None, :] <= np.where(tr.fail_step >= 0, tr.fail_step, N)[:, None]
+        counted = tr.counted
         totals = {k: np.where(counted, v, 0.0).sum(axis=1) for k, v in terms.items()}
-        remaining = np.where(tr.fell, N - 1 - tr.fail_step, 0)
-        totals["fall_penalty"] = self.fall_penalty_per_step * remaining
+        totals["fall_penalty"] = self.fall_penalty_per_step * tr.steps_lost
         fitness = sum(totals.values())
         fitness = np.where(tr.diverged, self.penalty, fitness)
         for v in totals.values():

@@ -158,6 +158,22 @@ class Trajectory:
     def failed(self) -> np.ndarray:
         return self.fell | self.diverged
 
+    @property
+    def counted(self) -> np.ndarray:
+        """(P, N) bool: the steps the objective sums: up to and including a fall's step; none of a
+        diverged candidate's (its fitness is a fixed penalty). The frozen states after a failure
+        are never real steps."""
+        N = self.n_steps
+        last = np.where(self.fail_step >= 0, self.fail_step, N)
+        counted = np.arange(N)[None, :] <= last[:, None]
+        counted[self.diverged] = False
+        return counted
+
+    @property
+    def steps_lost(self) -> np.ndarray:
+        """(P,) control steps a fallen candidate did not take (0 otherwise): what the fall penalty counts."""
+        return np.where(self.fell, self.n_steps - 1 - self.fail_step, 0)
+
     def observation(self, k: slice | int = slice(None, -1)) -> Observation:
         """The controller's inputs at the recorded steps (default: all N steps, (P, N, ...))."""
         return Observation(self.base[:, k], self.base_vel[:, k], self.q[:, k], self.qd[:, k], self.contact[:, k],

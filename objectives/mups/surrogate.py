@@ -114,15 +114,6 @@ class SurrogatePass:
         return info
 
 
-def counted_steps(tr: Trajectory) -> np.ndarray:
-    """(P, N) bool: the steps the simulator really took and the objective sums (evaluation_from's rule)."""
-    N = tr.n_steps
-    last = np.where(tr.fail_step >= 0, tr.fail_step, N)
-    counted = np.arange(N)[None, :] <= last[:, None]
-    counted[tr.diverged] = False
-    return counted
-
-
 def _t(a: np.ndarray) -> torch.Tensor:
     # frozen failed candidates are finite already; nan_to_num only guards the masked-out steps
     return torch.from_numpy(np.nan_to_num(np.ascontiguousarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
@@ -153,7 +144,7 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
         raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")
     cs = objective.cost_settings
     settings = objective.surrogate_settings
-    counted_np = counted_steps(tr)
+    counted_np = tr.counted
     counted = torch.from_numpy(counted_np)
 
     # constants from the simulator (P, N, ...): observation / state at the start of each step
@@ -206,7 +197,7 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
     zero = torch.zeros((), dtype=F64)
     totals = {k: torch.where(counted, v, zero).sum(dim=1) for k, v in per_step.items()}
     objective_sum = sum(totals.values())
-    constant = _constant_part(objective, tr)
+    constant = objective.fall_penalty_per_step * tr.steps_lost.astype(float)
     diverged = torch.from_numpy(np.asarray(tr.diverged, bool))
     values = torch.where(diverged, torch.tensor(float(objective.penalty), dtype=F64),
                          objective_sum + torch.from_numpy(constant))
@@ -247,9 +238,3 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
 
 def _weight(cs, term: str) -> float:
     return {"heat": cs.w_heat, "mech": cs.w_mech, "height": cs.w_height, "speed": cs.w_speed}[term]
-
-
-def _constant_part(objective, tr: Trajectory) -> np.ndarray:
-    """(P,) the part of the objective with zero gradient: the fall penalty (evaluation_from's rule)."""
-    remaining = np.where(tr.fell, tr.n_steps - 1 - tr.fail_step, 0)
-    return objective.fall_penalty_per_step * remaining.astype(float)
