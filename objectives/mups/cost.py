@@ -12,10 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from objectives.mups import constants as C
+from objectives.mups.actuation import pd_torque  # noqa: F401  (re-exported: the cost's PD)
 from objectives.mups.arraymath import xp_for
 from objectives.space import ConfigError
 
 TORQUE_CHOICES = ("surrogate_pd", "sim_motor")
+COST_TERMS = ("heat", "mech", "height", "speed")  # the per-step terms of step_costs, in order
 
 
 @dataclass(frozen=True)
@@ -37,15 +39,6 @@ class CostSettings:
     def __post_init__(self):
         if self.torque not in TORQUE_CHOICES:
             raise ConfigError(f"objective.cost.torque: expected one of {list(TORQUE_CHOICES)}, got {self.torque!r}")
-
-
-def pd_torque(q, qd, action, kp: float, kd: float):
-    """Motor torque (..., 2) of the PD on target q0 + 0.25·clip(a, ±6), clipped at ±35, no spring."""
-    xp = xp_for(q, qd, action)
-    a = xp.minimum(xp.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
-    target = xp.asarray(C.Q0, like=q) + C.ACTION_SCALE * a
-    tau = kp * (target - q) - kd * qd
-    return xp.minimum(xp.maximum(tau, -C.TORQUE_CLIP), C.TORQUE_CLIP)
 
 
 def step_costs(tau_m, z_next, vx_next, qd_next, settings: CostSettings = CostSettings()) -> dict:

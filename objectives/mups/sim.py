@@ -174,6 +174,14 @@ class Trajectory:
         """(P,) control steps a fallen candidate did not take (0 otherwise): what the fall penalty counts."""
         return np.where(self.fell, self.n_steps - 1 - self.fail_step, 0)
 
+    @property
+    def last_real(self) -> np.ndarray:
+        """(P,) index of the last real recorded state: N without a failure, the landing state
+        (fail_step + 1) after a fall, the state before the failing step (fail_step) after a
+        divergence; the states after it are frozen copies (see _freeze_failed)."""
+        k = self.fail_step
+        return np.where(k < 0, self.n_steps, np.where(self.diverged, k, np.minimum(k + 1, self.n_steps)))
+
     def observation(self, k: slice | int = slice(None, -1)) -> Observation:
         """The controller's inputs at the recorded steps (default: all N steps, (P, N, ...))."""
         return Observation(self.base[:, k], self.base_vel[:, k], self.q[:, k], self.qd[:, k], self.contact[:, k],
@@ -515,9 +523,9 @@ def _record_state(tr: Trajectory, k: int, qpos, qvel, contact, angmom, com) -> N
 def _freeze_failed(tr: Trajectory) -> None:
     """From a failure on, repeat the last state before the failure and zero the actions, so that
     nothing downstream sees the motion after a fall or any diverged (possibly NaN) state."""
+    last_real = tr.last_real
     for i in np.flatnonzero(tr.fail_step >= 0):
-        k = tr.fail_step[i]
-        last = k if tr.diverged[i] else k + 1  # a fall's landing state is real and finite
+        k, last = tr.fail_step[i], last_real[i]  # a fall's landing state is real and finite
         for arr in (tr.base, tr.base_vel, tr.q, tr.qd, tr.contact, tr.angmom, tr.com):
             arr[i, last + 1:] = arr[i, last]
         tr.action[i, k + 1:] = 0.0

@@ -51,7 +51,7 @@ import numpy as np
 import torch
 
 from objectives.mups import policy
-from objectives.mups.cost import pd_torque, step_costs
+from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
 from objectives.mups.sim import Observation, Trajectory
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
@@ -61,7 +61,6 @@ F64 = torch.float64
 SRB_CHOICES = ("model", "original")
 CONTACT_CHOICES = ("sim", "srb")
 PATHS = ("spring", "policy")
-COST_TERMS = ("heat", "mech", "height", "speed")
 
 
 @dataclass(frozen=True)
