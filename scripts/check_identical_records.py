@@ -1,0 +1,95 @@
+"""Refactor check: the records of a fixed set of jobs are byte-identical at two commits.
+
+    python scripts/check_identical_records.py [--base REF] [--jobs surge,cmaes,landscape]
+
+Runs, at the base commit (a temporary `git worktree`) and in the current working tree, the jobs of
+issue 8's check — SurGE and CMA-ES on `mups` (seed 0, 50 generations) and the 32×32 `landscape.csv`
+of `mups_slice` — and compares `generations.csv` (timing columns cut off with
+`surge_bench.records.strip_timing`), `population.csv` and `landscape.csv` byte for byte. Exit 0
+when all are identical, 1 otherwise (the first differing line is printed). Takes ~1 minute.
+
+Each side runs in its own tree (`cwd` and `PYTHONPATH` set to it, `--config-path` to its `conf/`),
+so the installed copy of the project does not leak into the base side.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+JOBS = {
+    "surge": ("surge_bench", ["optimizer=surge", "objective=mups", "seed=0", "generations=50",
+                              "objective.threads=1"]),
+    "cmaes": ("surge_bench", ["optimizer=cmaes", "objective=mups", "seed=0", "generations=50",
+                              "objective.threads=1"]),
+    "landscape": ("surge_bench.landscape", ["objective=mups_slice", "grid=32", "objective.threads=1"]),
+}
+FILES = {"surge_bench": ("generations.csv", "population.csv"), "surge_bench.landscape": ("landscape.csv",)}
+
+
+def run_jobs(tree: Path, out: Path, jobs: list[str]) -> None:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    for job in jobs:
+        module, overrides = JOBS[job]
+        cmd = [sys.executable, "-m", module, f"--config-path={tree / 'conf'}", *overrides,
+               f"hydra.run.dir={out / job}"]
+        res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise SystemExit(f"{job} failed in {tree}:\n{res.stderr[-2000:]}")
+
+
+def read(path: Path) -> bytes:
+    from surge_bench.records import strip_timing
+
+    return strip_timing(path) if path.name == "generations.csv" else path.read_bytes()
+
+
+def compare(a: Path, b: Path, jobs: list[str]) -> bool:
+    same = True
+    for job in jobs:
+        for name in FILES[JOBS[job][0]]:
+            x, y = read(a / job / name), read(b / job / name)
+            if x == y:
+                print(f"identical  {job}/{name} ({len(x)} bytes)")
+                continue
+            same = False
+            for i, (lx, ly) in enumerate(zip(x.splitlines(), y.splitlines())):
+                if lx != ly:
+                    print(f"DIFFERENT  {job}/{name} line {i + 1}:\n  base: {lx[:200]!r}\n  now:  {ly[:200]!r}")
+                    break
+            else:
+                print(f"DIFFERENT  {job}/{name}: {len(x.splitlines())} vs {len(y.splitlines())} lines")
+    return same
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--base", default="HEAD", help="git ref to compare the working tree against (default HEAD)")
+    ap.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated subset of {list(JOBS)}")
+    args = ap.parse_args()
+    jobs = [j for j in args.jobs.split(",") if j]
+    bad = [j for j in jobs if j not in JOBS]
+    if bad:
+        print(f"check_identical_records: --jobs: unknown {bad}; allowed: {list(JOBS)}", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="identity_") as tmp:
+        tmp = Path(tmp)
+        base_tree = tmp / "base"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-q", "--detach", str(base_tree), args.base],
+                       check=True)
+        try:
+            run_jobs(base_tree, tmp / "out_base", jobs)
+            run_jobs(REPO, tmp / "out_now", jobs)
+            same = compare(tmp / "out_base", tmp / "out_now", jobs)
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base_tree)], check=False)
+    print("records identical" if same else "records DIFFER")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
