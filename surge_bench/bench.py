@@ -98,7 +98,7 @@ def breakdown(X: np.ndarray, repeats: int, n_steps: int) -> dict | None:
     total = _min_time(lambda: obj.evaluate(X), repeats)
     tr = obj.rollout(X)
     cost = _min_time(lambda: obj.evaluation_from(tr), repeats)
-    fns = parts(design, obj.controller, n_steps)
+    fns = parts(design, obj.policy, n_steps)
     reset = _min_time(fns["reset"], repeats)
     out = {"step": _min_time(fns["step"], repeats) - reset,  # Batch.step alone (its reset removed)
            "physics": _min_time(fns["physics"], repeats),  # spring + motor clip, once per physics step

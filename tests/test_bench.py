@@ -19,7 +19,9 @@ import pytest
 from objectives.mups import constants as C
 from objectives.mups import policy, sim
 from objectives.mups.objective import MupsObjective
-from objectives.mups.sim import Observation, clipped_action, knee_command
+from objectives.mups.policy_api import ReferencePolicy
+from objectives.mups.sim import clipped_action, knee_command
+from objectives.mups.trajectory import Observation
 from surge_bench import bench
 
 TINY = ["--repeats", "1", "--designs", "2", "--large", "3", "--n-steps", "5", "--threads", "2"]
@@ -81,7 +83,7 @@ def test_compiled_programs_equal_the_formulas_bit_for_bit(objective):
     P = 64
     ws = objective.simulator._space(P)
     kp, kd = objective.sim_settings.kp_kd
-    assert isinstance(ws.physics, sim._Program), "the knee command is no longer compiled (see objectives/mups/numpy_program.py)"
+    assert isinstance(ws.physics, sim.Program), "the knee command is no longer compiled (see objectives/mups/numpy_program.py)"
     for _ in range(3):
         design = objective.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
         design[0] = objective.full_design(BROKEN[None])[0]  # NaN spring torque
@@ -96,24 +98,27 @@ def test_compiled_programs_equal_the_formulas_bit_for_bit(objective):
         assert ws.ctrl_spring.tobytes() == np.ascontiguousarray(expected).tobytes()
 
         with np.errstate(invalid="ignore"):
-            program = ws.controller_program(objective.controller)
+            program = ws.controller_program(objective.policy)
             assert program is not None, "policy.action is no longer compiled: it does something the tracer " \
                                         "does not replay (see 'Compiled numpy programs' in sim.py)"
             program()
             obs = Observation(*(np.array(getattr(ws.obs, f)) for f in Observation.__dataclass_fields__))
-            expected = clipped_action(objective.controller, obs, design.copy())
+            expected = clipped_action(lambda o, d: objective.policy.act(o, d, None), obs, design.copy())
         assert ws.action.tobytes() == np.ascontiguousarray(expected).tobytes()
 
 
 def test_compiled_and_per_step_loops_give_identical_trajectories(objective):
     """The same controller, once compiled and once made untraceable (called per step as before)."""
-    def untraceable(obs, design):
-        np.asarray(obs.q)  # a traced array refuses conversion: the simulator falls back to per-step calls
-        return policy.action(obs, design, objective.policy_params)
+    class Untraceable(ReferencePolicy):
+        def act(self, obs, design, k=None):
+            np.asarray(obs.q)  # a traced array refuses conversion: the simulator falls back to per-step calls
+            return super().act(obs, design, k)
+
+    untraceable = Untraceable(objective.policy.params)
 
     design = objective.full_design(np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5], BROKEN, [2.0, 0.75, 1.3, 1.0]]))
     assert objective.simulator._space(4).controller_program(untraceable) is None
-    fast = objective.simulator.rollout(design, objective.controller, 40)
+    fast = objective.simulator.rollout(design, objective.policy, 40)
     slow = objective.simulator.rollout(design, untraceable, 40)
     assert fast.diverged.tolist() == [False, False, True, False] and fast.reason == slow.reason
     for field in ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim",

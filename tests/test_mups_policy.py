@@ -6,7 +6,7 @@ import torch
 
 from objectives.mups import policy
 from objectives.mups.objective import MupsObjective
-from objectives.mups.sim import Observation
+from objectives.mups.trajectory import Observation
 
 
 def _torch_observation(tr) -> Observation:
@@ -20,7 +20,7 @@ def test_batched_torch_recomputation_equals_recorded_actions():
     tr = obj.rollout(X)
     assert not tr.failed.any()
     design = torch.as_tensor(tr.design, dtype=torch.float64)[:, None, :].expand(-1, tr.n_steps, -1)
-    a = policy.action(_torch_observation(tr), design, obj.policy_params)  # one call for all P×N steps
+    a = policy.action(_torch_observation(tr), design, obj.policy.params)  # one call for all P×N steps
     assert a.shape == tr.action.shape and a.dtype == torch.float64
     assert np.allclose(a.numpy(), tr.action, rtol=0, atol=1e-9)
 
@@ -29,6 +29,6 @@ def test_actions_depend_differentiably_on_the_design():
     obj = MupsObjective(threads=1, n_steps=30)
     tr = obj.rollout(np.ones((1, 4)))
     design = torch.tensor(tr.design, dtype=torch.float64, requires_grad=True)
-    a = policy.action(_torch_observation(tr), design[:, None, :], obj.policy_params)
+    a = policy.action(_torch_observation(tr), design[:, None, :], obj.policy.params)
     a.sum().backward()
     assert torch.isfinite(design.grad).all() and design.grad.abs().sum() > 0

@@ -7,6 +7,7 @@ import pytest
 from objectives.mups import constants as C
 from objectives.mups.cost import CostSettings, pd_torque, step_costs
 from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import FunctionPolicy
 
 NOMINAL = np.ones(4)
 OTHER = np.array([1.5, 0.9, 1.2, 1.5])
@@ -42,7 +43,7 @@ def test_short_rollout_is_finite_and_hops(objective):
 
 
 def test_fall_is_flagged_and_costed_not_raised(objective):
-    collapse = lambda obs, design: np.tile([6.0, -6.0], (design.shape[0], 1))
+    collapse = FunctionPolicy(lambda obs, design: np.tile([6.0, -6.0], (design.shape[0], 1)), traceable=False)
     tr = objective.simulator.rollout(objective.full_design(np.stack([NOMINAL, OTHER])), collapse)
     assert tr.fell.all() and not tr.diverged.any()
     assert all(r.startswith("fell at step") for r in tr.reason)
@@ -72,7 +73,7 @@ def test_cost_example_from_the_facts():
 
 def test_simulator_torque_option_and_original_gains():
     obj = MupsObjective(threads=1, n_steps=20, cost={"torque": "sim_motor"}, sim={"gains": "original"})
-    assert obj.policy_params.kp == 35.0 and obj.policy_params.kd == 1.5
+    assert obj.policy.params.kp == 35.0 and obj.policy.params.kd == 1.5
     tr = obj.rollout(NOMINAL[None])
     assert np.isfinite(obj.evaluation_from(tr).fitness).all()
     assert np.array_equal(obj.motor_torque(tr), tr.tau_motor_sim)

@@ -30,7 +30,7 @@ def slice_obj():
 
 def _fd_of_surrogate(obj, tr, X, h):
     """Central FD of F(X; X₀) = the pass with the trajectory and the stop-gradient anchor held at X₀."""
-    F = lambda Y: surrogate_pass(obj, tr, Y, anchor=X, backward=False).detach().numpy()
+    F = lambda Y: surrogate_pass(obj.model, tr, Y, anchor=X, backward=False).detach().numpy()
     g = np.zeros_like(X)
     for i in range(X.shape[1]):
         e = np.zeros(X.shape[1])
@@ -72,7 +72,7 @@ def test_forced_early_fall_counts_only_real_steps_and_the_penalty_has_no_gradien
     X = np.array([START_4D, np.ones(4)])
     tr = obj.rollout(X)
     assert tr.fell.all() and (tr.fail_step < 50).all()
-    res = surrogate_pass(obj, tr, X)
+    res = surrogate_pass(obj.model, tr, X)
     ev = obj.evaluation_from(tr)
     np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
     assert (ev.terms["fall_penalty"] > 0).all()
@@ -81,7 +81,7 @@ def test_forced_early_fall_counts_only_real_steps_and_the_penalty_has_no_gradien
     k = int(tr.fail_step[0])
     short = MupsObjective(threads=1, sim={"pitch_limit": 0.1}, n_steps=k + 1)
     tr_short = short.rollout(X[:1])
-    np.testing.assert_allclose(surrogate_pass(short, tr_short, X[:1]).grads[0], res.grads[0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(surrogate_pass(short.model, tr_short, X[:1]).grads[0], res.grads[0], rtol=1e-9, atol=1e-12)
 
 
 def test_diverged_candidate_is_the_constant_penalty_with_zero_gradient(obj4):
@@ -89,7 +89,7 @@ def test_diverged_candidate_is_the_constant_penalty_with_zero_gradient(obj4):
     tr = copy.deepcopy(obj4.rollout(X))
     tr.diverged[1], tr.fail_step[1] = True, 40  # doctored: the evaluation rule reads only the flags
     tr.base[1, 42:] = np.nan  # whatever follows a divergence must not leak into the pass
-    res = surrogate_pass(obj4, tr, X)
+    res = surrogate_pass(obj4.model, tr, X)
     ev = obj4.evaluation_from(tr)
     assert res.values[1] == ev.fitness[1] == obj4.penalty
     np.testing.assert_array_equal(res.grads[1], 0.0)
@@ -103,7 +103,7 @@ def test_autodiff_equals_fd_of_the_same_surrogate_with_the_trajectory_fixed(cont
                         sim={"gains": "original"} if torque == "sim_motor" else None)
     X = np.array([START_4D, [0.5, 1.1, 0.9, 1.8], [2.1, 0.75, 1.35, 1.9]])
     tr = obj.rollout(X)
-    res = surrogate_pass(obj, tr, X, detail=True)
+    res = surrogate_pass(obj.model, tr, X, detail=True)
     ev = obj.evaluation_from(tr)
     np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
     np.testing.assert_allclose(res.grads, _fd_of_surrogate(obj, tr, X, 1e-6), rtol=1e-6, atol=1e-7)
@@ -112,8 +112,8 @@ def test_autodiff_equals_fd_of_the_same_surrogate_with_the_trajectory_fixed(cont
 def test_terms_and_paths_sum_to_the_total(obj4):
     X = np.array([START_4D, [0.5, 1.1, 0.9, 1.8]])
     tr = obj4.rollout(X)
-    plain = surrogate_pass(obj4, tr, X)
-    det = surrogate_pass(obj4, tr, X, detail=True)
+    plain = surrogate_pass(obj4.model, tr, X)
+    det = surrogate_pass(obj4.model, tr, X, detail=True)
     np.testing.assert_allclose(det.grads, plain.grads, rtol=1e-10, atol=1e-12)
     assert set(det.grad_terms) == {"heat", "height"}  # the non-zero weights
     np.testing.assert_allclose(sum(det.grad_terms.values()), plain.grads, rtol=1e-10, atol=1e-12)

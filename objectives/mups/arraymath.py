@@ -3,6 +3,14 @@
 Formulas shared by the simulator and the surrogate (spring torque, PD torque, policy laws) are
 written once against the small namespace returned by :func:`xp_for`, so the numbers the
 simulator applies and the numbers the surrogate differentiates are the same expression.
+
+The numpy subset a formula keeps to, so that the simulator can compile it (:mod:`numpy_program`;
+anything else makes it fall back to a per-step call, with a warning): element-wise ufunc calls
+(arithmetic operators, the functions of this namespace, comparisons) on arrays of the inputs' batch
+shape and Python/numpy scalars; ``xp.stack`` of such arrays along the last axis; ``xp.where``;
+attribute access on dataclass inputs (``obs.q``) and basic slicing (``x[..., 0]``). Not allowed:
+Python control flow on array values (``if x > 0``), reductions (``sum``, ``max`` over an axis),
+fancy indexing, in-place writes, conversions (``float(x)``, ``np.asarray(x)``), matrix products.
 """
 from __future__ import annotations
 

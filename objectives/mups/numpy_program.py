@@ -4,7 +4,7 @@ The loop evaluates two formulas for P candidates at every step: the knee command
 motor clip, per physics step) and the controller (per control step). Each is a few dozen numpy
 calls on (P,) arrays, so numpy's per-call overhead (allocation, scalar conversion, dispatch) is
 most of their cost. The formulas stay written once, in spring.py, policy.py and sim.py, for numpy
-and torch alike; here they are *traced*: called once with _Sym inputs that record every ufunc
+and torch alike; here they are *traced*: called once with Symbol inputs that record every ufunc
 call (through __array_ufunc__), then replayed as straight-line code that calls the same ufuncs
 with the same operands in the same order into preallocated buffers (out=), reading the batch's
 live views directly. The results are therefore bit-identical to calling the formula (checked on
@@ -14,7 +14,13 @@ repeated calls on the same operands run once, and calls that return an operand b
 dropped (x·1.0, x/1.0, a clip of an already clipped value; a comparison times 1.0 becomes the
 comparison written into a float64 buffer). A formula that does something the tracer does not
 model (data-dependent Python control flow, reductions, fancy indexing, ...) makes tracing fail,
-and it is then called as before, once per step, with plain arrays. Numbers on one evaluate of
+and it is then called as before, once per step, with plain arrays, and a warning is logged.
+
+Public API: :func:`compile_formula` (trace + compile, None where it cannot), :class:`Program`
+(``prepare()`` once per rollout, ``run()`` per call) and :class:`Symbol` (the traced array type).
+``objective.sim.compiled: false`` switches the tracer off (every formula called per step). The numpy
+subset a compiled formula must keep to is written down in :mod:`arraymath`. Measured gain (``python
+-m surge_bench.bench``, evaluate of 16 designs, 1 thread): see the README's speed section. Numbers on one evaluate of
 16 designs: the knee command is 33 numpy calls per physics step, the policy 124 per control
 step, ~0.3 µs each; the rollout's ~25 000 calls are most of what evaluate adds to mj_step.
 """
@@ -37,7 +43,7 @@ _KEYWORD_OUT = (np.maximum, np.minimum)  # numpy 2.4 deprecates (and slows down)
 _COMPARISONS = (np.greater, np.greater_equal, np.less, np.less_equal, np.equal, np.not_equal)
 
 
-class _Sym:
+class Symbol:
     """A traced array: an input or the result of one numpy call; `value` holds its actual value."""
 
     __slots__ = ("tracer", "idx", "value", "stage")
@@ -104,7 +110,7 @@ class _Sym:
 
 
 class _Tracer:
-    """Records the numpy calls of one function call on _Sym inputs (nodes in call order). Each
+    """Records the numpy calls of one function call on Symbol inputs (nodes in call order). Each
     node's key (call, operands by node index, constants by value) serves both to reuse a repeated
     call and as the trace's signature: equal key sequences compile to the same program."""
 
@@ -113,21 +119,21 @@ class _Tracer:
         self.keys: list = []
         self._cse: dict = {}
 
-    def _new(self, kind, payload, value, stage, key) -> _Sym:
-        sym = _Sym(self, len(self.nodes), value, stage)
+    def _new(self, kind, payload, value, stage, key) -> Symbol:
+        sym = Symbol(self, len(self.nodes), value, stage)
         self.nodes.append((kind, payload, value, stage))
         self.keys.append(key)
         self._cse[key] = sym
         return sym
 
-    def input(self, array: np.ndarray, stage: int) -> _Sym:
+    def input(self, array: np.ndarray, stage: int) -> Symbol:
         return self._new("input", array, array, stage, ("input", id(array), stage))
 
     def _operands(self, inputs):
-        """(operands, key parts, values, stage) of a call's arguments: _Sym or constants."""
+        """(operands, key parts, values, stage) of a call's arguments: Symbol or constants."""
         args, key, vals, stage = [], [], [], 0
         for a in inputs:
-            if type(a) is _Sym:
+            if type(a) is Symbol:
                 if a.tracer is not self:
                     raise _TraceError("a traced array of another trace")
                 key.append(a.idx)
@@ -148,12 +154,12 @@ class _Tracer:
             args.append(a)
         return args, tuple(key), vals, stage
 
-    def ufunc(self, ufunc, inputs) -> _Sym:
+    def ufunc(self, ufunc, inputs) -> Symbol:
         # fast path for the usual operands (traced arrays and Python floats); else the general one
         key, vals, stage = [ufunc], [], 0
         for a in inputs:
             t = type(a)
-            if t is _Sym and a.tracer is self:
+            if t is Symbol and a.tracer is self:
                 key.append(a.idx)
                 vals.append(a.value)
                 if a.stage > stage:
@@ -180,14 +186,14 @@ class _Tracer:
             raise _TraceError(f"np.{ufunc.__name__} gave a scalar")
         if ufunc is np.multiply:  # bool comparison * 1.0: the comparison writes 1.0 / 0.0 into a float64 buffer
             for b, one in ((args[0], args[1]), (args[1], args[0])):
-                if type(b) is _Sym and type(one) is float and one == 1.0 and value.dtype == np.float64 \
+                if type(b) is Symbol and type(one) is float and one == 1.0 and value.dtype == np.float64 \
                         and b.value.dtype == np.bool_ and b.value.shape == value.shape:
                     kind, payload = self.nodes[b.idx][:2]
                     if kind == "ufunc" and len(payload) == 2 and payload[0] in _COMPARISONS:
                         return self._new("ufunc", (payload[0], payload[1], value.dtype), value, b.stage, key)
         return self._new("ufunc", (ufunc, args), value, stage, key)
 
-    def _identity(self, ufunc, args) -> _Sym | None:
+    def _identity(self, ufunc, args) -> Symbol | None:
         """The operand that a call returns unchanged, bit for bit (IEEE 754), or None:
         x·1.0, 1.0·x and x/1.0 on float64 x; max(max(x, a), a), min(min(x, b), b); and the second of
         two equal clips, max(min(max(x, a'), b), a) with a' >= a, b >= a and min(max(min(x, b'), a), b)
@@ -195,10 +201,10 @@ class _Tracer:
         x, c = args
         if ufunc is np.multiply or ufunc is np.true_divide:
             for x, one in ((args[0], args[1]), (args[1], args[0])) if ufunc is np.multiply else ((x, c),):
-                if type(x) is _Sym and type(one) is float and one == 1.0 and x.value.dtype == np.float64:
+                if type(x) is Symbol and type(one) is float and one == 1.0 and x.value.dtype == np.float64:
                     return x
             return None
-        if (ufunc is not np.maximum and ufunc is not np.minimum) or type(x) is not _Sym or type(c) is not float \
+        if (ufunc is not np.maximum and ufunc is not np.minimum) or type(x) is not Symbol or type(c) is not float \
                 or x.value.dtype != np.float64:
             return None
         inner = self._bound(x)
@@ -214,17 +220,17 @@ class _Tracer:
                 return x
         return None
 
-    def _bound(self, sym: _Sym):
+    def _bound(self, sym: Symbol):
         """(np.maximum | np.minimum, operand, float bound) if sym is such a call, else None."""
         kind, payload = self.nodes[sym.idx][:2]
         if kind != "ufunc" or len(payload) != 2 or payload[0] not in (np.maximum, np.minimum):
             return None
         t, c = payload[1]
-        if type(t) is not _Sym or type(c) is not float:
+        if type(t) is not Symbol or type(c) is not float:
             return None
         return payload[0], t, c
 
-    def view(self, sym: _Sym, key) -> _Sym:
+    def view(self, sym: Symbol, key) -> Symbol:
         parts = key if isinstance(key, tuple) else (key,)
         if not all(p is Ellipsis or p is None or isinstance(p, (int, slice)) for p in parts):
             raise _TraceError(f"indexing with {key!r} (only basic indexing is replayed)")
@@ -255,7 +261,7 @@ class _Tracer:
         return self._new("where", args, np.where(*vals), stage, key)
 
 
-class _Program:
+class Program:
     """A traced formula as two generated functions over preallocated buffers: `prepare()` for the
     calls that depend on the design (stage 1) and `run()` for the rest (stage 2)."""
 
@@ -282,7 +288,7 @@ def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _trace(fn, inputs):
-    """Call fn on _Sym versions of inputs [(array or dataclass of arrays, stage)]; returns tracer, result."""
+    """Call fn on Symbol versions of inputs [(array or dataclass of arrays, stage)]; returns tracer, result."""
     tracer = _Tracer()
     args = []
     for value, stage in inputs:
@@ -291,12 +297,12 @@ def _trace(fn, inputs):
         else:
             args.append(tracer.input(value, stage))
     result = fn(*args)
-    if not isinstance(result, _Sym) or result.tracer is not tracer:
+    if not isinstance(result, Symbol) or result.tracer is not tracer:
         raise _TraceError("the result does not depend on the traced inputs")
     return tracer, result
 
 
-def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Program:
+def _compile(tracer: _Tracer, result: Symbol, out: np.ndarray, signature) -> Program:
     nodes = tracer.nodes
     live = [False] * len(nodes)
     uses = [0] * len(nodes)
@@ -320,7 +326,7 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
             continue
         live[i] = True
         for a in operands(i):
-            if isinstance(a, _Sym):
+            if isinstance(a, Symbol):
                 uses[a.idx] += 1
                 stack.append(a.idx)
     if nodes[result.idx][0] in ("input", "view"):
@@ -342,7 +348,7 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
     lines: dict[int, list[str]] = {1: [], 2: []}
 
     def arg(a) -> str:
-        return name(buffers[a.idx]) if isinstance(a, _Sym) else name(_constant(a))
+        return name(buffers[a.idx]) if isinstance(a, Symbol) else name(_constant(a))
 
     for i, (kind, payload, value, stage) in enumerate(nodes):
         if not live[i]:
@@ -358,7 +364,7 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
         if kind == "ufunc":
             ufunc, args = payload[:2]
             with np.errstate(all="ignore"):  # the replay's operands give the same result (dtype, bits)
-                check = np.asarray(ufunc(*(a.value if isinstance(a, _Sym) else _constant(a) for a in args)))
+                check = np.asarray(ufunc(*(a.value if isinstance(a, Symbol) else _constant(a) for a in args)))
             if len(payload) == 3:  # a comparison written into a float64 buffer
                 check = check.astype(payload[2])
             if not _same_bits(check, value):
@@ -366,7 +372,7 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
         buf = out if i == result.idx else None
         if kind == "where":
             cond, x, y = payload
-            if buf is None and isinstance(y, _Sym) and uses[y.idx] == 1 and y.idx in owned \
+            if buf is None and isinstance(y, Symbol) and uses[y.idx] == 1 and y.idx in owned \
                     and y.shape == value.shape and y.dtype == value.dtype:
                 buf = buffers[y.idx]  # y's only use: overwrite it in place
                 owned.discard(y.idx)
@@ -399,7 +405,7 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
         namespace: dict = {}
         exec(compile(src, f"<compiled stage {stage}>", "exec"), namespace)
         fns[stage] = namespace["make"](**env)
-    prog = _Program(signature, fns[1], fns[2], (len(lines[1]), len(lines[2])), sources, env)
+    prog = Program(signature, fns[1], fns[2], (len(lines[1]), len(lines[2])), sources, env)
     with np.errstate(all="ignore"):
         prog.prepare()
         prog.run()
@@ -409,14 +415,15 @@ def _compile(tracer: _Tracer, result: _Sym, out: np.ndarray, signature) -> _Prog
     return prog
 
 
-def _compile_or_none(fn, inputs, out: np.ndarray, cache: dict | None = None) -> _Program | None:
+def compile_formula(fn, inputs, out: np.ndarray, cache: dict | None = None) -> Program | None:
     """Trace fn on inputs and compile it to write `out`; None where it cannot be replayed exactly.
     With a cache, a trace with a known signature reuses that program (same inputs, same calls)."""
     try:
         with np.errstate(all="ignore"):
             tracer, result = _trace(fn, inputs)
-    except Exception as exc:  # whatever a traced function does that plain arrays allow but _Sym not
-        _LOG.debug("not compiled, called per step instead: %r", exc)
+    except Exception as exc:  # whatever a traced function does that plain arrays allow but Symbol not
+        _LOG.warning("formula %r is not compiled (it does something the tracer does not replay: %r); "
+                     "it is called per step instead, with the same results, more slowly", fn, exc)
         return None
     signature = (tuple(tracer.keys), result.idx)
     if cache is not None and signature in cache:
@@ -424,7 +431,8 @@ def _compile_or_none(fn, inputs, out: np.ndarray, cache: dict | None = None) -> 
     try:
         prog = _compile(tracer, result, out, signature)
     except _TraceError as exc:
-        _LOG.debug("not compiled, called per step instead: %s", exc)
+        _LOG.warning("formula %r is not compiled (%s); it is called per step instead, with the same results, "
+                     "more slowly", fn, exc)
         return None
     except Exception as exc:  # a bug here must not stop a rollout: the plain call gives the same numbers
         _LOG.warning("compiling %r failed, called per step instead: %r", fn, exc)

@@ -21,10 +21,12 @@ import numpy as np
 
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
-from objectives.mups import policy
-from objectives.mups.cost import CostSettings, pd_torque, step_costs
-from objectives.mups.sim import SimSettings, Simulator, Trajectory
+from objectives.mups.cost import CostSettings, step_costs
+from objectives.mups.model import MupsModel
+from objectives.mups.policy_api import make_policy
+from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
+from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace
 
 PHYSICAL_LOWER = C.BOUNDS_LOWER * C.DESIGN_NOMINAL
@@ -40,69 +42,76 @@ class MupsObjective(Objective):
 
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
-                 cost: Mapping | None = None, sim: Mapping | None = None, policy_params: Mapping | None = None,
-                 threads: int | None = None, n_steps: int = C.N_STEPS, fall_penalty_per_step: float = 10.0,
-                 diverged_penalty: float = 1.0e4, rng=None, surrogate: Mapping | None = None):
+                 cost: Mapping | None = None, sim: Mapping | None = None, policy: str = "reference",
+                 policy_params: Mapping | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
+                 fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
+                 surrogate: Mapping | None = None):
         self.name = name
         self.active = tuple(active)
         unknown = [p for p in self.active if p not in C.PARAM_NAMES]
         if unknown or not self.active or len(set(self.active)) != len(self.active):
             raise ConfigError(f"objective.active: expected distinct names from {list(C.PARAM_NAMES)}, got {list(active)}")
-        self._idx = np.array([C.PARAM_NAMES.index(p) for p in self.active])
-        self.base_design = _fixed_design(fixed)
-        x0 = self.base_design[self._idx] if x0_physical is None else np.asarray(x0_physical, dtype=float)
+        idx = tuple(C.PARAM_NAMES.index(p) for p in self.active)
+        base_design = _fixed_design(fixed)
+        x0 = base_design[list(idx)] if x0_physical is None else np.asarray(x0_physical, dtype=float)
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
-        nominal = C.DESIGN_NOMINAL[self._idx]
-        self.space = DesignSpace(names=self.active, nominal=nominal, lower=C.BOUNDS_LOWER[self._idx],
-                                 upper=C.BOUNDS_UPPER[self._idx], x0=x0 / nominal,
-                                 units=tuple(C.PARAM_UNITS[i] for i in self._idx))
-        self.cost_settings = CostSettings(**dict(cost or {}))
-        self.sim_settings = SimSettings(**_tuples(dict(sim or {})))
-        kp, kd = self.sim_settings.kp_kd
-        task = dict(apex_height=self.cost_settings.z_des, forward_speed=self.cost_settings.v_des, kp=kp, kd=kd)
-        self.policy_params = policy.PolicyParams(**{**task, **dict(policy_params or {})})
-        self.simulator = Simulator(self.sim_settings, threads=threads)
-        self.n_steps = int(n_steps)
-        if self.n_steps < 1:
+        nominal = C.DESIGN_NOMINAL[list(idx)]
+        self.space = DesignSpace(names=self.active, nominal=nominal, lower=C.BOUNDS_LOWER[list(idx)],
+                                 upper=C.BOUNDS_UPPER[list(idx)], x0=x0 / nominal,
+                                 units=tuple(C.PARAM_UNITS[i] for i in idx))
+        cost_settings = CostSettings(**dict(cost or {}))
+        sim_settings = SimSettings(**_tuples(dict(sim or {})))
+        kp, kd = sim_settings.kp_kd
+        task = dict(apex_height=cost_settings.z_des, forward_speed=cost_settings.v_des, kp=kp, kd=kd)
+        self.simulator = Simulator(sim_settings, threads=threads)
+        if int(n_steps) < 1:
             raise ConfigError(f"objective.n_steps: must be >= 1, got {n_steps!r}")
-        self.fall_penalty_per_step = float(fall_penalty_per_step)
-        self.penalty = float(diverged_penalty)
-        self.surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
-        self.srb_params = srb_params_for(self.surrogate_settings.srb, self.simulator.model, self.sim_settings.spring)
+        surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
+        self.model = MupsModel(
+            sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task),
+            srb=srb_params_for(surrogate_settings.srb, self.simulator.model, sim_settings.spring),
+            surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
+            n_steps=int(n_steps), fall_penalty_per_step=float(fall_penalty_per_step),
+            diverged_penalty=float(diverged_penalty))
+        self.penalty = self.model.diverged_penalty
+
+    # views of the model, for callers that read one setting
+    cost_settings = property(lambda self: self.model.cost)
+    sim_settings = property(lambda self: self.model.sim)
+    surrogate_settings = property(lambda self: self.model.surrogate)
+    srb_params = property(lambda self: self.model.srb)
+    policy = property(lambda self: self.model.policy)
+    base_design = property(lambda self: self.model.base_design)
+    n_steps = property(lambda self: self.model.n_steps)
+    fall_penalty_per_step = property(lambda self: self.model.fall_penalty_per_step)
 
     def full_design(self, X: np.ndarray) -> np.ndarray:
         """Normalised active parameters (P, n) -> physical (P, 4) with the fixed ones filled in."""
-        X = self.space.check_batch(X)
-        d = np.repeat(self.base_design[None], X.shape[0], axis=0)
-        d[:, self._idx] = self.space.to_physical(X)
-        return d
-
-    def controller(self, obs, design):
-        """The reference policy with this objective's parameters (numpy in, numpy out)."""
-        return policy.action(obs, design, self.policy_params)
+        return self.model.physical(self.space.check_batch(X))
 
     def rollout(self, X: np.ndarray) -> Trajectory:
-        return self.simulator.rollout(self.full_design(X), self.controller, self.n_steps)
+        return self._rollout(self.space.check_batch(X))
+
+    def _rollout(self, X: np.ndarray) -> Trajectory:
+        """Rollout of checked designs X (P, n)."""
+        return self.simulator.rollout(self.model.physical(X), self.model.policy, self.model.n_steps)
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         return self.evaluation_from(self.rollout(X))
 
     def motor_torque(self, tr: Trajectory) -> np.ndarray:
         """(P, N, 2) torque of the heat term, as chosen by cost.torque."""
-        if self.cost_settings.torque == "sim_motor":
-            return tr.tau_motor_sim
-        s = self.cost_settings
-        return pd_torque(tr.q[:, :-1], tr.qd[:, :-1], tr.action, s.kp, s.kd)
+        return self.model.heat_torque(tr)
 
     def evaluation_from(self, tr: Trajectory) -> Evaluation:
         """Fitness, flags, per-term totals and reasons of a recorded rollout (rule in the module doc)."""
-        terms = step_costs(self.motor_torque(tr), tr.z_next, tr.base_vel[:, 1:, 0], tr.qd[:, 1:], self.cost_settings)
+        m = self.model
+        terms = step_costs(m.heat_torque(tr), tr.z_next, tr.base_vel[:, 1:, 0], tr.qd[:, 1:], m.cost)
         counted = tr.counted
         totals = {k: np.where(counted, v, 0.0).sum(axis=1) for k, v in terms.items()}
-        totals["fall_penalty"] = self.fall_penalty_per_step * tr.steps_lost
-        fitness = sum(totals.values())
-        fitness = np.where(tr.diverged, self.penalty, fitness)
+        fitness = m.penalised(sum(totals.values()), m.fall_penalty(tr), tr.diverged)
+        totals["fall_penalty"] = m.fall_penalty(tr)
         for v in totals.values():
             v[tr.diverged] = 0.0
         return Evaluation(fitness=fitness, flagged=tr.failed, terms=totals, reasons=list(tr.reason))
@@ -114,14 +123,13 @@ class MupsObjective(Objective):
 
         Returns the pass (values (P,), grads (P, n), per-path and, with detail, per-term gradients)
         and the rollout's Evaluation (identical to ``evaluate_detailed(X)``)."""
-        X = self.space.check_batch(X)
-        tr = self.rollout(X)
-        detail = self.surrogate_settings.detail if detail is None else bool(detail)
-        return surrogate_pass(self, tr, X, detail=detail), self.evaluation_from(tr)
+        X = self.space.check_batch(X)  # the one input check of a surrogate call
+        tr = self._rollout(X)
+        detail = self.model.surrogate.detail if detail is None else bool(detail)
+        return surrogate_pass(self.model, tr, X, detail=detail), self.evaluation_from(tr)
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
-        X = self.space.check_batch(np.asarray(x, dtype=float).reshape(1, -1))
-        res, ev = self.surrogate_batch_detailed(X)
+        res, ev = self.surrogate_batch_detailed(np.asarray(x, dtype=float).reshape(1, -1))
         return SurrogateResult(value=float(res.values[0]), grad=res.grads[0].copy(), evaluation=ev, info=res.row(0))
 
     def surrogate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,7 +138,8 @@ class MupsObjective(Objective):
 
     def describe(self) -> dict:
         return {**super().describe(), "fixed": {C.PARAM_NAMES[i]: float(self.base_design[i])
-                                               for i in range(4) if i not in self._idx},
+                                               for i in range(4) if i not in self.model.active},
+                "policy": self.model.policy.describe(),
                 "gains": self.sim_settings.gains, "threads": self.simulator.threads,
                 "surrogate": {"srb": self.surrogate_settings.srb, "contact": self.surrogate_settings.contact,
                               "mass": self.srb_params.mass, "pitch_inertia": self.srb_params.pitch_inertia}}

@@ -32,16 +32,18 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
-from typing import Callable
+from dataclasses import dataclass
 
 import mujoco
 import mujoco.batch
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.numpy_program import _Program, _Sym, _compile_or_none
+from objectives.mups.actuation import clip_action, clip_torque, pd_target
+from objectives.mups.numpy_program import Program, Symbol, compile_formula
+from objectives.mups.policy_api import Policy
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
+from objectives.mups.trajectory import Observation, Trajectory, detect_failures, empty_trajectory, freeze_failed
 from objectives.space import ConfigError
 
 _LOG = logging.getLogger(__name__)
@@ -81,9 +83,6 @@ INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 VEL_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
 NO_STAGE = int(mujoco.mjtStage.mjSTAGE_NONE)
 
-# Column layout of Trajectory.base / base_vel and of the controller's observation.
-BASE_FIELDS = ("x", "z", "pitch")
-
 
 @dataclass(frozen=True)
 class SimSettings:
@@ -94,101 +93,21 @@ class SimSettings:
     pitch_limit: float = 1.0  # rad; |pitch| beyond it counts as a fall
     contact_solref: tuple[float, float] = (0.01, 1.0)  # all geoms: time constant, damping ratio
     spring: SpringParams = DEFAULT_SPRING
+    compiled: bool = True  # replay the spring/PD and a traceable policy as compiled numpy programs
 
     def __post_init__(self):
         if self.gains not in GAIN_CHOICES:
             raise ConfigError(f"objective.sim.gains: expected one of {sorted(GAIN_CHOICES)}, got {self.gains!r}")
         if self.integrator not in INTEGRATORS:
             raise ConfigError(f"objective.sim.integrator: expected one of {sorted(INTEGRATORS)}, got {self.integrator!r}")
+        if not isinstance(self.compiled, bool):
+            raise ConfigError(f"objective.sim.compiled: expected true or false, got {self.compiled!r}")
         if not self.pitch_limit > 0:
             raise ConfigError(f"objective.sim.pitch_limit: must be > 0 rad, got {self.pitch_limit!r}")
 
     @property
     def kp_kd(self) -> tuple[float, float]:
         return GAIN_CHOICES[self.gains]
-
-
-@dataclass
-class Observation:
-    """What the controller sees at the start of a control step; each field (..., k)."""
-
-    base: np.ndarray  # (..., 3) x, z, pitch of the Torso origin (hip joint)
-    base_vel: np.ndarray  # (..., 3) their world-frame rates
-    q: np.ndarray  # (..., 2) hip, knee
-    qd: np.ndarray  # (..., 2)
-    contact: np.ndarray  # (...,) 1.0 when the foot's vertical contact force exceeds 1 N, else 0.0
-    angmom: np.ndarray  # (...,) whole-robot angular momentum about its CoM, y (kg·m²/s)
-    com: np.ndarray  # (..., 2) whole-robot CoM minus the hip, world x and z (m)
-
-
-@dataclass
-class Trajectory:
-    """One batched rollout. States are sampled at the start of control step k (index k) and
-    after the last step (index N); actions and motor torques belong to step k.
-
-    A failed candidate's states repeat from its failure on (see ``fail_step``)."""
-
-    design: np.ndarray  # (P, 4) physical
-    base: np.ndarray  # (P, N+1, 3) x, z, pitch
-    base_vel: np.ndarray  # (P, N+1, 3)
-    q: np.ndarray  # (P, N+1, 2)
-    qd: np.ndarray  # (P, N+1, 2)
-    contact: np.ndarray  # (P, N+1) float 0/1, the foot contact flag the controller saw
-    angmom: np.ndarray  # (P, N+1) angular momentum about the CoM (y)
-    com: np.ndarray  # (P, N+1, 2) CoM minus hip (world x, z)
-    action: np.ndarray  # (P, N, 2) policy action after the ±6 clip
-    tau_motor_sim: np.ndarray  # (P, N, 2) simulator motor torque (clipped, no spring), substep mean
-    tau_spring_sim: np.ndarray  # (P, N) spring torque applied after the sum clip, substep mean
-    fell: np.ndarray  # (P,) bool
-    diverged: np.ndarray  # (P,) bool
-    fail_step: np.ndarray  # (P,) int: control step after which it failed, -1 if it did not
-    reason: list[str] = field(default_factory=list)  # (P,) "" or a short text
-    kp_kd: tuple[float, float] = C.GAINS_OBJECTIVE  # the simulator's PD gains
-
-    @property
-    def n_steps(self) -> int:
-        return self.action.shape[1]
-
-    @property
-    def z_next(self) -> np.ndarray:
-        """(P, N) base height after each step, z_{k+1}."""
-        return self.base[:, 1:, 1]
-
-    @property
-    def failed(self) -> np.ndarray:
-        return self.fell | self.diverged
-
-    @property
-    def counted(self) -> np.ndarray:
-        """(P, N) bool: the steps the objective sums: up to and including a fall's step; none of a
-        diverged candidate's (its fitness is a fixed penalty). The frozen states after a failure
-        are never real steps."""
-        N = self.n_steps
-        last = np.where(self.fail_step >= 0, self.fail_step, N)
-        counted = np.arange(N)[None, :] <= last[:, None]
-        counted[self.diverged] = False
-        return counted
-
-    @property
-    def steps_lost(self) -> np.ndarray:
-        """(P,) control steps a fallen candidate did not take (0 otherwise): what the fall penalty counts."""
-        return np.where(self.fell, self.n_steps - 1 - self.fail_step, 0)
-
-    @property
-    def last_real(self) -> np.ndarray:
-        """(P,) index of the last real recorded state: N without a failure, the landing state
-        (fail_step + 1) after a fall, the state before the failing step (fail_step) after a
-        divergence; the states after it are frozen copies (see _freeze_failed)."""
-        k = self.fail_step
-        return np.where(k < 0, self.n_steps, np.where(self.diverged, k, np.minimum(k + 1, self.n_steps)))
-
-    def observation(self, k: slice | int = slice(None, -1)) -> Observation:
-        """The controller's inputs at the recorded steps (default: all N steps, (P, N, ...))."""
-        return Observation(self.base[:, k], self.base_vel[:, k], self.q[:, k], self.qd[:, k], self.contact[:, k],
-                           self.angmom[:, k], self.com[:, k])
-
-
-Controller = Callable[[Observation, np.ndarray], np.ndarray]
 
 
 def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
@@ -208,22 +127,20 @@ def knee_command(q_knee, qd_knee, kp_target, design, kp: float, kd: float, sprin
     """Command of the spring actuator for one physics step: clip(τ_m + τ_s, ±35) − τ_m, where τ_m is
     the clipped PD torque kp·target − kp·q − kd·q̇ of the knee motor and τ_s the UPS torque."""
     tau_s = spring_torque(q_knee, design, spring)
-    tau_m = kp_target - kp * q_knee - kd * qd_knee
-    tau_m = np.minimum(np.maximum(tau_m, -C.TORQUE_CLIP), C.TORQUE_CLIP)
-    tau_sum = np.minimum(np.maximum(tau_m + tau_s, -C.TORQUE_CLIP), C.TORQUE_CLIP)
-    return tau_sum - tau_m
+    tau_m = clip_torque(kp_target - kp * q_knee - kd * qd_knee)
+    return clip_torque(tau_m + tau_s) - tau_m
 
 
-def clipped_action(controller: Controller, obs: Observation, design):
+def clipped_action(controller, obs: Observation, design):
     """The controller's action as float64, after the simulator's ±6 clip."""
     action = controller(obs, design)
-    if not isinstance(action, _Sym):
+    if not isinstance(action, Symbol):
         action = np.asarray(action, dtype=float)
-    return np.minimum(np.maximum(action, -C.ACTION_CLIP), C.ACTION_CLIP)
+    return clip_action(action)
 
 
 class Simulator:
-    """Reusable batched simulator; `rollout(design, controller)` runs one closed-loop episode."""
+    """Reusable batched simulator; `rollout(design, policy)` runs one closed-loop episode."""
 
     def __init__(self, settings: SimSettings = SimSettings(), threads: int | None = None):
         route_mujoco_warnings()
@@ -252,33 +169,35 @@ class Simulator:
     def _batch(self, P: int) -> mujoco.batch.Batch:
         return self._space(P).batch
 
-    def rollout(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> Trajectory:
-        """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps."""
+    def rollout(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS) -> Trajectory:
+        """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps of the
+        policy (:class:`policy_api.Policy`) on the physical designs (P, 4)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         P, N = design.shape[0], int(n_steps)
         ws = self._space(P)
         ws.reset(design)
-        tr = _empty_trajectory(design, N, self.settings.kp_kd)
+        policy.reset(design)
+        tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
-            rec = self._loop(ws, ws.controller_program(controller), N)
+            rec = self._loop(ws, ws.controller_program(policy), N)
             _store_records(tr, rec)
-            _detect_failures(tr, rec, self.settings.pitch_limit)
-        _freeze_failed(tr)
+            detect_failures(tr, rec, self.settings.pitch_limit)
+        freeze_failed(tr)
         return tr
 
     def _loop(self, ws: "_Workspace", control, N: int) -> dict:
         """Warm-up step, then N control steps; returns the step-major records.
 
         The hot loop: every array is a live view of the batch or a preallocated buffer, and the two
-        formulas run as compiled programs (see _Program). Failures are found afterwards from the
-        records (_detect_failures): a failed candidate keeps being simulated, independently of the
-        others, and everything it records after its failure is discarded by _freeze_failed, so
+        formulas run as compiled programs (see Program). Failures are found afterwards from the
+        records (detect_failures): a failed candidate keeps being simulated, independently of the
+        others, and everything it records after its failure is discarded by freeze_failed, so
         the Trajectory is the same as if it had been stopped."""
         P = ws.P
         qpos, qvel, extras, action, sums = ws.qpos, ws.qvel, ws.extras, ws.action, ws.sums
         motor_sum, spring_sum, motor_force, spring_cmd = ws.motor_sum, ws.spring_sum, ws.motor_force, ws.ctrl_spring
         physics, step, term, warn = ws.physics, ws.batch.step, ws.term, ws.warning[:, :, 0]
-        physics = physics.run if isinstance(physics, _Program) else physics
+        physics = physics.run if isinstance(physics, Program) else physics
         control = control.run if control is not None else None
         rec = {"q": np.empty((N + 1, P, 5)), "v": np.empty((N + 1, P, 5)),
                "x": np.empty((N + 1, P, 4)),  # contact, angmom, com x, com z
@@ -297,7 +216,7 @@ class Simulator:
                 else:
                     obs = Observation(rec_q[k, :, 0:3], rec_v[k, :, 0:3], rec_q[k, :, 3:5], rec_v[k, :, 3:5],
                                       rec_x[k, :, 0], rec_x[k, :, 1], rec_x[k, :, 2:4])
-                    np.copyto(action, clipped_action(ws.controller, obs, ws.design))
+                    np.copyto(action, clipped_action(lambda o, d: ws.policy.act(o, d, k), obs, ws.design))
             else:
                 action.fill(0.0)
             ws.set_targets()
@@ -322,18 +241,18 @@ class Simulator:
         np.copyto(rec_x[N], extras)
         return rec
 
-    def profile_parts(self, design: np.ndarray, controller: Controller, n_steps: int = C.N_STEPS) -> dict:
+    def profile_parts(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS) -> dict:
         """Callables that each run one part of a rollout of these designs on its own, for the
         benchmark (surge_bench.bench): 'step' (the Batch.step calls, replaying a rollout's controls),
         'physics' (the knee-command program, once per physics step) and 'control' (the controller
         program, once per control step), and 'reset' (the batch reset that 'step' starts with).
         Each leaves the batch in some state: rollout resets it."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
-        tr = self.rollout(design, controller, n_steps)
+        tr = self.rollout(design, policy, n_steps)
         ws = self._space(design.shape[0])
         ws.reset(design)
-        control = ws.controller_program(controller)
-        targets = C.Q0 + C.ACTION_SCALE * tr.action
+        control = ws.controller_program(policy)
+        targets = pd_target(tr.action)
         N, b = tr.n_steps, ws.batch
 
         def step():
@@ -352,8 +271,8 @@ class Simulator:
         def control_part():
             if control is None:
                 obs = tr.observation(0)
-                for _ in range(N):
-                    clipped_action(controller, obs, design)
+                for k in range(N):
+                    clipped_action(lambda o, d: policy.act(o, d, k), obs, design)
             else:
                 for _ in range(N):
                     control()
@@ -396,7 +315,7 @@ class _Workspace:
                                self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
         spring = sim.settings.spring
-        self.physics = _compile_or_none(
+        self.physics = None if not sim.settings.compiled else compile_formula(
             lambda q, qd, kpt, d: knee_command(q, qd, kpt, d, kp, kd, spring),
             [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.kp_target, 2), (self.design, 1)], self.ctrl_spring)
         if self.physics is None:  # not compilable (it should be): the same formula, called directly
@@ -404,7 +323,7 @@ class _Workspace:
                 self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.kp_target, self.design,
                                                    kp, kd, spring)
             self.physics = physics
-        self.controller = None
+        self.policy = None
         self._controls: dict = {}
 
     def reset(self, design: np.ndarray) -> None:
@@ -416,16 +335,18 @@ class _Workspace:
         b.forward()
         np.copyto(self.design, design)
         self.extras.fill(0.0)
-        if isinstance(self.physics, _Program):
+        if isinstance(self.physics, Program):
             self.physics.prepare()
 
-    def controller_program(self, controller: Controller):
-        """The controller compiled against this workspace's live observation (None if it cannot be:
-        the loop then calls it with views of the recorded step). The controller is traced again for
-        every rollout, so a changed controller (or changed parameters it reads) is never missed;
-        only the code generation is cached."""
-        self.controller = controller
-        prog = _compile_or_none(lambda obs, d: clipped_action(controller, obs, d),
+    def controller_program(self, policy: Policy):
+        """A traceable policy compiled against this workspace's live observation (None if it is not
+        traceable or cannot be compiled: the loop then calls ``policy.act`` with views of the recorded
+        step). The policy is traced again for every rollout, so a changed policy (or changed
+        parameters it reads) is never missed; only the code generation is cached."""
+        self.policy = policy
+        if not (policy.traceable and self.sim.settings.compiled):
+            return None
+        prog = compile_formula(lambda obs, d: clipped_action(lambda o, dd: policy.act(o, dd, None), obs, d),
                                 [(self.obs, 2), (self.design, 1)], self.action, cache=self._controls)
         if prog is not None:
             prog.prepare()
@@ -458,76 +379,3 @@ def _store_records(tr: Trajectory, rec: dict) -> None:
     tr.action[:] = rec["a"].transpose(1, 0, 2)
     tr.tau_motor_sim[:] = rec["s"][:, :, 0:2].transpose(1, 0, 2)
     tr.tau_spring_sim[:] = rec["s"][:, :, 2].T
-
-
-def _detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
-    """Flag, for each candidate, the first control step k after which it fell or diverged, with the
-    reason (facts §1.4 and the module doc), from the state, contact forces and MuJoCo warning
-    counters recorded at the end of every step (the same tests, on the same values, as a check
-    at the end of each step)."""
-    q_end, v_end = rec["q"][1:], rec["v"][1:]  # (N, P, 5): the state after step k
-    forces, counts = rec["t"], rec["w"]  # (N, P, bodies, 3), (N, P, warnings)
-    N, P = forces.shape[:2]
-    if N == 0:
-        return
-    # each test is skipped where a cheap one shows it cannot fire: no force at all, all finite, no warning
-    hit = np.zeros(forces.shape[:3], bool)
-    touched = forces.reshape(N, -1).any(axis=1)
-    if touched.any():
-        f = forces[touched]
-        hit[touched] = (f * f).sum(axis=3) > C.TERMINATION_FORCE ** 2
-    if np.isfinite(q_end.sum() + v_end.sum()):
-        state_ok = np.ones((N, P), bool)
-    else:
-        state_ok = np.isfinite(q_end).all(axis=2) & np.isfinite(v_end).all(axis=2)
-    if counts.any() or rec["w0"].any():
-        warned = counts.sum(axis=2) > rec["w0"]
-    else:
-        warned = np.zeros((N, P), bool)
-    bad = ~state_ok | warned | hit.any(axis=2) | (np.abs(q_end[:, :, 2]) > pitch_limit)
-    for i in np.flatnonzero(bad.any(axis=0)):
-        k = int(np.argmax(bad[:, i]))
-        tr.fail_step[i] = k
-        if warned[k, i] or not state_ok[k, i]:
-            tr.diverged[i] = True
-            tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned[k, i] else " (non-finite state)")
-        else:
-            tr.fell[i] = True
-            bodies = [C.TERMINATION_BODIES[j] for j in np.flatnonzero(hit[k, i])]
-            what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {q_end[k, i, 2]:+.2f} rad beyond the limit"
-            tr.reason[i] = f"fell at step {k}: {what}"
-
-
-
-def _empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
-    P = design.shape[0]
-    nan = lambda *shape: np.full(shape, np.nan)
-    return Trajectory(design=design.copy(), base=nan(P, N + 1, 3), base_vel=nan(P, N + 1, 3), q=nan(P, N + 1, 2),
-                      qd=nan(P, N + 1, 2), contact=np.zeros((P, N + 1)), angmom=np.zeros((P, N + 1)),
-                      com=np.zeros((P, N + 1, 2)), action=np.zeros((P, N, 2)),
-                      tau_motor_sim=np.zeros((P, N, 2)), tau_spring_sim=np.zeros((P, N)),
-                      fell=np.zeros(P, bool), diverged=np.zeros(P, bool), fail_step=np.full(P, -1),
-                      reason=[""] * P, kp_kd=tuple(kp_kd))
-
-
-def _record_state(tr: Trajectory, k: int, qpos, qvel, contact, angmom, com) -> None:
-    tr.base[:, k] = qpos[:, 0:3]
-    tr.base_vel[:, k] = qvel[:, 0:3]
-    tr.q[:, k] = qpos[:, 3:5]
-    tr.qd[:, k] = qvel[:, 3:5]
-    tr.contact[:, k] = contact
-    tr.angmom[:, k] = angmom
-    tr.com[:, k] = com
-
-
-def _freeze_failed(tr: Trajectory) -> None:
-    """From a failure on, repeat the last state before the failure and zero the actions, so that
-    nothing downstream sees the motion after a fall or any diverged (possibly NaN) state."""
-    last_real = tr.last_real
-    for i in np.flatnonzero(tr.fail_step >= 0):
-        k, last = tr.fail_step[i], last_real[i]  # a fall's landing state is real and finite
-        for arr in (tr.base, tr.base_vel, tr.q, tr.qd, tr.contact, tr.angmom, tr.com):
-            arr[i, last + 1:] = arr[i, last]
-        tr.action[i, k + 1:] = 0.0
-        tr.tau_motor_sim[i, k + 1:] = 0.0
-        tr.tau_spring_sim[i, k + 1:] = 0.0

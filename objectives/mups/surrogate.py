@@ -50,9 +50,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from objectives.mups import policy
 from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
-from objectives.mups.sim import Observation, Trajectory
+from objectives.mups.trajectory import Observation, Trajectory
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
 from objectives.space import ConfigError
@@ -118,31 +117,21 @@ def _t(a: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.nan_to_num(np.ascontiguousarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
 
 
-def physical_design(objective, X: torch.Tensor) -> torch.Tensor:
-    """Normalised active (P, n) tensor -> physical (P, 4) tensor; differentiable in X."""
-    base = torch.as_tensor(objective.base_design, dtype=F64)
-    nominal = objective.space.nominal
-    slot = {int(i): j for j, i in enumerate(objective._idx)}
-    cols = [X[:, slot[i]] * float(nominal[slot[i]]) if i in slot else base[i].expand(X.shape[0])
-            for i in range(base.shape[0])]
-    return torch.stack(cols, dim=-1)
-
-
 @torch.enable_grad()  # also when a caller is inside torch.no_grad()
-def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
+def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
                    anchor: np.ndarray | None = None, backward: bool = True):
     """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
 
-    ``objective`` is a MupsObjective (its cost, policy and SRB settings, design slots, penalties).
+    ``model`` is the objective's :class:`model.MupsModel` (cost, policy, SRB and surrogate settings,
+    design mapping, penalties); X is the checked (P, n) float array the rollout was made from.
     Returns a :class:`SurrogatePass`; with ``backward=False`` returns the (P,) value tensor instead
     (for finite differences of F(X; anchor), see the module doc).
     """
-    X = objective.space.check_batch(X)
     P, N = tr.action.shape[:2]
     if X.shape[0] != P:
         raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")
-    cs = objective.cost_settings
-    settings = objective.surrogate_settings
+    cs = model.cost
+    settings = model.surrogate
     counted_np = tr.counted
     counted = torch.from_numpy(counted_np)
 
@@ -154,13 +143,13 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
     state = SrbState(x=obs.base[..., 0], z=obs.base[..., 1], pitch=obs.base[..., 2], vx=obs.base_vel[..., 0],
                      vz=obs.base_vel[..., 1], pitch_rate=obs.base_vel[..., 2], q=obs.q, qd=obs.qd)
     contact = obs.contact if settings.contact == "sim" else None
-    srb = objective.srb_params
+    srb = model.srb
 
     # two leaves holding the same X: the policy's design input and the SRB's spring
     x_pol = torch.tensor(X, dtype=F64, requires_grad=backward)
     x_spr = torch.tensor(X, dtype=F64, requires_grad=backward)
-    d_pol = physical_design(objective, x_pol)[:, None, :]
-    d_spr = physical_design(objective, x_spr)[:, None, :]
+    d_pol = model.physical(x_pol)[:, None, :]
+    d_spr = model.physical(x_spr)[:, None, :]
     sim_gains = tuple(tr.kp_kd)
 
     def heat_torque(a, tau_objective_pd):
@@ -168,14 +157,13 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
             return pd_torque(obs.q, obs.qd, a, *sim_gains)
         return tau_objective_pd
 
-    pi = policy.action(obs, d_pol, objective.policy_params)  # (P, N, 2), one call for all P×N steps
+    pi = model.policy.forward(obs, a_sim, d_pol)  # (P, N, 2), one call for all P×N steps
     if anchor is None:
         pi_ref = pi.detach()
     else:
-        anchor = objective.space.check_batch(anchor)
         with torch.no_grad():
-            d_anchor = physical_design(objective, torch.as_tensor(anchor, dtype=F64))[:, None, :]
-            pi_ref = policy.action(obs, d_anchor, objective.policy_params)
+            d_anchor = model.physical(torch.as_tensor(np.asarray(anchor, dtype=float), dtype=F64))[:, None, :]
+            pi_ref = model.policy.forward(obs, a_sim, d_anchor)
             tau_a = pd_torque(obs.q, obs.qd, a_sim, cs.kp, cs.kd)
             nxt_a, _ = srb_step(state, tau_a, d_anchor, srb, contact=contact)
             z_anchor, vx_anchor = nxt_a.z, nxt_a.vx
@@ -196,10 +184,8 @@ def surrogate_pass(objective, tr: Trajectory, X: np.ndarray, *, detail: bool = F
     zero = torch.zeros((), dtype=F64)
     totals = {k: torch.where(counted, v, zero).sum(dim=1) for k, v in per_step.items()}
     objective_sum = sum(totals.values())
-    constant = objective.fall_penalty_per_step * tr.steps_lost.astype(float)
-    diverged = torch.from_numpy(np.asarray(tr.diverged, bool))
-    values = torch.where(diverged, torch.tensor(float(objective.penalty), dtype=F64),
-                         objective_sum + torch.from_numpy(constant))
+    values = model.penalised(objective_sum, torch.from_numpy(model.fall_penalty(tr).astype(float)),
+                             np.asarray(tr.diverged, bool))
     if not backward:
         return values
 

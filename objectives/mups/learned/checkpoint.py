@@ -1,0 +1,55 @@
+"""Saving and loading the learned policy's checkpoint (a state dict plus provenance), always with
+``torch.load(..., weights_only=True)``; a missing or malformed file is one clear ConfigError."""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import torch
+
+from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
+from objectives.mups.learned.networks import PrivilegedActor
+from objectives.space import ConfigError
+
+SHIPPED = Path(__file__).with_name("policy.pt")  # the checkpoint shipped with the repository
+FORMAT = "surge-bench/learned-policy/1"
+
+
+def save(path: Path, actor: torch.nn.Module, meta: dict, extra: dict | None = None) -> None:
+    """Write {format, actor state dict, meta (config, commit, ...), extra (optimizer states, ...)}."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    blob = {"format": FORMAT, "actor": {k: v.detach().cpu() for k, v in actor.state_dict().items()},
+            "meta": meta, **(extra or {})}
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(blob, tmp)
+    tmp.replace(path)
+
+
+def load_blob(path: Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"objective.policy_params.checkpoint: no such file {str(path)!r} "
+                          f"(train one with `python -m surge_bench.train_policy`, or leave it unset for the shipped one)")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle / zip errors of a wrong file
+        raise ConfigError(f"objective.policy_params.checkpoint: {str(path)!r} is not a policy checkpoint "
+                          f"({type(exc).__name__}: {exc})") from None
+    if not isinstance(blob, dict) or blob.get("format") != FORMAT or "actor" not in blob:
+        raise ConfigError(f"objective.policy_params.checkpoint: {str(path)!r} is not a {FORMAT} checkpoint")
+    return blob
+
+
+def load_actor(path: Path) -> tuple[PrivilegedActor, dict]:
+    """The actor network (float32, as trained) and its meta, with the file's sha256 added."""
+    blob = load_blob(path)
+    actor = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    try:
+        actor.load_state_dict(blob["actor"])
+    except RuntimeError as exc:
+        raise ConfigError(f"objective.policy_params.checkpoint: {str(path)!r} does not fit the actor of facts §9.3 "
+                          f"({exc})") from None
+    meta = dict(blob.get("meta", {}))
+    meta["sha256"] = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    return actor, meta

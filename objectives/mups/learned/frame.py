@@ -1,0 +1,104 @@
+"""The policy's inputs (facts §9.1, §9.2), one formula for numpy (simulator, training env) and torch
+(surrogate): the 21-value proprioceptive frame, the 0.4 s phase clock and the 13-value privileged
+vector. On the planar gantry (facts §1.5) with pitch θ:
+
+    projected gravity   g_b = (sin θ, 0, −cos θ)
+    base linear vel.    v_b = (ẋ cos θ − ż sin θ, 0, ẋ sin θ + ż cos θ)
+    base angular vel.   ω_b = (0, θ̇, 0)
+
+Frame (facts §9.1 table, scales applied): [z, 2·v_b, 0.25·ω_b, g_b, commands·(2, 2, 0.25),
+q − q_default, 0.05·q̇, last clipped action, sin 2πφ, cos 2πφ], φ = ((t·0.02) mod 0.4) / 0.4 with t
+the episode step counter (1 at the first observation of a co-design rollout, facts §10.10).
+Observations are clipped to ±50 (facts §9.1).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from objectives.mups import constants as C
+from objectives.mups.arraymath import xp_for
+
+FRAME_SIZE = 21
+HISTORY = 10
+PRIVILEGED_SIZE = 13
+PHASE_PERIOD = 0.4  # s, the gait clock
+OBS_CLIP = 50.0
+LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE = 2.0, 0.25, 0.05
+COMMAND_SCALE = (2.0, 2.0, 0.25)
+STANCE_THRESHOLD = 2.0 * (1.0 / 3.0) - 1.0  # stance wanted while sin 2πφ ≤ −1/3 (facts §9.7)
+
+
+def phase(step):
+    """φ ∈ [0, 1) of the 0.4 s clock at episode step counter ``step`` (int or array)."""
+    t = np.asarray(step, dtype=float) * C.CONTROL_DT
+    return np.mod(t, PHASE_PERIOD) / PHASE_PERIOD
+
+
+def base_frame(pitch, vx, vz, xp):
+    """Projected gravity (g_x, g_z) and base-frame linear velocity (v_x, v_z) on the gantry."""
+    s, c = xp.sin(pitch), xp.cos(pitch)
+    return (s, -c), (vx * c - vz * s, vx * s + vz * c)
+
+
+def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0)):
+    """The 21-value frame (..., 21) of observations ``obs`` (trajectory.Observation, fields (..., k)),
+    the last applied clipped action (..., 2) and the step counter (scalar or (...,))."""
+    xp = xp_for(obs.base, last_action)
+    z, pitch = obs.base[..., 1], obs.base[..., 2]
+    vx, vz, rate = obs.base_vel[..., 0], obs.base_vel[..., 1], obs.base_vel[..., 2]
+    (gx, gz), (bvx, bvz) = base_frame(pitch, vx, vz, xp)
+    zero = z * 0.0
+    ph = phase(step)
+    two_pi_phase = 2.0 * math.pi * ph
+    sin_p = xp.asarray(np.sin(two_pi_phase), like=z) + zero
+    cos_p = xp.asarray(np.cos(two_pi_phase), like=z) + zero
+    q0 = xp.asarray(C.Q0, like=z)
+    dq = obs.q - q0
+    cols = [z, LIN_VEL_SCALE * bvx, zero, LIN_VEL_SCALE * bvz,
+            zero, ANG_VEL_SCALE * rate, zero,
+            gx, zero, gz,
+            zero + COMMAND_SCALE[0] * commands[0], zero + COMMAND_SCALE[1] * commands[1],
+            zero + COMMAND_SCALE[2] * commands[2],
+            dq[..., 0], dq[..., 1], DOF_VEL_SCALE * obs.qd[..., 0], DOF_VEL_SCALE * obs.qd[..., 1],
+            last_action[..., 0], last_action[..., 1], sin_p, cos_p]
+    out = xp.stack(cols, axis=-1)
+    return xp.minimum(xp.maximum(out, -OBS_CLIP), OBS_CLIP)
+
+
+def privileged(design_normalised, friction: float = 1.0):
+    """The 13-value privileged vector (facts §9.2) of normalised designs (..., 4) = (ks/4115,
+    l0/0.138, l2/0.1, l4/0.02): 4 zeros (added mass, CoM offset: always 0 in the code), friction,
+    K_p and K_d multipliers − 1 (hip, knee; 0 without gain randomisation), then the design."""
+    xp = xp_for(design_normalised)
+    zero = design_normalised[..., 0] * 0.0
+    cols = [zero] * 4 + [zero + friction] + [zero] * 4 + [design_normalised[..., i] for i in range(4)]
+    return xp.stack(cols, axis=-1)
+
+
+def stance_wanted(step):
+    """The clock's desired contact state (facts §9.7): sin 2πφ ≤ −1/3 (0.392 of the period)."""
+    return np.sin(2.0 * math.pi * phase(step)) <= STANCE_THRESHOLD
+
+
+class History:
+    """The 10-frame history of facts §9.1 for a batch of B envs (numpy): reset rows are zeroed, and
+    while a row's counter is ≤ 1 the buffer is refilled with copies of its current frame; after that
+    it shifts. ``block()`` is the history *before* the update, as the original builds it."""
+
+    def __init__(self, B: int):
+        self.buf = np.zeros((B, HISTORY, FRAME_SIZE))
+
+    def reset(self, ids) -> None:
+        self.buf[ids] = 0.0
+
+    def block(self) -> np.ndarray:
+        return self.buf.reshape(self.buf.shape[0], -1).copy()
+
+    def push(self, current: np.ndarray, counter: np.ndarray) -> None:
+        fresh = counter <= 1
+        self.buf[:, :-1] = self.buf[:, 1:].copy()
+        self.buf[:, -1] = current
+        if fresh.any():
+            self.buf[fresh] = current[fresh, None, :]

@@ -1,0 +1,77 @@
+"""`objective.policy=learned`: the trained design-conditioned policy as a :class:`policy_api.Policy`.
+
+Co-design inference as the original (facts §9.3, §9.5): the mean action of the actor with the
+*privileged* encoder, zero commands, no noise, no randomisation. The actor observes the current
+21-value frame (:mod:`learned.frame`) — state, last applied action and the 0.4 s phase clock — and
+the privileged vector whose last 4 entries are the normalised design, so
+
+- ``act`` (simulator): one batched no-grad forward per control step, keeping the last clipped action
+  and counting steps (the clock starts at t = 1 after the warm-up step, facts §10.10);
+- ``forward`` (surrogate): all N recorded steps at once, the last actions and clock taken from the
+  recording, differentiable in the design through the privileged encoder (the paper's ∂a/∂d).
+
+Both run the same float64 copy of the network, so the surrogate recomputes the simulator's actions
+to rounding. The checkpoint (:mod:`learned.checkpoint`) is loaded with ``weights_only=True``.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from objectives.mups import constants as C
+from objectives.mups.actuation import clip_action
+from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned.frame import frame, privileged
+from objectives.mups.policy_api import Policy
+from objectives.space import ConfigError
+
+SETTINGS = ("checkpoint",)
+
+
+class LearnedPolicy(Policy):
+    name = "learned"
+    traceable = False
+
+    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None):
+        self.actor = actor.double().eval()
+        for p in self.actor.parameters():
+            p.requires_grad_(False)
+        self.source, self.meta = source, dict(meta or {})
+        self._last = np.zeros((0, 2))
+        self._priv: torch.Tensor | None = None
+
+    @classmethod
+    def from_settings(cls, params: Mapping, task: Mapping) -> "LearnedPolicy":
+        unknown = sorted(set(params) - set(SETTINGS))
+        if unknown:
+            raise ConfigError(f"objective.policy_params: unknown key(s) {unknown} for policy 'learned'; "
+                              f"allowed: {list(SETTINGS)}")
+        path = params.get("checkpoint") or ckpt.SHIPPED
+        actor, meta = ckpt.load_actor(Path(path))
+        return cls(actor, str(path), meta)
+
+    def describe(self) -> dict:
+        return {"name": self.name, "checkpoint": self.source, **{k: self.meta[k] for k in ("commit", "sha256")
+                                                                   if k in self.meta}}
+
+    def reset(self, design: np.ndarray) -> None:
+        design = np.asarray(design, dtype=float)
+        self._last = np.zeros((design.shape[0], 2))
+        self._priv = torch.from_numpy(privileged(design / C.DESIGN_NOMINAL))
+
+    @torch.no_grad()
+    def act(self, obs, design, k):
+        f = torch.from_numpy(frame(obs, self._last, k + 1))
+        a = self.actor(torch.cat([f, self._priv], dim=-1)).numpy()
+        self._last = clip_action(a)
+        return a
+
+    def forward(self, obs, actions, design):
+        P, N = actions.shape[:2]
+        last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
+        f = frame(obs, last, np.arange(1, N + 1))
+        priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype))
+        return self.actor(torch.cat([f, priv.expand(P, N, priv.shape[-1])], dim=-1))

@@ -1,0 +1,98 @@
+"""The policy seam of the MUPS objective: π(observation, design), pluggable by ``objective.policy``.
+
+A :class:`Policy` gives the two views the paper's pipeline needs of one controller (Sec. III):
+- ``act(obs, design, k)``: numpy actions (P, 2) at control step k, called by the simulator once per
+  control step for the whole batch (:mod:`sim`); stateful policies clear their memory in ``reset``;
+- ``forward(obs, actions, design)``: torch actions (P, N, 2) for all N recorded steps of a rollout at
+  once, differentiable with respect to the physical design (P, 1, 4), for the surrogate's ∂a/∂d
+  (:mod:`surrogate`). ``obs`` holds the recorded observations at the start of every step and
+  ``actions`` the recorded (clipped) actions, constants of the rollout (state alignment).
+
+``traceable`` policies are pure functions of (obs, design), written against :mod:`arraymath`; the
+simulator compiles their numpy step into a replayed program (:mod:`numpy_program`). The simulator,
+the surrogate and the optimizers know only this interface; :func:`make_policy` builds the one a
+config names: ``reference`` (the analytic controller of :mod:`policy`) or ``learned`` (the paper's
+design-conditioned PPO policy, :mod:`objectives.mups.learned`).
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+
+import numpy as np
+
+from objectives.mups import policy as reference
+from objectives.mups.trajectory import Observation
+from objectives.space import ConfigError
+
+
+class Policy(ABC):
+    """π(obs, design) for the simulator (numpy) and the surrogate (torch)."""
+
+    name: str = "policy"
+    traceable: bool = False  # a pure numpy function of (obs, design) that the simulator may compile
+
+    def reset(self, design: np.ndarray) -> None:
+        """Start of a rollout of the physical designs (P, 4); memoryless policies ignore it."""
+
+    @abstractmethod
+    def act(self, obs: Observation, design: np.ndarray, k: int | None) -> np.ndarray:
+        """Actions (P, 2) at control step k (0 = the first step after the warm-up; None for a
+        traceable policy, which must not depend on it)."""
+
+    @abstractmethod
+    def forward(self, obs: Observation, actions, design):
+        """Actions (P, N, 2) for the N recorded steps (torch float64), differentiable in design (P, 1, 4)."""
+
+    def describe(self) -> dict:
+        return {"name": self.name}
+
+
+class ReferencePolicy(Policy):
+    """The design-aware analytic controller (:func:`policy.action`): memoryless, traceable."""
+
+    name = "reference"
+    traceable = True
+
+    def __init__(self, params: reference.PolicyParams):
+        self.params = params
+
+    def act(self, obs, design, k=None):
+        return reference.action(obs, design, self.params)
+
+    def forward(self, obs, actions, design):
+        return reference.action(obs, design, self.params)
+
+
+class FunctionPolicy(Policy):
+    """A memoryless policy from a plain function fn(obs, design) -> actions written against
+    :mod:`arraymath` (numpy and torch alike); e.g. a scripted test controller."""
+
+    def __init__(self, fn, name: str = "function", traceable: bool = True):
+        self.fn, self.name, self.traceable = fn, name, traceable
+
+    def act(self, obs, design, k=None):
+        return self.fn(obs, design)
+
+    def forward(self, obs, actions, design):
+        return self.fn(obs, design)
+
+
+POLICY_CHOICES = ("reference", "learned")
+
+
+def make_policy(name: str, params: Mapping | None, task: Mapping) -> Policy:
+    """The policy ``objective.policy`` names, with ``objective.policy_params`` over the task settings
+    (apex height, commanded speed and the simulator's PD gains, from the objective)."""
+    params = dict(params or {})
+    if name == "reference":
+        try:
+            return ReferencePolicy(reference.PolicyParams(**{**task, **params}))
+        except TypeError as exc:
+            known = sorted(reference.PolicyParams.__dataclass_fields__)
+            raise ConfigError(f"objective.policy_params: {exc}; allowed keys for policy 'reference': {known}") from None
+    if name == "learned":
+        from objectives.mups.learned.policy import LearnedPolicy
+
+        return LearnedPolicy.from_settings(params, task)
+    raise ConfigError(f"objective.policy: unknown policy {name!r}; allowed: {', '.join(POLICY_CHOICES)}")
