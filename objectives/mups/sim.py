@@ -161,6 +161,12 @@ class Simulator:
         if not (np.array_equal(self._qadr, np.arange(5)) and np.array_equal(self._vadr, np.arange(5))):
             raise RuntimeError("mups_v2.xml: expected qpos/qvel ordered root_x, root_z, root_pitch, Hip, Knee")
 
+    def stepper(self, P: int) -> "_Workspace":
+        """The reusable batch of P simulations with its step-wise API (reset, reset_rows, action,
+        control_step and the live state views): what `rollout` drives, and what a vectorised
+        training environment steps (objectives.mups.learned.env)."""
+        return self._space(P)
+
     def _space(self, P: int) -> "_Workspace":
         if P not in self._spaces:
             self._spaces[P] = _Workspace(self, P)
@@ -194,10 +200,7 @@ class Simulator:
         others, and everything it records after its failure is discarded by freeze_failed, so
         the Trajectory is the same as if it had been stopped."""
         P = ws.P
-        qpos, qvel, extras, action, sums = ws.qpos, ws.qvel, ws.extras, ws.action, ws.sums
-        motor_sum, spring_sum, motor_force, spring_cmd = ws.motor_sum, ws.spring_sum, ws.motor_force, ws.ctrl_spring
-        physics, step, term, warn = ws.physics, ws.batch.step, ws.term, ws.warning[:, :, 0]
-        physics = physics.run if isinstance(physics, Program) else physics
+        qpos, qvel, extras, action, term, warn = ws.qpos, ws.qvel, ws.extras, ws.action, ws.term, ws.warning[:, :, 0]
         control = control.run if control is not None else None
         rec = {"q": np.empty((N + 1, P, 5)), "v": np.empty((N + 1, P, 5)),
                "x": np.empty((N + 1, P, 4)),  # contact, angmom, com x, com z
@@ -205,7 +208,7 @@ class Simulator:
                "t": np.empty((N, P) + term.shape[1:]), "w": np.empty((N,) + warn.shape, warn.dtype),
                "w0": warn.sum(axis=1)}
         rec_q, rec_v, rec_x, rec_a, rec_s, rec_t, rec_w = (rec[k] for k in "qvxastw")
-        generic, substeps = control is None, range(C.DECIMATION - 1)
+        generic, control_step = control is None, ws.control_step
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
                 np.copyto(rec_q[k], qpos)
@@ -219,21 +222,10 @@ class Simulator:
                     np.copyto(action, clipped_action(lambda o, d: ws.policy.act(o, d, k), obs, ws.design))
             else:
                 action.fill(0.0)
-            ws.set_targets()
-            sums.fill(0.0)
-            for _ in substeps:
-                physics()
-                np.add(spring_sum, spring_cmd, spring_sum)
-                step()
-                np.add(motor_sum, motor_force, motor_sum)
-            physics()  # the last substep also computes the velocity stage (sensors) of the new state
-            np.add(spring_sum, spring_cmd, spring_sum)
-            step(stage=VEL_STAGE)
-            np.add(motor_sum, motor_force, motor_sum)
-            ws.read_extras()
+            control_step()
             if k >= 0:
                 np.copyto(rec_a[k], action)
-                np.divide(sums, C.DECIMATION, rec_s[k])
+                np.divide(ws.sums, C.DECIMATION, rec_s[k])
                 np.copyto(rec_t[k], term)
                 np.copyto(rec_w[k], warn)
         np.copyto(rec_q[N], qpos)
@@ -323,6 +315,7 @@ class _Workspace:
                 self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.kp_target, self.design,
                                                    kp, kd, spring)
             self.physics = physics
+        self._physics_run = self.physics.run if isinstance(self.physics, Program) else self.physics
         self.policy = None
         self._controls: dict = {}
 
@@ -351,6 +344,43 @@ class _Workspace:
         if prog is not None:
             prog.prepare()
         return prog
+
+    def control_step(self) -> None:
+        """Hold ``action`` for one control step: PD targets, DECIMATION physics steps, each with the
+        spring command of the state it starts from (the knee-command formula), summing the motor and
+        spring torques; the last also computes the velocity stage, so the sensors describe the new
+        state; then the contact flag and the other extras of that state."""
+        self.set_targets()
+        self.sums.fill(0.0)
+        physics, step = self._physics_run, self.batch.step
+        spring_sum, spring_cmd, motor_sum, motor_force = self.spring_sum, self.ctrl_spring, self.motor_sum, self.motor_force
+        for _ in range(C.DECIMATION - 1):
+            physics()
+            np.add(spring_sum, spring_cmd, spring_sum)
+            step()
+            np.add(motor_sum, motor_force, motor_sum)
+        physics()  # the last substep also computes the velocity stage (sensors) of the new state
+        np.add(spring_sum, spring_cmd, spring_sum)
+        step(stage=VEL_STAGE)
+        np.add(motor_sum, motor_force, motor_sum)
+        self.read_extras()
+
+    def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray) -> None:
+        """Reset the simulations ``ids`` alone (facts §1.6) to new physical designs (len(ids), 4):
+        the partial reset of a vectorised training environment."""
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size == 0:
+            return
+        b = self.batch
+        b.reset(ids=ids, stage=NO_STAGE)
+        self.qpos[ids] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
+        self.qvel[ids] = 0.0
+        self.ctrl[ids] = 0.0
+        b.forward(ids=ids)
+        self.design[ids] = design_rows
+        self.extras[ids] = 0.0
+        if isinstance(self.physics, Program):
+            self.physics.prepare()
 
     def set_targets(self) -> None:
         """PD targets q0 + 0.25·a into ctrl[:, 0:2], and kp·target of the knee for the spring command."""

@@ -114,17 +114,13 @@ def empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
                       reason=[""] * P, kp_kd=tuple(kp_kd))
 
 
-def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
-    """Flag, for each candidate, the first control step k after which it fell or diverged, with the
-    reason (facts §1.4 and the module doc), from the state, contact forces and MuJoCo warning
-    counters recorded at the end of every step (the same tests, on the same values, as a check
-    at the end of each step)."""
-    q_end, v_end = rec["q"][1:], rec["v"][1:]  # (N, P, 5): the state after step k
-    forces, counts = rec["t"], rec["w"]  # (N, P, bodies, 3), (N, P, warnings)
+def failure_tests(q_end, v_end, forces, counts, counts0, pitch_limit: float):
+    """The failure rule's tests on states after control steps, leading dims (N, P): q_end, v_end
+    (N, P, 5), termination-body contact forces (N, P, bodies, 3), MuJoCo warning counters (N, P, w)
+    against their values before the rollout counts0 (P,). Returns (failed, diverged, hit, warned):
+    (N, P), (N, P), (N, P, bodies) and (N, P) bool. Each test is skipped where a cheap one shows it
+    cannot fire."""
     N, P = forces.shape[:2]
-    if N == 0:
-        return
-    # each test is skipped where a cheap one shows it cannot fire: no force at all, all finite, no warning
     hit = np.zeros(forces.shape[:3], bool)
     touched = forces.reshape(N, -1).any(axis=1)
     if touched.any():
@@ -134,15 +130,30 @@ def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
         state_ok = np.ones((N, P), bool)
     else:
         state_ok = np.isfinite(q_end).all(axis=2) & np.isfinite(v_end).all(axis=2)
-    if counts.any() or rec["w0"].any():
-        warned = counts.sum(axis=2) > rec["w0"]
+    if counts.any() or counts0.any():
+        warned = counts.sum(axis=2) > counts0
     else:
         warned = np.zeros((N, P), bool)
-    bad = ~state_ok | warned | hit.any(axis=2) | (np.abs(q_end[:, :, 2]) > pitch_limit)
+    diverged = ~state_ok | warned
+    with np.errstate(invalid="ignore"):
+        failed = diverged | hit.any(axis=2) | (np.abs(q_end[:, :, 2]) > pitch_limit)
+    return failed, diverged, hit, warned
+
+
+def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
+    """Flag, for each candidate, the first control step k after which it fell or diverged, with the
+    reason (facts §1.4 and the module doc), from the state, contact forces and MuJoCo warning
+    counters recorded at the end of every step (the same tests, on the same values, as a check
+    at the end of each step)."""
+    q_end, v_end = rec["q"][1:], rec["v"][1:]  # (N, P, 5): the state after step k
+    forces, counts = rec["t"], rec["w"]  # (N, P, bodies, 3), (N, P, warnings)
+    if forces.shape[0] == 0:
+        return
+    bad, diverged, hit, warned = failure_tests(q_end, v_end, forces, counts, rec["w0"], pitch_limit)
     for i in np.flatnonzero(bad.any(axis=0)):
         k = int(np.argmax(bad[:, i]))
         tr.fail_step[i] = k
-        if warned[k, i] or not state_ok[k, i]:
+        if diverged[k, i]:
             tr.diverged[i] = True
             tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned[k, i] else " (non-finite state)")
         else:
