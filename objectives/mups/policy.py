@@ -72,6 +72,7 @@ class PolicyParams:
     max_placement: float = 0.12  # m, bound of the foot placement
     knee_inertia: float = C.ARMATURE + 0.0014  # kg·m², knee rotor + shank and foot about the knee
     hip_rotor_inertia: float = C.ARMATURE  # kg·m²; its reaction pitches the torso
+    stance_spring_compensation: float = 1.0  # share of τ_s the stance law cancels (1: all, the reference)
     kp: float = C.GAINS_OBJECTIVE[0]  # the simulator's PD gains (set from its settings)
     kd: float = C.GAINS_OBJECTIVE[1]
     spring: SpringParams = DEFAULT_SPRING
@@ -123,7 +124,7 @@ def action(obs, design, params: PolicyParams = PolicyParams()):
     extending = ((vz >= 0.0) * 1.0) * ((squeeze > 0.0) * 1.0)
     f_leg = _clip(xp, k_v * squeeze + extending * f_energy, lo=0.0)
     knee_acc = (f_leg - mg) / (p.mass * dell)  # foot pinned: m z̈ = F − m g with z̈ ≈ ∂ℓ/∂q · q̈
-    tau_knee_stance = f_leg * dell + p.knee_inertia * knee_acc - tau_s
+    tau_knee_stance = f_leg * dell + p.knee_inertia * knee_acc - p.stance_spring_compensation * tau_s
     hip_acc = -0.5 * knee_acc  # the thigh counter-rotates by half the knee motion
     flight_rate = obs.angmom / p.pitch_inertia  # the torso's rate once the leg stops swinging in flight
     psi = pitch + q1m + 0.5 * (q2m + C.FOOT_OFFSET_ANGLE)  # leg angle: foot at −ℓ(sin ψ, cos ψ) from the hip

@@ -44,6 +44,12 @@ class Policy(ABC):
     def forward(self, obs: Observation, actions, design):
         """Actions (P, N, 2) for the N recorded steps (torch float64), differentiable in design (P, 1, 4)."""
 
+    def query(self, obs: Observation, design: np.ndarray, k: int, last_action: np.ndarray) -> np.ndarray:
+        """Actions (P, 2) for observations at control step k whose previous applied action was
+        ``last_action`` (P, 2), without touching the policy's rollout memory (diagnostics: the same
+        state under other designs). Memoryless policies ignore k and last_action."""
+        return self.act(obs, design, None if self.traceable else k)
+
     def describe(self) -> dict:
         return {"name": self.name}
 

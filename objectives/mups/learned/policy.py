@@ -69,6 +69,12 @@ class LearnedPolicy(Policy):
         self._last = clip_action(a)
         return a
 
+    @torch.no_grad()
+    def query(self, obs, design, k, last_action):
+        f = torch.from_numpy(frame(obs, np.asarray(last_action, dtype=float), k + 1))
+        priv = torch.from_numpy(privileged(np.asarray(design, dtype=float) / C.DESIGN_NOMINAL))
+        return self.actor(torch.cat([f, priv], dim=-1)).numpy()
+
     def forward(self, obs, actions, design):
         P, N = actions.shape[:2]
         last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)

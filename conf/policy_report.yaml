@@ -1,0 +1,27 @@
+# python -m surge_bench.policy_report [objective.policy=learned] [overrides]
+# How a MUPS policy hops and how much the design shapes its gait (objectives/mups/gait_metrics.py,
+# shared/reference/design_dependence.md): survival, hopping, one-step leakage, gait vs spring,
+# surrogate height signal, roughness and local noise -> report.json + report.md in the run dir.
+defaults:
+  - objective: mups
+  - _self_
+
+seed: 0
+random_designs: 256       # uniform 4-D designs for survival and hopping
+slice_grid: 16            # n x n mups_slice grid for survival
+lhs_designs: 48           # Latin hypercube for leakage and gait-vs-spring
+leakage_states: 8         # stance and flight states each
+roughness_grid: 32        # n x n mups_slice grid for roughness
+roughness_threshold: 0.5
+gradquality_grid: 16      # n x n mups_slice grid for the surrogate height signal (0 skips it)
+noise:
+  sigma: 1.0e-4           # normalised units
+  samples: 64
+  at: []                  # physical 4-D designs [[k_s, l_0, l_r, l_c], ...] (e.g. an optimum); [] skips it
+
+hydra:
+  run:
+    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}
+  job:
+    name: policy_report
+    chdir: false

@@ -1,0 +1,50 @@
+# python -m surge_bench.train_policy [overrides]   (docs: README "Learned policy")
+# Trains the paper's design-conditioned policy (facts §9) on the objective's simulator: a DAgger warm
+# start from the reference controller, then PPO fine-tuning (rsl-rl-lib). Writes progress.csv,
+# TensorBoard events, checkpoints/ and policy.pt into the run directory.
+defaults:
+  - _self_
+
+seed: 0
+envs: 256                 # parallel environments (the paper: 4096, the code: 1024)
+episode_length: 300       # control steps (6 s; the original: 1000 = 20 s)
+threads: 1                # simulator threads
+torch_threads: 1          # one torch thread was faster than two for these network sizes
+resume: null              # a training checkpoint (checkpoints/model_<it>.pt) to continue PPO from
+
+expert:                   # the warm start's teacher: the reference controller (objectives/mups/policy.py)
+  stance_spring_compensation: 0.6   # share of the spring torque the teacher's stance law cancels (1 = all)
+
+dagger:
+  iterations: 16          # 0 skips the warm start
+  steps: 60               # control steps per env per iteration
+  expert_until: 8         # the teacher acts with probability 1 − it / expert_until (then the student alone)
+  action_noise: 0.1       # Gaussian noise on the executed action (state coverage)
+  epochs: 4
+  batch_size: 4096
+  lr: 1.0e-3
+
+ppo:
+  iterations: 200         # 0 skips PPO
+  steps_per_env: 24       # as the original
+  epochs: 5
+  mini_batches: 4
+  lr: 2.0e-4              # fixed schedule, as the original
+  gamma: 0.99
+  lam: 0.95
+  clip: 0.2
+  entropy_coef: 0.01
+  value_coef: 1.0
+  max_grad_norm: 1.0
+  init_std: 0.3           # after the warm start (the original starts at 1.0 from scratch)
+  critic_warmup: 10       # iterations that train the critic only (actor frozen) after the warm start
+
+checkpoint_every: 50      # PPO iterations between checkpoints
+eval_designs: 32          # uniform 4-D designs for the end-of-training check (100-step co-design rollouts)
+
+hydra:
+  run:
+    dir: outputs/train_policy/${now:%Y-%m-%d_%H-%M-%S}_s${seed}
+  job:
+    name: train_policy
+    chdir: false

@@ -1,0 +1,163 @@
+"""How a MUPS policy hops and how much the design shapes its gait, measured the same way for every
+policy (definitions: ``shared/reference/design_dependence.md``; the bars: issue "learned policy").
+
+- :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance time over hops 2+, final |x|;
+- :func:`one_step_leakage`: from the same state, the spread over designs of the next-step v_z and knee
+  speed, relative to a counterfactual in which the policy is fed one fixed (nominal) design while the
+  physical spring still varies — 0: the policy cancels the design's effect; ≈ 1: it does not adapt;
+- :func:`spring_correlation`: Spearman ρ of stance time and apex against τ_s(q_knee = −1.9; d)
+  (``scipy.stats.spearmanr``) over a Latin hypercube of designs (``scipy.stats.qmc``);
+- :func:`roughness`: the fraction of neighbouring cells of a 2-D grid whose objective differs by more than
+  a threshold; :func:`local_noise`: std of f(x + σ ε), ε ~ N(0, I), at a design.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from objectives.mups import constants as C
+from objectives.mups.actuation import clip_action
+from objectives.mups.spring import spring_torque
+from objectives.mups.trajectory import Observation, Trajectory
+
+NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c), design_dependence.md
+    "nominal": (4115.0, 0.138, 0.10, 0.02), "start_4d": (8000.0, 0.11, 0.13, 0.02),
+    "g1": (8000.0, 0.100, 0.10, 0.02), "g5": (7180.0, 0.130, 0.10, 0.02), "g20": (5570.0, 0.135, 0.10, 0.02),
+}
+SPRING_PROBE_KNEE = -1.9  # rad
+
+
+def latin_hypercube(n: int, seed: int = 0) -> np.ndarray:
+    """n normalised 4-D designs from a seeded Latin hypercube over the box."""
+    u = stats.qmc.LatinHypercube(d=4, seed=seed).random(n)
+    return C.BOUNDS_LOWER + u * (C.BOUNDS_UPPER - C.BOUNDS_LOWER)
+
+
+def _segments(flag: np.ndarray, value: int) -> list[tuple[int, int]]:
+    """[start, end) index ranges where flag == value."""
+    out, start = [], None
+    for k, f in enumerate(flag):
+        if f == value and start is None:
+            start = k
+        elif f != value and start is not None:
+            out.append((start, k))
+            start = None
+    if start is not None:
+        out.append((start, len(flag)))
+    return out
+
+
+def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
+    """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) and stance time (s) over
+    hops 2+ (NaN without one), final |x| (m), and the failure flag. Only real states count."""
+    P = tr.design.shape[0]
+    out = {k: np.full(P, np.nan) for k in ("touchdowns", "apex", "stance_time", "final_abs_x")}
+    last = tr.last_real
+    for i in range(P):
+        c = tr.contact[i, :last[i] + 1] > 0.5
+        z = tr.base[i, :last[i] + 1, 1]
+        out["touchdowns"][i] = int((np.diff(c.astype(int)) > 0).sum())
+        flights = [(a, b) for a, b in _segments(c, 0) if a > 0]  # flights after a stance (not the initial drop)
+        stances = [(a, b) for a, b in _segments(c, 1) if b < len(c)]  # completed stances
+        apexes = [z[a:b].max() for a, b in flights[1:] if b < len(c)]
+        if apexes:
+            out["apex"][i] = float(np.median(apexes))
+        if len(stances) > 1:
+            out["stance_time"][i] = float(np.median([(b - a) * C.CONTROL_DT for a, b in stances[1:]]))
+        out["final_abs_x"][i] = abs(tr.base[i, last[i], 0])
+    out["failed"] = tr.failed.copy()
+    return out
+
+
+def spring_probe(design_physical: np.ndarray) -> np.ndarray:
+    """τ_s(q_knee = −1.9; d) for physical designs (P, 4)."""
+    return spring_torque(np.full(design_physical.shape[0], SPRING_PROBE_KNEE), design_physical)
+
+
+def spring_correlation(objective, X: np.ndarray) -> dict:
+    """Spearman ρ (and p) of stance time and apex against the spring probe over designs X (P, n)."""
+    tr = objective.rollout(X)
+    m = hop_metrics(tr)
+    tau = spring_probe(tr.design)
+    out = {}
+    for key in ("stance_time", "apex"):
+        ok = np.isfinite(m[key]) & ~m["failed"]
+        if ok.sum() >= 3 and np.ptp(m[key][ok]) > 0:
+            r = stats.spearmanr(tau[ok], m[key][ok])
+            out[key] = {"rho": float(r.statistic), "p": float(r.pvalue), "n": int(ok.sum())}
+        else:
+            out[key] = {"rho": float("nan"), "p": float("nan"), "n": int(ok.sum())}
+    return out
+
+
+def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> np.ndarray:
+    """Next-step (v_z, knee speed) (D, 2) from one recorded state for D physical designs, the
+    policy fed the designs ``fed`` (D, 4)."""
+    D = designs.shape[0]
+    ws = objective.simulator.stepper(D)
+    ws.reset(designs)
+    ws.qpos[:] = state["qpos"]
+    ws.qvel[:] = state["qvel"]
+    ws.batch.forward()
+    ws.extras[:] = state["extras"]
+    obs = Observation(*(np.repeat(np.asarray(v)[None], D, axis=0) for v in state["obs"]))
+    a = clip_action(np.asarray(objective.policy.query(obs, fed, state["k"], np.repeat(state["last"][None], D, 0)),
+                               dtype=float))
+    np.copyto(ws.action, a)
+    with np.errstate(all="ignore"):
+        ws.control_step()
+    return np.stack([ws.qvel[:, 1].copy(), ws.qvel[:, 4].copy()], axis=1)
+
+
+def one_step_leakage(objective, X: np.ndarray, n_states: int = 8, seed: int = 0) -> dict:
+    """Leakage of v_z and knee speed, stance and flight states apart (module doc)."""
+    tr = objective.rollout(X)
+    designs = tr.design
+    nominal = np.repeat(np.asarray(NAMED_DESIGNS["nominal"])[None], designs.shape[0], axis=0)
+    rng = np.random.default_rng(seed)
+    out = {}
+    for phase, flag in (("stance", 1.0), ("flight", 0.0)):
+        cand = [(i, k) for i in np.flatnonzero(~tr.failed) for k in range(10, tr.n_steps) if tr.contact[i, k] == flag]
+        pick = [cand[j] for j in rng.choice(len(cand), size=min(n_states, len(cand)), replace=False)] if cand else []
+        dev_adapt, dev_cf = [], []
+        for i, k in pick:
+            qpos = np.concatenate([tr.base[i, k], tr.q[i, k]])
+            qvel = np.concatenate([tr.base_vel[i, k], tr.qd[i, k]])
+            extras = np.array([tr.contact[i, k], tr.angmom[i, k], *tr.com[i, k]])
+            obs = (tr.base[i, k], tr.base_vel[i, k], tr.q[i, k], tr.qd[i, k], tr.contact[i, k], tr.angmom[i, k],
+                   tr.com[i, k])
+            last = tr.action[i, k - 1] if k > 0 else np.zeros(2)
+            state = {"qpos": qpos, "qvel": qvel, "extras": extras, "obs": obs, "k": k, "last": last}
+            adapt = _step_from(objective, state, designs, designs)
+            cf = _step_from(objective, state, designs, nominal)
+            dev_adapt.append(adapt - adapt.mean(axis=0))
+            dev_cf.append(cf - cf.mean(axis=0))
+        if not pick:
+            out[phase] = {"vz": float("nan"), "knee_speed": float("nan"), "states": 0}
+            continue
+        ra = np.sqrt((np.concatenate(dev_adapt) ** 2).mean(axis=0))
+        rc = np.sqrt((np.concatenate(dev_cf) ** 2).mean(axis=0))
+        ratio = ra / np.where(rc > 0, rc, np.nan)
+        out[phase] = {"vz": float(ratio[0]), "knee_speed": float(ratio[1]), "states": len(pick)}
+    return out
+
+
+def grid_objective(objective, n: int) -> np.ndarray:
+    """F (n, n) of a 2-D objective on an n×n grid over its box (rows: 2nd parameter)."""
+    lo, hi = objective.space.lower, objective.space.upper
+    a, b = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
+    A, Bm = np.meshgrid(a, b)
+    return objective.evaluate(np.stack([A.ravel(), Bm.ravel()], axis=1)).reshape(n, n)
+
+
+def roughness(F: np.ndarray, threshold: float = 0.5) -> float:
+    """Fraction of horizontally or vertically neighbouring cells with |ΔF| > threshold."""
+    d = np.concatenate([np.abs(np.diff(F, axis=0)).ravel(), np.abs(np.diff(F, axis=1)).ravel()])
+    return float((d > threshold).mean())
+
+
+def local_noise(objective, x: np.ndarray, sigma: float = 1e-4, samples: int = 64, seed: int = 0) -> dict:
+    """std (and range) of f(x + σ ε), ε ~ N(0, I) in normalised units, with common random numbers."""
+    eps = np.random.default_rng(seed).standard_normal((samples, x.size))
+    f = objective.evaluate(np.clip(x[None] + sigma * eps, objective.space.lower, objective.space.upper))
+    return {"std": float(f.std()), "min": float(f.min()), "max": float(f.max()), "f0": float(objective.evaluate(x[None])[0])}

@@ -1,0 +1,156 @@
+"""Vectorised, step-wise MUPS v2 training environment for the paper's policy (facts §9), on the
+objective's own simulator: the same MJCF, gains, spring, PD clips and contact/failure rule, stepped
+through :meth:`sim.Simulator.stepper` (no second copy of any of them).
+
+Per env and episode (facts §9.5–9.7, deviations in the README):
+- a design drawn uniformly from the 4-D normalised box at every reset (the paper's text; the code
+  keeps one design per env), commands 0 (the co-design task), no domain randomisation;
+- partial resets: an env that fails (the objective's failure rule: termination contact, pitch
+  limit, divergence) or times out is reset alone; the first episode of each env starts at a random
+  step counter (the original's random initial episode lengths), which also randomises the clock;
+- observation groups for rsl-rl-lib: ``frame`` (the current 21-value frame), ``privileged`` (13),
+  ``history`` (the 10 frames before the update and the current one, 231) — actor = frame +
+  privileged, critic = history + privileged (facts §9.3);
+- reward: :mod:`learned.rewards`; time-outs are reported in ``extras["time_outs"]`` for bootstrapping.
+
+``expert_action()`` gives the reference controller's action for the current state (the warm start's
+teacher, :mod:`surge_bench.train_policy`).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from objectives.mups import constants as C
+from objectives.mups.actuation import clip_action, pd_torque
+from objectives.mups.learned.frame import History, base_frame, frame, privileged
+from objectives.mups.learned.rewards import RewardState, total_reward
+from objectives.mups.policy_api import Policy
+from objectives.mups.sim import SimSettings, Simulator
+from objectives.mups.trajectory import Observation, failure_tests
+
+
+class HopperEnv:
+    """B MUPS hoppers in lockstep (rsl-rl-lib VecEnv interface)."""
+
+    num_actions = 2
+
+    def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
+                 threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER):
+        self.num_envs = B = int(num_envs)
+        self.max_episode_length = int(episode_length)
+        self.device = "cpu"
+        self.cfg = {"num_envs": B, "episode_length": self.max_episode_length}
+        self.rng = np.random.default_rng(seed)
+        self.sim = Simulator(sim, threads=threads)
+        self.ws = self.sim.stepper(B)
+        self.expert = expert
+        self.kp, self.kd = sim.kp_kd
+        self.pitch_limit = sim.pitch_limit
+        self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
+        self.x = np.zeros((B, 4))  # normalised designs
+        self.last_action = np.zeros((B, 2))
+        self.last_torque = np.zeros((B, 2))
+        self.last_qd = np.zeros((B, 2))
+        self.commands = np.zeros((B, 3))
+        self.history = History(B)
+        self.warn0 = np.zeros(B)
+        self.counter = np.zeros(B, dtype=np.int64)
+        self.episode_length_buf = torch.zeros(B, dtype=torch.long)
+        self.episode_return = np.zeros(B)
+        self.finished_returns: list[float] = []
+        self.finished_lengths: list[int] = []
+        self._reset(np.arange(B))
+        self.counter[:] = self.rng.integers(0, self.max_episode_length, B)  # random initial episode lengths
+        self._obs = self._observations()
+
+    # ------------------------------------------------------------------ state
+
+    def observation(self) -> Observation:
+        """The live state as the objective's policies see it."""
+        return self.ws.obs
+
+    def _reset(self, ids: np.ndarray) -> None:
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size == 0:
+            return
+        self.x[ids] = self.rng.uniform(self._low, self._high, (ids.size, 4))
+        self.ws.reset_rows(ids, self.x[ids] * C.DESIGN_NOMINAL)
+        self.last_action[ids] = 0.0
+        self.last_torque[ids] = 0.0
+        self.last_qd[ids] = 0.0
+        self.history.reset(ids)
+        self.counter[ids] = 0
+        self.warn0[ids] = self.ws.warning[ids, :, 0].sum(axis=1)
+        self.episode_return[ids] = 0.0
+        if self.expert is not None:
+            self.expert.reset(self.ws.design)
+
+    def _observations(self) -> TensorDict:
+        obs = self.ws.obs
+        current = frame(obs, self.last_action, self.counter)
+        history = self.history.block()
+        self.history.push(current, self.counter)
+        priv = privileged(self.x)
+        B = self.num_envs
+        return TensorDict({"frame": torch.as_tensor(current, dtype=torch.float32),
+                           "privileged": torch.as_tensor(priv, dtype=torch.float32),
+                           "history": torch.as_tensor(np.concatenate([history, current], axis=1), dtype=torch.float32)},
+                          batch_size=[B])
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def expert_action(self) -> np.ndarray:
+        """The teacher's (clipped) action for the current state of every env."""
+        return clip_action(np.asarray(self.expert.act(self.ws.obs, self.ws.design, None), dtype=float))
+
+    # ------------------------------------------------------------------ step
+
+    def step(self, actions) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a = clip_action(np.asarray(actions.detach().cpu().numpy() if torch.is_tensor(actions) else actions, dtype=float))
+        ws = self.ws
+        q_before, qd_before = ws.qpos[:, 3:5].copy(), ws.qvel[:, 3:5].copy()
+        np.copyto(ws.action, a)
+        with np.errstate(invalid="ignore", over="ignore"):
+            ws.control_step()
+        self.counter += 1
+        torque = pd_torque(q_before, qd_before, a, self.kp, self.kd)  # the PD torque of this step
+        failed, diverged, _, _ = failure_tests(ws.qpos[None], ws.qvel[None], ws.term[None],
+                                               ws.warning[None, :, :, 0], self.warn0, self.pitch_limit)
+        failed, diverged = failed[0], diverged[0]
+        reward, terms = self._reward(a, torque, diverged)
+        time_out = (self.counter >= self.max_episode_length) & ~failed
+        done = failed | time_out
+        self.episode_return += reward
+        self.last_action, self.last_torque, self.last_qd = a, torque, ws.qvel[:, 3:5].copy()
+        ids = np.flatnonzero(done)
+        for i in ids:
+            self.finished_returns.append(float(self.episode_return[i]))
+            self.finished_lengths.append(int(self.counter[i]))
+        self._reset(ids)
+        self._obs = self._observations()
+        self.episode_length_buf = torch.as_tensor(self.counter)
+        extras = {"time_outs": torch.as_tensor(time_out), "log": {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}}
+        extras["log"]["/episode/fell"] = float((failed & ~diverged).mean())
+        return (self._obs, torch.as_tensor(reward, dtype=torch.float32), torch.as_tensor(done, dtype=torch.long),
+                extras)
+
+    def _reward(self, action, torque, diverged):
+        ws = self.ws
+        pitch, vx, vz, rate = ws.qpos[:, 2], ws.qvel[:, 0], ws.qvel[:, 1], ws.qvel[:, 2]
+        (gx, gz), (bvx, bvz) = base_frame(pitch, vx, vz, np)
+        zeros = np.zeros(self.num_envs)
+        term = ws.term  # (B, bodies, 3) termination-body contact forces
+        foot = ws.sensor[:, self.sim._foot_fz - 2:self.sim._foot_fz + 1]
+        state = RewardState(
+            z=ws.qpos[:, 1], v_base=np.stack([bvx, zeros, bvz], 1), w_base=np.stack([zeros, rate, zeros], 1),
+            gravity=np.stack([gx, zeros, gz], 1), commands=self.commands, q=ws.qpos[:, 3:5], qd=ws.qvel[:, 3:5],
+            last_qd=self.last_qd, action=action, last_action=self.last_action, torque=torque,
+            last_torque=self.last_torque, foot_contact=ws.extras[:, 0] > 0.5,
+            foot_force=np.sqrt((foot * foot).sum(1)), body_forces=np.sqrt((term * term).sum(2)), step=self.counter)
+        with np.errstate(invalid="ignore", over="ignore"):
+            reward, terms = total_reward(state)
+        reward = np.where(diverged | ~np.isfinite(reward), 0.0, reward)
+        return reward, terms

@@ -1,0 +1,132 @@
+"""``python -m surge_bench.policy_report [objective.policy=learned]``: the learned-policy issue's
+measurements for one policy, so both policies are measured the same way (metrics:
+:mod:`objectives.mups.gait_metrics`; definitions: ``shared/reference/design_dependence.md``).
+
+Writes ``report.json`` and ``report.md`` into its run directory:
+- survival: the share of ``random_designs`` uniform 4-D designs and of the ``slice_grid``² mups_slice
+  grid that complete the rollout without a fall, and how many diverged;
+- hopping (survivors of the random set): touchdowns in 2 s, median apex over hops 2+, final |x|;
+- design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
+  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
+- surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
+  :func:`surge_bench.gradquality.gradquality` on the slice grid;
+- smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra import compose
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from objectives.mups import constants as C
+from objectives.mups import gait_metrics as G
+from surge_bench.cli import run_tool
+from surge_bench.provenance import git_commit, versions
+from surge_bench.records import now_iso, write_json
+from surge_bench.run import instantiate_plugin
+
+log = logging.getLogger("surge_bench.policy_report")
+
+
+def _objective(cfg: DictConfig, name: str, **over):
+    """The configured objective, as 'mups' or 'mups_slice' with the same policy and settings."""
+    oc = OmegaConf.to_container(cfg.objective, resolve=True)
+    if name == "mups_slice":
+        oc.update(name="mups_slice", active=["k_s", "l_0"], x0_physical=list(C.X0_PHYSICAL_SLICE))
+    oc.update(over)
+    return instantiate_plugin(OmegaConf.create(oc), "objective")
+
+
+def _med(v) -> float:
+    v = np.asarray(v, float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else float("nan")
+
+
+def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
+    obj = _objective(cfg, "mups")
+    sl = _objective(cfg, "mups_slice")
+    rng = np.random.default_rng(cfg.seed)
+    X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
+    tr = obj.rollout(X)
+    hop = G.hop_metrics(tr)
+    ok = ~tr.failed
+    n = int(cfg.slice_grid)
+    lo, hi = sl.space.lower, sl.space.upper
+    A, B = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
+    tr_slice = sl.rollout(np.stack([A.ravel(), B.ravel()], 1))
+    report = {
+        "policy": obj.model.policy.describe(),
+        "survival": {"random_4d": float(ok.mean()), "random_4d_n": int(ok.size), "diverged_4d": int(tr.diverged.sum()),
+                     "slice_grid": float(1 - tr_slice.failed.mean()), "slice_grid_n": int(tr_slice.failed.size),
+                     "diverged_slice": int(tr_slice.diverged.sum())},
+        "hopping": {"touchdowns_median": _med(hop["touchdowns"][ok]),
+                    "touchdowns_ge4_share": float((hop["touchdowns"][ok] >= 4).mean()) if ok.any() else float("nan"),
+                    "apex_median": _med(hop["apex"][ok]), "final_abs_x_median": _med(hop["final_abs_x"][ok]),
+                    "stance_time_median": _med(hop["stance_time"][ok])},
+    }
+    L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
+    report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
+    report["spring_correlation"] = G.spring_correlation(obj, L)
+    F = G.grid_objective(sl, int(cfg.roughness_grid))
+    report["roughness"] = {"grid": int(cfg.roughness_grid), "threshold": float(cfg.roughness_threshold),
+                           "fraction": G.roughness(F, float(cfg.roughness_threshold)),
+                           "fraction_above_1": G.roughness(F, 1.0)}
+    report["local_noise"] = []
+    for d in cfg.noise.at:
+        x = np.asarray(d, float) / C.DESIGN_NOMINAL
+        report["local_noise"].append({"design": list(map(float, d)), "sigma": float(cfg.noise.sigma),
+                                      **G.local_noise(obj, x, float(cfg.noise.sigma), int(cfg.noise.samples), int(cfg.seed))})
+    if int(cfg.gradquality_grid) > 0:
+        from surge_bench.gradquality import gradquality
+
+        gq = compose("gradquality", overrides=[f"grid={int(cfg.gradquality_grid)}", "objective=mups_slice"])
+        with open_dict(gq):
+            gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
+                                             "policy": cfg.objective.policy,
+                                             "policy_params": OmegaConf.to_container(cfg.objective.policy_params)})
+            gq.objective.surrogate.detail = True
+        frame = gradquality(gq, run_dir / "gradquality")
+        report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
+                                      if k in frame}
+    report.update(versions=versions(), git_commit=git_commit(), end_time=now_iso(), kind="policy_report")
+    write_json(run_dir / "report.json", report)
+    (run_dir / "report.md").write_text(render(report))
+    log.info("%s\n-> %s", render(report), run_dir)
+    return report
+
+
+def render(r: dict) -> str:
+    s, h = r["survival"], r["hopping"]
+    lines = [f"# Policy report: {r['policy']}", "",
+             f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
+             f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
+             f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
+             f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, final |x| {h['final_abs_x_median']:.3f} m"]
+    for phase, v in r["leakage"].items():
+        lines.append(f"- one-step leakage ({phase}, {v['states']} states): v_z {v['vz']:.3f}, knee speed {v['knee_speed']:.3f}")
+    for key, v in r["spring_correlation"].items():
+        lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
+    if "surrogate_height" in r:
+        lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
+    ro = r["roughness"]
+    lines.append(f"- roughness ({ro['grid']}² slice): {ro['fraction']:.3f} of neighbours differ by > {ro['threshold']} "
+                 f"({ro['fraction_above_1']:.3f} by > 1)")
+    for v in r["local_noise"]:
+        lines.append(f"- local noise at {v['design']}: std {v['std']:.3f} (σ {v['sigma']:g}; f {v['f0']:.3f}, "
+                     f"range [{v['min']:.3f}, {v['max']:.3f}])")
+    return "\n".join(lines) + "\n"
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="policy_report")
+def main(cfg: DictConfig) -> None:
+    run_tool(policy_report, cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,248 @@
+"""`python -m surge_bench.train_policy [overrides]`: train the paper's design-conditioned policy.
+
+Recipe (facts §9; every deviation is listed in the README's "Learned policy" section):
+1. **Warm start by DAgger** from the reference controller (:mod:`objectives.mups.policy`) as the
+   teacher, with its stance spring compensation set by ``expert.stance_spring_compensation`` (the
+   reference cancels the whole spring torque, which makes the gait design-blind; a teacher that
+   cancels only part of it lets the spring shape the gait). Each iteration rolls the envs out under
+   a mixture of teacher and student (the teacher's share decays to 0), labels every visited state
+   with the teacher's action and fits the student's mean action (MSE, Adam) on all data so far.
+2. **PPO fine-tuning** with rsl-rl-lib's PPO and rollout storage on the paper's reward
+   (:mod:`objectives.mups.learned.rewards`), starting from the warm-started actor with a small action
+   std; the critic is trained alone for the first ``ppo.critic_warmup`` iterations.
+The networks are those of facts §9.3 (:mod:`objectives.mups.learned.networks`); rsl-rl-lib's
+``MLPModel`` wraps them with its Gaussian action distribution. The environment is
+:class:`objectives.mups.learned.env.HopperEnv` on the objective's own simulator.
+
+Writes into the run directory: ``progress.csv`` (one row per iteration), TensorBoard events
+(``tb/``), ``checkpoints/model_<it>.pt`` (actor, critic, optimizer, iteration: ``resume=`` takes one)
+and ``policy.pt`` (the co-design checkpoint, :mod:`objectives.mups.learned.checkpoint`). One progress
+line per iteration on the console. The training loop is hand-written only where rsl-rl-lib's
+``OnPolicyRunner`` does not fit (the warm start and the critic warm-up).
+"""
+from __future__ import annotations
+
+import csv
+import logging
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import numpy as np
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from objectives.mups import constants as C
+from objectives.mups import policy as reference
+from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned.env import HopperEnv
+from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
+from objectives.mups.learned.networks import PrivilegedActor
+from objectives.mups.policy_api import ReferencePolicy
+from objectives.mups.sim import SimSettings
+from objectives.space import ConfigError
+from surge_bench.cli import config_error_exit
+from surge_bench.provenance import git_commit, versions
+
+_LOG = logging.getLogger("surge_bench.train_policy")
+ACTOR_NET = "objectives.mups.learned.networks:PrivilegedActor"
+CRITIC_NET = "objectives.mups.learned.networks:Critic"
+
+
+class Progress:
+    """progress.csv + TensorBoard + one console line per iteration."""
+
+    def __init__(self, out: Path, resume: bool):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.path = out / "progress.csv"
+        self.tb = SummaryWriter(str(out / "tb"))
+        self.start = time.perf_counter()
+        self.fields: list[str] | None = None
+        self._append = resume and self.path.exists()
+
+    def row(self, phase: str, it: int, values: dict) -> None:
+        values = {"phase": phase, "iteration": it, "wall_s": round(time.perf_counter() - self.start, 2), **values}
+        if self.fields is None:
+            self.fields = list(values)
+            if not self._append:
+                with open(self.path, "w", newline="") as f:
+                    csv.writer(f).writerow(self.fields)
+        with open(self.path, "a", newline="") as f:
+            csv.writer(f).writerow([values.get(k, "") for k in self.fields])
+        for k, v in values.items():
+            if isinstance(v, (int, float)) and k not in ("iteration",):
+                self.tb.add_scalar(f"{phase}/{k}", v, it)
+        shown = " ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in values.items()
+                         if k not in ("phase",))
+        _LOG.info("%s %s", phase, shown)
+
+
+def make_env(cfg: DictConfig) -> HopperEnv:
+    sim = SimSettings()
+    kp, kd = sim.kp_kd
+    params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
+    return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
+                     expert=ReferencePolicy(params))
+
+
+def actor_input(obs) -> torch.Tensor:
+    return torch.cat([obs["frame"], obs["privileged"]], dim=-1)
+
+
+def episode_stats(env: HopperEnv) -> dict:
+    r, n = env.finished_returns, env.finished_lengths
+    out = {"episodes": len(n), "episode_return": float(np.mean(r)) if r else float("nan"),
+           "episode_length": float(np.mean(n)) if n else float("nan")}
+    env.finished_returns, env.finished_lengths = [], []
+    return out
+
+
+def dagger(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progress, rng) -> None:
+    """DAgger warm start of the student's mean action (module doc, step 1)."""
+    d = cfg.dagger
+    opt = torch.optim.Adam(net.parameters(), lr=d.lr)
+    inputs, labels = [], []
+    obs = env.get_observations()
+    for it in range(d.iterations):
+        share = max(0.0, 1.0 - it / max(1, d.expert_until))
+        teacher_rows = rng.random(env.num_envs) < share
+        rewards = []
+        for _ in range(d.steps):
+            x = actor_input(obs)
+            label = env.expert_action()
+            with torch.no_grad():
+                student = net(x).numpy().astype(float)
+            act = np.where(teacher_rows[:, None], label, student) + d.action_noise * rng.standard_normal(label.shape)
+            inputs.append(x)
+            labels.append(torch.as_tensor(label, dtype=torch.float32))
+            obs, rew, done, _ = env.step(act)
+            rewards.append(float(rew.mean()))
+            reset = done.numpy().astype(bool)
+            teacher_rows[reset] = rng.random(int(reset.sum())) < share
+        X, Y = torch.cat(inputs), torch.cat(labels)
+        losses = []
+        for _ in range(d.epochs):
+            perm = torch.from_numpy(rng.permutation(len(X)))
+            for s in range(0, len(X), d.batch_size):
+                idx = perm[s:s + d.batch_size]
+                loss = ((net(X[idx]) - Y[idx]) ** 2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                losses.append(loss.item())
+        progress.row("dagger", it, {"teacher_share": share, "samples": len(X), "bc_loss": float(np.mean(losses[-20:])),
+                                    "mean_reward": float(np.mean(rewards)), **episode_stats(env)})
+
+
+def make_ppo(env: HopperEnv, cfg: DictConfig):
+    from rsl_rl.algorithms import PPO
+    from rsl_rl.models import MLPModel
+    from rsl_rl.storage import RolloutStorage
+
+    p = cfg.ppo
+    obs = env.get_observations()
+    groups = {"actor": ["frame", "privileged"], "critic": ["history", "privileged"]}
+    actor = MLPModel(obs, groups, "actor", 2, network_cfg={"class_name": ACTOR_NET},
+                     distribution_cfg={"class_name": "GaussianDistribution", "init_std": p.init_std,
+                                       "std_range": [1e-3, 1.0]})
+    critic = MLPModel(obs, groups, "critic", 1, network_cfg={"class_name": CRITIC_NET})
+    storage = RolloutStorage("rl", env.num_envs, p.steps_per_env, obs, [2], "cpu")
+    alg = PPO(actor, critic, storage, num_learning_epochs=p.epochs, num_mini_batches=p.mini_batches,
+              clip_param=p.clip, gamma=p.gamma, lam=p.lam, value_loss_coef=p.value_coef,
+              entropy_coef=p.entropy_coef, learning_rate=p.lr, max_grad_norm=p.max_grad_norm, schedule="fixed")
+    return alg
+
+
+def save_training(path: Path, alg, it: int, cfg: DictConfig) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"actor": alg.actor.state_dict(), "critic": alg.critic.state_dict(),
+                "optimizer": alg.optimizer.state_dict(), "iteration": it,
+                "config": OmegaConf.to_container(cfg, resolve=True)}, path)
+
+
+def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progress, out: Path) -> object:
+    """PPO fine-tuning (module doc, step 2); returns the algorithm (its actor's mlp is the policy)."""
+    p = cfg.ppo
+    alg = make_ppo(env, cfg)
+    start = 0
+    if cfg.resume:
+        blob = torch.load(cfg.resume, map_location="cpu", weights_only=True)
+        alg.actor.load_state_dict(blob["actor"])
+        alg.critic.load_state_dict(blob["critic"])
+        alg.optimizer.load_state_dict(blob["optimizer"])
+        start = int(blob["iteration"]) + 1
+    else:
+        alg.actor.mlp.load_state_dict(net.state_dict())
+    obs = env.get_observations()
+    actor_params = list(alg.actor.parameters())
+    for it in range(start, p.iterations):
+        warm = it < p.critic_warmup and not cfg.resume
+        for q in actor_params:
+            q.requires_grad_(not warm)
+        alg.train_mode()
+        rewards = []
+        with torch.inference_mode():
+            for _ in range(p.steps_per_env):
+                actions = alg.act(obs)
+                obs, rew, done, extras = env.step(actions)
+                alg.process_env_step(obs, rew, done, extras)
+                rewards.append(float(rew.mean()))
+            alg.compute_returns(obs)
+        losses, stats = alg.update()
+        progress.row("ppo", it, {"mean_reward": float(np.mean(rewards)), "value_loss": losses["value"],
+                                 "surrogate_loss": losses["surrogate"], "action_std": stats["Model/mean_policy_std"],
+                                 "critic_only": int(warm), **episode_stats(env)})
+        if (it + 1) % cfg.checkpoint_every == 0 or it == p.iterations - 1:
+            save_training(out / "checkpoints" / f"model_{it}.pt", alg, it, cfg)
+    return alg
+
+
+def evaluate_policy(path: Path, n: int, seed: int) -> dict:
+    """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy."""
+    from objectives.mups.objective import MupsObjective
+
+    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(path)}, threads=1)
+    X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
+    tr = obj.rollout(X)
+    touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)
+    return {"survival": float(1.0 - tr.failed.mean()), "median_touchdowns": float(np.median(touchdowns)),
+            "median_max_z": float(np.median(tr.base[:, :, 1].max(axis=1)))}
+
+
+def train(cfg: DictConfig, out: Path) -> Path:
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(int(cfg.torch_threads))
+    rng = np.random.default_rng(cfg.seed)
+    env = make_env(cfg)
+    progress = Progress(out, resume=bool(cfg.resume))
+    net = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    if not cfg.resume and cfg.dagger.iterations > 0:
+        dagger(env, net, cfg, progress, rng)
+    if cfg.ppo.iterations > 0 or cfg.resume:
+        net = ppo(env, net, cfg, progress, out).actor.mlp
+    meta = {"config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(),
+            "versions": versions(), "wall_s": round(time.perf_counter() - progress.start, 1)}
+    path = out / "policy.pt"
+    ckpt.save(path, net, meta)
+    result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1)
+    _LOG.info("trained policy %s: %s", path, result)
+    return path
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="train_policy")
+def _hydra_main(cfg: DictConfig) -> None:
+    try:
+        train(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except ConfigError as exc:
+        config_error_exit(exc)
+
+
+def main() -> None:
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""The learned-policy pipeline (facts §9): frame, privileged vector, rewards on hand-made states, the
+training environment, a 2-iteration training run, the checkpoint, and the policy inside the
+objective (state alignment, AD vs FD through the policy)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from objectives.mups import constants as C
+from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned import rewards as R
+from objectives.mups.learned.env import HopperEnv
+from objectives.mups.learned.frame import FRAME_SIZE, History, frame, phase, privileged, stance_wanted
+from objectives.mups.learned.networks import PrivilegedActor
+from objectives.mups.trajectory import Observation
+from objectives.space import ConfigError
+
+
+def _obs(pitch=0.0, vx=0.0, vz=0.0, rate=0.0, z=0.5, q=(0.9, -1.8), qd=(0.0, 0.0)):
+    a = lambda *v: np.array([v], dtype=float)
+    return Observation(a(0.0, z, pitch), a(vx, vz, rate), a(*q), a(*qd), np.array([0.0]), np.array([0.0]),
+                       a(0.0, 0.0))
+
+
+def test_frame_layout_and_scales():
+    f = frame(_obs(pitch=0.3, vx=1.0, vz=-0.5, rate=2.0, z=0.42, q=(1.0, -1.5), qd=(4.0, -8.0)),
+              np.array([[0.5, -1.0]]), 7)[0]
+    assert f.shape == (FRAME_SIZE,)
+    s, c = math.sin(0.3), math.cos(0.3)
+    assert f[0] == 0.42
+    np.testing.assert_allclose(f[1:4], [2 * (1.0 * c + 0.5 * s), 0.0, 2 * (1.0 * s - 0.5 * c)])  # 2·v_base
+    np.testing.assert_allclose(f[4:7], [0.0, 0.25 * 2.0, 0.0])
+    np.testing.assert_allclose(f[7:10], [s, 0.0, -c])  # projected gravity (facts §1.5)
+    np.testing.assert_allclose(f[10:13], 0.0)
+    np.testing.assert_allclose(f[13:15], [0.1, 0.3])
+    np.testing.assert_allclose(f[15:17], [0.2, -0.4])
+    np.testing.assert_allclose(f[17:19], [0.5, -1.0])
+    ph = ((7 * 0.02) % 0.4) / 0.4
+    np.testing.assert_allclose(f[19:21], [math.sin(2 * math.pi * ph), math.cos(2 * math.pi * ph)])
+    assert abs(phase(1) - 0.05) < 1e-12  # the first co-design observation (facts §10.10)
+
+
+def test_frame_is_the_same_formula_in_torch():
+    o = _obs(pitch=0.2, vx=0.3, vz=1.1, rate=-1.0, z=0.47, q=(0.8, -1.7), qd=(2.0, 3.0))
+    last = np.array([[0.1, 0.2]])
+    t = Observation(*(torch.as_tensor(np.asarray(getattr(o, f))) for f in Observation.__dataclass_fields__))
+    np.testing.assert_allclose(frame(t, torch.as_tensor(last), 3).numpy(), frame(o, last, 3), rtol=0, atol=1e-15)
+
+
+def test_privileged_vector_ends_with_the_design():
+    p = privileged(np.array([[1.5, 0.9, 1.1, 1.2]]))[0]
+    assert p.shape == (13,)
+    np.testing.assert_array_equal(p[:4], 0.0)
+    assert p[4] == 1.0
+    np.testing.assert_array_equal(p[5:9], 0.0)
+    np.testing.assert_array_equal(p[9:], [1.5, 0.9, 1.1, 1.2])
+
+
+def test_stance_window_is_0392_of_the_period():
+    fine = np.arange(0, 20000) / 1000.0  # 1000 samples per control step over one period
+    frac = stance_wanted(fine).mean()
+    assert abs(frac - (math.pi - 2 * math.asin(1 / 3)) / (2 * math.pi)) < 1e-3
+    assert stance_wanted(np.arange(20)).sum() == 7  # sampled at the 50 Hz control ticks: 7 of 20
+
+
+def test_history_refills_then_shifts():
+    h = History(1)
+    f1, f2 = np.full((1, FRAME_SIZE), 1.0), np.full((1, FRAME_SIZE), 2.0)
+    assert (h.block() == 0).all()  # the first observation after a reset has an all-zero history
+    h.push(f1, np.array([1]))
+    assert (h.buf == 1.0).all()  # counter ≤ 1: ten copies of the current frame
+    h.push(f2, np.array([2]))
+    assert (h.buf[0, :-1] == 1.0).all() and (h.buf[0, -1] == 2.0).all()
+
+
+def _state(**kw):
+    base = dict(z=np.array([0.5]), v_base=np.zeros((1, 3)), w_base=np.zeros((1, 3)), gravity=np.array([[0.0, 0.0, -1.0]]),
+                commands=np.zeros((1, 3)), q=C.Q0[None].copy(), qd=np.zeros((1, 2)), last_qd=np.zeros((1, 2)),
+                action=np.zeros((1, 2)), last_action=np.zeros((1, 2)), torque=np.zeros((1, 2)),
+                last_torque=np.zeros((1, 2)), foot_contact=np.array([False]), foot_force=np.array([0.0]),
+                body_forces=np.zeros((1, 5)), step=np.array([0]))
+    base.update(kw)
+    return R.RewardState(**base)
+
+
+def test_each_reward_term_on_hand_made_states():
+    assert R.tracking_target_height(_state(z=np.array([0.5])))[0] == 1.0
+    assert abs(R.tracking_target_height(_state(z=np.array([0.0])))[0] - math.exp(-1.0)) < 1e-12
+    assert abs(R.tracking_lin_vel(_state(v_base=np.array([[0.5, 0.0, 0.0]])))[0] - math.exp(-1.0)) < 1e-12
+    assert R.tracking_ang_vel(_state())[0] == 1.0
+    assert abs(R.orientation(_state(gravity=np.array([[0.6, 0.0, -0.8]])))[0] - 0.36) < 1e-12
+    assert R.action_rate(_state(action=np.array([[1.0, 2.0]])))[0] == 5.0
+    assert R.delta_torques(_state(torque=np.array([[3.0, 4.0]])))[0] == 25.0
+    assert R.torques(_state(torque=np.array([[3.0, 4.0]])))[0] == 25.0
+    assert abs(R.dof_acc(_state(qd=np.array([[0.02, 0.0]])))[0] - 1.0) < 1e-12
+    assert abs(R.dof_error(_state(q=(C.Q0 + [0.1, 0.2])[None]))[0] - 0.05) < 1e-12
+    assert R.collision(_state(body_forces=np.array([[0.0, 0.2, 5.0, 0.05, 0.0]])))[0] == 2.0
+    assert R.lin_vel_z_up(_state(z=np.array([0.4]), v_base=np.array([[0, 0, 2.0]])))[0] == 4.0
+    assert R.lin_vel_z_up(_state(z=np.array([0.6]), v_base=np.array([[0, 0, 2.0]])))[0] == 0.0
+    # phase 0 (sin 0 = 0 > −1/3): flight wanted; in contact → −1, in the air → +1
+    assert R.phase_contact_match(_state(foot_contact=np.array([True])))[0] == -1.0
+    assert R.phase_contact_match(_state(foot_contact=np.array([False])))[0] == 1.0
+    stance_step = np.array([int(0.75 * 20)])  # φ = 0.75: sin = −1, stance wanted
+    assert R.phase_contact_match(_state(foot_contact=np.array([True]), step=stance_step))[0] == 1.0
+    assert R.ang_vel_xy(_state(w_base=np.array([[0.0, 3.0, 0.0]])))[0] == 9.0
+    assert R.feet_contact_forces(_state(foot_force=np.array([130.0])))[0] == 30.0
+    total, terms = R.total_reward(_state(foot_contact=np.array([True])))
+    assert set(terms) == {fn.__name__ for fn in R.SCALES} and total[0] >= 0.0
+
+
+def test_environment_steps_resets_partially_and_rewards_are_finite():
+    env = HopperEnv(8, episode_length=20, seed=3)
+    obs = env.get_observations()
+    assert obs["frame"].shape == (8, 21) and obs["privileged"].shape == (8, 13) and obs["history"].shape == (8, 231)
+    counters0 = env.counter.copy()
+    crash = np.zeros((8, 2))
+    crash[:4] = [6.0, -6.0]  # the first four collapse, the others stand
+    seen_reset = False
+    for _ in range(25):
+        obs, rew, done, extras = env.step(torch.as_tensor(crash))
+        assert torch.isfinite(rew).all() and (rew >= 0).all()
+        assert torch.isfinite(obs["frame"]).all()
+        seen_reset |= bool(done[:4].any())
+    assert seen_reset
+    assert not np.array_equal(env.counter, counters0)
+    np.testing.assert_array_equal(obs["privileged"][:, 9:].numpy(), env.x.astype(np.float32))
+
+
+def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from surge_bench.train_policy import train
+
+    with initialize_config_module("surge_bench.conf", version_base="1.3"):
+        cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
+                                                 "dagger.steps=10", "ppo.iterations=2", "ppo.steps_per_env=8",
+                                                 "ppo.critic_warmup=1", "checkpoint_every=1", "eval_designs=2"])
+    path = train(cfg, tmp_path)
+    assert path.is_file() and (tmp_path / "progress.csv").is_file() and (tmp_path / "checkpoints" / "model_1.pt").is_file()
+    rows = (tmp_path / "progress.csv").read_text().splitlines()
+    assert len(rows) == 1 + 1 + 2  # header, one DAgger and two PPO iterations
+    from objectives.mups.objective import MupsObjective
+
+    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(path)}, threads=1, n_steps=10)
+    assert np.isfinite(obj.evaluate(np.ones((2, 4)))).all()
+
+
+def test_missing_and_wrong_checkpoints_are_config_errors(tmp_path):
+    from objectives.mups.objective import MupsObjective
+
+    with pytest.raises(ConfigError, match="no such file"):
+        MupsObjective(policy="learned", policy_params={"checkpoint": str(tmp_path / "none.pt")})
+    bad = tmp_path / "bad.pt"
+    bad.write_text("not a checkpoint")
+    with pytest.raises(ConfigError, match="not a policy checkpoint"):
+        MupsObjective(policy="learned", policy_params={"checkpoint": str(bad)})
+    torch.save({"format": ckpt.FORMAT, "actor": {"w": torch.zeros(2)}}, tmp_path / "shape.pt")
+    with pytest.raises(ConfigError, match="does not fit"):
+        MupsObjective(policy="learned", policy_params={"checkpoint": str(tmp_path / "shape.pt")})
+    with pytest.raises(ConfigError, match="objective.policy: unknown policy"):
+        MupsObjective(policy="ppo")
+
+
+@pytest.fixture(scope="module")
+def random_checkpoint(tmp_path_factory):
+    torch.manual_seed(0)
+    actor = PrivilegedActor(34, 2)
+    with torch.no_grad():
+        actor.output_layer.weight.normal_(0.0, 0.3)  # a non-trivial, design-dependent policy
+    path = tmp_path_factory.mktemp("ckpt") / "policy.pt"
+    ckpt.save(path, actor, {"note": "random weights for tests"})
+    return path
+
+
+def test_state_alignment_and_ad_vs_fd_through_the_learned_policy(random_checkpoint):
+    from objectives.mups.objective import MupsObjective
+    from objectives.mups.surrogate import surrogate_pass
+
+    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(random_checkpoint)}, threads=1, n_steps=30)
+    X = np.array([[1.5, 0.9, 1.1, 1.2], [0.8, 1.0, 1.2, 1.6]])
+    res, ev = obj.surrogate_batch_detailed(X)
+    np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
+    assert res.diagnostics["action_recompute_max_err"] < 1e-9
+    assert np.abs(res.grad_paths["policy"]).max() > 0  # ∂a/∂d flows through the privileged encoder
+    tr = obj.rollout(X)
+    F = lambda Y: surrogate_pass(obj.model, tr, Y, anchor=X, backward=False).detach().numpy()
+    g = surrogate_pass(obj.model, tr, X).grads
+    h = 1e-6
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = h
+        fd = (F(X + e) - F(X - e)) / (2 * h)
+        np.testing.assert_allclose(g[:, j], fd, rtol=1e-5, atol=1e-7)
