@@ -20,8 +20,8 @@ dagger:
   steps: 60               # control steps per env per iteration
   expert_until: 8         # the teacher acts with probability 1 − it / expert_until (then the student alone)
   action_noise: 0.1       # Gaussian noise on the executed action (state coverage)
-  epochs: 4
-  batch_size: 4096
+  updates: 300            # Adam minibatch steps per iteration on all data so far
+  batch_size: 2048
   lr: 1.0e-3
 
 ppo:

@@ -124,16 +124,14 @@ def dagger(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Prog
             teacher_rows[reset] = rng.random(int(reset.sum())) < share
         X, Y = torch.cat(inputs), torch.cat(labels)
         losses = []
-        for _ in range(d.epochs):
-            perm = torch.from_numpy(rng.permutation(len(X)))
-            for s in range(0, len(X), d.batch_size):
-                idx = perm[s:s + d.batch_size]
-                loss = ((net(X[idx]) - Y[idx]) ** 2).mean()
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                losses.append(loss.item())
-        progress.row("dagger", it, {"teacher_share": share, "samples": len(X), "bc_loss": float(np.mean(losses[-20:])),
+        for _ in range(d.updates):  # a fixed number of minibatch steps on the aggregate data
+            idx = torch.from_numpy(rng.integers(0, len(X), d.batch_size))
+            loss = ((net(X[idx]) - Y[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+        progress.row("dagger", it, {"teacher_share": share, "samples": len(X), "bc_loss": float(np.mean(losses[-50:])),
                                     "mean_reward": float(np.mean(rewards)), **episode_stats(env)})
 
 

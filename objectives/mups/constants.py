@@ -44,6 +44,16 @@ FOOT_CONTACT_FORCE = 1.0  # N, vertical force for the foot "in contact"
 TERMINATION_FORCE = 1.0  # N, net contact force norm on a termination body
 TERMINATION_BODIES = ("Torso", "Front_Weight", "Back_Weight", "Thigh", "Shank")
 
+# UPS linkage lengths (m), facts §3.2 (the thigh length L3 is THIGH_LENGTH).
+L1_PARALLELOGRAM = 0.03
+L5_SLIDER_OFFSET = 0.01
+L6_SLIDER_SHIFT = 0.003
+
+# The original code's Kino-SRB constants (facts §6, §10.3).
+SRB_MASS_ORIGINAL = 2.5  # kg (the URDF total is TOTAL_MASS)
+SRB_PITCH_INERTIA_ORIGINAL = 0.05  # kg·m² (the URDF gives ≈ 0.059)
+SRB_CONTACT_HEIGHT = 0.008  # m, foot z at or below which the SRB's foot is in contact
+
 # Robot facts used by the tests and the controller's model.
 TOTAL_MASS = 1.9498
 THIGH_LENGTH = 0.22

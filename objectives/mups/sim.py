@@ -300,9 +300,8 @@ class _Workspace:
         self.sums = np.zeros((P, 3))  # per control step: motor torque (2) and spring command, summed
         self.motor_sum, self.spring_sum = self.sums[:, 0:2], self.sums[:, 2]
         self._contact, self._angmom, self._com = self.extras[:, 0], self.extras[:, 1], self.extras[:, 2:4]
-        self._scaled, self._abs = np.zeros((P, 2)), np.zeros(P)
-        self._kp, self._scale = np.asarray(float(sim.settings.kp_kd[0])), np.asarray(C.ACTION_SCALE)
-        self._q0, self._contact_force = C.Q0.copy(), np.asarray(C.FOOT_CONTACT_FORCE)
+        self._abs = np.zeros(P)
+        self._kp, self._contact_force = np.asarray(float(sim.settings.kp_kd[0])), np.asarray(C.FOOT_CONTACT_FORCE)
         self.obs = Observation(self.qpos[:, 0:3], self.qvel[:, 0:3], self.qpos[:, 3:5], self.qvel[:, 3:5],
                                self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
@@ -316,6 +315,11 @@ class _Workspace:
                                                    kp, kd, spring)
             self.physics = physics
         self._physics_run = self.physics.run if isinstance(self.physics, Program) else self.physics
+        targets = None if not sim.settings.compiled else compile_formula(pd_target, [(self.action, 2)],
+                                                                          self.ctrl_target)
+        if targets is not None:
+            targets.prepare()  # no design-only inputs: nothing to hoist, but keep the Program protocol
+        self._targets = targets.run if targets is not None else None
         self.policy = None
         self._controls: dict = {}
 
@@ -383,9 +387,12 @@ class _Workspace:
             self.physics.prepare()
 
     def set_targets(self) -> None:
-        """PD targets q0 + 0.25·a into ctrl[:, 0:2], and kp·target of the knee for the spring command."""
-        np.multiply(self._scale, self.action, self._scaled)
-        np.add(self._q0, self._scaled, self.ctrl_target)
+        """PD targets (actuation.pd_target) into ctrl[:, 0:2], and kp·target of the knee for the
+        spring command."""
+        if self._targets is not None:
+            self._targets()
+        else:
+            np.copyto(self.ctrl_target, pd_target(self.action))
         np.multiply(self._kp, self.ctrl_knee, self.kp_target)
 
     def read_extras(self) -> None:

@@ -12,12 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from objectives.mups.arraymath import xp_for
-
-# Fixed linkage lengths (m), facts §3.2.
-L1_PARALLELOGRAM = 0.03
-L3_THIGH = 0.22
-L5_SLIDER_OFFSET = 0.01
-L6_SLIDER_SHIFT = 0.003
+from objectives.mups.constants import L1_PARALLELOGRAM, L5_SLIDER_OFFSET, L6_SLIDER_SHIFT
+from objectives.mups.constants import THIGH_LENGTH as L3_THIGH
 
 
 @dataclass(frozen=True)

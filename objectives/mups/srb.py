@@ -30,23 +30,24 @@ from typing import NamedTuple
 
 import torch
 
+from objectives.mups import constants as C
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
 
-DEFAULT_JOINT_POS = (0.9, -1.8)  # Hip, Knee default angles (rad), facts §1.6
+DEFAULT_JOINT_POS = tuple(float(v) for v in C.Q0)  # Hip, Knee default angles (rad), facts §1.6
 
 
 @dataclass(frozen=True)
 class SrbParams:
     """Constants of the Kino-SRB. The field defaults are the original code's (facts §6)."""
 
-    mass: float = 2.5  # kg; the URDF total is 1.9498
-    pitch_inertia: float = 0.05  # kg·m² about the CoM; the URDF gives ≈ 0.059
-    gravity: float = 9.81
-    thigh_length: float = 0.22  # L1
-    shank_length: float = 0.22  # L2 (ignores the −5° foot offset, facts §6)
-    dt: float = 0.02  # control step
-    contact_height: float = 0.008  # foot z (world) at or below which the foot is in contact
-    torque_clip: float = 35.0  # on motor + spring
+    mass: float = C.SRB_MASS_ORIGINAL  # kg; the URDF total is 1.9498
+    pitch_inertia: float = C.SRB_PITCH_INERTIA_ORIGINAL  # kg·m² about the CoM; the URDF gives ≈ 0.059
+    gravity: float = C.GRAVITY
+    thigh_length: float = C.THIGH_LENGTH  # L1
+    shank_length: float = C.SHANK_FOOT_LENGTH  # L2 (ignores the −5° foot offset, facts §6)
+    dt: float = C.CONTROL_DT  # control step
+    contact_height: float = C.SRB_CONTACT_HEIGHT  # foot z (world) at or below which the foot is in contact
+    torque_clip: float = C.TORQUE_CLIP  # on motor + spring
     com_offset: tuple[float, float] = (0.0, 0.0)  # CoM − hip in the body frame (x, z)
     rotate_grf: bool = False  # rotate the body-frame GRF into the world by R(θ)
     spring: SpringParams = DEFAULT_SPRING  # smoothing of the UPS formula: the simulator's own
