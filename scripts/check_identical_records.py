@@ -70,6 +70,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="HEAD", help="git ref to compare the working tree against (default HEAD)")
     ap.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated subset of {list(JOBS)}")
+    ap.add_argument("--keep", default=None, help="copy both sides' records into this folder (base/, now/)")
     args = ap.parse_args()
     jobs = [j for j in args.jobs.split(",") if j]
     bad = [j for j in jobs if j not in JOBS]
@@ -85,6 +86,12 @@ def main() -> int:
             run_jobs(base_tree, tmp / "out_base", jobs)
             run_jobs(REPO, tmp / "out_now", jobs)
             same = compare(tmp / "out_base", tmp / "out_now", jobs)
+            if args.keep:
+                import shutil
+
+                keep = Path(args.keep)
+                shutil.copytree(tmp / "out_base", keep / "base", dirs_exist_ok=True)
+                shutil.copytree(tmp / "out_now", keep / "now", dirs_exist_ok=True)
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base_tree)], check=False)
     print("records identical" if same else "records DIFFER")

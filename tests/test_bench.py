@@ -89,10 +89,10 @@ def test_compiled_programs_equal_the_formulas_bit_for_bit(objective):
         design[0] = objective.full_design(BROKEN[None])[0]  # NaN spring torque
         ws.reset(design)
         _random_state(ws, rng, P)
-        ws.kp_target[:] = kp * rng.uniform(-2.6, -1.3, P)
+        ws.ctrl_knee[:] = rng.uniform(-2.6, -1.3, P)
         with np.errstate(invalid="ignore"):
             ws.physics()
-            expected = knee_command(ws.qpos[:, 4].copy(), ws.qvel[:, 4].copy(), ws.kp_target.copy(), design.copy(),
+            expected = knee_command(ws.qpos[:, 4].copy(), ws.qvel[:, 4].copy(), ws.ctrl_knee.copy(), design.copy(),
                                     kp, kd, objective.sim_settings.spring)
         assert np.isnan(expected[0]) and np.isfinite(expected[1:]).all()
         assert ws.ctrl_spring.tobytes() == np.ascontiguousarray(expected).tobytes()

@@ -3,7 +3,8 @@
 - the action clip ±6 (:func:`clip_action`);
 - action → PD target q* = q_default + 0.25·a (:func:`pd_target`);
 - the torque clip ±35 (:func:`clip_torque`);
-- the PD torque K_p (q* − q) − K_d q̇ on a clipped action, clipped at ±35, no spring (:func:`pd_torque`).
+- the PD torque K_p (q* − q) − K_d q̇, clipped at ±35, no spring, towards a target (:func:`pd_torque_to`,
+  the simulator's knee motor) or a clipped action (:func:`pd_torque`, the cost and the surrogate).
 
 The simulator, the cost, the surrogate, the bench and the survey call these; none writes them again.
 """
@@ -31,7 +32,11 @@ def clip_torque(tau):
     return xp.minimum(xp.maximum(tau, -C.TORQUE_CLIP), C.TORQUE_CLIP)
 
 
+def pd_torque_to(target, q, qd, kp: float, kd: float):
+    """The clipped PD torque clip(K_p (q* − q) − K_d q̇, ±35) towards the targets q*."""
+    return clip_torque(kp * (target - q) - kd * qd)
+
+
 def pd_torque(q, qd, action, kp: float, kd: float):
     """Motor torque (..., 2) of the PD on target q0 + 0.25·clip(a, ±6), clipped at ±35, no spring."""
-    target = pd_target(clip_action(action))
-    return clip_torque(kp * (target - q) - kd * qd)
+    return pd_torque_to(pd_target(clip_action(action)), q, qd, kp, kd)

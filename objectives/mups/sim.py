@@ -39,7 +39,7 @@ import mujoco.batch
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action, clip_torque, pd_target
+from objectives.mups.actuation import clip_action, clip_torque, pd_target, pd_torque_to
 from objectives.mups.numpy_program import Program, Symbol, compile_formula
 from objectives.mups.policy_api import Policy
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
@@ -123,11 +123,12 @@ def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
     return model
 
 
-def knee_command(q_knee, qd_knee, kp_target, design, kp: float, kd: float, spring: SpringParams = DEFAULT_SPRING):
+def knee_command(q_knee, qd_knee, target_knee, design, kp: float, kd: float, spring: SpringParams = DEFAULT_SPRING):
     """Command of the spring actuator for one physics step: clip(τ_m + τ_s, ±35) − τ_m, where τ_m is
-    the clipped PD torque kp·target − kp·q − kd·q̇ of the knee motor and τ_s the UPS torque."""
+    the clipped PD torque of the knee motor towards its target (actuation.pd_torque_to) and τ_s the
+    UPS torque."""
     tau_s = spring_torque(q_knee, design, spring)
-    tau_m = clip_torque(kp_target - kp * q_knee - kd * qd_knee)
+    tau_m = pd_torque_to(target_knee, q_knee, qd_knee, kp, kd)
     return clip_torque(tau_m + tau_s) - tau_m
 
 
@@ -295,23 +296,22 @@ class _Workspace:
             raise RuntimeError("mups_v2.xml: expected the termination contact sensors to be adjacent")
         self.design = np.zeros((P, 4))
         self.action = np.zeros((P, 2))
-        self.kp_target = np.zeros(P)
         self.extras = np.zeros((P, 4))  # contact flag, angular momentum, CoM − hip (x, z)
         self.sums = np.zeros((P, 3))  # per control step: motor torque (2) and spring command, summed
         self.motor_sum, self.spring_sum = self.sums[:, 0:2], self.sums[:, 2]
         self._contact, self._angmom, self._com = self.extras[:, 0], self.extras[:, 1], self.extras[:, 2:4]
         self._abs = np.zeros(P)
-        self._kp, self._contact_force = np.asarray(float(sim.settings.kp_kd[0])), np.asarray(C.FOOT_CONTACT_FORCE)
+        self._contact_force = np.asarray(C.FOOT_CONTACT_FORCE)
         self.obs = Observation(self.qpos[:, 0:3], self.qvel[:, 0:3], self.qpos[:, 3:5], self.qvel[:, 3:5],
                                self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
         spring = sim.settings.spring
         self.physics = None if not sim.settings.compiled else compile_formula(
-            lambda q, qd, kpt, d: knee_command(q, qd, kpt, d, kp, kd, spring),
-            [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.kp_target, 2), (self.design, 1)], self.ctrl_spring)
+            lambda q, qd, target, d: knee_command(q, qd, target, d, kp, kd, spring),
+            [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.ctrl_knee, 2), (self.design, 1)], self.ctrl_spring)
         if self.physics is None:  # not compilable (it should be): the same formula, called directly
             def physics():
-                self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.kp_target, self.design,
+                self.ctrl_spring[:] = knee_command(self.qpos[:, 4], self.qvel[:, 4], self.ctrl_knee, self.design,
                                                    kp, kd, spring)
             self.physics = physics
         self._physics_run = self.physics.run if isinstance(self.physics, Program) else self.physics
@@ -387,13 +387,11 @@ class _Workspace:
             self.physics.prepare()
 
     def set_targets(self) -> None:
-        """PD targets (actuation.pd_target) into ctrl[:, 0:2], and kp·target of the knee for the
-        spring command."""
+        """PD targets (actuation.pd_target) into ctrl[:, 0:2]."""
         if self._targets is not None:
             self._targets()
         else:
             np.copyto(self.ctrl_target, pd_target(self.action))
-        np.multiply(self._kp, self.ctrl_knee, self.kp_target)
 
     def read_extras(self) -> None:
         """The foot-contact flag (1.0 / 0.0), angular momentum and CoM − hip of the state reached."""
