@@ -1,0 +1,227 @@
+"""Physics-fidelity survey of the MuJoCo MUPS v2 model (issue #12; facts §1.2 ranges, §1.6 sim, §6 "ⓘMJ").
+
+    python -m objectives.mups.fidelity [--random 256] [--seed 0] [--json PATH]
+
+Over the survey's uniform random 4-D designs (`survey.py`: ``default_rng(seed).uniform`` on the
+normalised box) under the reference policy it reports how far the simulation strays from what the
+original's PhysX enforces:
+
+- **joint-limit overshoot** of Hip and Knee beyond the joint ``range`` of the MJCF (rad; PhysX limits
+  are hard), per design (its worst) and per sample;
+- **foot penetration** (mm): −min contact ``dist`` of the foot geom, the PhysX rest offset being 0;
+- **peak joint speed** against the URDF's 30 rad/s velocity limit;
+- **hop survival** (no fall, no divergence) and the **median apex** of the flights after the first,
+  so that a stiffer setting is seen not to cost hops.
+
+Two sampling rates, both from the same model (``sim.load_model``) and the same controller:
+
+1. *control steps* (50 Hz): one batched rollout through the public API
+   (``MupsObjective.rollout(X)`` → ``Trajectory`` q, qd, base), all designs;
+2. *physics steps* (200 Hz): the Trajectory has no per-physics-step state and no contacts, so the
+   same closed loop is replayed here with one ``mujoco.MjData`` per design, stepped serially with
+   ``mj_step`` (the controller batched over the designs once per control step, the knee command of
+   ``sim.knee_command`` once per physics step, the sensors of the new state by ``mj_step1``, as the
+   batch's ``stage=VEL``). Each ``mj_step`` leaves in ``MjData.contact`` the contacts of the state it
+   started from, so every physics-step state is sampled once. The replay is checked against the
+   batched Trajectory (``replay_max_dq``: max |Δq| at the control steps; 0 = bit-identical); a
+   failed candidate's samples after its failure step are dropped, as the Trajectory freezes them.
+
+No library computes these statistics; the loop is a short re-statement of ``sim.Simulator._loop``
+for one MjData per design, kept here so the simulator's hot loop stays untouched.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from objectives.mups import constants as C
+from objectives.mups.objective import MupsObjective
+from objectives.mups.sim import Observation, clipped_action, knee_command
+from objectives.mups.survey import hop_stats
+
+JOINTS = ("Hip", "Knee")
+SPEED_LIMIT = 30.0  # rad/s, URDF velocity limit of Hip and Knee (facts §1.2)
+
+
+def survey_designs(n: int = 256, seed: int = 0) -> np.ndarray:
+    """The survey's designs: n uniform samples of the normalised 4-D box (survey.py's draw)."""
+    return np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, size=(n, 4))
+
+
+def joint_ranges(model: mujoco.MjModel) -> np.ndarray:
+    """(2, 2) [lower, upper] of Hip and Knee from the compiled model."""
+    return np.array([model.jnt_range[model.joint(j).id] for j in JOINTS])
+
+
+def overshoot(q: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """(..., 2) distance beyond the joint range (0 inside), rad."""
+    return np.maximum(ranges[:, 0] - q, 0.0) + np.maximum(q - ranges[:, 1], 0.0)
+
+
+def _valid_steps(tr, n_samples: int, per_step: int = 1) -> np.ndarray:
+    """(P, n_samples) bool: samples before a candidate's failure (the frozen ones are not real)."""
+    last = np.where(tr.fail_step >= 0, (tr.fail_step + 1) * per_step, n_samples)
+    return np.arange(n_samples)[None, :] < last[:, None]
+
+
+def control_step_stats(obj: MupsObjective, X: np.ndarray):
+    """One batched rollout (public API): per-sample overshoot, speed, and hop statistics."""
+    tr = obj.rollout(X)
+    ranges = joint_ranges(obj.simulator.model)
+    valid = _valid_steps(tr, tr.q.shape[1] - 1)  # states 1..N are the ends of the steps taken
+    valid = np.concatenate([np.ones((valid.shape[0], 1), bool), valid], axis=1)
+    over = overshoot(tr.q, ranges)  # (P, N+1, 2)
+    speed = np.abs(tr.qd)
+    ok = ~tr.failed
+    hops = hop_stats(tr)
+    apex = np.concatenate([a for a, good in zip(hops["apex"], ok) if good and a.size] or [np.array([np.nan])])
+    return tr, {"over": over, "speed": speed, "valid": valid, "ok": ok, "apex": apex,
+                "diverged": int(tr.diverged.sum()), "fell": int(tr.fell.sum())}
+
+
+def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
+    """Replay the closed loop with one MjData per design, sampling every physics step.
+
+    Returns (P, N·DECIMATION) arrays: foot penetration (m, ≥ 0; 0 without foot contact), Hip/Knee
+    overshoot (rad, (P, S, 2)), |q̇| (rad/s, (P, S, 2)), and ``replay_max_dq`` against ``tr``."""
+    model, settings = obj.simulator.model, obj.sim_settings
+    kp, kd = settings.kp_kd
+    design = obj.full_design(X)
+    P, N, D = design.shape[0], obj.n_steps, C.DECIMATION
+    datas = [mujoco.MjData(model) for _ in range(P)]
+    foot = model.geom("foot").id
+    sadr = lambda name: int(model.sensor_adr[model.sensor(name).id])
+    foot_fz, angmom_y, com = sadr("foot_contact") + 2, sadr("angmom") + 1, sadr("com")
+    ranges = joint_ranges(model)
+    qpos, qvel = np.zeros((P, 5)), np.zeros((P, 5))
+    extras = np.zeros((P, 4))  # contact flag, angmom, CoM − hip (x, z): zero at reset, as the batch
+    pen = np.zeros((P, N * D))
+    qs, qds = np.zeros((P, N * D, 2)), np.zeros((P, N * D, 2))
+    q_ctrl = np.zeros((P, N + 1, 2))
+    for d in datas:
+        mujoco.mj_resetData(model, d)
+        d.qpos[:] = (*C.BASE0, *C.Q0)
+        mujoco.mj_forward(model, d)
+
+    def gather():
+        for i, d in enumerate(datas):
+            qpos[i], qvel[i] = d.qpos, d.qvel
+
+    gather()
+    with np.errstate(invalid="ignore", over="ignore"):
+        for k in range(-C.WARMUP_STEPS, N):
+            if k >= 0:
+                q_ctrl[:, k] = qpos[:, 3:5]
+                obs = Observation(qpos[:, 0:3].copy(), qvel[:, 0:3].copy(), qpos[:, 3:5].copy(), qvel[:, 3:5].copy(),
+                                  extras[:, 0].copy(), extras[:, 1].copy(), extras[:, 2:4].copy())
+                action = clipped_action(obj.controller, obs, design)
+            else:
+                action = np.zeros((P, 2))
+            targets = C.Q0 + C.ACTION_SCALE * action
+            kp_target = kp * targets[:, 1]
+            for sub in range(D):
+                spring = knee_command(qpos[:, 4], qvel[:, 4], kp_target, design, kp, kd, settings.spring)
+                s = k * D + sub
+                for i, d in enumerate(datas):
+                    d.ctrl[0:2] = targets[i]
+                    d.ctrl[2] = spring[i]
+                    mujoco.mj_step(model, d)
+                    if s >= 0:
+                        c = d.contact
+                        on_foot = (c.geom[:, 0] == foot) | (c.geom[:, 1] == foot)
+                        if on_foot.any():
+                            pen[i, s] = max(-float(c.dist[on_foot].min()), 0.0)
+                if s >= 0:
+                    qs[:, s], qds[:, s] = qpos[:, 3:5], np.abs(qvel[:, 3:5])  # the state this step started from
+                if sub == D - 1:
+                    for d in datas:
+                        mujoco.mj_step1(model, d)  # position/velocity stages and sensors of the new state
+                gather()
+            for i, d in enumerate(datas):
+                extras[i, 0] = float(abs(d.sensordata[foot_fz]) > C.FOOT_CONTACT_FORCE)
+                extras[i, 1] = d.sensordata[angmom_y]
+                extras[i, 2:4] = d.sensordata[[com, com + 2]] - d.qpos[0:2]
+    q_ctrl[:, N] = qpos[:, 3:5]
+    out = {"pen": pen, "over": overshoot(qs, ranges), "speed": qds}
+    if tr is not None:
+        valid = _valid_steps(tr, N + 1)
+        dq = np.abs(q_ctrl - tr.q)[valid]
+        out["replay_max_dq"] = float(np.nanmax(dq)) if dq.size else 0.0
+        out["valid"] = _valid_steps(tr, N * D, D)
+    else:
+        out["valid"] = np.ones((P, N * D), bool)
+    return out
+
+
+def _dist(per_sample: np.ndarray, valid: np.ndarray, scale: float = 1.0, tol: float = 0.0) -> dict:
+    """Median / q99 / max over the designs' worst values, and the fraction of designs and samples beyond tol."""
+    masked = np.where(valid, per_sample, 0.0)
+    worst = masked.max(axis=1) * scale
+    samples = per_sample[valid] * scale
+    return {"design_max_median": float(np.median(worst)), "design_max_q99": float(np.quantile(worst, 0.99)),
+            "max": float(worst.max()), "sample_median": float(np.median(samples)),
+            "sample_q99": float(np.quantile(samples, 0.99)),
+            "frac_designs": float((worst > tol * scale).mean()), "frac_samples": float((samples > tol * scale).mean())}
+
+
+def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
+    """All statistics of the module doc as one JSON-able dict."""
+    tr, cs = control_step_stats(obj, X)
+    ps = physics_step_replay(obj, X, tr)
+    rep = {"n_designs": int(X.shape[0]), "joint_range": joint_ranges(obj.simulator.model).tolist(),
+           "survival": float(cs["ok"].mean()), "fell": cs["fell"], "diverged": cs["diverged"],
+           "apex_median": float(np.nanmedian(cs["apex"])), "replay_max_dq": ps["replay_max_dq"],
+           "control_steps": {}, "physics_steps": {}}
+    for rate, st in (("control_steps", cs), ("physics_steps", ps)):
+        for j, name in enumerate(JOINTS):
+            rep[rate][f"{name.lower()}_overshoot_rad"] = _dist(st["over"][..., j], st["valid"])
+            rep[rate][f"{name.lower()}_speed_rad_s"] = _dist(st["speed"][..., j], st["valid"], tol=SPEED_LIMIT)
+    contact = ps["valid"] & (ps["pen"] > 0)
+    rep["physics_steps"]["foot_penetration_mm"] = _dist(ps["pen"], ps["valid"], scale=1e3)
+    rep["physics_steps"]["foot_penetration_mm"]["in_contact_median"] = float(np.median(ps["pen"][contact]) * 1e3) if contact.any() else 0.0
+    return rep
+
+
+def format_table(rep: dict) -> str:
+    lines = [(f"{rep['n_designs']} designs: survival {rep['survival']:.1%} (fell {rep['fell']}, diverged "
+              f"{rep['diverged']}), median apex {rep['apex_median']:.3f} m, replay max |dq| {rep['replay_max_dq']:.2e} rad"),
+             "| quantity | rate | design-max median | design-max q99 | max | sample q99 | designs > tol | samples > tol |",
+             "|---|---|---|---|---|---|---|---|"]
+    for rate in ("control_steps", "physics_steps"):
+        for key, s in rep[rate].items():
+            lines.append(f"| {key} | {rate.split('_')[0]} | {s['design_max_median']:.4g} | {s['design_max_q99']:.4g} | "
+                         f"{s['max']:.4g} | {s['sample_q99']:.4g} | {s['frac_designs']:.1%} | {s['frac_samples']:.2%} |")
+    lines.append(f"(tol: 0 for overshoot and penetration, {SPEED_LIMIT:g} rad/s for speed; penetration median "
+                 f"while the foot touches: {rep['physics_steps']['foot_penetration_mm']['in_contact_median']:.3g} mm)")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--random", type=int, default=256, help="number of uniform random 4-D designs (survey's draw)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the draw (survey's default 0)")
+    ap.add_argument("--threads", type=int, default=2, help="threads of the batched rollout")
+    ap.add_argument("--json", type=Path, default=None, help="write the report here (default: stdout only)")
+    args = ap.parse_args(argv)
+    if args.random < 1:
+        print(f"fidelity: --random: must be >= 1, got {args.random}", file=sys.stderr)
+        return 2
+    obj = MupsObjective(threads=args.threads)
+    rep = fidelity_report(obj, survey_designs(args.random, args.seed))
+    print(format_table(rep))
+    text = json.dumps(rep, indent=2)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
