@@ -51,7 +51,7 @@ def test_fall_is_flagged_and_costed_not_raised(objective):
     k = tr.fail_step
     assert ev.terms["fall_penalty"] == pytest.approx(objective.fall_penalty_per_step * (tr.n_steps - 1 - k))
     assert ev.fitness == pytest.approx(sum(ev.terms.values()))
-    assert (k < 50).all() and (ev.fitness > objective.fall_penalty_per_step * 50).all()
+    assert (k < 60).all() and (ev.fitness > objective.fall_penalty_per_step * 40).all()  # held by the joint limits, it folds over within 60 steps
 
 
 def test_diverged_candidate_is_flagged_and_others_unaffected(objective):

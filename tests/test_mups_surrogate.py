@@ -15,7 +15,7 @@ from objectives.mups.surrogate import surrogate_pass
 from objectives.space import ConfigError
 
 START_4D = np.array([8000.0, 0.11, 0.13, 0.02]) / np.array([4115.0, 0.138, 0.10, 0.02])
-FALLS_4D = np.array([1.97234986, 1.14119333, 1.12974104, 1.70609603])  # falls at step 97 (shank contact)
+FALLS_4D = np.array([1.4404269, 1.19754825, 1.3693662, 1.46004514])  # falls at step 97 (shank contact)
 
 
 @pytest.fixture(scope="module")

@@ -80,8 +80,18 @@ def control_step_stats(obj: MupsObjective, X: np.ndarray):
     ok = ~tr.failed
     hops = hop_stats(tr)
     apex = np.concatenate([a for a, good in zip(hops["apex"], ok) if good and a.size] or [np.array([np.nan])])
+    td, short = touchdowns(tr.contact, valid)
     return tr, {"over": over, "speed": speed, "valid": valid, "ok": ok, "apex": apex,
-                "diverged": int(tr.diverged.sum()), "fell": int(tr.fell.sum())}
+                "diverged": int(tr.diverged.sum()), "fell": int(tr.fell.sum()), "touchdowns": td, "short_stances": short}
+
+
+def touchdowns(contact: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per design: touchdowns (0→1 of the controller's contact flag) and stances of a single control
+    step (1 between two 0s: a bounce or chatter, not a hop's 157 ms stance)."""
+    c = np.where(valid, contact, 0.0) > 0.5
+    td = (c[:, 1:] & ~c[:, :-1]).sum(axis=1)
+    short = (c[:, 1:-1] & ~c[:, :-2] & ~c[:, 2:]).sum(axis=1)
+    return td, short
 
 
 def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
@@ -176,6 +186,8 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
     rep = {"n_designs": int(X.shape[0]), "joint_range": joint_ranges(obj.simulator.model).tolist(),
            "survival": float(cs["ok"].mean()), "fell": cs["fell"], "diverged": cs["diverged"],
            "apex_median": float(np.nanmedian(cs["apex"])), "replay_max_dq": ps["replay_max_dq"],
+           "touchdowns_median": float(np.median(cs["touchdowns"])),
+           "short_stances": int(cs["short_stances"].sum()),
            "control_steps": {}, "physics_steps": {}}
     for rate, st in (("control_steps", cs), ("physics_steps", ps)):
         for j, name in enumerate(JOINTS):
@@ -189,7 +201,8 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
 
 def format_table(rep: dict) -> str:
     lines = [(f"{rep['n_designs']} designs: survival {rep['survival']:.1%} (fell {rep['fell']}, diverged "
-              f"{rep['diverged']}), median apex {rep['apex_median']:.3f} m, replay max |dq| {rep['replay_max_dq']:.2e} rad"),
+              f"{rep['diverged']}), median apex {rep['apex_median']:.3f} m, touchdowns per design {rep['touchdowns_median']:g} "
+              f"(median), one-step stances {rep['short_stances']}, replay max |dq| {rep['replay_max_dq']:.2e} rad"),
              "| quantity | rate | design-max median | design-max q99 | max | sample q99 | designs > tol | samples > tol |",
              "|---|---|---|---|---|---|---|---|"]
     for rate in ("control_steps", "physics_steps"):

@@ -10,6 +10,15 @@
   <default>
     <geom friction="1 0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001" condim="3"/>
     <joint damping="0" frictionloss="0"/>
+    <!-- Hip and Knee limits (facts §1.2: hard in PhysX). A reactive limit acts only once the joint is
+         past the range, i.e. a whole 5 ms step late: at the knee's 15 rad/s that is ~0.08 rad. So
+         the limit looks ahead by margin 0.09 rad, with an impedance that is ~0 at the margin's edge
+         and rises to 0.99 at the range itself (solimp width = margin, midpoint 0.75, power 2): a
+         slow joint still reaches the range, a fast one is braked before it; solreflimit 0.01 s is
+         the stiffest time constant at dt 0.005 (2 dt). Measured: python -m objectives.mups.fidelity. -->
+    <default class="leg_joint">
+      <joint armature="0.01" margin="0.09" solreflimit="0.01 1" solimplimit="0.0001 0.99 0.09 0.75 2"/>
+    </default>
   </default>
 
   <worldbody>
@@ -29,11 +38,11 @@
         <geom name="back_weight" type="cylinder" size="0.04 0.01"/>
       </body>
       <body name="Thigh" pos="0 0 0">
-        <joint name="Hip" type="hinge" axis="0 1 0" range="-0.60 1.57" armature="0.01"/>
+        <joint name="Hip" class="leg_joint" type="hinge" axis="0 1 0" range="-0.60 1.57"/>
         <inertial pos="-0.0026650866 0 -0.0184404554" mass="0.680521374" diaginertia="1.21568e-3 1.56424e-3 4.04763e-4"/>
         <geom name="thigh" type="box" size="0.03 0.015 0.09" pos="-0.017 0 -0.085"/>
         <body name="Shank" pos="0 0 -0.22">
-          <joint name="Knee" type="hinge" axis="0 1 0" range="-2.6 -1.3" armature="0.01"/>
+          <joint name="Knee" class="leg_joint" type="hinge" axis="0 1 0" range="-2.6 -1.3"/>
           <inertial pos="0.0091715795 0 -0.1042827124" mass="0.061349377" diaginertia="1.62590e-4 1.66902e-4 8.47093e-6"/>
           <geom name="shank" type="box" size="0.01 0.005 0.085" pos="0.01 0 -0.11" euler="0 -0.13 0"/>
           <body name="Foot" pos="0.019174 0 -0.21916">
