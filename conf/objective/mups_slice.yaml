@@ -26,7 +26,7 @@ sim:
   gains: consistent  # consistent (sim PD = objective PD, 40/1.0) | original (sim 35/1.5)
   integrator: implicitfast  # implicitfast | implicit | euler
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
-  contact_solref: [0.01, 1.0]  # soft, critically damped contact (MuJoCo has no restitution)
+  contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
 policy_params: {}  # overrides of objectives.mups.policy.PolicyParams
 surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
   srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²

@@ -97,7 +97,8 @@ def touchdowns(contact: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.n
 def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
     """Replay the closed loop with one MjData per design, sampling every physics step.
 
-    Returns (P, N·DECIMATION) arrays: foot penetration (m, ≥ 0; 0 without foot contact), Hip/Knee
+    Returns (P, N·DECIMATION) arrays: foot penetration (m, ≥ 0; 0 without foot contact), the signed
+    foot-floor distance (m, inf without a foot contact) and the foot's vertical contact force (N), Hip/Knee
     overshoot (rad, (P, S, 2)), |q̇| (rad/s, (P, S, 2)), and ``replay_max_dq`` against ``tr``."""
     model, settings = obj.simulator.model, obj.sim_settings
     kp, kd = settings.kp_kd
@@ -110,7 +111,8 @@ def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
     ranges = joint_ranges(model)
     qpos, qvel = np.zeros((P, 5)), np.zeros((P, 5))
     extras = np.zeros((P, 4))  # contact flag, angmom, CoM − hip (x, z): zero at reset, as the batch
-    pen = np.zeros((P, N * D))
+    dist = np.full((P, N * D), np.inf)  # signed foot-floor distance of the foot's contacts (inf: none)
+    load = np.zeros((P, N * D))  # |vertical contact force| on the foot in that step (N)
     qs, qds = np.zeros((P, N * D, 2)), np.zeros((P, N * D, 2))
     q_ctrl = np.zeros((P, N + 1, 2))
     for d in datas:
@@ -145,7 +147,8 @@ def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
                         c = d.contact
                         on_foot = (c.geom[:, 0] == foot) | (c.geom[:, 1] == foot)
                         if on_foot.any():
-                            pen[i, s] = max(-float(c.dist[on_foot].min()), 0.0)
+                            dist[i, s] = float(c.dist[on_foot].min())
+                            load[i, s] = abs(d.sensordata[foot_fz])
                 if s >= 0:
                     qs[:, s], qds[:, s] = qpos[:, 3:5], np.abs(qvel[:, 3:5])  # the state this step started from
                 if sub == D - 1:
@@ -157,7 +160,7 @@ def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
                 extras[i, 1] = d.sensordata[angmom_y]
                 extras[i, 2:4] = d.sensordata[[com, com + 2]] - d.qpos[0:2]
     q_ctrl[:, N] = qpos[:, 3:5]
-    out = {"pen": pen, "over": overshoot(qs, ranges), "speed": qds}
+    out = {"pen": np.maximum(-dist, 0.0), "dist": dist, "load": load, "over": overshoot(qs, ranges), "speed": qds}
     if tr is not None:
         valid = _valid_steps(tr, N + 1)
         dq = np.abs(q_ctrl - tr.q)[valid]
@@ -196,6 +199,11 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
     contact = ps["valid"] & (ps["pen"] > 0)
     rep["physics_steps"]["foot_penetration_mm"] = _dist(ps["pen"], ps["valid"], scale=1e3)
     rep["physics_steps"]["foot_penetration_mm"]["in_contact_median"] = float(np.median(ps["pen"][contact]) * 1e3) if contact.any() else 0.0
+    loaded = ps["valid"] & (ps["load"] > C.FOOT_CONTACT_FORCE)  # the foot carries load: where does it stand?
+    gap = ps["dist"][loaded] * 1e3
+    rep["physics_steps"]["loaded_foot_clearance_mm"] = {  # > 0: the foot is held above the floor (a margin's float)
+        "median": float(np.median(gap)), "q01": float(np.quantile(gap, 0.01)), "q99": float(np.quantile(gap, 0.99)),
+        "max": float(gap.max()), "frac_samples_loaded": float(loaded[ps["valid"]].mean())}
     return rep
 
 
@@ -207,6 +215,8 @@ def format_table(rep: dict) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for rate in ("control_steps", "physics_steps"):
         for key, s in rep[rate].items():
+            if "design_max_median" not in s:
+                continue
             lines.append(f"| {key} | {rate.split('_')[0]} | {s['design_max_median']:.4g} | {s['design_max_q99']:.4g} | "
                          f"{s['max']:.4g} | {s['sample_q99']:.4g} | {s['frac_designs']:.1%} | {s['frac_samples']:.2%} |")
     lines.append(f"(tol: 0 for overshoot and penetration, {SPEED_LIMIT:g} rad/s for speed; penetration median "

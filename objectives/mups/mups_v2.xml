@@ -8,6 +8,12 @@
   <option timestep="0.005" integrator="implicitfast" gravity="0 0 -9.81"/>
 
   <default>
+    <!-- Contacts (the simulator no longer overrides them; objective.sim.contact_solref can): solref
+         0.01 s is the stiffest time constant at dt 0.005 (2 dt). A landing foot (~2.4 m/s) travels
+         ~12 mm per step before a reactive contact sees it, so it sinks up to ~14 mm for one or two
+         steps; stiffer solimp/solref only add bounces (one-step stances 122 -> 218..776 over 256
+         designs) and a foot margin makes the foot stand on it (+0.9 mm at margin 2 mm, +10 mm at
+         15 mm) and breaks the knee-limit bound. Measured: python -m objectives.mups.fidelity. -->
     <geom friction="1 0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001" condim="3"/>
     <joint damping="0" frictionloss="0"/>
     <!-- Hip and Knee limits (facts §1.2: hard in PhysX). A reactive limit acts only once the joint is

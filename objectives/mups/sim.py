@@ -92,7 +92,7 @@ class SimSettings:
     gains: str = "consistent"  # key of GAIN_CHOICES
     integrator: str = "implicitfast"
     pitch_limit: float = 1.0  # rad; |pitch| beyond it counts as a fall
-    contact_solref: tuple[float, float] = (0.01, 1.0)  # all geoms: time constant, damping ratio
+    contact_solref: tuple[float, float] | None = None  # None: the model's own (mups_v2.xml); else every geom's solref
     spring: SpringParams = DEFAULT_SPRING
 
     def __post_init__(self):
@@ -192,7 +192,8 @@ def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
         model.actuator_gainprm[a, 0] = kp
         model.actuator_biasprm[a, 1:3] = (-kp, -kd)
     model.opt.integrator = INTEGRATORS[settings.integrator]
-    model.geom_solref[:] = settings.contact_solref
+    if settings.contact_solref is not None:
+        model.geom_solref[:] = settings.contact_solref
     return model
 
 
