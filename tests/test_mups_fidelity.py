@@ -1,0 +1,88 @@
+"""MUPS physics fidelity (issue #12): joint limits that hold, foot penetration bounded, settings in the MJCF."""
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from objectives.mups import constants as C
+from objectives.mups import fidelity as F
+from objectives.mups.objective import MupsObjective
+from objectives.mups.sim import SimSettings, load_model
+
+# Of the survey's 256 designs (seed 0), the worst under MuJoCo's default soft limits: knee overshoot
+# 0.156 / 0.140 rad (207, 238), hip 0.058 / 0.038 rad (51, 177), foot penetration 13.9 / 13.6 mm (34, 178).
+STRESS = [207, 238, 51, 177, 34, 178]
+LIMIT_TOL = 0.02  # rad, the issue's bound on the 256-design survey
+PENETRATION_MM = 16.0  # the reactive-contact floor at dt 0.005: max 14.5 mm over the 256 designs
+
+
+@pytest.fixture(scope="module")
+def replay():
+    obj = MupsObjective(threads=1)
+    X = np.vstack([F.survey_designs(256, 0)[STRESS], np.ones((1, 4))])
+    tr = obj.rollout(X)
+    return obj, tr, F.physics_step_replay(obj, X, tr)
+
+
+def test_limits_hold_and_nothing_diverges_on_the_stress_designs(replay):
+    obj, tr, ps = replay
+    assert not tr.failed.any(), tr.reason
+    assert ps["replay_max_dq"] == 0.0  # the serial MjData replay is the simulator's closed loop, bit for bit
+    over = np.where(ps["valid"][..., None], ps["over"], 0.0)
+    assert over[..., 0].max() <= LIMIT_TOL and over[..., 1].max() <= LIMIT_TOL
+    # the limit is not a narrower range: the knee still reaches its upper limit to within 0.02 rad
+    assert (tr.q[:, :, 1].max(axis=1) > obj.simulator.model.jnt_range[obj.simulator.model.joint("Knee").id, 1] - 0.02).all()
+    assert np.isfinite(tr.q).all() and np.isfinite(tr.qd).all()
+
+
+def test_foot_penetration_and_speed_bounds(replay):
+    _, _, ps = replay
+    pen = np.where(ps["valid"], ps["pen"], 0.0) * 1e3
+    assert 0.0 < pen.max() <= PENETRATION_MM
+    loaded = ps["valid"] & (ps["load"] > C.FOOT_CONTACT_FORCE)
+    assert loaded.any() and (ps["dist"][loaded] <= 0.0).all()  # a loaded foot stands on the floor, never above it
+    assert np.where(ps["valid"][..., None], ps["speed"], 0.0).max() < F.SPEED_LIMIT
+
+
+def test_limit_and_contact_settings_live_in_the_mjcf():
+    root = ET.parse(C.MODEL_XML).getroot()
+    leg = root.find(".//default[@class='leg_joint']/joint")
+    assert leg is not None and {"margin", "solreflimit", "solimplimit"} <= set(leg.attrib)
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    assert joints["Hip"].get("class") == joints["Knee"].get("class") == "leg_joint"
+    geom = root.find("default/geom")
+    assert {"solref", "solimp"} <= set(geom.attrib)
+    xml_model = mujoco.MjModel.from_xml_path(str(C.MODEL_XML))
+    sim_model = load_model(SimSettings())  # the default settings leave the model's own contact and limits alone
+    np.testing.assert_array_equal(sim_model.geom_solref, xml_model.geom_solref)
+    np.testing.assert_array_equal(sim_model.geom_solimp, xml_model.geom_solimp)
+    for name in F.JOINTS:
+        j = xml_model.joint(name).id
+        assert xml_model.jnt_margin[j] == pytest.approx(float(leg.get("margin")))
+        np.testing.assert_allclose(xml_model.jnt_solref[j], [float(v) for v in leg.get("solreflimit").split()])
+        np.testing.assert_allclose(xml_model.jnt_solimp[j], [float(v) for v in leg.get("solimplimit").split()])
+        assert sim_model.jnt_margin[j] == xml_model.jnt_margin[j]
+    override = load_model(SimSettings(contact_solref=(0.02, 1.0)))  # the setting still overrides when given
+    assert (override.geom_solref == (0.02, 1.0)).all()
+
+
+def test_overshoot_is_the_distance_beyond_the_range():
+    ranges = np.array([[-0.6, 1.57], [-2.6, -1.3]])
+    q = np.array([[0.0, -2.0], [1.60, -1.25], [-0.7, -2.65]])
+    np.testing.assert_allclose(F.overshoot(q, ranges), [[0, 0], [0.03, 0.05], [0.1, 0.05]], atol=1e-12)
+
+
+def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
+    out = tmp_path / "fidelity.json"
+    proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.fidelity")
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads(out.read_text())
+    assert rep["n_designs"] == 3 and rep["replay_max_dq"] == 0.0 and "knee_overshoot_rad" in rep["physics_steps"]
+    assert "foot_penetration_mm" in proc.stdout
+    bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.fidelity")
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
