@@ -71,6 +71,17 @@ def test_limit_and_contact_settings_live_in_the_mjcf():
     assert (override.geom_solref == (0.02, 1.0)).all()
 
 
+def test_soft_limits_variant_is_mujocos_default_the_model_before_issue_12():
+    model = load_model()
+    F.apply_variant(model, "soft_limits")
+    gantry = model.joint("root_x").id  # no class: MuJoCo's default limit settings
+    for name in F.JOINTS:
+        j = model.joint(name).id
+        np.testing.assert_array_equal(model.jnt_solref[j], model.jnt_solref[gantry])
+        np.testing.assert_array_equal(model.jnt_solimp[j], model.jnt_solimp[gantry])
+        assert model.jnt_margin[j] == model.jnt_margin[gantry] == 0.0
+
+
 def test_overshoot_is_the_distance_beyond_the_range():
     ranges = np.array([[-0.6, 1.57], [-2.6, -1.3]])
     q = np.array([[0.0, -2.0], [1.60, -1.25], [-0.7, -2.65]])
@@ -86,3 +97,5 @@ def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     assert "foot_penetration_mm" in proc.stdout
     bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.fidelity")
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
+    bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.fidelity")
+    assert bad.returncode == 2 and "--variant" in bad.stderr and "soft_limits" in bad.stderr

@@ -1,6 +1,6 @@
 """Physics-fidelity survey of the MuJoCo MUPS v2 model (issue #12; facts §1.2 ranges, §1.6 sim, §6 "ⓘMJ").
 
-    python -m objectives.mups.fidelity [--random 256] [--seed 0] [--json PATH]
+    python -m objectives.mups.fidelity [--random 256] [--seed 0] [--json PATH] [--variant soft_limits]
 
 Over the survey's uniform random 4-D designs (`survey.py`: ``default_rng(seed).uniform`` on the
 normalised box) under the reference policy it reports how far the simulation strays from what the
@@ -11,7 +11,10 @@ original's PhysX enforces:
 - **foot penetration** (mm): −min contact ``dist`` of the foot geom, the PhysX rest offset being 0;
 - **peak joint speed** against the URDF's 30 rad/s velocity limit;
 - **hop survival** (no fall, no divergence) and the **median apex** of the flights after the first,
-  so that a stiffer setting is seen not to cost hops.
+  so that a stiffer setting is seen not to cost hops; **touchdowns** per design and **one-step
+  stances** (contact for a single control step: bounces, i.e. chatter);
+- the **loaded foot's distance to the floor** (contact ``dist`` while the foot carries > 1 N): > 0
+  means a contact ``margin`` holds the foot above the floor instead of on it.
 
 Two sampling rates, both from the same model (``sim.load_model``) and the same controller:
 
@@ -46,6 +49,31 @@ from objectives.mups.survey import hop_stats
 
 JOINTS = ("Hip", "Knee")
 SPEED_LIMIT = 30.0  # rad/s, URDF velocity limit of Hip and Knee (facts §1.2)
+
+
+# Settings tried for issue #12, applied to the loaded model before the first rollout (``--variant``), so
+# that the before/after and the rejected alternatives are re-measured with one command each. Each maps
+# (model field, element kind, element names) to the values written there.
+_LEG, _FOOT = ("jnt", JOINTS), ("geom", ("foot",))
+VARIANTS: dict[str, dict] = {
+    "model": {},  # mups_v2.xml as committed
+    "soft_limits": {"solref": (_LEG, (0.02, 1.0)), "solimp": (_LEG, (0.9, 0.95, 0.001, 0.5, 2.0)),
+                    "margin": (_LEG, 0.0)},  # MuJoCo's default limits: the model before issue #12
+    "foot_solimp_stiff": {"solimp": (_FOOT, (0.99, 0.999, 0.001, 0.5, 2.0))},
+    "foot_solref_underdamped": {"solref": (_FOOT, (0.01, 0.7))},
+    "foot_solref_direct": {"solref": (_FOOT, (-1.5e4, -210.0))},  # direct stiffness/damping, ~1.4x the default's k
+    "foot_margin_2mm": {"margin": (_FOOT, 0.002), "solimp": (_FOOT, (0.0001, 0.95, 0.002, 0.9, 4.0))},
+    "foot_margin_15mm": {"margin": (_FOOT, 0.015), "solimp": (_FOOT, (0.0001, 0.99, 0.015, 0.75, 2.0))},
+}
+
+
+def apply_variant(model: mujoco.MjModel, name: str) -> None:
+    """Write one VARIANTS entry into the model (in place)."""
+    for field, ((kind, names), value) in VARIANTS[name].items():
+        attr = f"{kind}_{field}"
+        for n in names:
+            i = model.joint(n).id if kind == "jnt" else model.geom(n).id
+            getattr(model, attr)[i] = value
 
 
 def survey_designs(n: int = 256, seed: int = 0) -> np.ndarray:
@@ -221,6 +249,10 @@ def format_table(rep: dict) -> str:
                          f"{s['max']:.4g} | {s['sample_q99']:.4g} | {s['frac_designs']:.1%} | {s['frac_samples']:.2%} |")
     lines.append(f"(tol: 0 for overshoot and penetration, {SPEED_LIMIT:g} rad/s for speed; penetration median "
                  f"while the foot touches: {rep['physics_steps']['foot_penetration_mm']['in_contact_median']:.3g} mm)")
+    g = rep["physics_steps"]["loaded_foot_clearance_mm"]
+    lines.append(f"foot-floor distance while the foot carries > {C.FOOT_CONTACT_FORCE:g} N ({g['frac_samples_loaded']:.1%} of "
+                 f"physics steps): median {g['median']:+.3g} mm, q01 {g['q01']:+.3g}, q99 {g['q99']:+.3g}, "
+                 f"max {g['max']:+.3g} (> 0: held above the floor)")
     return "\n".join(lines)
 
 
@@ -230,12 +262,17 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the draw (survey's default 0)")
     ap.add_argument("--threads", type=int, default=2, help="threads of the batched rollout")
     ap.add_argument("--json", type=Path, default=None, help="write the report here (default: stdout only)")
+    ap.add_argument("--variant", default="model", help=f"model settings to measure, one of {', '.join(VARIANTS)}")
     args = ap.parse_args(argv)
     if args.random < 1:
         print(f"fidelity: --random: must be >= 1, got {args.random}", file=sys.stderr)
         return 2
+    if args.variant not in VARIANTS:
+        print(f"fidelity: --variant: unknown {args.variant!r}; allowed: {', '.join(VARIANTS)}", file=sys.stderr)
+        return 2
     obj = MupsObjective(threads=args.threads)
-    rep = fidelity_report(obj, survey_designs(args.random, args.seed))
+    apply_variant(obj.simulator.model, args.variant)  # before the first rollout builds the batch from it
+    rep = {"variant": args.variant, **fidelity_report(obj, survey_designs(args.random, args.seed))}
     print(format_table(rep))
     text = json.dumps(rep, indent=2)
     if args.json is not None:
