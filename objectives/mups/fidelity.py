@@ -59,6 +59,8 @@ VARIANTS: dict[str, dict] = {
     "model": {},  # mups_v2.xml as committed
     "soft_limits": {"solref": (_LEG, (0.02, 1.0)), "solimp": (_LEG, (0.9, 0.95, 0.001, 0.5, 2.0)),
                     "margin": (_LEG, 0.0)},  # MuJoCo's default limits: the model before issue #12
+    "stiff_reactive_limits": {"solref": (_LEG, (0.01, 1.0)), "solimp": (_LEG, (0.99, 0.999, 0.001, 0.5, 2.0)),
+                              "margin": (_LEG, 0.0)},  # the stiffest limit without look-ahead at dt 0.005
     "foot_solimp_stiff": {"solimp": (_FOOT, (0.99, 0.999, 0.001, 0.5, 2.0))},
     "foot_solref_underdamped": {"solref": (_FOOT, (0.01, 0.7))},
     "foot_solref_direct": {"solref": (_FOOT, (-1.5e4, -210.0))},  # direct stiffness/damping, ~1.4x the default's k
@@ -111,6 +113,13 @@ def control_step_stats(obj: MupsObjective, X: np.ndarray):
     td, short = touchdowns(tr.contact, valid)
     return tr, {"over": over, "speed": speed, "valid": valid, "ok": ok, "apex": apex,
                 "diverged": int(tr.diverged.sum()), "fell": int(tr.fell.sum()), "touchdowns": td, "short_stances": short}
+
+
+def knee_reach(tr, valid: np.ndarray, model: mujoco.MjModel) -> float:
+    """Median over the designs of (highest knee angle − knee upper limit), control steps: < 0 where the
+    limit stops the knee short of its range (a plain margin would), > 0 where it overshoots."""
+    upper = joint_ranges(model)[1, 1]
+    return float(np.median(np.where(valid, tr.q[..., 1], -np.inf).max(axis=1) - upper))
 
 
 def touchdowns(contact: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -218,6 +227,7 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
            "survival": float(cs["ok"].mean()), "fell": cs["fell"], "diverged": cs["diverged"],
            "apex_median": float(np.nanmedian(cs["apex"])), "replay_max_dq": ps["replay_max_dq"],
            "touchdowns_median": float(np.median(cs["touchdowns"])),
+           "knee_reach_median_rad": knee_reach(tr, cs["valid"], obj.simulator.model),
            "short_stances": int(cs["short_stances"].sum()),
            "control_steps": {}, "physics_steps": {}}
     for rate, st in (("control_steps", cs), ("physics_steps", ps)):
@@ -238,7 +248,8 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
 def format_table(rep: dict) -> str:
     lines = [(f"{rep['n_designs']} designs: survival {rep['survival']:.1%} (fell {rep['fell']}, diverged "
               f"{rep['diverged']}), median apex {rep['apex_median']:.3f} m, touchdowns per design {rep['touchdowns_median']:g} "
-              f"(median), one-step stances {rep['short_stances']}, replay max |dq| {rep['replay_max_dq']:.2e} rad"),
+              f"(median), one-step stances {rep['short_stances']}, knee's highest angle − limit {rep['knee_reach_median_rad']:+.4f} rad "
+              f"(median), replay max |dq| {rep['replay_max_dq']:.2e} rad"),
              "| quantity | rate | design-max median | design-max q99 | max | sample q99 | designs > tol | samples > tol |",
              "|---|---|---|---|---|---|---|---|"]
     for rate in ("control_steps", "physics_steps"):
