@@ -25,7 +25,7 @@ sim:
   gains: consistent  # consistent (sim PD = objective PD, 40/1.0) | original (sim 35/1.5)
   integrator: implicitfast  # implicitfast | implicit | euler
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
-  contact_solref: [0.01, 1.0]  # soft, critically damped contact (MuJoCo has no restitution)
+  contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
   compiled: true  # replay the spring/PD and a traceable policy as compiled numpy programs (false: plain calls)
 policy: reference  # reference: the analytic controller (objectives/mups/policy.py) | learned: the PPO policy
 policy_params: {}  # settings of the chosen policy (reference: objectives.mups.policy.PolicyParams fields)
