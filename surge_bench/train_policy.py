@@ -16,7 +16,8 @@ The networks are those of facts §9.3 (:mod:`objectives.mups.learned.networks`);
 
 Writes into the run directory: ``progress.csv`` (one row per iteration), TensorBoard events
 (``tb/``), ``checkpoints/model_<it>.pt`` (actor, critic, optimizer, iteration: ``resume=`` takes one)
-and ``policy.pt`` (the co-design checkpoint, :mod:`objectives.mups.learned.checkpoint`). One progress
+``policy_warm_start.pt`` (the actor after the warm start) and ``policy.pt`` (the co-design
+checkpoint, :mod:`objectives.mups.learned.checkpoint`). One progress
 line per iteration on the console. The training loop is hand-written only where rsl-rl-lib's
 ``OnPolicyRunner`` does not fit (the warm start and the critic warm-up).
 """
@@ -217,14 +218,15 @@ def train(cfg: DictConfig, out: Path) -> Path:
     env = make_env(cfg)
     progress = Progress(out, resume=bool(cfg.resume))
     net = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    meta = {"config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(), "versions": versions()}
     if not cfg.resume and cfg.dagger.iterations > 0:
         dagger(env, net, cfg, progress, rng)
+        ckpt.save(out / "policy_warm_start.pt", net, {**meta, "stage": "dagger"})
     if cfg.ppo.iterations > 0 or cfg.resume:
         net = ppo(env, net, cfg, progress, out).actor.mlp
-    meta = {"config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(),
-            "versions": versions(), "wall_s": round(time.perf_counter() - progress.start, 1)}
     path = out / "policy.pt"
-    ckpt.save(path, net, meta)
+    ckpt.save(path, net, {**meta, "stage": "ppo" if cfg.ppo.iterations > 0 or cfg.resume else "dagger",
+                          "wall_s": round(time.perf_counter() - progress.start, 1)})
     result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1)
     _LOG.info("trained policy %s: %s", path, result)
     return path

@@ -44,7 +44,9 @@ import numpy as np
 
 from objectives.mups import constants as C
 from objectives.mups.objective import MupsObjective
-from objectives.mups.sim import Observation, clipped_action, knee_command
+from objectives.mups.actuation import pd_target
+from objectives.mups.sim import clipped_action, knee_command
+from objectives.mups.trajectory import Observation
 from objectives.mups.survey import hop_stats
 
 JOINTS = ("Hip", "Knee")
@@ -168,13 +170,12 @@ def physics_step_replay(obj: MupsObjective, X: np.ndarray, tr=None) -> dict:
                 q_ctrl[:, k] = qpos[:, 3:5]
                 obs = Observation(qpos[:, 0:3].copy(), qvel[:, 0:3].copy(), qpos[:, 3:5].copy(), qvel[:, 3:5].copy(),
                                   extras[:, 0].copy(), extras[:, 1].copy(), extras[:, 2:4].copy())
-                action = clipped_action(obj.controller, obs, design)
+                action = clipped_action(lambda o, dd: obj.policy.act(o, dd, k), obs, design)
             else:
                 action = np.zeros((P, 2))
-            targets = C.Q0 + C.ACTION_SCALE * action
-            kp_target = kp * targets[:, 1]
+            targets = pd_target(action)
             for sub in range(D):
-                spring = knee_command(qpos[:, 4], qvel[:, 4], kp_target, design, kp, kd, settings.spring)
+                spring = knee_command(qpos[:, 4], qvel[:, 4], targets[:, 1], design, kp, kd, settings.spring)
                 s = k * D + sub
                 for i, d in enumerate(datas):
                     d.ctrl[0:2] = targets[i]
