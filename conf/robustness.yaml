@@ -1,0 +1,6 @@
+# Defaults of python -m surge_bench.robustness (and of the robust columns of python -m analysis):
+# f at K Gaussian perturbations of each run's best design, std sigma in normalised units.
+k: 32          # perturbations per run (K + 1 evaluations with the re-evaluated best design)
+sigma: 1.0e-4  # perturbation std, normalised units (x = d / nominal)
+seed: 0        # seed of the perturbations; the same draws for every run (common random numbers)
+batch: 512     # designs per evaluate call (runs sharing an objective config are batched together)
