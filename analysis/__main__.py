@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from analysis import load, report, style
+from surge_bench import robustness
 
 
 def parser() -> argparse.ArgumentParser:
@@ -47,6 +48,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--bsf-yscale", choices=("auto", "log", "linear"), default="auto",
                    help="y-axis of both BSF figures; auto: log when the mean BSF curves are positive and "
                         "span three decades or more (default: %(default)s)")
+    robust = robustness.defaults()
+    p.add_argument("--robust-k", type=int, default=robust["k"],
+                   help="K of the robust scores to show (python -m surge_bench.robustness; default: %(default)s)")
+    p.add_argument("--robust-sigma", type=float, default=robust["sigma"],
+                   help="sigma of the robust scores to show, normalised units (default: %(default)s)")
+    p.add_argument("--robust-seed", type=int, default=robust["seed"],
+                   help="seed of the robust scores' perturbations (default: %(default)s)")
     return p
 
 
@@ -63,7 +71,8 @@ def main(argv=None) -> int:
         load.STATUS_COMPLETE,)
     rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
                        n_boot=args.bootstrap, seed=args.seed,
-                       evals_logx=_SCALE[args.evals_axis], bsf_logy=_SCALE[args.bsf_yscale])
+                       evals_logx=_SCALE[args.evals_axis], bsf_logy=_SCALE[args.bsf_yscale],
+                       robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
           f"{len(rep.records.landscapes)} landscapes -> {args.out}")

@@ -396,3 +396,32 @@ def _concat(frames: list[pd.DataFrame], columns: list[str]) -> pd.DataFrame:
     frame = pd.concat(frames, ignore_index=True)
     first = [c for c in ("run_id",) if c in frame]
     return frame[first + [c for c in frame.columns if c not in first]]
+
+
+# ---------------------------------------------------------------- robust scores (surge_bench.robustness)
+
+ROBUSTNESS = "robustness.json"
+ROBUST_COLUMNS = ("run_id", "robust_raw", "robust_mean", "robust_std", "robust_worst", "robust_k", "robust_sigma",
+                  "robust_raw_matches_record")
+
+
+def load_robustness(runs: pd.DataFrame, key: str) -> pd.DataFrame:
+    """One row per run whose ``robustness.json`` has scores under ``key`` (the settings key of
+    :func:`surge_bench.robustness.settings_key`, e.g. ``k=32,sigma=0.0001,seed=0``); an unreadable
+    file counts as no scores."""
+    rows = []
+    for run_id, path in zip(runs["run_id"], runs["path"]):
+        file = Path(path) / ROBUSTNESS
+        if not file.is_file():
+            continue
+        try:
+            entry = json.loads(file.read_text()).get("scores", {}).get(key)
+        except (OSError, ValueError, AttributeError):
+            continue
+        if not isinstance(entry, dict):
+            continue
+        rows.append({"run_id": run_id, "robust_raw": entry.get("raw"), "robust_mean": entry.get("mean"),
+                     "robust_std": entry.get("std"), "robust_worst": entry.get("worst"), "robust_k": entry.get("k"),
+                     "robust_sigma": entry.get("sigma"),
+                     "robust_raw_matches_record": entry.get("raw_matches_record")})
+    return pd.DataFrame(rows, columns=list(ROBUST_COLUMNS))

@@ -371,3 +371,44 @@ def term_summary(best: pd.DataFrame, terms=None) -> pd.DataFrame:
     out = g[["fitness"] + terms].mean()
     out.insert(0, "seeds", g["fitness"].count())
     return out.reset_index()
+
+
+# ---------------------------------------------------------------- robust score (surge_bench.robustness)
+
+
+def rank_lowest(values: pd.Series) -> pd.Series:
+    """Rank 1 for the lowest value; ties share the lower rank; NaN stays unranked."""
+    return values.rank(method="min", ascending=True)
+
+
+def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFrame,
+                   baseline: str = "cmaes") -> pd.DataFrame:
+    """Per group, over the runs that have a robust score (``analysis.load.load_robustness``):
+    seeds; final BSF mean ± std (the raw score, of the same runs); robust mean ± std over runs
+    (each run's perturbation mean, eq. 1 of :mod:`surge_bench.robustness`); the median over runs
+    of the perturbation std; the mean worst value; the two-sided Mann–Whitney p of the robust
+    means against the baseline on the same problem; and the rank of each group on the raw and on
+    the robust mean within its problem (1 = lowest)."""
+    cols = GROUP + ["seeds", "bsf_mean", "bsf_std", "robust_mean", "robust_std", "perturbation_std",
+                    "worst_mean", "excess_mean", "p_robust", "rank_raw", "rank_robust", "raw_mismatches"]
+    if robust.empty:
+        return pd.DataFrame(columns=cols)
+    f = _with_groups(finals[["run_id", "final_bsf"]].merge(robust, on="run_id", how="inner"), runs)
+    rows = []
+    for key, part in f.groupby(GROUP, sort=False):
+        g = dict(zip(GROUP, key))
+        base = f[(f["problem"] == g["problem"]) & (f["method"] == baseline)]
+        rows.append(dict(
+            g, seeds=int(part["robust_mean"].notna().sum()),
+            bsf_mean=part["final_bsf"].mean(), bsf_std=part["final_bsf"].std(ddof=1),
+            robust_mean=part["robust_mean"].mean(), robust_std=part["robust_mean"].std(ddof=1),
+            perturbation_std=part["robust_std"].median(), worst_mean=part["robust_worst"].mean(),
+            excess_mean=(part["robust_mean"] - part["robust_raw"]).mean(),
+            p_robust=np.nan if (g["method"] == baseline or base.empty) else rank_sum_p(part["robust_mean"],
+                                                                                     base["robust_mean"]),
+            raw_mismatches=int((part["robust_raw_matches_record"] == False).sum()),  # None = not checked
+        ))
+    out = pd.DataFrame(rows)
+    out["rank_raw"] = out.groupby("problem")["bsf_mean"].transform(rank_lowest)
+    out["rank_robust"] = out.groupby("problem")["robust_mean"].transform(rank_lowest)
+    return out[cols]

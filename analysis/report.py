@@ -11,7 +11,8 @@ Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure,
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 (``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
-``bias.csv``, ``terms.csv``).
+``bias.csv``, ``terms.csv``, ``robust.csv``). Runs scored by ``python -m surge_bench.robustness``
+get a robust-score table per problem (raw BSF beside the perturbation mean, ranked on both).
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ import pandas as pd
 
 from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
                       style, table)
+from surge_bench import robustness
 
 
 @dataclass
@@ -33,6 +35,8 @@ class Report:
     summary: pd.DataFrame
     figures: list[style.Written] = field(default_factory=list)
     terms: pd.DataFrame = field(default_factory=pd.DataFrame)  # metrics.term_summary per problem
+    robust: pd.DataFrame = field(default_factory=pd.DataFrame)  # metrics.robust_summary per problem
+    robust_settings: dict = field(default_factory=dict)  # k, sigma, seed of the robust scores shown
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (figure, reason)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
 
@@ -66,9 +70,11 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
-          bsf_logy: bool | None = None) -> Report:
+          bsf_logy: bool | None = None, robust: dict | None = None) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
-    ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades)."""
+    ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
+    ``robust``: {k, sigma, seed} of the robust scores to show (None: the defaults of
+    conf/robustness.yaml)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     records = load.load(paths, statuses=tuple(statuses))
@@ -78,6 +84,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     summary = metrics.summarise(sel.runs, finals, baseline=baseline, n_boot=n_boot, seed=seed)
     best = metrics.best_terms(sel.population, sel.runs)
     report = Report(out_dir=out_dir, records=records, summary=summary, terms=metrics.term_summary(best))
+    _add_robust(report, sel.runs, finals, baseline, robust)
 
     problems = problems_in_order(sel.runs)
     curves = metrics.bsf_curves(sel.generations, sel.runs)
@@ -126,6 +133,15 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     return report
 
 
+def _add_robust(report: Report, runs: pd.DataFrame, finals: pd.DataFrame, baseline: str, settings) -> None:
+    """Robust scores (surge_bench.robustness) of the selected runs, summarised per group."""
+    settings = {**robustness.defaults(), **(settings or {})}
+    key = robustness.settings_key(settings["k"], settings["sigma"], settings["seed"])
+    scores = load.load_robustness(runs, key)
+    report.robust_settings = {"k": settings["k"], "sigma": settings["sigma"], "seed": settings["seed"], "key": key}
+    report.robust = metrics.robust_summary(runs, finals, scores, baseline=baseline)
+
+
 def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
     md = ["# Results (paper Table II layout)", "",
           "One section per problem (objective plus the objective.* settings that differ between runs). "
@@ -151,6 +167,14 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
         if columns:
             md.append(table.terms_to_markdown(terms, columns, objective, variant))
             tex.append(table.terms_to_latex(terms, columns, objective, variant))
+        robust = style.select_problem(report.robust, problem) if not report.robust.empty else report.robust
+        if not robust.empty:
+            k, sigma = report.robust_settings["k"], report.robust_settings["sigma"]
+            md.append(table.robust_to_markdown(robust, objective, variant, k, sigma))
+            tex.append(table.robust_to_latex(robust, objective, variant, k, sigma))
+    if not report.summary.empty and report.robust.empty:
+        md.append(f"No robust scores ({report.robust_settings.get('key')}) yet: "
+                  "`python -m surge_bench.robustness <these folders>` adds them.")
     (report.out_dir / "table.md").write_text("\n".join(md) + "\n")
     (report.out_dir / "table.tex").write_text("\n".join(tex) + "\n")
 
@@ -212,3 +236,4 @@ def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame, ec
     ecurves.to_csv(report.out_dir / "bsf_evals.csv", index=False)
     bias.to_csv(report.out_dir / "bias.csv", index=False)
     best.to_csv(report.out_dir / "terms.csv", index=False)
+    report.robust.to_csv(report.out_dir / "robust.csv", index=False)

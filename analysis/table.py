@@ -214,3 +214,87 @@ def terms_to_latex(terms: pd.DataFrame, columns, objective: str, problem_variant
                                        + [t[c] for c in columns]) + r" \\")
     lines += [r"  \bottomrule", r"  \end{tabular}", r"\end{table}"]
     return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- robust score beside the raw BSF
+
+# (key, markdown header, LaTeX header, lower is better): bold marks the best of a ↓ column
+ROBUST_COLUMNS = (
+    ("method", "Method", "Method", False),
+    ("seeds", "Seeds", "Seeds", False),
+    ("bsf", "BSF ↓", r"BSF $\downarrow$", True),
+    ("rank_raw", "rank (BSF)", "rank (BSF)", False),
+    ("robust", "robust mean ↓", r"robust mean $\downarrow$", True),
+    ("rank_robust", "rank (robust)", "rank (robust)", False),
+    ("excess", "robust − raw", r"robust $-$ raw", False),
+    ("pstd", "perturbation std (median)", "perturbation std (median)", False),
+    ("worst", "worst (mean)", "worst (mean)", False),
+    ("p", "p robust vs CMA-ES", r"$p$ robust vs CMA-ES", False),
+)
+
+
+def _pm(mean, std) -> str:
+    return fmt_num(mean) + (f" ± {fmt_num(std)}" if _finite(std) else "")
+
+
+def robust_cells(robust: pd.DataFrame) -> tuple[list[dict], list[dict]]:
+    """(display strings, values compared for bold) per row of :func:`analysis.metrics.robust_summary`."""
+    rows = sorted(robust.to_dict("records"), key=lambda r: style.sort_key(r["method"], r["variant"]))
+    text = [dict(method=r["label"], seeds=str(int(r["seeds"])), bsf=_pm(r["bsf_mean"], r["bsf_std"]),
+                 rank_raw=str(int(r["rank_raw"])) if _finite(r["rank_raw"]) else DASH,
+                 robust=_pm(r["robust_mean"], r["robust_std"]),
+                 rank_robust=str(int(r["rank_robust"])) if _finite(r["rank_robust"]) else DASH,
+                 excess=fmt_num(r["excess_mean"]), pstd=fmt_num(r["perturbation_std"]),
+                 worst=fmt_num(r["worst_mean"]), p=fmt_p(r["p_robust"])) for r in rows]
+    value = [dict(bsf=float(fmt_num(r["bsf_mean"])) if _finite(r["bsf_mean"]) else np.nan,
+                  robust=float(fmt_num(r["robust_mean"])) if _finite(r["robust_mean"]) else np.nan) for r in rows]
+    return text, value
+
+
+def _robust_bold(value: list[dict]) -> list[dict]:
+    flags = [dict() for _ in value]
+    for key, _, _, lower in ROBUST_COLUMNS:
+        vals = [v.get(key, np.nan) for v in value] if lower else []
+        finite = [v for v in vals if _finite(v)]
+        for i, v in enumerate(vals):
+            flags[i][key] = bool(finite) and _finite(v) and v == min(finite)
+    return flags
+
+
+def robust_settings_text(k, sigma) -> str:
+    return f"K = {int(k)} perturbations of σ = {fmt_num(sigma)} (normalised units)"
+
+
+def robust_to_markdown(robust: pd.DataFrame, objective: str, problem_variant: str = "", k=None, sigma=None) -> str:
+    """The robust score of one problem's best designs beside their raw BSF, ranked on both."""
+    text, value = robust_cells(robust)
+    flags = _robust_bold(value)
+    head = [h for _, h, _, _ in ROBUST_COLUMNS]
+    lines = [f"#### Robust score of the best designs, {_title(objective, problem_variant)}", "",
+             "Each run's best design evaluated under " + (robust_settings_text(k, sigma) if k else "Gaussian perturbations")
+             + " with the same draws for every run (`python -m surge_bench.robustness`); robust mean: mean over "
+             "seeds of each run's perturbation mean; ranks: of the means (1 = lowest); p: Mann–Whitney of the "
+             "robust means against CMA-ES.", "",
+             "| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":-:"] * (len(head) - 1)) + "|"]
+    for t, f in zip(text, flags):
+        lines.append("| " + " | ".join(f"**{t[c]}**" if f.get(c) else t[c] for c, _, _, _ in ROBUST_COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def robust_to_latex(robust: pd.DataFrame, objective: str, problem_variant: str = "", k=None, sigma=None) -> str:
+    text, value = robust_cells(robust)
+    flags = _robust_bold(value)
+    title = f"\\texttt{{{_tex_escape(objective)}}}" + (
+        f", \\texttt{{{_tex_escape(problem_variant)}}}" if problem_variant else "")
+    how = _tex_cell(robust_settings_text(k, sigma)).replace("σ", r"$\sigma$") if k else "Gaussian perturbations"
+    lines = [r"\begin{table}[htb]", r"  \centering",
+             f"  \\caption{{Robust score of the best designs on {title}: {how}}}",
+             f"  \\label{{tab:robust_{style.stem_name(style.problem_label(objective, problem_variant))}}}",
+             r"  \resizebox{\linewidth}{!}{%",
+             f"  \\begin{{tabular}}{{{'l' + 'c' * (len(ROBUST_COLUMNS) - 1)}}}", r"  \toprule",
+             "  " + " & ".join(h for _, _, h, _ in ROBUST_COLUMNS) + r" \\", r"  \midrule"]
+    for t, f in zip(text, flags):
+        lines.append("  " + " & ".join(rf"\textbf{{{_tex_cell(t[c])}}}" if f.get(c) else _tex_cell(t[c])
+                                       for c, _, _, _ in ROBUST_COLUMNS) + r" \\")
+    lines += [r"  \bottomrule", r"  \end{tabular}}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
