@@ -37,10 +37,8 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from objectives.space import ConfigError, DesignSpace
-from surge_bench.cli import CONFIG_ERROR_EXIT
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
-from surge_bench.run import instantiate_plugin
 from surge_bench.seeding import generators
 
 FILENAME = "robustness.json"
@@ -153,6 +151,8 @@ def _write_score(run_dir: Path, key: str, entry: dict) -> None:
 
 def score_runs(paths, k: int, sigma: float, seed: int = 0, batch: int = 512, force: bool = False) -> dict:
     """Score every complete run under ``paths`` (eq. 1); returns {"scored", "kept", "skipped"}."""
+    from surge_bench.run import instantiate_plugin  # here: `analysis` imports this module for its defaults
+
     check_settings(k, sigma, seed, batch)
     key = settings_key(k, sigma, seed)
     targets, skipped = find_targets(paths)
@@ -216,6 +216,8 @@ def parser(d: dict) -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from surge_bench.cli import CONFIG_ERROR_EXIT
+
     args = parser(defaults()).parse_args(argv)
     missing = [str(d) for d in args.dirs if not d.is_dir()]
     try:
