@@ -222,8 +222,8 @@ class Nevergrad(Optimizer):
 
     def _explain(self, exc: Exception) -> Exception:
         """A clear error for the known failures inside nevergrad; anything else unchanged."""
-        frames = "".join(traceback.format_tb(exc.__traceback__))
-        if isinstance(exc, TypeError) and "metamodel" in frames.lower():
+        files = [frame.filename.replace("\\", "/") for frame in traceback.extract_tb(exc.__traceback__)]
+        if isinstance(exc, TypeError) and any(f.endswith("nevergrad/optimization/metamodel.py") for f in files):
             return ConfigError(_metamodel_message(self.method, "ran into a MetaModel,"))
         if isinstance(exc, ImportError) and "sklearn" in str(exc):
             return ConfigError(f"optimizer.method: '{self.method}' needs scikit-learn: {EXTRA_HINT}")

@@ -147,3 +147,26 @@ def test_settings_are_checked():
         make("ng_de", extra=["optimizer.popsize=1"])
     opt, _ = steps("ng_de", generations=1, extra=["optimizer.sigma0=null"])  # nevergrad's own scale
     assert opt.sigma0 is None
+
+
+def test_a_metamodel_failing_mid_run_becomes_the_clear_error():
+    """A MetaModel nested where the up-front check cannot see it fails inside nevergrad's metamodel
+    module; the plugin turns that TypeError into the same one-line reason."""
+    _, opt = make("ng_de")
+    namespace = {"np": np}
+    exec(compile("def predict():\n    return float(np.ones(2))\n",  # the failing call, as nevergrad makes it
+                 "site-packages/nevergrad/optimization/metamodel.py", "exec"), namespace)
+    with pytest.raises(ConfigError, match=r"'TwoPointsDE' ran into a MetaModel, .*facebookresearch/nevergrad#1612"):
+        with opt._nevergrad():
+            namespace["predict"]()
+    with pytest.raises(TypeError):  # any other TypeError passes through unchanged
+        with opt._nevergrad():
+            float(np.ones(2))
+
+
+def test_the_real_metamodel_failure_is_caught_where_it_happens(monkeypatch):
+    if not ng_plugin.metamodel_broken_by_numpy():
+        pytest.skip("numpy < 2.4: nevergrad's MetaModel works here")
+    monkeypatch.setattr(ng_plugin, "metamodel_broken_by_numpy", lambda: False)  # skip the up-front check
+    with pytest.raises(ConfigError, match=r"'NGOpt' ran into a MetaModel, .*#1612"):
+        steps("nevergrad", generations=4, extra=["optimizer.method=NGOpt"])
