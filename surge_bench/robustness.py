@@ -164,8 +164,12 @@ def score_runs(paths, k: int, sigma: float, seed: int = 0, batch: int = 512, for
         groups.setdefault(json.dumps(t.objective_cfg, sort_keys=True, default=str), []).append(t)
     scored = []
     for cfg_text, members in groups.items():
-        objective = instantiate_plugin(OmegaConf.create(json.loads(cfg_text)), "objective",
-                                       rng=generators(int(seed))["objective"])
+        try:
+            objective = instantiate_plugin(OmegaConf.create(json.loads(cfg_text)), "objective",
+                                           rng=generators(int(seed))["objective"])
+        except Exception as exc:  # noqa: BLE001 - an objective that no longer builds skips its runs, not all
+            skipped += [(str(t.path), f"objective does not build: {type(exc).__name__}: {exc}") for t in members]
+            continue
         space = objective.space
         z = perturbations(space.dim, k, seed)
         rows, ok = [], []

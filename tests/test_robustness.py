@@ -100,6 +100,10 @@ def test_scores_are_kept_added_beside_and_only_recomputed_on_force(tmp_path):
     assert scores[robustness.settings_key(4, 1e-4, 0)]["time"] == stamp
     forced = robustness.score_runs([tmp_path], k=4, sigma=1e-4, force=True)
     assert len(forced["scored"]) == 1 and len(robustness.read_scores(run_dir)) == 2
+    write_run(tmp_path / "gone", {"_target_": "test_robustness.NoSuchObjective", "name": "gone"}, [0.1, 0.1], f)
+    mixed = robustness.score_runs([tmp_path], k=4, sigma=1e-4)  # an objective that no longer builds
+    assert any(p.endswith("gone") and "does not build" in why for p, why in mixed["skipped"])
+    assert len(mixed["kept"]) == 1 and not (tmp_path / "gone" / robustness.FILENAME).exists()
 
 
 def test_settings_are_checked_and_the_cli_says_which(tmp_path, capsys):
