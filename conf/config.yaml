@@ -10,6 +10,10 @@ defaults:
 seed: 0            # any integer >= 0 (0 is valid: seeding goes through numpy SeedSequence)
 generations: 50    # G
 
+resume: false      # true: reuse an existing run / sweep folder, skipping jobs already complete with the
+                   # same config (summary.json config_hash) and rerunning incomplete, failed, interrupted ones
+overwrite: false   # true: replace an existing run / sweep folder (default: refuse, nothing is touched)
+
 record:
   gradient_check: false   # per generation: surrogate gradient vs FD of the true objective at the mean
                           # (costs 2n extra evaluations + 1 surrogate call; gc_* columns; not counted)
@@ -17,10 +21,14 @@ record:
 
 hydra:
   run:
-    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
+    # the random ${surge_bench.uid:} token keeps two runs started in the same second apart
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}_${surge_bench.uid:}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}_${surge_bench.uid:}
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
+  callbacks:
+    run_dir_guard:   # claims the folder before Hydra writes; refuses reuse; one line at a sweep's end
+      _target_: surge_bench.run_dir.RunDirGuard
   job:
     name: surge_bench   # log file name and --help title (the module is __main__)
     chdir: false

@@ -1,2 +1,10 @@
 """surge-bench: a CPU-first benchmark harness for surrogate-gradient-guided co-design optimizers."""
 __version__ = "0.1.0"
+
+# Resolvers the configs use (${surge_bench.uid:}, ${surge_bench.cores:}); registered on import so
+# that every entry point and every launcher's worker process has them before a config resolves.
+from surge_bench.resources import register_resolvers as _cores  # noqa: E402
+from surge_bench.run_dir import register_resolvers as _uid  # noqa: E402
+
+_cores()
+_uid()

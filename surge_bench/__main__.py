@@ -12,6 +12,7 @@ from omegaconf import DictConfig
 
 from objectives.space import ConfigError
 from surge_bench.cli import config_error_exit
+from surge_bench.resources import parallel_jobs
 from surge_bench.run import run
 
 log = logging.getLogger("surge_bench")
@@ -19,16 +20,21 @@ log = logging.getLogger("surge_bench")
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="config")
 def main(cfg: DictConfig) -> float:
+    """One job. A config error ends a single run with one line (exit 2); in a multirun the job is
+    recorded as failed and the sweep goes on (RunDirGuard prints one summary line at the end)."""
     hc = HydraConfig.get()
     single = hc.mode == RunMode.RUN
     try:
         summary = run(cfg, Path(hc.runtime.output_dir), progress=single and sys.stderr.isatty(),
-                      choices=dict(hc.runtime.choices))
+                      choices=dict(hc.runtime.choices),
+                      parallel_jobs=1 if single else parallel_jobs(hc.launcher))
     except ConfigError as exc:
-        log.error("config error: %s", exc)
         if single:
             config_error_exit(exc)
-        raise
+        log.error("config error: %s", exc)
+        return float("nan")
+    if summary.get("skipped"):
+        return summary.get("final_bsf")
     log.info("done: bsf %.6g after %d evaluations -> %s", summary["final_bsf"], summary["evaluations"],
              hc.runtime.output_dir)
     return summary["final_bsf"]

@@ -1,9 +1,11 @@
 """Run records: generations.csv, population.csv and summary.json (names in docs/records.md).
 
-Rows are appended and flushed every generation and summary.json is rewritten atomically, so a
-run that dies leaves everything it had, with status ``running`` or ``failed``, never
-``complete``. Timing columns are the trailing ``time_*`` columns of generations.csv, so records
-of the same config and seed compare byte for byte once :func:`strip_timing` cuts them off.
+Rows are appended and flushed every generation and summary.json is rewritten atomically (a
+temp file unique to the writer, then a rename), so a run that dies leaves everything it had,
+with status ``running`` (plus a heartbeat that tells readers the writer is gone, see
+:mod:`surge_bench.heartbeat`), ``failed`` or ``interrupted``, never ``complete``. Timing
+columns are the trailing ``time_*`` columns of generations.csv, so records of the same config
+and seed compare byte for byte once :func:`strip_timing` cuts them off.
 """
 from __future__ import annotations
 
@@ -11,12 +13,14 @@ import csv
 import json
 import math
 import os
+import tempfile
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from objectives.space import DesignSpace
+from surge_bench.heartbeat import heartbeat
 from optimizers.base import Generation
 
 EXTRA_COLUMNS = ("eta", "grad_norm", "grad_norm_clipped", "shift_norm", "grad_skipped", "surrogate_value")
@@ -51,11 +55,20 @@ def _json_safe(obj):
 
 
 def write_json(path: Path, obj: dict) -> None:
-    """Write obj as JSON atomically (tmp + rename): a reader never sees half a file; NaN -> null."""
+    """Write obj as JSON atomically: a reader never sees half a file; NaN -> null.
+
+    The temp file is unique per writer (tempfile in the same folder), so concurrent writers never
+    share or delete each other's temp file; the rename is atomic on POSIX."""
     path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_json_safe(obj), indent=2) + "\n")
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)  # mkstemp makes it private; records are meant to be read
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(_json_safe(obj), indent=2) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def strip_timing(path: Path) -> bytes:
@@ -163,4 +176,5 @@ class Recorder:
         self._write_summary()
 
     def _write_summary(self) -> None:
+        self.summary["heartbeat"] = heartbeat()
         write_json(self.summary_path, self.summary)

@@ -1,7 +1,10 @@
 """One optimisation run: build objective and optimizer from the config, step, record.
 
 Kept free of Hydra's globals (the entry point passes the run directory and mode in), so tests and
-other launchers can call :func:`run` directly.
+other launchers can call :func:`run` directly. Before anything is built the run folder is checked
+(:func:`surge_bench.run_dir.prepare_job`: refuse reuse, or under ``resume`` skip a complete run of
+the same config); ``objective.threads: null`` becomes the non-oversubscribing default of
+:mod:`surge_bench.resources`.
 """
 from __future__ import annotations
 
@@ -17,6 +20,8 @@ from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, now_iso, write_json
+from surge_bench.resources import simulator_threads
+from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench")
@@ -36,17 +41,45 @@ def instantiate_plugin(node: DictConfig, group: str, **kwargs):
         if isinstance(cause, ConfigError):
             raise cause from None
         if isinstance(cause, TypeError) and "unexpected keyword argument" in str(cause):
-            raise ConfigError(f"{group}: {cause}") from None
+            raise ConfigError(f"{group}: {_unexpected(cause)}") from None
+        raise
+    except TypeError as exc:  # a nested settings dataclass (e.g. CostSettings) got an unknown key
+        if "unexpected keyword argument" in str(exc):
+            raise ConfigError(f"{group}: {_unexpected(exc)}") from None
         raise
 
 
-def build(cfg: DictConfig):
-    """Objective and optimizer for cfg (raises ConfigError before anything runs)."""
+def _unexpected(exc: TypeError) -> str:
+    """'CostSettings.__init__() got an unexpected keyword argument 'w_foo'' -> unknown key + allowed keys."""
+    import inspect
+    import re
+
+    text = str(exc)
+    match = re.match(r"(\w+)\.__init__\(\) got an unexpected keyword argument '(\w+)'", text)
+    if not match:
+        return text
+    owner, key = match.groups()
+    tb = exc.__traceback__  # the settings class is a global of the frame that called it
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    cls = tb.tb_frame.f_globals.get(owner) if tb is not None else None
+    allowed = ", ".join(inspect.signature(cls).parameters) if inspect.isclass(cls) else ""
+    return f"unknown key '{key}' for {owner}" + (f"; allowed: {allowed}" if allowed else "")
+
+
+def build(cfg: DictConfig, parallel_jobs: int = 1):
+    """Objective and optimizer for cfg (raises ConfigError before anything runs).
+
+    ``parallel_jobs``: jobs running beside this one on the same cores; an unset
+    ``objective.threads`` becomes cores // parallel_jobs (surge_bench.resources)."""
     generations = cfg.get("generations")
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
         raise ConfigError(f"generations: must be an integer >= 1, got {generations!r}")
     rngs = generators(cfg.get("seed"))
-    objective = instantiate_plugin(cfg.objective, "objective", rng=rngs["objective"])
+    extra = {}
+    if "threads" in cfg.objective and cfg.objective.threads is None:
+        extra["threads"] = simulator_threads(parallel_jobs)
+    objective = instantiate_plugin(cfg.objective, "objective", rng=rngs["objective"], **extra)
     optimizer = instantiate_plugin(cfg.optimizer, "optimizer", space=objective.space, rng=rngs["optimizer"])
     optimizer.check_objective(objective)
     return objective, optimizer
@@ -73,12 +106,22 @@ def write_failed(run_dir: Path, meta: dict, error: str) -> None:
     write_json(run_dir / "summary.json", summary)
 
 
-def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None) -> dict:
-    """Run cfg.generations generations into run_dir; returns the final summary."""
+def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None,
+        parallel_jobs: int = 1) -> dict:
+    """Run cfg.generations generations into run_dir; returns the final summary.
+
+    A run_dir that already holds records is refused (ConfigError, nothing touched) unless
+    ``resume`` (a complete run of the same config is returned as it is, with ``skipped``: True) or
+    ``overwrite`` is set."""
     run_dir = Path(run_dir)
-    meta = run_meta(cfg, choices)
+    resume, overwrite = switches(cfg)
+    cfg_hash = config_hash(cfg)
+    if prepare_job(run_dir, cfg_hash, resume, overwrite) == "skip":
+        log.info("resume: %s is complete with the same config (%s); skipped", run_dir, cfg_hash)
+        return {**read_summary(run_dir), "skipped": True}
+    meta = {**run_meta(cfg, choices), "config_hash": cfg_hash}
     try:
-        objective, optimizer = build(cfg)
+        objective, optimizer = build(cfg, parallel_jobs)
     except ConfigError as exc:
         write_failed(run_dir, meta, f"{type(exc).__name__}: {exc}")
         raise
@@ -96,7 +139,8 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
             log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
                      row["gen_best"], row["sigma"], row["eta"], row["time_s"])
     except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
-        recorder.finish("failed", f"{type(exc).__name__}: {exc}")
+        status = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
+        recorder.finish(status, f"{type(exc).__name__}: {exc}")
         raise
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
     recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None)

@@ -1,0 +1,240 @@
+"""Run and sweep folders that never collide and are never silently reused.
+
+- **Unique names.** ``${surge_bench.uid:}`` (registered here, cached per config like Hydra's
+  ``${now:}``) is a random 6-hex token appended to the default folder names, so two runs started
+  in the same second with the same names get two folders.
+- **Claims.** Before Hydra writes anything, :class:`RunDirGuard` (a Hydra callback, so it works
+  with every launcher) claims the run folder (single run) or the sweep folder (multirun) by
+  creating ``claim.json`` with ``O_EXCL``: of two processes aimed at one folder only one proceeds.
+- **Reuse.** A folder that already holds something is refused with one line naming it and the two
+  switches, unless ``resume=true`` (keep it; each job then skips itself when its ``summary.json``
+  is ``complete`` with the same :func:`config_hash`, and reruns incomplete, failed and interrupted
+  jobs; ``multirun.yaml`` of the earlier sweep is kept as ``multirun.<time>.yaml``) or
+  ``overwrite=true`` (the folder is removed first). A folder whose writer is still alive
+  (:mod:`surge_bench.heartbeat`) is refused under both switches.
+- **End of a sweep.** One summary line (jobs complete / skipped / failed / missing against the
+  plan); exit code 2 when a job failed on a config error.
+
+Hydra has no resume of its own (facebookresearch/hydra#1805 asks for it); this is the part Hydra's
+callback API leaves to the application.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import secrets
+import shutil
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from objectives.space import ConfigError
+from surge_bench.heartbeat import heartbeat, live_status
+
+log = logging.getLogger("surge_bench")
+
+CLAIM = "claim.json"
+RECORD_FILES = ("summary.json", "generations.csv", "population.csv")
+#: keys left out of the config hash: the switches themselves and settings that do not change records
+HASH_EXCLUDED = ("resume", "overwrite", "objective.threads")
+
+
+def register_resolvers() -> None:
+    if not OmegaConf.has_resolver("surge_bench.uid"):
+        OmegaConf.register_new_resolver("surge_bench.uid", lambda: secrets.token_hex(3), use_cache=True)
+
+
+# ---------------------------------------------------------------- config identity
+
+
+def config_hash(cfg: DictConfig | dict) -> str:
+    """sha256 (16 hex) of the resolved task config without :data:`HASH_EXCLUDED` keys."""
+    if isinstance(cfg, DictConfig):
+        try:
+            data = OmegaConf.to_container(cfg, resolve=True)
+        except Exception:  # noqa: BLE001 - an unresolvable interpolation: hash its text
+            data = OmegaConf.to_container(cfg, resolve=False)
+    else:
+        data = json.loads(json.dumps(cfg, default=str))
+    data.pop("hydra", None)
+    for dotted in HASH_EXCLUDED:
+        *parents, last = dotted.split(".")
+        node = data
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(last, None)
+    text = json.dumps(data, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def switches(cfg) -> tuple[bool, bool]:
+    """(resume, overwrite) from a config, checked: both must be booleans and not both true."""
+    values = []
+    for key in ("resume", "overwrite"):
+        value = cfg.get(key, False) if cfg is not None else False
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: must be true or false, got {value!r}")
+        values.append(value)
+    if all(values):
+        raise ConfigError("resume, overwrite: choose one (resume=true keeps complete jobs, overwrite=true replaces all)")
+    return values[0], values[1]
+
+
+# ---------------------------------------------------------------- folders
+
+
+def read_summary(run_dir: Path) -> dict | None:
+    path = Path(run_dir) / "summary.json"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def has_records(run_dir: Path) -> bool:
+    return any((Path(run_dir) / name).exists() for name in RECORD_FILES)
+
+
+def live_jobs(root: Path) -> list[str]:
+    """Folders under root (itself included) whose summary.json is ``running`` with a live writer."""
+    out = []
+    for path in sorted(Path(root).rglob("summary.json")) if Path(root).is_dir() else []:
+        summary = read_summary(path.parent)
+        if summary and live_status(summary)[0] == "running":
+            out.append(str(path.parent))
+    return out
+
+
+def claim(folder: Path, exclusive: bool = True) -> None:
+    """Create folder and claim.json (O_EXCL when exclusive: fails if another process claimed it)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC)
+    fd = os.open(folder / CLAIM, flags, 0o644)
+    with os.fdopen(fd, "w") as fh:
+        json.dump({**heartbeat(), "argv": sys.argv}, fh, indent=2)
+
+
+def refusal(field: str, folder: Path, what: str) -> str:
+    return (f"{field}: {folder} already holds {what}; pass resume=true (skip jobs complete with the same "
+            f"config, rerun the rest) or overwrite=true (replace it), or choose another {field}")
+
+
+def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup: str | None = None) -> None:
+    """Claim folder for a new run or sweep, or refuse (ConfigError) — before anything is written."""
+    folder = Path(folder)
+    occupied = folder.exists() and any(folder.iterdir())
+    if not occupied:
+        try:
+            claim(folder)
+            return
+        except FileExistsError:  # another process claimed it a moment ago
+            raise ConfigError(refusal(field, folder, "a run that another process started just now")) from None
+    if not (resume or overwrite):
+        summary = read_summary(folder)
+        what = f"a run (status {summary.get('status')})" if summary else "records"
+        raise ConfigError(refusal(field, folder, what))
+    live = live_jobs(folder)
+    if live:
+        raise ConfigError(f"{field}: {folder} is still being written by a live run ({live[0]}); "
+                          f"wait for it or stop it before resume / overwrite")
+    if overwrite:
+        shutil.rmtree(folder)
+        claim(folder)
+        return
+    if backup and (folder / backup).exists():
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+        (folder / backup).rename(folder / f"{Path(backup).stem}.{stamp}{Path(backup).suffix}")
+    claim(folder, exclusive=False)
+
+
+def prepare_job(run_dir: Path, cfg_hash: str, resume: bool, overwrite: bool) -> str:
+    """What a job does with its folder: ``"run"`` (records cleared if any) or ``"skip"`` (complete, same config).
+
+    Raises ConfigError (nothing changed) for a folder that holds records without a switch, one
+    still written by a live process, or, under resume, a complete run of a different config."""
+    run_dir = Path(run_dir)
+    if not has_records(run_dir):
+        return "run"
+    summary = read_summary(run_dir) or {}
+    status, _ = live_status(summary) if summary else ("unreadable", None)
+    if status == "running":
+        raise ConfigError(f"run dir: {run_dir} is still being written by a live run "
+                          f"(pid {summary['heartbeat']['pid']} on {summary['heartbeat']['host']})")
+    if not (resume or overwrite):
+        raise ConfigError(refusal("run dir", run_dir, f"a run (status {status})"))
+    if resume and status == "complete":
+        if summary.get("config_hash") == cfg_hash:
+            return "skip"
+        raise ConfigError(f"resume: {run_dir} holds a complete run of a different config (config_hash "
+                          f"{summary.get('config_hash')} vs {cfg_hash}); use overwrite=true or another folder")
+    for name in RECORD_FILES:
+        (run_dir / name).unlink(missing_ok=True)
+    return "run"
+
+
+# ---------------------------------------------------------------- the Hydra callback
+
+
+def _select(cfg: DictConfig, key: str) -> str:
+    return str(OmegaConf.select(cfg, key))
+
+
+def _exit(exc: ConfigError) -> None:
+    print(f"surge-bench: config error: {exc}", file=sys.stderr)
+    sys.exit(2)
+
+
+class RunDirGuard(Callback):
+    """Claims the run / sweep folder before Hydra writes into it; summarises a sweep at its end."""
+
+    def __init__(self) -> None:
+        self.started = time.time()
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            resume, overwrite = switches(config)
+            guard_folder("hydra.run.dir", Path(_select(config, "hydra.run.dir")), resume, overwrite)
+        except ConfigError as exc:
+            _exit(exc)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self.started = time.time()
+        try:
+            resume, overwrite = switches(config)
+            guard_folder("hydra.sweep.dir", Path(_select(config, "hydra.sweep.dir")), resume, overwrite,
+                         backup="multirun.yaml")
+        except ConfigError as exc:
+            _exit(exc)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from surge_bench.sweep_plan import planned_jobs
+
+        sweep = Path(_select(config, "hydra.sweep.dir"))
+        summaries = {p.parent: read_summary(p.parent) or {} for p in sorted(sweep.glob("*/summary.json"))}
+        try:
+            planned = len(planned_jobs(config))
+        except Exception:  # noqa: BLE001 - the line still reports what is on disk
+            planned = len(summaries)
+        complete = [d for d, s in summaries.items() if s.get("status") == "complete"]
+        skipped = [d for d in complete if (d / "summary.json").stat().st_mtime < self.started]
+        failed = {d: s for d, s in summaries.items() if s.get("status") != "complete"}
+        config_failed = [d for d, s in failed.items() if "ConfigError" in str(s.get("error"))]
+        missing = max(0, planned - len(summaries))
+        line = (f"surge-bench: sweep {sweep}: {planned} jobs: {len(complete)} complete "
+                f"({len(skipped)} skipped as already complete), {len(failed)} failed, {missing} without records")
+        if failed:
+            first, s = next(iter(failed.items()))
+            line += f"; first failure {first.name}: {s.get('error') or s.get('status')}"
+        print(line, file=sys.stderr)
+        if config_failed or failed:
+            sys.exit(2 if config_failed else 1)
