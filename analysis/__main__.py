@@ -54,12 +54,19 @@ _SCALE = {"auto": None, "log": True, "linear": False}
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
     missing = [str(d) for d in args.dirs if not d.is_dir()]
     if missing:
         print(f"analysis: not a folder: {', '.join(missing)}", file=sys.stderr)
         return 2
-    statuses = (load.STATUS_COMPLETE, "running", "failed", "unknown") if args.include_incomplete else (
+    if args.out.exists() and not args.out.is_dir():
+        p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
+    if args.bootstrap < 1:
+        p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
+    if args.baseline not in style.METHOD_LABELS:
+        p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(style.METHOD_LABELS)}")
+    statuses = (load.STATUS_COMPLETE, "running", "interrupted", "failed", "unknown") if args.include_incomplete else (
         load.STATUS_COMPLETE,)
     rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
                        n_boot=args.bootstrap, seed=args.seed,
@@ -70,6 +77,8 @@ def main(argv=None) -> int:
     for _, r in left.iterrows():
         err = f": {r['error']}" if isinstance(r["error"], str) and r["error"] else ""
         print(f"  left out [{r['status']}] {r['label']} {r['problem']} seed={r['seed']} {r['path']}{err}")
+    for where, what in rep.records.record_issues:
+        print(f"  record issue: {where}: {what}")
     print(f"  wrote table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
           + (f"; skipped {len(rep.skipped)}" if rep.skipped else "")
           + (f"; FAILED {len(rep.failed)}: " + ", ".join(n for n, _ in rep.failed) if rep.failed else ""))

@@ -15,12 +15,23 @@ configs differ in other keys are told apart by :func:`split_configs` (pure, on f
   (``problem_variant`` is the part in brackets, ``problem_config`` the {key: value} it stands
   for). Every problem is a facet of the report: its own table, figures, ECDF targets and
   p-values against CMA-ES on the same problem.
+Bad records never stop the loader: a torn or short last CSV row (a run killed mid-write) is
+dropped and reported; a folder with an unreadable file (invalid YAML, a summary.json that is not
+an object, non-numeric cells, generation numbers that are not 0, 1, 2, ... as when two runs
+wrote into one folder) becomes one row with status ``corrupt`` naming the file and the reason;
+a ``running`` record whose writer is gone (stale heartbeat, dead pid) has status
+``interrupted``; sweeps with a ``multirun.yaml`` are checked against their plan (planned jobs
+without records, runs with more generations than planned: status ``over-long``). All of these
+are in ``Records.record_issues`` and runs.md.
+
 - **variant**: every other key (``optimizer.*``, ``generations``, ``record.*``, ...; seed and
   ``hydra.*`` excluded, see :data:`IGNORED_KEYS`) that differs between runs of one
   (objective, method) makes a method variant, e.g. ``SurGE (eta0=0.3)``.
 """
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
@@ -30,9 +41,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from analysis import style
+from surge_bench.heartbeat import live_status
+from surge_bench.sweep_plan import load_plan
 
 SUMMARY, GENERATIONS, POPULATION, LANDSCAPE = "summary.json", "generations.csv", "population.csv", "landscape.csv"
 HYDRA_CONFIG = Path(".hydra") / "config.yaml"
@@ -43,6 +56,11 @@ IGNORED_KEYS = ("seed",)
 IGNORED_PREFIXES = ("hydra",)
 
 STATUS_COMPLETE = "complete"
+TEXT_COLUMNS = ("reason",)  # the only non-numeric record column
+
+
+class CorruptRecord(ValueError):
+    """A record file that cannot be used; the message names the file and the reason."""
 
 
 @dataclass
@@ -66,6 +84,7 @@ class Records:
     landscapes: list[Landscape] = field(default_factory=list)
     statuses: tuple[str, ...] = (STATUS_COMPLETE,)
     landscape_issues: list[tuple[str, str]] = field(default_factory=list)  # (folder, why unusable)
+    record_issues: list[tuple[str, str]] = field(default_factory=list)  # (file or folder, what is wrong)
 
     def selected(self, statuses: tuple[str, ...] | None = None) -> "Records":
         """The records of runs whose status is in ``statuses`` (default: the loader's choice)."""
@@ -79,6 +98,7 @@ class Records:
             landscapes=self.landscapes,
             statuses=statuses,
             landscape_issues=self.landscape_issues,
+            record_issues=self.record_issues,
         )
 
     def not_selected(self) -> pd.DataFrame:
@@ -121,7 +141,12 @@ def read_config(run_dir: Path) -> dict:
     path = Path(run_dir) / HYDRA_CONFIG
     if not path.is_file():
         return {}
-    cfg = OmegaConf.load(path)
+    try:
+        cfg = OmegaConf.load(path)
+    except Exception as exc:  # noqa: BLE001 - yaml / omegaconf errors of a damaged file
+        raise CorruptRecord(f"{HYDRA_CONFIG}: invalid YAML ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
+    if not isinstance(cfg, DictConfig):
+        raise CorruptRecord(f"{HYDRA_CONFIG}: expected a mapping, got a {type(cfg).__name__}")
     try:
         return OmegaConf.to_container(cfg, resolve=True)
     except Exception:  # e.g. ${hydra:...} outside a Hydra app: compare the unresolved text
@@ -146,19 +171,54 @@ def read_summary(run_dir: Path) -> tuple[dict, str | None]:
     if not path.is_file():
         return {}, f"no {SUMMARY}"
     try:
-        return json.loads(path.read_text()), None
+        data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         return {}, f"{SUMMARY} unreadable: {type(exc).__name__}: {exc}"
+    if not isinstance(data, dict):
+        raise CorruptRecord(f"{SUMMARY}: expected a JSON object, got {type(data).__name__} {str(data)[:40]}")
+    return data, None
 
 
-def read_csv(path: Path) -> pd.DataFrame:
-    """A record CSV; a torn last line (a run killed mid-write) is skipped, not fatal."""
+def read_csv(path: Path, notes: list[str] | None = None) -> pd.DataFrame:
+    """A record CSV: rows with the header's field count, every column numeric but ``reason``.
+
+    A last line without its newline or with too few / too many fields (a run killed mid-write) is
+    dropped and noted in ``notes``; a bad row elsewhere or a non-numeric cell raises CorruptRecord."""
+    path = Path(path)
     if not path.is_file() or path.stat().st_size == 0:
         return pd.DataFrame()
-    try:
-        return pd.read_csv(path, on_bad_lines="skip")
-    except pd.errors.EmptyDataError:
+    text = path.read_text(errors="replace")
+    lines = text.split("\n")
+    torn = not text.endswith("\n")
+    lines = [line for line in lines if line != ""] if not torn else lines
+    if torn and len(lines) > 1:
+        lines = lines[:-1]
+        if notes is not None:
+            notes.append(f"{path.name}: torn last row dropped (no newline)")
+    header = next(csv.reader([lines[0]])) if lines else []
+    rows = list(csv.reader(lines[1:]))
+    bad = [i for i, row in enumerate(rows) if len(row) != len(header)]
+    if bad and bad[-1] == len(rows) - 1:
+        rows.pop()
+        bad.pop()
+        if notes is not None:
+            notes.append(f"{path.name}: partial last row dropped (wrong field count)")
+    if bad:
+        raise CorruptRecord(f"{path.name}: row {bad[0] + 2} has a wrong number of fields "
+                            f"({len(rows[bad[0]])}, header has {len(header)})")
+    if not header:
         return pd.DataFrame()
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows([header, *rows])
+    buf.seek(0)
+    frame = pd.read_csv(buf)
+    for col in frame.columns:
+        if col in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(frame[col]):
+            continue
+        values = pd.to_numeric(frame[col], errors="coerce")
+        i = int(np.flatnonzero(values.isna() & frame[col].notna())[0])
+        raise CorruptRecord(f"{path.name}: non-numeric value {frame[col].iloc[i]!r} in column {col!r} (row {i + 2})")
+    return frame
 
 
 def _cfg_get(cfg: dict, dotted: str):
@@ -181,21 +241,30 @@ def _params_from_columns(columns) -> list[str]:
     return [c[len("mean_"):] for c in columns if c.startswith("mean_")]
 
 
-def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
-    """(run row, generations, population, flat config) of one run folder."""
+def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
+    """(run row, generations, population, flat config) of one run folder; CorruptRecord if unusable.
+
+    ``notes`` collects what was repaired on the way (dropped torn rows)."""
     summary, problem = read_summary(run_dir)
     cfg = read_config(run_dir)
-    gens = read_csv(run_dir / GENERATIONS)
-    pop = read_csv(run_dir / POPULATION)
+    gens = read_csv(run_dir / GENERATIONS, notes)
+    pop = read_csv(run_dir / POPULATION, notes)
+    if not gens.empty and "generation" in gens and list(gens["generation"]) != list(range(len(gens))):
+        raise CorruptRecord(f"{GENERATIONS}: generation column is not 0, 1, 2, ... "
+                            f"({len(gens)} rows; two runs writing into one folder?)")
     error = summary.get("error") or (problem if not summary else None)
     if summary:
-        status = str(summary.get("status") or "unknown")
+        status, why = live_status(summary)
+        error = error or why
     elif not gens.empty:
         status = "unknown"
     else:
         status = "no records"
     if status == STATUS_COMPLETE and gens.empty:  # never let a complete run vanish from the statistics
         status, error = "unreadable", f"status complete but {GENERATIONS} is missing or empty"
+    planned = _first(summary.get("generations"), cfg.get("generations"))
+    if isinstance(planned, (int, float)) and len(gens) > planned:
+        status, error = "over-long", f"{len(gens)} generations recorded, {int(planned)} planned"
     seed = _first(summary.get("seed"), cfg.get("seed"))
     params = summary.get("params") or _params_from_columns(gens.columns)
     units = summary.get("units") or [style.PARAM_UNITS.get(p, "") for p in params]
@@ -208,15 +277,50 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
         "method": str(_first(summary.get("optimizer"), _cfg_get(cfg, "optimizer.name")) or "unknown"),
         "objective": str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "unknown"),
         "seed": int(seed) if seed is not None else np.nan,
-        "generations_planned": _first(summary.get("generations"), cfg.get("generations")),
+        "generations_planned": planned,
         "generations_done": int(len(gens)) if not gens.empty else int(summary.get("generations_done") or 0),
         "params": tuple(params),
         "units": tuple(units),
         "best_design": summary.get("best_design") or {},
         "summary_final_bsf": summary.get("final_bsf"),
         "git_commit": summary.get("git_commit"),
+        "issues": "; ".join(notes or []),
     }
     return row, gens, pop, flatten(cfg)
+
+
+def corrupt_row(run_dir: Path, reason: str) -> dict:
+    """The run row of a folder whose records cannot be read (listed, never used)."""
+    return {"run_id": str(run_dir), "path": str(run_dir), "status": "corrupt", "kind": "run", "error": reason,
+            "method": "unknown", "objective": "unknown", "seed": np.nan, "generations_planned": None,
+            "generations_done": 0, "params": (), "units": (), "best_design": {}, "summary_final_bsf": None,
+            "git_commit": None, "issues": reason}
+
+
+def plan_issues(run_dirs: list[Path]) -> list[tuple[str, str]]:
+    """Planned jobs without records, for every sweep (a folder with multirun.yaml) above the runs."""
+    issues = []
+    sweeps = sorted({d.parent for d in run_dirs if (d.parent / "multirun.yaml").is_file()
+                     and "overrides:" in (d.parent / "multirun.yaml").read_text(errors="replace")})
+    for sweep in sweeps:
+        try:
+            plan = load_plan(sweep)
+        except Exception as exc:  # noqa: BLE001 - a damaged multirun.yaml is itself an issue
+            issues.append((str(sweep / "multirun.yaml"), f"plan unreadable ({type(exc).__name__}: {exc})"))
+            continue
+        found = set()
+        for d in run_dirs:
+            overrides = d / ".hydra" / "overrides.yaml"
+            if d.parent == sweep and overrides.is_file() and any((d / f).is_file() for f in (SUMMARY, GENERATIONS)):
+                try:
+                    found.add(tuple(str(o) for o in OmegaConf.to_container(OmegaConf.load(overrides))))
+                except Exception:  # noqa: BLE001
+                    pass
+        missing = [job for job in plan if tuple(job) not in found]
+        for num, job in enumerate(plan):
+            if job in missing:
+                issues.append((str(sweep), f"planned job {num} ({' '.join(job)}) has no records"))
+    return issues
 
 
 def read_landscape(land_dir: Path) -> Landscape:
@@ -338,16 +442,24 @@ RUN_COLUMNS = (
     "run_id", "path", "status", "error", "method", "variant", "label", "objective", "problem",
     "problem_variant", "problem_config", "seed",
     "generations_planned", "generations_done", "params", "units", "best_design", "summary_final_bsf",
-    "git_commit",
+    "git_commit", "issues",
 )
 
 
 def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
-    rows, gens, pops, configs, issues = [], [], [], {}, []
+    rows, gens, pops, configs, issues, record_issues = [], [], [], {}, [], []
     for run_dir in run_dirs:
-        row, g, p, cfg = read_run(run_dir)
+        notes: list[str] = []
+        try:
+            row, g, p, cfg = read_run(run_dir, notes)
+        except CorruptRecord as exc:
+            row, g, p, cfg = corrupt_row(run_dir, str(exc)), pd.DataFrame(), pd.DataFrame(), {}
+            notes = [str(exc)]
+        record_issues += [(str(run_dir), note) for note in notes]
+        if row["status"] in ("interrupted", "over-long"):
+            record_issues.append((str(run_dir), f"{row['status']}: {row['error']}"))
         kind = row.pop("kind")
         if kind == "landscape":  # a landscape job that has not written landscape.csv
             issues.append((str(run_dir), f"no {LANDSCAPE} (status {row['status']}; {row['error'] or 'no error'})"))
@@ -387,6 +499,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
         landscapes=landscapes,
         statuses=tuple(statuses),
         landscape_issues=issues,
+        record_issues=record_issues + plan_issues(run_dirs),
     )
 
 

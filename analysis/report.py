@@ -192,6 +192,9 @@ def _write_runs_md(report: Report) -> None:
     if len(left):
         lines += ["## Left out of the statistics (incomplete, failed, unreadable)", ""] + rows(left) + [""]
     lines += ["## All runs", ""] + rows(runs) + [""]
+    if records.record_issues:
+        lines += ["## Record issues (corrupt folders, dropped rows, interrupted runs, the sweep plan)", ""] + [
+            f"- `{where}`: {_cell(what)}" for where, what in records.record_issues] + [""]
     if records.landscapes or records.landscape_issues:
         lines += ["## Landscape records", ""] + [
             f"- `{land.path}`: objective `{land.objective or '?'}`, parameters {land.params}, "

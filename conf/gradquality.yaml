@@ -14,6 +14,6 @@ batch: 1024         # designs per batched surrogate pass
 
 hydra:
   run:
-    dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+    dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_${surge_bench.uid:}
   job:
     chdir: false

@@ -15,6 +15,6 @@ batch: 1024         # designs per evaluate call (memory bound for large grids)
 
 hydra:
   run:
-    dir: outputs/landscapes/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_g${grid}
+    dir: outputs/landscapes/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_g${grid}_${surge_bench.uid:}
   job:
     chdir: false

@@ -25,6 +25,6 @@ gl: egl             # MUJOCO_GL backend: egl | osmesa | glfw; the environment's 
 
 hydra:
   run:
-    dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+    dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_${surge_bench.uid:}
   job:
     chdir: false

@@ -42,6 +42,29 @@ class Evaluation:
             self.reasons = [""] * P
 
 
+def rank_flagged_last(evaluation: Evaluation, penalty: float) -> Evaluation:
+    """The fitness optimizers see: finite everywhere, flagged candidates ranked after unflagged ones.
+
+    A non-finite fitness (from any objective or setting) is flagged, with the reason, and gets
+    ``penalty``; every flagged candidate's fitness is raised, where needed, to just above the
+    largest unflagged fitness of the batch, so no flagged candidate can rank before (or become the
+    best-so-far ahead of) an unflagged one, even when finite values exceed the penalty (1e30 on a
+    synthetic landscape far out). Returns a new Evaluation; the input is left as it is."""
+    fitness = np.array(evaluation.fitness, dtype=float, copy=True)
+    flagged = np.array(evaluation.flagged, dtype=bool, copy=True)
+    reasons = list(evaluation.reasons)
+    bad = ~np.isfinite(fitness)
+    for i in np.flatnonzero(bad):
+        reasons[i] = "; ".join(r for r in (reasons[i], f"non-finite fitness ({fitness[i]})") if r)
+    flagged |= bad
+    fitness[bad] = penalty
+    if flagged.any() and (~flagged).any():
+        floor = float(np.max(fitness[~flagged]))
+        above = np.nextafter(floor, np.inf) if floor < np.finfo(float).max else floor
+        fitness[flagged] = np.maximum(fitness[flagged], above)
+    return Evaluation(fitness=fitness, flagged=flagged, terms=dict(evaluation.terms), reasons=reasons)
+
+
 @dataclass
 class SurrogateResult:
     value: float  # true objective at x

@@ -49,12 +49,19 @@ class DesignSpace:
                 f"objective.bounds: lower must be < upper for every parameter; "
                 f"'{self.names[i]}' has lower={self.lower[i]} >= upper={self.upper[i]}"
             )
+        # a start given exactly on a bound in physical units (0.08 / 0.10 = 0.7999999999999999)
+        # is on the bound: snap values within rounding of a bound onto it before checking
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.x0))
+        object.__setattr__(self, "x0", np.where(np.abs(self.x0 - self.lower) <= tol, self.lower,
+                                                np.where(np.abs(self.x0 - self.upper) <= tol, self.upper, self.x0)))
         out = np.flatnonzero((self.x0 < self.lower) | (self.x0 > self.upper))
         if out.size:
             i = out[0]
+            nom = self.nominal[i]
             raise ConfigError(
-                f"objective.x0: start point outside the bounds; '{self.names[i]}' = {self.x0[i]} "
-                f"not in [{self.lower[i]}, {self.upper[i]}]"
+                f"objective.x0: start point outside the bounds; '{self.names[i]}' = {self.x0[i] * nom:.6g} "
+                f"not in [{self.lower[i] * nom:.6g}, {self.upper[i] * nom:.6g}] (physical units; normalised "
+                f"x = d / nominal = {self.x0[i]:.6g} not in [{self.lower[i]:.6g}, {self.upper[i]:.6g}])"
             )
 
     @property

@@ -135,7 +135,7 @@ class FlatBasin:
 
     def __post_init__(self):
         object.__setattr__(self, "level", _positive("level", self.level))
-        object.__setattr__(self, "width", _positive("width", self.width))
+        object.__setattr__(self, "width", _positive("width", self.width, minimum=1e-150))  # width² stays > 0
         object.__setattr__(self, "bowl", _positive("bowl", self.bowl, strict=False))
 
     def _basin(self, Z: np.ndarray) -> np.ndarray:

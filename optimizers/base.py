@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from objectives.base import Evaluation, NoSurrogateError, Objective, SurrogateResult
+from objectives.base import Evaluation, NoSurrogateError, Objective, SurrogateResult, rank_flagged_last
 from objectives.space import ConfigError, DesignSpace
 
 
@@ -30,7 +30,12 @@ class Generation:
 
 
 class CountingObjective:
-    """Proxy that counts every objective evaluation an optimizer asks for (one per row / rollout)."""
+    """Proxy that counts every objective evaluation an optimizer asks for (one per row / rollout).
+
+    It is also the one gate between objectives and optimizers that keeps NaN out: fitness goes
+    through :func:`objectives.base.rank_flagged_last` (non-finite -> flagged + penalty, flagged
+    ranked last), a non-finite surrogate value takes that guarded fitness, and a non-finite
+    gradient becomes zero (the optimizers then skip the step, ``grad_skipped``)."""
 
     def __init__(self, objective: Objective):
         self.inner = objective
@@ -40,11 +45,19 @@ class CountingObjective:
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         X = np.array(X, dtype=float, copy=True)  # the objective gets a copy; the optimizer keeps its own
         self.count += X.shape[0]
-        return self.inner.evaluate_detailed(X)
+        return rank_flagged_last(self.inner.evaluate_detailed(X), self.inner.penalty)
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         self.count += 1
-        return self.inner.surrogate_detailed(np.array(x, dtype=float, copy=True))
+        res = self.inner.surrogate_detailed(np.array(x, dtype=float, copy=True))
+        evaluation = None if res.evaluation is None else rank_flagged_last(res.evaluation, self.inner.penalty)
+        value = res.value
+        if not np.isfinite(value):
+            value = float(evaluation.fitness[0]) if evaluation is not None else float(self.inner.penalty)
+        grad = np.asarray(res.grad, dtype=float)
+        if not np.all(np.isfinite(grad)):
+            grad = np.zeros_like(grad)
+        return SurrogateResult(value=float(value), grad=grad, evaluation=evaluation, info=res.info)
 
 
 def require_positive(field_name: str, value, allowed: str = "> 0") -> None:

@@ -38,6 +38,7 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from objectives.base import Evaluation, Objective, SurrogateResult
+from objectives import validate
 from objectives.space import ConfigError
 from surge_bench.gradcheck import cosine, fd_true_gradients, gradient_check, norm_ratio
 from surge_bench.landscape import grid_points
@@ -107,12 +108,8 @@ def _quartiles(values: pd.Series) -> dict:
 
 
 def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
-    step = float(cfg.step)
-    if not step > 0:
-        raise ConfigError(f"step: must be > 0 (normalised units), got {cfg.step!r}")
-    extra_steps = [float(h) for h in (cfg.get("compare_steps") or [])]
-    if any(not h > 0 for h in extra_steps):
-        raise ConfigError(f"compare_steps: every step must be > 0, got {extra_steps}")
+    step = validate.positive("step", cfg.step)  # normalised units
+    extra_steps = [validate.positive("compare_steps", h) for h in (cfg.get("compare_steps") or [])]
     objective = instantiate_plugin(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
     if not objective.has_surrogate:
         raise ConfigError(f"objective: '{objective.name}' has no surrogate gradient to check")

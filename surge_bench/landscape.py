@@ -19,6 +19,7 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from objectives.base import Evaluation, NoSurrogateError, Objective
+from objectives import validate
 from objectives.space import ConfigError
 from surge_bench.cli import run_tool
 from surge_bench.gradcheck import fd_true_gradients
@@ -66,6 +67,8 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     n = cfg.grid
     if isinstance(n, bool) or not isinstance(n, int) or n < 3:
         raise ConfigError(f"grid: must be an integer >= 3, got {n!r}")
+    validate.positive("fd.step", cfg.fd.step)
+    validate.integer("batch", cfg.batch, minimum=1)
     objective = instantiate_plugin(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
     if objective.space.dim != 2:
         raise ConfigError(f"objective: the landscape tool needs a 2-D objective, '{objective.name}' has "

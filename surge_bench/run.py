@@ -62,7 +62,9 @@ def _unexpected(exc: TypeError) -> str:
     tb = exc.__traceback__  # the settings class is a global of the frame that called it
     while tb is not None and tb.tb_next is not None:
         tb = tb.tb_next
-    cls = tb.tb_frame.f_globals.get(owner) if tb is not None else None
+    scope = tb.tb_frame.f_globals if tb is not None else {}
+    cls = scope.get(owner) or next((getattr(m, owner) for m in scope.values()
+                                    if inspect.ismodule(m) and inspect.isclass(getattr(m, owner, None))), None)
     allowed = ", ".join(inspect.signature(cls).parameters) if inspect.isclass(cls) else ""
     return f"unknown key '{key}' for {owner}" + (f"; allowed: {allowed}" if allowed else "")
 

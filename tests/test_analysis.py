@@ -21,6 +21,7 @@ from scipy import stats
 
 from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
                       report, style, table)
+from surge_bench.heartbeat import heartbeat
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -118,7 +119,8 @@ def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generati
                    final_population_gap=last["pop_mean_fitness"] - bsf,
                    median_time_per_generation_s=float(np.median([r["time_s"] for r in gen_rows])),
                    evaluations=evals, versions=dict(python="3.11"), git_commit="0" * 40,
-                   start_time="2026-01-01T00:00:00Z", end_time=None if status == "running" else "2026-01-01T00:01:00Z")
+                   start_time="2026-01-01T00:00:00Z", end_time=None if status == "running" else "2026-01-01T00:01:00Z",
+                   heartbeat=heartbeat())  # this process: a live writer, so "running" stays running
     (run_dir / "summary.json").write_text(json.dumps(summary))
     return run_dir
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from objectives.mups import constants as C
 from objectives.mups.arraymath import xp_for
+from objectives import validate
 from objectives.space import ConfigError
 
 TORQUE_CHOICES = ("surrogate_pd", "sim_motor")
@@ -37,6 +38,7 @@ class CostSettings:
     def __post_init__(self):
         if self.torque not in TORQUE_CHOICES:
             raise ConfigError(f"objective.cost.torque: expected one of {list(TORQUE_CHOICES)}, got {self.torque!r}")
+        validate.fields(self, "objective.cost", ("z_des", "v_des"), ("w_heat", "w_mech", "w_height", "w_speed", "kp", "kd"), ("resistance", "torque_constant", "dt"))
 
 
 def pd_torque(q, qd, action, kp: float, kd: float):

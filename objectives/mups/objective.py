@@ -19,6 +19,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups import policy
@@ -62,12 +63,10 @@ class MupsObjective(Objective):
         kp, kd = self.sim_settings.kp_kd
         task = dict(apex_height=self.cost_settings.z_des, forward_speed=self.cost_settings.v_des, kp=kp, kd=kd)
         self.policy_params = policy.PolicyParams(**{**task, **dict(policy_params or {})})
-        self.simulator = Simulator(self.sim_settings, threads=threads)
-        self.n_steps = int(n_steps)
-        if self.n_steps < 1:
-            raise ConfigError(f"objective.n_steps: must be >= 1, got {n_steps!r}")
-        self.fall_penalty_per_step = float(fall_penalty_per_step)
-        self.penalty = float(diverged_penalty)
+        self.simulator = Simulator(self.sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
+        self.n_steps = validate.integer("objective.n_steps", n_steps, minimum=1)
+        self.fall_penalty_per_step = validate.non_negative("objective.fall_penalty_per_step", fall_penalty_per_step)
+        self.penalty = validate.positive("objective.diverged_penalty", diverged_penalty)
         self.surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.srb_params = srb_params_for(self.surrogate_settings.srb, self.simulator.model, self.sim_settings.spring)
 
@@ -146,7 +145,7 @@ def _fixed_design(fixed) -> np.ndarray:
         bad = [k for k in fixed if k not in C.PARAM_NAMES]
         if bad:
             raise ConfigError(f"objective.fixed: unknown parameter(s) {bad}; expected names from {list(C.PARAM_NAMES)}")
-        values = {**FIXED_PRESETS["nominal"], **{k: float(v) for k, v in fixed.items()}}
+        values = {**FIXED_PRESETS["nominal"], **{k: validate.positive(f"objective.fixed.{k}", v) for k, v in fixed.items()}}
     else:
         raise ConfigError(f"objective.fixed: expected 'nominal', 'centre' or a mapping, got {fixed!r}")
     return np.array([values[p] for p in C.PARAM_NAMES], dtype=float)
