@@ -314,8 +314,8 @@ def plan_issues(run_dirs: list[Path]) -> list[tuple[str, str]]:
             if d.parent == sweep and overrides.is_file() and any((d / f).is_file() for f in (SUMMARY, GENERATIONS)):
                 try:
                     found.add(tuple(str(o) for o in OmegaConf.to_container(OmegaConf.load(overrides))))
-                except Exception:  # noqa: BLE001
-                    pass
+                except Exception as exc:  # noqa: BLE001 - the job then counts as missing, with the reason
+                    issues.append((str(d), f".hydra/overrides.yaml unreadable ({type(exc).__name__})"))
         missing = [job for job in plan if tuple(job) not in found]
         for num, job in enumerate(plan):
             if job in missing:

@@ -12,7 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from objectives.base import Evaluation, NoSurrogateError, Objective, SurrogateResult, rank_flagged_last
+from objectives.base import (
+    Evaluation,
+    NoSurrogateError,
+    Objective,
+    SurrogateResult,
+    rank_flagged_last,
+)
 from objectives.space import ConfigError, DesignSpace
 
 
@@ -41,19 +47,20 @@ class CountingObjective:
         self.inner = objective
         self.space = objective.space
         self.count = 0
+        self.penalty = float(getattr(objective, "penalty", Objective.penalty))
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         X = np.array(X, dtype=float, copy=True)  # the objective gets a copy; the optimizer keeps its own
         self.count += X.shape[0]
-        return rank_flagged_last(self.inner.evaluate_detailed(X), self.inner.penalty)
+        return rank_flagged_last(self.inner.evaluate_detailed(X), self.penalty)
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         self.count += 1
         res = self.inner.surrogate_detailed(np.array(x, dtype=float, copy=True))
-        evaluation = None if res.evaluation is None else rank_flagged_last(res.evaluation, self.inner.penalty)
+        evaluation = None if res.evaluation is None else rank_flagged_last(res.evaluation, self.penalty)
         value = res.value
         if not np.isfinite(value):
-            value = float(evaluation.fitness[0]) if evaluation is not None else float(self.inner.penalty)
+            value = float(evaluation.fitness[0]) if evaluation is not None else float(self.penalty)
         grad = np.asarray(res.grad, dtype=float)
         if not np.all(np.isfinite(grad)):
             grad = np.zeros_like(grad)

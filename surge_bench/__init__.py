@@ -3,8 +3,8 @@ __version__ = "0.1.0"
 
 # Resolvers the configs use (${surge_bench.uid:}, ${surge_bench.cores:}); registered on import so
 # that every entry point and every launcher's worker process has them before a config resolves.
-from surge_bench.resources import register_resolvers as _cores  # noqa: E402
-from surge_bench.run_dir import register_resolvers as _uid  # noqa: E402
+from surge_bench.resources import register_resolvers as _cores
+from surge_bench.run_dir import register_resolvers as _uid
 
 _cores()
 _uid()

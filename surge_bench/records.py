@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from objectives.space import DesignSpace
-from surge_bench.heartbeat import heartbeat
 from optimizers.base import Generation
+from surge_bench.heartbeat import heartbeat
 
 EXTRA_COLUMNS = ("eta", "grad_norm", "grad_norm_clipped", "shift_norm", "grad_skipped", "surrogate_value")
 TIME_COLUMNS = ("time_s", "time_grad_s", "time_eval_s", "time_update_s")

@@ -140,7 +140,7 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
             row = recorder.write(g, gen)
             log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
                      row["gen_best"], row["sigma"], row["eta"], row["time_s"])
-    except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
+    except BaseException as exc:
         status = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
         recorder.finish(status, f"{type(exc).__name__}: {exc}")
         raise

@@ -1,0 +1,172 @@
+"""Every entry refuses bad input with one line naming the field and the allowed values.
+
+The table goes through the same code the command lines run (compose the real config, then
+``run`` / the tool function / ``analysis.__main__.main``); a few subprocess tests check the
+command-line contract itself: exit code 2, one line on stderr, no traceback, and in a multirun
+every bad job recorded as ``failed`` with one summary line at the end.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import compose_cfg, run_cli
+from objectives.space import ConfigError
+
+# (entry, overrides, expected fragment of the message); "run" cases get generations=1 first, so a
+# case that is wrongly accepted costs one generation, not fifty.
+RUN, LANDSCAPE, GRADQUALITY, RENDER = "run", "landscape", "gradquality", "render"
+CASES = [
+    (RUN, ["generations=0"], "generations: must be an integer >= 1"),
+    (RUN, ["generations=abc"], "generations: must be an integer >= 1"),
+    (RUN, ["generations=2.5"], "generations: must be an integer >= 1"),
+    (RUN, ["optimizer.popsize=1"], "optimizer.popsize: must be an integer >= 2"),
+    (RUN, ["optimizer.sigma0=-1"], "optimizer.sigma0"),
+    (RUN, ["optimizer.sigma0=nan"], "optimizer.sigma0"),
+    (RUN, ["optimizer.eta0=-0.1"], "optimizer.eta0"),
+    (RUN, ["optimizer.schedule=exp"], "optimizer.schedule: unknown schedule 'exp'; allowed"),
+    (RUN, ["objective.cost.w_heat=nan"], "objective.cost.w_heat: must be a finite number >= 0, got nan"),
+    (RUN, ["objective.cost.w_heat=inf"], "objective.cost.w_heat: must be a finite number >= 0, got inf"),
+    (RUN, ["objective.cost.w_heat=-1"], "objective.cost.w_heat: must be a finite number >= 0"),
+    (RUN, ["objective.cost.w_height=-5"], "objective.cost.w_height: must be a finite number >= 0"),
+    (RUN, ["objective.cost.z_des=nan"], "objective.cost.z_des: must be a finite number, got nan"),
+    (RUN, ["objective.cost.v_des=inf"], "objective.cost.v_des: must be a finite number"),
+    (RUN, ["objective.cost.kp=-40"], "objective.cost.kp: must be a finite number >= 0"),
+    (RUN, ["objective.cost.torque=foo"], "objective.cost.torque: expected one of ['surrogate_pd', 'sim_motor']"),
+    (RUN, ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings; allowed: w_heat"),
+    (RUN, ["+objective.policy_params.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
+    (RUN, ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
+    (RUN, ["objective.n_steps=1.5"], "objective.n_steps: must be an integer >= 1, got 1.5"),
+    (RUN, ["objective.n_steps=0"], "objective.n_steps: must be an integer >= 1, got 0"),
+    (RUN, ["objective.threads=0"], "objective.threads: must be an integer >= 1, got 0"),
+    (RUN, ["objective.threads=1.5"], "objective.threads: must be an integer >= 1, got 1.5"),
+    (RUN, ["objective.fall_penalty_per_step=nan"], "objective.fall_penalty_per_step: must be a finite number >= 0"),
+    (RUN, ["objective.fall_penalty_per_step=-1"], "objective.fall_penalty_per_step: must be a finite number >= 0"),
+    (RUN, ["objective.diverged_penalty=0"], "objective.diverged_penalty: must be a finite number > 0"),
+    (RUN, ["objective=mups_slice", "objective.fixed={l_r: nan}"], "objective.fixed.l_r: must be a finite number > 0"),
+    (RUN, ["objective=mups_slice", "objective.fixed={l_r: -0.1}"], "objective.fixed.l_r: must be a finite number > 0"),
+    (RUN, ["objective=mups_slice", "objective.fixed=middle"], "objective.fixed: expected one of ['centre', 'nominal']"),
+    (RUN, ["objective=mups_slice", "objective.fixed={l_x: 0.1}"], "objective.fixed: unknown parameter(s) ['l_x']"),
+    (RUN, ["objective.x0_physical=[8000,0.11,0.07,0.02]"], "'l_r' = 0.07 not in [0.08, 0.14] (physical units"),
+    (RUN, ["objective.x0_physical=[8000,0.11]"], "objective.x0_physical: expected 4 values"),
+    (RUN, ["objective.sim.gains=foo"], "objective.sim.gains: expected one of"),
+    (RUN, ["objective.sim.integrator=rk5"], "objective.sim.integrator: expected one of"),
+    (RUN, ["objective.sim.pitch_limit=0"], "objective.sim.pitch_limit: must be > 0 rad"),
+    (RUN, ["objective=flat_basin", "objective.width=1e-200"], "objective.width: must be finite and > 1e-150"),
+    (RUN, ["objective=flat_basin", "objective.width=0"], "objective.width: must be finite and >"),
+    (RUN, ["objective=rastrigin", "objective.amplitude=nan"], "objective.amplitude"),
+    (RUN, ["objective=ellipsoid", "objective.condition=0.5"], "objective.condition: must be finite and >= 1"),
+    (RUN, ["objective=sphere", "objective.center=[1,2]"], "objective.center: expected a finite scalar or 4 values"),
+    (RUN, ["objective=sphere", "objective.surrogate.kind=foo"], "objective.surrogate"),
+    (RUN, ["objective=bbob", "optimizer=surge"], "needs a surrogate gradient, but objective 'bbob' has none"),
+    (RUN, ["objective=sphere", "objective.dim=0"], "objective.dim: must be an integer >= 1"),
+    (RUN, ["resume=maybe"], "resume: must be true or false"),
+    (RUN, ["resume=true", "overwrite=true"], "resume, overwrite: choose one"),
+    (RUN, ["overwrite=1"], "overwrite: must be true or false"),
+    (LANDSCAPE, ["fd.step=0"], "fd.step: must be a finite number > 0, got 0"),
+    (LANDSCAPE, ["fd.step=nan"], "fd.step: must be a finite number > 0"),
+    (LANDSCAPE, ["fd.method=forward"], "fd.method: unknown method 'forward'; allowed: step, grid"),
+    (LANDSCAPE, ["grid=2"], "grid: must be an integer >= 3"),
+    (LANDSCAPE, ["batch=0"], "batch: must be an integer >= 1"),
+    (LANDSCAPE, ["objective=mups"], "the landscape tool needs a 2-D objective"),
+    (GRADQUALITY, ["step=0"], "step: must be a finite number > 0, got 0"),
+    (GRADQUALITY, ["step=abc"], "step: must be a finite number > 0, got 'abc'"),
+    (GRADQUALITY, ["compare_steps=[0.01,-1]"], "compare_steps: must be a finite number > 0, got -1"),
+    (RENDER, ["width=4"], "width: must be an integer >= 16"),
+    (RENDER, ["design=[1,2]"], "design: expected"),
+    (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+]
+
+
+def _raise_for(entry: str, overrides: list[str], tmp_path):
+    if entry == RUN:
+        from surge_bench.run import run
+        run(compose_cfg(["generations=1", *overrides]), tmp_path / "run")
+    elif entry == LANDSCAPE:
+        from surge_bench.landscape import landscape
+        landscape(compose_cfg(["grid=3", *overrides], config_name="landscape"), tmp_path / "land")
+    elif entry == GRADQUALITY:
+        from surge_bench.gradquality import gradquality
+        gradquality(compose_cfg(["grid=2", *overrides], config_name="gradquality"), tmp_path / "gq")
+    elif entry == RENDER:
+        from surge_bench.render import render
+        render(compose_cfg(overrides, config_name="render"), tmp_path / "render")
+
+
+@pytest.mark.parametrize(("entry", "overrides", "fragment"), CASES, ids=[f"{e}:{' '.join(o)}" for e, o, _ in CASES])
+def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, fragment, tmp_path):
+    with pytest.raises(ConfigError) as info:
+        _raise_for(entry, overrides, tmp_path)
+    message = str(info.value)
+    assert fragment in message
+    assert "\n" not in message
+
+
+ANALYSIS_CASES = [
+    (["--bootstrap", "0"], "--bootstrap: must be an integer >= 1, got 0"),
+    (["--baseline", "nope"], "--baseline: unknown optimizer config 'nope'; allowed: cmaes"),
+    (["--evals-axis", "cubic"], "--evals-axis: invalid choice: 'cubic'"),
+    (["--bootstrap", "many"], "--bootstrap: invalid int value: 'many'"),
+    (["--out", "FILE"], "--out: must be a folder (existing or new)"),
+]
+
+
+@pytest.mark.parametrize(("argv", "fragment"), ANALYSIS_CASES, ids=[" ".join(a) for a, _ in ANALYSIS_CASES])
+def test_bad_analysis_option_exits_2_with_one_line(argv, fragment, tmp_path, capsys):
+    from analysis.__main__ import main
+    (tmp_path / "FILE").write_text("not a folder")
+    argv = [str(tmp_path / "FILE") if a == "FILE" else a for a in argv]
+    with pytest.raises(SystemExit) as info:
+        main([str(tmp_path), *argv])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+
+
+def test_analysis_of_a_missing_folder_is_exit_2(tmp_path, capsys):
+    from analysis.__main__ import main
+    assert main([str(tmp_path / "nope")]) == 2
+    assert "analysis: not a folder" in capsys.readouterr().err
+
+
+def test_table_covers_at_least_forty_bad_inputs():
+    assert len(CASES) + len(ANALYSIS_CASES) + 1 >= 40
+
+
+# ---------------------------------------------------------------- the command lines themselves
+
+
+def _one_line_no_traceback(res) -> str:
+    assert "Traceback" not in res.stderr + res.stdout
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, res.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(("module", "args", "fragment"), [
+    ("surge_bench", ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings"),
+    ("surge_bench", ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
+    ("surge_bench", ["objective=flat_basin", "objective.width=1e-200"], "objective.width"),
+    ("surge_bench.landscape", ["objective=sphere", "objective.dim=2", "fd.step=0", "grid=3"], "fd.step: must be"),
+])
+def test_cli_config_error_is_one_line_exit_2(module, args, fragment, tmp_path):
+    res = run_cli([*args, f"hydra.run.dir={tmp_path / 'out'}"], cwd=tmp_path, module=module)
+    assert res.returncode == 2
+    line = _one_line_no_traceback(res)
+    assert line.startswith("surge-bench: config error:") and fragment in line
+
+
+def test_multirun_records_each_bad_job_as_failed_and_ends_with_one_line(tmp_path):
+    sweep = tmp_path / "sweep"
+    res = run_cli(["-m", "hydra/launcher=basic", "objective=rosenbrock", "generations=2",
+                   "optimizer.sigma0=0.2,-1", "optimizer=cmaes,surge", f"hydra.sweep.dir={sweep}",
+                   "hydra.job_logging.root.level=WARNING"], cwd=tmp_path)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr + res.stdout
+    summaries = {p.parent.name: json.loads(p.read_text()) for p in sweep.glob("*/summary.json")}
+    assert len(summaries) == 4
+    assert sorted(s["status"] for s in summaries.values()) == ["complete", "complete", "failed", "failed"]
+    assert all("optimizer.sigma0" in s["error"] for s in summaries.values() if s["status"] == "failed")
+    end = [line for line in res.stderr.splitlines() if line.startswith("surge-bench: sweep")]
+    assert len(end) == 1 and "4 jobs: 2 complete" in end[0] and "2 failed" in end[0]
