@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import compose_cfg, run_cli
+
 from objectives.space import ConfigError
 
 # (entry, overrides, expected fragment of the message); "run" cases get generations=1 first, so a

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import compose_cfg, run_cli
 
 from analysis import load
-from conftest import compose_cfg, run_cli
 from objectives.base import Evaluation, rank_flagged_last
 from objectives.space import ConfigError, box_space
 from optimizers.base import CountingObjective
@@ -269,7 +269,7 @@ def _good_run(root: Path, name: str, seed: int = 0) -> Path:
     d = root / name
     run(compose_cfg([*FAST, "optimizer=cmaes", f"seed={seed}"]), d)
     (d / ".hydra").mkdir()
-    (d / ".hydra" / "config.yaml").write_text("seed: %d\noptimizer: {name: cmaes}\nobjective: {name: rosenbrock}\n" % seed)
+    (d / ".hydra" / "config.yaml").write_text(f"seed: {seed}\noptimizer: {{name: cmaes}}\nobjective: {{name: rosenbrock}}\n")
     return d
 
 
