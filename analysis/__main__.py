@@ -36,7 +36,7 @@ def parser() -> argparse.ArgumentParser:
                    help="run, multirun or landscape folders to search recursively (default: outputs)")
     p.add_argument("--out", type=Path, default=Path("outputs/report"), help="report folder (default: outputs/report)")
     p.add_argument("--include-incomplete", action="store_true",
-                   help="also use running and failed runs (up to their last generation) in the statistics")
+                   help="also use running, interrupted and failed runs (up to their last generation) in the statistics")
     p.add_argument("--baseline", default=style.BASELINE,
                    help="optimizer config name the rank-sum p-values compare against (default: %(default)s)")
     p.add_argument("--bootstrap", type=int, default=10_000, help="bootstrap resamples for the 95%% CI (default: %(default)s)")

@@ -59,5 +59,6 @@ def test_launcher_is_joblib_with_one_worker_per_core():
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = hcompose(config_name="config", return_hydra_config=True)
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
-    assert cfg.hydra.launcher.n_jobs == -1
+    from surge_bench.resources import cores
+    assert cfg.hydra.launcher.n_jobs == cores()  # the allocation (SLURM_CPUS_PER_TASK or affinity)
     assert Path(cfg.hydra.sweep.dir).parts[0] == "outputs"

@@ -6,7 +6,7 @@ name: mups
 active: [k_s, l_0, l_r, l_c]
 fixed: nominal  # values of inactive parameters: nominal | centre | {param: physical value}
 x0_physical: [8000.0, 0.11, 0.13, 0.02]
-threads: null  # threads for batched stepping; null = all cores
+threads: null  # threads for batched stepping; null = cores // parallel jobs (surge_bench/resources.py)
 n_steps: 100
 fall_penalty_per_step: 10.0  # a fall after step k: cost so far + this per remaining step
 diverged_penalty: 10000.0

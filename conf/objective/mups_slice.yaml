@@ -7,7 +7,7 @@ name: mups_slice
 active: [k_s, l_0]
 fixed: nominal  # values of inactive parameters: nominal | centre | {param: physical value}
 x0_physical: [8000.0, 0.10]
-threads: null  # threads for batched stepping; null = all cores
+threads: null  # threads for batched stepping; null = cores // parallel jobs (surge_bench/resources.py)
 n_steps: 100
 fall_penalty_per_step: 10.0  # a fall after step k: cost so far + this per remaining step
 diverged_penalty: 10000.0
