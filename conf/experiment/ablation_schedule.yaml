@@ -8,7 +8,7 @@ objective:
   threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
   sweep:
-    dir: outputs/experiments/ablation_schedule/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/experiments/ablation_schedule/${now:%Y-%m-%d_%H-%M-%S}_${surge_bench.uid:}
   sweeper:
     params:
       optimizer.schedule: cosine,constant,linear

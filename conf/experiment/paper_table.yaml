@@ -9,7 +9,7 @@ objective:
   threads: 1   # the sweep runs one job per core; each job steps its batch on one thread
 hydra:
   sweep:
-    dir: outputs/experiments/paper_table/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/experiments/paper_table/${now:%Y-%m-%d_%H-%M-%S}_${surge_bench.uid:}
   sweeper:
     params:
       optimizer: cmaes,surge,surge_nodecay,gd

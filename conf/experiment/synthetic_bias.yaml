@@ -10,7 +10,7 @@ objective:
     kind: rotated
 hydra:
   sweep:
-    dir: outputs/experiments/synthetic_bias/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/experiments/synthetic_bias/${now:%Y-%m-%d_%H-%M-%S}_${surge_bench.uid:}
   sweeper:
     params:
       objective: sphere,rosenbrock,flat_basin
