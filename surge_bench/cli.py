@@ -9,6 +9,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from objectives.space import ConfigError
+from surge_bench.resources import simulator_threads
 
 CONFIG_ERROR_EXIT = 2
 
@@ -19,7 +20,12 @@ def config_error_exit(exc: ConfigError) -> NoReturn:
 
 
 def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> None:
-    """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd)."""
+    """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd).
+
+    An unset ``objective.threads`` becomes the allocation's cores (surge_bench.resources), so a
+    tool under SLURM uses its allocation, not the node."""
+    if "objective" in cfg and "threads" in cfg.objective and cfg.objective.threads is None:
+        cfg.objective.threads = simulator_threads(1)
     try:
         tool(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ConfigError as exc:

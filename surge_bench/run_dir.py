@@ -194,6 +194,21 @@ def _exit(exc: ConfigError) -> None:
     sys.exit(2)
 
 
+def _saved_overrides(run_dir: Path) -> tuple[str, ...] | None:
+    try:
+        return tuple(str(o) for o in OmegaConf.to_container(OmegaConf.load(Path(run_dir) / ".hydra" / "overrides.yaml")))
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def _saved_hash(run_dir: Path) -> str | None:
+    """config_hash of the job config Hydra saved in run_dir/.hydra/config.yaml (None if unreadable)."""
+    try:
+        return config_hash(OmegaConf.load(Path(run_dir) / ".hydra" / "config.yaml"))
+    except Exception:  # noqa: BLE001 - no verdict without a readable config
+        return None
+
+
 class RunDirGuard(Callback):
     """Claims the run / sweep folder before Hydra writes into it; summarises a sweep at its end."""
 
@@ -220,18 +235,27 @@ class RunDirGuard(Callback):
         from surge_bench.sweep_plan import planned_jobs
 
         sweep = Path(_select(config, "hydra.sweep.dir"))
-        summaries = {p.parent: read_summary(p.parent) or {} for p in sorted(sweep.glob("*/summary.json"))}
         try:
-            planned = len(planned_jobs(config))
-        except Exception:  # noqa: BLE001 - the line still reports what is on disk
-            planned = len(summaries)
+            planned = {tuple(job) for job in planned_jobs(config)}
+        except Exception:  # noqa: BLE001 - the line then reports what is on disk
+            planned = None
+        summaries = {}
+        for path in sorted(sweep.glob("*/summary.json")):
+            if planned is None or _saved_overrides(path.parent) in planned:  # a job of this sweep
+                summaries[path.parent] = read_summary(path.parent) or {}
+        planned = len(summaries) if planned is None else len(planned)
         complete = [d for d, s in summaries.items() if s.get("status") == "complete"]
-        skipped = [d for d in complete if (d / "summary.json").stat().st_mtime < self.started]
+        untouched = [d for d in complete if (d / "summary.json").stat().st_mtime < self.started]
+        # an untouched complete job whose config (as Hydra saved it for this sweep) differs was refused
+        refused = [d for d in untouched if _saved_hash(d) not in (None, summaries[d].get("config_hash"))]
+        skipped = [d for d in untouched if d not in refused]
         failed = {d: s for d, s in summaries.items() if s.get("status") != "complete"}
-        config_failed = [d for d, s in failed.items() if "ConfigError" in str(s.get("error"))]
+        config_failed = [d for d, s in failed.items() if "ConfigError" in str(s.get("error"))] + refused
         missing = max(0, planned - len(summaries))
-        line = (f"surge-bench: sweep {sweep}: {planned} jobs: {len(complete)} complete "
-                f"({len(skipped)} skipped as already complete), {len(failed)} failed, {missing} without records")
+        line = (f"surge-bench: sweep {sweep}: {planned} jobs: {len(complete) - len(refused)} complete "
+                f"({len(skipped)} skipped as already complete), {len(failed)} failed, "
+                + (f"{len(refused)} refused (complete with a different config; kept), " if refused else "")
+                + f"{missing} without records")
         if failed:
             first, s = next(iter(failed.items()))
             line += f"; first failure {first.name}: {s.get('error') or s.get('status')}"

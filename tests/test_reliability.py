@@ -164,8 +164,13 @@ def test_resumed_sweep_keeps_the_earlier_plan_and_refuses_without_a_switch(tmp_p
     before = snapshot(sweep)
     res = run_cli(args, cwd=tmp_path)
     assert res.returncode == 2 and "hydra.sweep.dir" in res.stderr and snapshot(sweep) == before
-    assert run_cli([*args, "resume=true"], cwd=tmp_path).returncode == 0
+    res = run_cli([*args, "resume=true"], cwd=tmp_path)
+    assert res.returncode == 0 and "2 jobs: 2 complete (2 skipped as already complete)" in res.stderr
     assert len(list(sweep.glob("multirun.*.yaml"))) == 1  # the earlier multirun.yaml, kept
+    kept = {d.name: records(d) for d in sweep.iterdir() if d.is_dir()}
+    res = run_cli([*args, "optimizer.sigma0=0.3", "resume=true"], cwd=tmp_path)
+    assert res.returncode == 2 and "2 refused (complete with a different config; kept)" in res.stderr
+    assert "Traceback" not in res.stderr and {d: records(sweep / d) for d in kept} == kept
 
 
 # ---------------------------------------------------------------- NaN never reaches an optimizer
