@@ -12,7 +12,12 @@ step: 0.02          # FD step h, normalised units (x ± h e_i; one-sided at the 
 compare_steps: []   # FD step study, e.g. [0.005,0.01,0.02,0.05]: cos_h<h>, agree_h<h>, ratio_h<h> columns
 batch: 1024         # designs per batched surrogate pass
 
+overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+
 hydra:
+  callbacks:
+    run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
+      _target_: surge_bench.run_dir.RunDirGuard
   run:
     dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_${surge_bench.uid:}
   job:

@@ -13,7 +13,12 @@ fd:
   step: 0.02        # h, normalised units (used by method=step)
 batch: 1024         # designs per evaluate call (memory bound for large grids)
 
+overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+
 hydra:
+  callbacks:
+    run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
+      _target_: surge_bench.run_dir.RunDirGuard
   run:
     dir: outputs/landscapes/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_g${grid}_${surge_bench.uid:}
   job:

@@ -23,7 +23,12 @@ camera:             # free camera, a side view of the x-z (gantry) plane
 gl: egl             # MUJOCO_GL backend: egl | osmesa | glfw; the environment's MUJOCO_GL wins if set.
                     # If EGL fails the run is retried once with osmesa (apt-get install libosmesa6).
 
+overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+
 hydra:
+  callbacks:
+    run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
+      _target_: surge_bench.run_dir.RunDirGuard
   run:
     dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_${surge_bench.uid:}
   job:

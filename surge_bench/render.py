@@ -405,11 +405,12 @@ def render(cfg: DictConfig, run_dir: Path) -> dict:
 
 def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
     """A fresh process with MUJOCO_GL=osmesa (the GL backend is fixed when mujoco is imported)."""
-    drop = ("hydra.run.dir=", "gl=", "+gl=", "++gl=")
+    drop = ("hydra.run.dir=", "gl=", "+gl=", "++gl=", "overwrite=")
     args = [a for a in sys.argv[1:] if not a.startswith(drop)]
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", **{EGL_ERROR_ENV: egl_error})
     print(f"surge-bench: EGL rendering failed ({egl_error}); retrying with OSMesa", file=sys.stderr, flush=True)
-    cmd = [sys.executable, "-m", "surge_bench.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa"]
+    cmd = [sys.executable, "-m", "surge_bench.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
+           "overwrite=true"]  # the folder of this failed attempt
     return subprocess.run(cmd, env=env).returncode
 
 

@@ -124,12 +124,13 @@ def claim(folder: Path, exclusive: bool = True) -> None:
         json.dump({**heartbeat(), "argv": sys.argv}, fh, indent=2)
 
 
-def refusal(field: str, folder: Path, what: str) -> str:
-    return (f"{field}: {folder} already holds {what}; pass resume=true (skip jobs complete with the same "
-            f"config, rerun the rest) or overwrite=true (replace it), or choose another {field}")
+def refusal(field: str, folder: Path, what: str, can_resume: bool = True) -> str:
+    resume = "resume=true (skip jobs complete with the same config, rerun the rest) or " if can_resume else ""
+    return f"{field}: {folder} already holds {what}; pass {resume}overwrite=true (replace it), or choose another {field}"
 
 
-def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup: str | None = None) -> None:
+def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup: str | None = None,
+                 can_resume: bool = True) -> None:
     """Claim folder for a new run or sweep, or refuse (ConfigError) — before anything is written."""
     folder = Path(folder)
     occupied = folder.exists() and any(folder.iterdir())
@@ -138,11 +139,11 @@ def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup
             claim(folder)
             return
         except FileExistsError:  # another process claimed it a moment ago
-            raise ConfigError(refusal(field, folder, "a run that another process started just now")) from None
+            raise ConfigError(refusal(field, folder, "a run that another process started just now", can_resume)) from None
     if not (resume or overwrite):
         summary = read_summary(folder)
         what = f"a run (status {summary.get('status')})" if summary else "records"
-        raise ConfigError(refusal(field, folder, what))
+        raise ConfigError(refusal(field, folder, what, can_resume))
     live = live_jobs(folder)
     if live:
         raise ConfigError(f"{field}: {folder} is still being written by a live run ({live[0]}); "
@@ -217,8 +218,9 @@ class RunDirGuard(Callback):
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         try:
-            resume, overwrite = switches(config)
-            guard_folder("hydra.run.dir", Path(_select(config, "hydra.run.dir")), resume, overwrite)
+            resume, overwrite = switches(config)  # the tools (landscape, ...) have only overwrite
+            guard_folder("hydra.run.dir", Path(_select(config, "hydra.run.dir")), resume, overwrite,
+                         can_resume="resume" in config)
         except ConfigError as exc:
             _exit(exc)
 
