@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from objectives.mups import constants as C
 from objectives.mups.actuation import pd_torque  # noqa: F401  (re-exported: the cost's PD)
 from objectives.mups.arraymath import xp_for
+from objectives import validate
 from objectives.space import ConfigError
 
 TORQUE_CHOICES = ("surrogate_pd", "sim_motor")
@@ -39,6 +40,7 @@ class CostSettings:
     def __post_init__(self):
         if self.torque not in TORQUE_CHOICES:
             raise ConfigError(f"objective.cost.torque: expected one of {list(TORQUE_CHOICES)}, got {self.torque!r}")
+        validate.fields(self, "objective.cost", ("z_des", "v_des"), ("w_heat", "w_mech", "w_height", "w_speed", "kp", "kd"), ("resistance", "torque_constant", "dt"))
 
 
 def step_costs(tau_m, z_next, vx_next, qd_next, settings: CostSettings = CostSettings()) -> dict:

@@ -19,6 +19,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups.cost import CostSettings, step_costs
@@ -64,16 +65,15 @@ class MupsObjective(Objective):
         sim_settings = SimSettings(**_tuples(dict(sim or {})))
         kp, kd = sim_settings.kp_kd
         task = dict(apex_height=cost_settings.z_des, forward_speed=cost_settings.v_des, kp=kp, kd=kd)
-        self.simulator = Simulator(sim_settings, threads=threads)
-        if int(n_steps) < 1:
-            raise ConfigError(f"objective.n_steps: must be >= 1, got {n_steps!r}")
+        self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
             sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task),
             srb=srb_params_for(surrogate_settings.srb, self.simulator.model, sim_settings.spring),
             surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
-            n_steps=int(n_steps), fall_penalty_per_step=float(fall_penalty_per_step),
-            diverged_penalty=float(diverged_penalty))
+            n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
+            fall_penalty_per_step=validate.non_negative("objective.fall_penalty_per_step", fall_penalty_per_step),
+            diverged_penalty=validate.positive("objective.diverged_penalty", diverged_penalty))
         self.penalty = self.model.diverged_penalty
 
     # views of the model, for callers that read one setting
@@ -155,7 +155,7 @@ def _fixed_design(fixed) -> np.ndarray:
         bad = [k for k in fixed if k not in C.PARAM_NAMES]
         if bad:
             raise ConfigError(f"objective.fixed: unknown parameter(s) {bad}; expected names from {list(C.PARAM_NAMES)}")
-        values = {**FIXED_PRESETS["nominal"], **{k: float(v) for k, v in fixed.items()}}
+        values = {**FIXED_PRESETS["nominal"], **{k: validate.positive(f"objective.fixed.{k}", v) for k, v in fixed.items()}}
     else:
         raise ConfigError(f"objective.fixed: expected 'nominal', 'centre' or a mapping, got {fixed!r}")
     return np.array([values[p] for p in C.PARAM_NAMES], dtype=float)
