@@ -92,11 +92,7 @@ def make_policy(name: str, params: Mapping | None, task: Mapping) -> Policy:
     (apex height, commanded speed and the simulator's PD gains, from the objective)."""
     params = dict(params or {})
     if name == "reference":
-        try:
-            return ReferencePolicy(reference.PolicyParams(**{**task, **params}))
-        except TypeError as exc:
-            known = sorted(reference.PolicyParams.__dataclass_fields__)
-            raise ConfigError(f"objective.policy_params: {exc}; allowed keys for policy 'reference': {known}") from None
+        return ReferencePolicy(reference.PolicyParams(**{**task, **params}))  # unknown keys: the harness's TypeError rule
     if name == "learned":
         from objectives.mups.learned.policy import LearnedPolicy
 
