@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from analysis import load, report, style
+from analysis import load, query, report, style
 
 
 def parser() -> argparse.ArgumentParser:
@@ -47,6 +47,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--bsf-yscale", choices=("auto", "log", "linear"), default="auto",
                    help="y-axis of both BSF figures; auto: log when the mean BSF curves are positive and "
                         "span three decades or more (default: %(default)s)")
+    p.add_argument("--where", metavar="SQL", default=None,
+                   help="select runs by a SQL condition on the runs table of python -m analysis.query, e.g. "
+                        "\"optimizer.eta0 = 0.3 AND objective = 'mups'\" (config keys are columns)")
     return p
 
 
@@ -61,9 +64,13 @@ def main(argv=None) -> int:
         return 2
     statuses = (load.STATUS_COMPLETE, "running", "failed", "unknown") if args.include_incomplete else (
         load.STATUS_COMPLETE,)
-    rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
-                       n_boot=args.bootstrap, seed=args.seed,
-                       evals_logx=_SCALE[args.evals_axis], bsf_logy=_SCALE[args.bsf_yscale])
+    try:
+        rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
+                           n_boot=args.bootstrap, seed=args.seed, evals_logx=_SCALE[args.evals_axis],
+                           bsf_logy=_SCALE[args.bsf_yscale], where=args.where)
+    except query.QueryError as exc:
+        print(f"analysis: --where: {exc}", file=sys.stderr)
+        return 2
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
           f"{len(rep.records.landscapes)} landscapes -> {args.out}")

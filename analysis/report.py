@@ -23,7 +23,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
-                      style, table)
+                      query, style, table)
 
 
 @dataclass
@@ -66,12 +66,17 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
-          bsf_logy: bool | None = None) -> Report:
+          bsf_logy: bool | None = None, where: str | None = None) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
-    ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades)."""
+    ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
+    ``where``: a SQL condition on :mod:`analysis.query`'s ``runs`` table (e.g. ``optimizer.eta0 = 0.3``)
+    that selects the runs (raises :class:`analysis.query.QueryError` when DuckDB refuses it)."""
     out_dir = Path(out_dir)
+    selected = query.select_run_ids(where, paths) if where else None  # a bad condition fails before any work
     out_dir.mkdir(parents=True, exist_ok=True)
     records = load.load(paths, statuses=tuple(statuses))
+    if selected is not None:
+        records = query.restrict(records, selected)
     sel = records.selected()
     all_runs = records.runs
     finals = metrics.run_finals(sel.generations, sel.population)

@@ -58,6 +58,27 @@ def write_json(path: Path, obj: dict) -> None:
     os.replace(tmp, path)
 
 
+def flat_config(cfg) -> dict:
+    """The run's resolved config flattened to dotted keys (``optimizer.eta0``) for summary.json.
+
+    This is what makes records queryable (:mod:`analysis.query`, the MLflow callback): every swept
+    setting is a column. Lists stay lists; ``hydra`` keys are not part of a job's config."""
+    from omegaconf import DictConfig, OmegaConf
+
+    container = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    out: dict = {}
+
+    def walk(node, prefix: str) -> None:
+        for key, value in node.items():
+            if isinstance(value, dict) and value:
+                walk(value, f"{prefix}{key}.")
+            else:
+                out[f"{prefix}{key}"] = value
+
+    walk({k: v for k, v in container.items() if k != "hydra"}, "")
+    return out
+
+
 def strip_timing(path: Path) -> bytes:
     """generations.csv without its trailing time_* columns (for byte comparisons)."""
     lines = Path(path).read_text().splitlines()

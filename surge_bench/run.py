@@ -16,7 +16,7 @@ from tqdm import tqdm
 from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import Recorder, now_iso, write_json
+from surge_bench.records import Recorder, flat_config, now_iso, write_json
 from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench")
@@ -62,7 +62,16 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
         "generations": cfg.get("generations"),
         "versions": versions(),
         "git_commit": git_commit(),
+        "config": _flat_config_or_none(cfg),
     }
+
+
+def _flat_config_or_none(cfg: DictConfig) -> dict | None:
+    """flat_config, or None when the config cannot be resolved (the error is the run's to report)."""
+    try:
+        return flat_config(cfg)
+    except Exception:  # noqa: BLE001 - an unresolvable config fails in build() with its own message
+        return None
 
 
 def write_failed(run_dir: Path, meta: dict, error: str) -> None:
