@@ -8,9 +8,13 @@ Definitions (the paper's, Sec. V):
   population.csv (GD evaluates one design per generation; the paper prints "---").
 - Time/Iter: per run the median ``time_s`` over generations, then the median over runs (the same
   for ``time_grad_s`` and ``time_eval_s``).
-- Final BSF: mean ± std over runs, a percentile bootstrap 95 % CI of the mean (fixed-seed
-  ``numpy.random.Generator``, so reports are reproducible) and a two-sided Mann–Whitney rank-sum
-  p-value against the baseline (CMA-ES) on the same problem.
+- Final BSF: mean ± std over runs (std exactly 0 for identical values), a BCa bootstrap 95 % CI
+  of the mean (``scipy.stats.bootstrap``, fixed-seed generator, so reports are reproducible), a
+  two-sided Mann–Whitney rank-sum p-value against the baseline (CMA-ES) on the same problem and
+  its Benjamini–Hochberg adjustment over the report (``scipy.stats.false_discovery_control``).
+  With n seeds per side the smallest possible p is 2 / C(2n, n) (:func:`min_rank_sum_p`).
+- Bold in tables: :func:`not_worse_than_best` (the best and every method not significantly
+  different from it, BH-adjusted Mann–Whitney), only for :data:`LOWER_IS_BETTER` columns.
 - Evaluations-to-target (COCO-style ECDF): see :func:`ecdf_targets` (targets per problem).
 - BSF vs evaluations: :func:`bsf_vs_evaluations` (each run's BSF as a step function of its
   cumulative evaluations, aggregated on the union of the group's evaluation counts).
@@ -46,17 +50,52 @@ def _with_groups(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
 # ---------------------------------------------------------------- small statistics
 
 
+def sample_std(values) -> float:
+    """Sample standard deviation (ddof = 1) of the finite values; exactly 0 when they are all equal
+    (a deterministic method's std is 0, not the 2e-16 of floating-point round-off); NaN below 2."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 2:
+        return np.nan
+    if np.ptp(x) == 0:
+        return 0.0
+    return float(np.std(x, ddof=1))
+
+
 def bootstrap_ci(values, n_boot: int = 10_000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of the mean; (nan, nan) for fewer than 2 finite values."""
+    """Bias-corrected and accelerated (BCa) bootstrap CI of the mean, ``scipy.stats.bootstrap``
+    (Efron 1987) with a seeded generator; (x, x) when all values equal x, (nan, nan) below 2 values.
+
+    BCa corrects the percentile interval's bias and skew, which matter at 5 seeds: the percentile
+    interval is too narrow there (on the paper_table CMA-ES finals [18.58, 18.73] vs BCa
+    [18.56, 18.72]; tests/test_analysis.py)."""
     x = np.asarray(values, dtype=float)
     x = x[np.isfinite(x)]
     if x.size < 2:
         return (np.nan, np.nan)
-    rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
-    alpha = (1.0 - level) / 2.0
-    lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
-    return (float(lo), float(hi))
+    if np.ptp(x) == 0:
+        return (float(x[0]), float(x[0]))
+    res = stats.bootstrap((x,), np.mean, n_resamples=n_boot, confidence_level=level, method="BCa",
+                          vectorized=True, rng=np.random.default_rng(seed))
+    return (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def bh_adjust(p_values) -> np.ndarray:
+    """Benjamini–Hochberg adjusted p-values (``scipy.stats.false_discovery_control``, method "bh");
+    NaN entries stay NaN and are not counted in the family."""
+    p = np.asarray(p_values, dtype=float)
+    out = np.full(p.shape, np.nan)
+    ok = np.isfinite(p)
+    if ok.any():
+        out[ok] = stats.false_discovery_control(p[ok], method="bh")
+    return out
+
+
+def min_rank_sum_p(n: int, m: int) -> float:
+    """The smallest two-sided exact Mann–Whitney p-value that samples of sizes n and m can give,
+    2 / C(n + m, n) (0.0079 for 5 vs 5): no comparison of so few seeds can be more significant."""
+    from math import comb
+    return min(1.0, 2.0 / comb(n + m, n)) if n > 0 and m > 0 else np.nan
 
 
 def rank_sum_p(x, y) -> float:
@@ -75,7 +114,7 @@ def rank_sum_p(x, y) -> float:
 def run_finals(generations: pd.DataFrame, population: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per run: final_bsf, start_bsf, final_gap, evaluations, generations, time medians."""
     cols = ["run_id", "final_bsf", "start_bsf", "final_gap", "evaluations", "generations",
-            "time_s", "time_grad_s", "time_eval_s"]
+            "time_s", "time_grad_s", "time_eval_s", "uses_gradient"]
     if generations.empty:
         return pd.DataFrame(columns=cols)
     g = generations.sort_values(["run_id", "generation"])
@@ -90,6 +129,7 @@ def run_finals(generations: pd.DataFrame, population: pd.DataFrame | None = None
     out["generations"] = g.groupby("run_id")["generation"].count()
     for col in ("time_s", "time_grad_s", "time_eval_s"):
         out[col] = g.groupby("run_id")[col].median() if col in g else np.nan
+    out["uses_gradient"] = _uses_gradient(g, out)
     if population is not None and not population.empty:
         final_gen = last["generation"]
         p = population.merge(final_gen.rename("final_generation"), left_on="run_id", right_index=True)
@@ -97,6 +137,15 @@ def run_finals(generations: pd.DataFrame, population: pd.DataFrame | None = None
         sizes = sizes.reindex(out.index).fillna(0)
         out.loc[sizes < 2, "final_gap"] = np.nan
     return out.reset_index()[cols]
+
+
+def _uses_gradient(g: pd.DataFrame, out: pd.DataFrame) -> pd.Series:
+    """Per run: did the method compute a gradient? A finite ``grad_norm`` in any generation (CMA-ES
+    records NaN); records without that column: a positive median ``time_grad_s``."""
+    if "grad_norm" in g:
+        finite = np.isfinite(pd.to_numeric(g["grad_norm"], errors="coerce").to_numpy(float))
+        return pd.Series(finite, index=g.index).groupby(g["run_id"]).any().reindex(out.index).fillna(False)
+    return (out["time_grad_s"].fillna(0) > 0)
 
 
 # ---------------------------------------------------------------- per group
@@ -107,7 +156,7 @@ def _aggregate(frame: pd.DataFrame, keys: list[str], value: str) -> pd.DataFrame
     return grouped.agg(
         n="count",
         mean="mean",
-        std=lambda v: v.std(ddof=1),
+        std=sample_std,
         median="median",
         q25=lambda v: v.quantile(0.25),
         q75=lambda v: v.quantile(0.75),
@@ -133,10 +182,44 @@ def param_curves(generations: pd.DataFrame, runs: pd.DataFrame, params, prefix: 
     return _aggregate(long.dropna(subset=["value"]), GROUP + ["param", "generation"], "value")
 
 
+# Table columns whose lower value is better for the user, each with its per-run value in finals and
+# the summary column it is shown as. The evaluation budget and the evaluation time (which follows the
+# budget) are not among them; t_grad only counts for methods that compute a gradient.
+LOWER_IS_BETTER = {"bsf": ("final_bsf", "bsf_mean"), "gap": ("final_gap", "gap_mean"),
+                   "time": ("time_s", "time_s"), "time_grad": ("time_grad_s", "time_grad_s")}
+ALPHA = 0.05
+
+
+def not_worse_than_best(samples: dict, centres: dict, alpha: float = ALPHA) -> dict:
+    """label -> True for the best group (lowest centre) and every group not significantly different
+    from it: two-sided Mann–Whitney against the best's values, Benjamini–Hochberg adjusted over the
+    comparisons of this column, adjusted p ≥ alpha. A group that cannot be tested (fewer than 2
+    values on either side) counts only if its centre equals the best's."""
+    finite = {k: c for k, c in centres.items() if np.isfinite(c)}
+    if not finite:
+        return {k: False for k in centres}
+    best = min(finite, key=lambda k: (finite[k], str(k)))
+    others = [k for k in finite if k != best]
+    p = bh_adjust([rank_sum_p(samples[k], samples[best]) for k in others])
+    out = {k: False for k in centres}
+    out[best] = True
+    for k, pk in zip(others, p):
+        out[k] = bool(pk >= alpha) if np.isfinite(pk) else finite[k] == finite[best]
+    return out
+
+
 def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
-              n_boot: int = 10_000, seed: int = 0) -> pd.DataFrame:
-    """One row per group: the paper's Table II numbers plus seeds, CI, p-value, evaluations."""
+              n_boot: int = 10_000, seed: int = 0, alpha: float = ALPHA) -> pd.DataFrame:
+    """One row per group: the paper's Table II numbers plus seeds, BCa CI, p-values, evaluations.
+
+    ``p_value``: two-sided Mann–Whitney of the final BSF against the baseline on the same problem;
+    ``p_bh``: those p-values Benjamini–Hochberg adjusted over every comparison in the frame (all
+    problems: one report, one family); ``bold_<col>`` for each :data:`LOWER_IS_BETTER` column:
+    :func:`not_worse_than_best` within the problem. ``time_grad_s`` is NaN for a method that
+    computes no gradient (its timer measures nothing)."""
     f = _with_groups(finals, runs)
+    if "uses_gradient" not in f:
+        f = f.assign(uses_gradient=f["time_grad_s"].fillna(0) > 0)
     rows = []
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
@@ -147,21 +230,38 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
         is_base = g["method"] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()
+        grad = bool(part["uses_gradient"].astype(bool).any())
         rows.append(dict(
             zip(GROUP, key),
             seeds=int(part["final_bsf"].notna().sum()),
             bsf_mean=part["final_bsf"].mean(),
-            bsf_std=part["final_bsf"].std(ddof=1),
+            bsf_std=sample_std(part["final_bsf"]),
             bsf_ci_lo=lo,
             bsf_ci_hi=hi,
             gap_mean=gaps.mean() if len(gaps) else np.nan,
             time_s=part["time_s"].median(),
-            time_grad_s=part["time_grad_s"].median(),
+            time_grad_s=part["time_grad_s"].median() if grad else np.nan,
             time_eval_s=part["time_eval_s"].median(),
             evaluations=part["evaluations"].median(),
+            uses_gradient=grad,
             p_value=np.nan if (is_base or base.empty) else rank_sum_p(part["final_bsf"], base["final_bsf"]),
+            baseline_seeds=int(base["final_bsf"].notna().sum()) if not base.empty else 0,
         ))
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if out.empty:
+        return out
+    out["p_bh"] = bh_adjust(out["p_value"])
+    for col, (value, centre) in LOWER_IS_BETTER.items():
+        out[f"bold_{col}"] = False
+        for problem, idx in out.groupby("problem", sort=False).groups.items():
+            part = out.loc[idx]
+            if col == "time_grad":
+                part = part[part["uses_gradient"]]
+            samples = {lab: f[(f["problem"] == problem) & (f["label"] == lab)][value].to_numpy(float)
+                       for lab in part["label"]}
+            flags = not_worse_than_best(samples, dict(zip(part["label"], part[centre].astype(float))), alpha)
+            out.loc[part.index, f"bold_{col}"] = [flags[lab] for lab in part["label"]]
+    return out
 
 
 # ---------------------------------------------------------------- fixed-target view (ECDF)

@@ -2,8 +2,10 @@
 and the per-term cost breakdown of the best designs.
 
 One table per problem (objective plus the ``objective.*`` keys that differ, see
-:mod:`analysis.load`). The best value of every "lower is better" column is bold (ties at the
-printed precision are all bold). Input: the frame of :func:`analysis.metrics.summarise`
+:mod:`analysis.load`). In every column where lower is better for the user (BSF, L̄ − L*,
+Time/Iter, t_grad of the methods that compute a gradient; not the evaluation budget) the best
+method and every method not significantly worse than it are bold (``bold_<col>`` of the summary).
+The BSF spread prints with 2 significant digits, exact zeros as 0. Input: the frame of :func:`analysis.metrics.summarise`
 (:func:`analysis.metrics.term_summary` for :func:`terms_to_markdown` / :func:`terms_to_latex`).
 
 Numbers: :func:`fmt_num` everywhere (markdown and LaTeX print the same strings): 4 significant
@@ -28,12 +30,14 @@ COLUMNS = (
     ("gap", "L̄ − L* ↓", r"$\bar{\mathcal{L}} - \mathcal{L}^*$ $\downarrow$", True),
     ("time", "Time/Iter [s] ↓", r"Time\,/\,Iter. [s] $\downarrow$", True),
     ("time_grad", "t_grad [s] ↓", r"$t_\mathrm{grad}$ [s] $\downarrow$", True),
-    ("time_eval", "t_eval [s] ↓", r"$t_\mathrm{eval}$ [s] $\downarrow$", True),
+    ("time_eval", "t_eval [s]", r"$t_\mathrm{eval}$ [s]", False),  # follows the evaluation budget
     ("seeds", "Seeds", "Seeds", False),
-    ("ci", "BSF 95 % CI", r"BSF 95\,\% CI", False),
+    ("ci", "BSF 95 % CI (BCa)", r"BSF 95\,\% CI (BCa)", False),
     ("p", "p vs CMA-ES", r"$p$ vs CMA-ES", False),
-    ("evals", "Evaluations ↓", r"Evals. $\downarrow$", True),
+    ("p_bh", "p (BH)", r"$p$ (BH)", False),
+    ("evals", "Evaluations", r"Evals.", False),  # the budget: not a score
 )
+STD_DIGITS = 2  # the spread is known to about 2 significant digits at a handful of seeds
 
 
 def _finite(x) -> bool:
@@ -65,7 +69,7 @@ def fmt_sig(x, digits: int = SIG_DIGITS) -> str:
 
 
 def fmt_p(p) -> str:
-    if not _finite(p):
+    if p is None or not _finite(p):
         return DASH
     return "<0.001" if p < 0.001 else f"{p:.2g}"
 
@@ -77,7 +81,7 @@ def cells(summary: pd.DataFrame) -> tuple[list[dict], list[dict]]:
     for r in rows:
         bsf = fmt_num(r["bsf_mean"])
         if _finite(r["bsf_std"]):
-            bsf += f" ± {fmt_num(r['bsf_std'])}"
+            bsf += f" ± {fmt_num(r['bsf_std'], STD_DIGITS)}"
         text.append(dict(
             method=r["label"],
             bsf=bsf,
@@ -89,21 +93,29 @@ def cells(summary: pd.DataFrame) -> tuple[list[dict], list[dict]]:
             ci=(f"[{fmt_num(r['bsf_ci_lo'])}, {fmt_num(r['bsf_ci_hi'])}]"
                 if _finite(r["bsf_ci_lo"]) else DASH),
             p=fmt_p(r["p_value"]),
+            p_bh=fmt_p(r.get("p_bh")),
             evals=str(int(round(r["evaluations"]))) if _finite(r["evaluations"]) else DASH,
         ))
         value.append(dict(  # the BSF mean as printed, so that visibly tied means are all bold
             bsf=(float(fmt_num(r["bsf_mean"])) if _finite(r["bsf_mean"]) else np.nan),
             gap=r["gap_mean"], time=r["time_s"], time_grad=r["time_grad_s"],
             time_eval=r["time_eval_s"], evals=r["evaluations"],
+            **{k: bool(v) for k, v in r.items() if k.startswith("bold_")},
         ))
     return text, value
 
 
 def _best_flags(text: list[dict], value: list[dict]) -> list[dict]:
-    """flags[i][key] is True where row i holds the best printed value of a ↓ column."""
+    """flags[i][key] is True where row i is bold in a ↓ column: the summary's ``bold_<key>`` (the best
+    and every method not significantly worse, :func:`analysis.metrics.not_worse_than_best`) where
+    present, else the best printed value."""
     flags = [dict() for _ in text]
     for key, _, _, lower in COLUMNS:
         if not lower:
+            continue
+        if all(f"bold_{key}" in v for v in value):
+            for i, v in enumerate(value):
+                flags[i][key] = v[f"bold_{key}"]
             continue
         vals = [v[key] for v in value]
         finite = [v for v in vals if _finite(v)]
