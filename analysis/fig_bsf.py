@@ -8,7 +8,13 @@ stays positive and reads correctly on a log scale.
 ``bsf_<problem>``) or ``x="evaluations"`` (cumulative objective evaluations, input
 :func:`analysis.metrics.bsf_vs_evaluations`, file ``bsf_evals_<problem>``): methods spend very
 different numbers of evaluations per generation (GD 1, SurGE popsize + 1), so the second view
-compares them at equal cost. One figure per problem, one line per method (variant).
+compares them at equal cost. One figure per problem, one line per method (variant), each method
+with its own colour and line style (:func:`analysis.style.palette`).
+
+Where the optimum f* is known (every run of the problem records the same finite ``f_opt`` in its
+summary.json ``objective_info``: the synthetic landscapes and BBOB, f* = 0), the y-axis is the
+optimality gap BSF − f* on a log scale (unless ``logy=False``): the distance to the optimum is
+what a log axis reads, and a linear axis hides everything after the first decade.
 """
 from __future__ import annotations
 
@@ -42,6 +48,16 @@ def auto_logy(curves: pd.DataFrame) -> bool:
             and m.max() / m.min() >= 10.0 ** LOG_Y_DECADES)
 
 
+def known_optimum(runs: pd.DataFrame, problem: str) -> float | None:
+    """f* of a problem when every run on it records the same finite ``f_opt``; else None."""
+    if "f_opt" not in runs:
+        return None
+    values = pd.to_numeric(style.select_problem(runs, problem)["f_opt"], errors="coerce").to_numpy(float)
+    if not values.size or not np.isfinite(values).all() or np.ptp(values) != 0:
+        return None
+    return float(values[0])
+
+
 def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Path, x: str = "generation",
              logx: bool | None = None, logy: bool | None = None) -> style.Written:
     """``curves``: :func:`analysis.metrics.bsf_curves` (``x="generation"``) or
@@ -60,6 +76,11 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
         logx = x == "evaluations" and auto_logx(part[x])
     if logx:
         part = part[part[x] > 0]
+    f_opt = known_optimum(runs, problem)
+    if f_opt is not None:  # plot the optimality gap BSF − f*
+        part = part.assign(**{c: part[c] - f_opt for c in ("mean", "median", "q25", "q75") if c in part})
+        if logy is None:
+            logy = True
     if logy is None:
         logy = auto_logy(part)
     pal = style.palette(runs)
@@ -79,12 +100,14 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
             s = np.nan_to_num(c["std"].to_numpy(float))
             lo_, hi_ = m - s, m + s
         if x == "evaluations":  # the BSF is a step function of the evaluations spent
-            ax.step(xs, m, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label)
+            ax.step(xs, m, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label,
+                    marker=st.marker or None, markevery=max(1, len(xs) // 8), ms=4)
             ax.fill_between(xs, lo_, hi_, step="post", color=st.colour, alpha=0.18, lw=0)
             ax.plot(xs[-1], m[-1], marker="x", ms=7, mew=2, color=st.colour, ls="none")
             budgets.append(f"{label} {xs[-1]:g}")
         else:
-            ax.plot(xs, m, color=st.colour, ls=st.linestyle, lw=1.8, label=label)
+            ax.plot(xs, m, color=st.colour, ls=st.linestyle, lw=1.8, label=label,
+                    marker=st.marker or None, markevery=max(1, len(xs) // 8), ms=4)
             ax.fill_between(xs, lo_, hi_, color=st.colour, alpha=0.18, lw=0)
     if not seeds:
         raise style.SkipFigure(f"no method of the palette has BSF curves on {problem!r}")
@@ -96,7 +119,8 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
     if logy:
         ax.set_yscale("log")
     ax.set_xlabel(xlabel + (" (log scale)" if logx else ""))
-    ax.set_ylabel("best-so-far objective (BSF)" + (" (log scale)" if logy else ""))
+    what = "BSF − f*" if f_opt is not None else "best-so-far objective (BSF)"
+    ax.set_ylabel(what + (" (log scale)" if logy else ""))
     ax.set_title(f"objective: {problem}", fontsize="medium")
     zoomed = False if logy else _zoom_to_tail(ax, part, x)
     style.legend_above(fig, [ax], ncol=min(len(seeds), 5))
@@ -105,6 +129,8 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
     spread = (f"the median and shaded bands the interquartile range {across} (log y-axis)" if logy else
               f"the mean and shaded bands ± one standard deviation {across}")
     zoom = "; the y-axis is cut to the range of each method's later 90 % of the x range" if zoomed else ""
+    gap = f"; the y-axis is the optimality gap BSF − f* with the known optimum f* = {f_opt:g}" if f_opt is not None else ""
+    zoom = gap + zoom
     if x == "evaluations":
         caption = (f"BSF objective vs cumulative objective evaluations on `{problem}`"
                    + (" (log x-axis)" if logx else "") + f"; step lines are {spread}, each run's BSF read as "

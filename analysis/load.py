@@ -215,8 +215,19 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
         "best_design": summary.get("best_design") or {},
         "summary_final_bsf": summary.get("final_bsf"),
         "git_commit": summary.get("git_commit"),
+        "f_opt": _known_optimum(summary),
     }
     return row, gens, pop, flatten(cfg)
+
+
+def _known_optimum(summary: dict) -> float:
+    """f* from the objective's own description (synthetic landscapes, BBOB: 0); NaN where unknown (MUPS)."""
+    info = summary.get("objective_info") or {}
+    value = info.get("f_opt") if isinstance(info, dict) else None
+    try:
+        return float(value) if value is not None else np.nan
+    except (TypeError, ValueError):
+        return np.nan
 
 
 def read_landscape(land_dir: Path) -> Landscape:
@@ -338,7 +349,7 @@ RUN_COLUMNS = (
     "run_id", "path", "status", "error", "method", "variant", "label", "objective", "problem",
     "problem_variant", "problem_config", "seed",
     "generations_planned", "generations_done", "params", "units", "best_design", "summary_final_bsf",
-    "git_commit",
+    "git_commit", "f_opt",
 )
 
 

@@ -2,7 +2,8 @@
 
 Figures never pick colours themselves; they ask :func:`palette` with the full runs frame, so one
 method has one colour in every figure of a report (cocopp keeps its styles in one module too).
-Variants of a method (e.g. an eta0 ablation) share the method's hue, shaded and dashed by rank.
+Every method has a colour and a line style; variants of a method (e.g. an eta0 ablation) share
+both, shaded and marked by rank.
 Problems (objective plus the ``objective.*`` keys that differ, :mod:`analysis.load`) are not
 styled: each gets its own figures; :func:`problem_label` / :func:`stem_name` name them.
 """
@@ -40,7 +41,12 @@ METHOD_COLOURS = {
 }
 # Unknown methods get one of these, chosen by a stable hash of the name (not Python's hash()).
 FALLBACK_COLOURS = ("#56B4E9", "#8C564B", "#17BECF", "#BCBD22", "#7F7F7F", "#000000", "#9467BD")
-VARIANT_LINESTYLES = ("-", "--", ":", "-.")
+# Every method also has its own line style, so lines stay apart in grey print and for colour-blind
+# readers; variants of a method keep its style and are told apart by shade and marker.
+METHOD_LINESTYLES = {"cmaes": "-", "gd": (0, (5, 2)), "guided_es": (0, (3, 1, 1, 1)),
+                     "surge_nodecay": (0, (1, 1)), "surge": (0, (8, 2, 2, 2))}
+FALLBACK_LINESTYLES = ((0, (4, 1, 1, 1, 1, 1)), (0, (2, 2)), (0, (6, 1)), "-.")
+VARIANT_MARKERS = ("", "o", "s", "^", "D", "v", "P")
 
 BASELINE = "cmaes"
 
@@ -125,6 +131,12 @@ def method_colour(method: str) -> str:
     return FALLBACK_COLOURS[zlib.crc32(method.encode()) % len(FALLBACK_COLOURS)]
 
 
+def method_linestyle(method: str):
+    if method in METHOD_LINESTYLES:
+        return METHOD_LINESTYLES[method]
+    return FALLBACK_LINESTYLES[zlib.crc32(method.encode()) % len(FALLBACK_LINESTYLES)]
+
+
 def _shade(colour: str, rank: int) -> str:
     """Rank 0 keeps the colour; further ranks alternate lighter and darker."""
     if rank == 0:
@@ -139,7 +151,8 @@ def _shade(colour: str, rank: int) -> str:
 class LineStyle:
     label: str
     colour: str
-    linestyle: str
+    linestyle: object  # a matplotlib line style: a name or an (offset, dashes) tuple
+    marker: str = ""   # "" for a method's first variant, a marker for the others
 
 
 def palette(runs) -> dict[str, LineStyle]:
@@ -157,7 +170,8 @@ def palette(runs) -> dict[str, LineStyle]:
         out[label] = LineStyle(
             label=label,
             colour=_shade(method_colour(method), rank),
-            linestyle=VARIANT_LINESTYLES[rank % len(VARIANT_LINESTYLES)],
+            linestyle=method_linestyle(method),
+            marker=VARIANT_MARKERS[rank % len(VARIANT_MARKERS)],
         )
     return out
 
