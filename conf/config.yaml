@@ -5,6 +5,8 @@ defaults:
   - optimizer: surge
   - objective: mups
   - override hydra/launcher: cores
+  - override hydra/job_logging: surge_bench
+  - override hydra/callbacks: default   # the sweep summary line; hydra/callbacks=mlflow adds MLflow
   - _self_
 
 seed: 0            # any integer >= 0 (0 is valid: seeding goes through numpy SeedSequence)

@@ -12,6 +12,7 @@ import hydra.utils
 from hydra.errors import InstantiationException
 from omegaconf import DictConfig
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
@@ -82,6 +83,36 @@ def write_failed(run_dir: Path, meta: dict, error: str) -> None:
     write_json(run_dir / "summary.json", summary)
 
 
+class _Progress:
+    """One tqdm bar (single runs on a terminal) with logging routed through it, or nothing."""
+
+    def __init__(self, total: int, meta: dict, enabled: bool):
+        self.enabled = enabled
+        self.bar = tqdm(total=total, disable=not enabled, desc=f"{meta['optimizer']}/{meta['objective']}",
+                        leave=False, dynamic_ncols=True)
+        self._redirect = logging_redirect_tqdm(loggers=[logging.getLogger()]) if enabled else None
+
+    def __enter__(self):
+        if self._redirect is not None:
+            self._redirect.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._redirect is not None:
+            self._redirect.__exit__(*exc)
+        self.bar.close()
+        return False
+
+
+def _report_generation(progress: _Progress, g: int, row: dict) -> None:
+    """Per generation: a DEBUG line (the run's log file; the console shows INFO) and the bar's postfix."""
+    log.debug("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
+              row["gen_best"], row["sigma"], row["eta"], row["time_s"])
+    if progress.enabled:
+        progress.bar.set_postfix(bsf=f"{row['bsf']:.4g}", sigma=f"{row['sigma']:.3g}", refresh=False)
+        progress.bar.update(1)
+
+
 def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None) -> dict:
     """Run cfg.generations generations into run_dir; returns the final summary."""
     run_dir = Path(run_dir)
@@ -96,14 +127,13 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
-        for g in tqdm(range(cfg.generations), disable=not progress, desc=f"{meta['optimizer']}/{meta['objective']}",
-                      leave=False):
-            gen = optimizer.step(objective, g)
-            if check_step:
-                gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
-            row = recorder.write(g, gen)
-            log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
-                     row["gen_best"], row["sigma"], row["eta"], row["time_s"])
+        with _Progress(cfg.generations, meta, progress) as bar:
+            for g in range(cfg.generations):
+                gen = optimizer.step(objective, g)
+                if check_step:
+                    gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
+                row = recorder.write(g, gen)
+                _report_generation(bar, g, row)
     except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
         recorder.finish("failed", f"{type(exc).__name__}: {exc}")
         raise
