@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     for _, r in left.iterrows():
         err = f": {r['error']}" if isinstance(r["error"], str) and r["error"] else ""
         print(f"  left out [{r['status']}] {r['label']} {r['problem']} seed={r['seed']} {r['path']}{err}")
-    print(f"  wrote table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
+    print(f"  wrote index.html, table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
           + (f"; skipped {len(rep.skipped)}" if rep.skipped else "")
           + (f"; FAILED {len(rep.failed)}: " + ", ".join(n for n, _ in rep.failed) if rep.failed else ""))
     if runs.empty:

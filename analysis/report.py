@@ -7,7 +7,8 @@ has ``term_<t>`` columns) and its own figures: ``bsf_`` (vs generation), ``bsf_e
 cumulative evaluations), ``params_``, ``ecdf_``, ``terms_`` and, for UPS parameters, ``spring_``.
 When an objective's problems differ in one numeric key, ``bias_<key>`` sums the sweep up.
 
-Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
+Writes ``index.html`` (everything on one self-contained page, :mod:`analysis.html_report`),
+``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 (``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
@@ -23,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
-                      query, style, table)
+from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, html_report,
+                      load, metrics, query, style, table)
 
 
 @dataclass
@@ -129,6 +130,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     _write_figures_md(report)
     _write_runs_md(report)
     _write_frames(report, finals, curves, ecurves, bias, best)
+    html_report.write(report, problems, sel.runs, significance_note(report.summary), where)
     return report
 
 

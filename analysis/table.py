@@ -226,3 +226,38 @@ def terms_to_latex(terms: pd.DataFrame, columns, objective: str, problem_variant
                                        + [t[c] for c in columns]) + r" \\")
     lines += [r"  \bottomrule", r"  \end{tabular}", r"\end{table}"]
     return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- HTML (the self-contained report page)
+
+
+def _html_table(head: list[str], rows: list[list[tuple[str, bool]]], caption: str, cls: str) -> str:
+    from html import escape
+    out = [f'<table class="{cls}">', f"<caption>{escape(caption)}</caption>", "<thead><tr>"]
+    out += [f"<th>{escape(h)}</th>" for h in head]
+    out.append("</tr></thead><tbody>")
+    for row in rows:
+        cells_ = "".join(f"<td><strong>{escape(t)}</strong></td>" if bold else f"<td>{escape(t)}</td>"
+                         for t, bold in row)
+        out.append(f"<tr>{cells_}</tr>")
+    out.append("</tbody></table>")
+    return "\n".join(out)
+
+
+def to_html(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "") -> str:
+    """Table II of one problem as an HTML table (the same cells and bold marks as :func:`to_markdown`)."""
+    text, value = cells(summary)
+    flags = _best_flags(text, value)
+    caption = f"Objective {objective}" + (f", {problem_variant}" if problem_variant else "") + (
+        f" ({len(params)}-D: {', '.join(params)})" if params else "")
+    rows = [[(t[k], bool(f.get(k))) for k, _, _, _ in COLUMNS] for t, f in zip(text, flags)]
+    return _html_table([h for _, h, _, _ in COLUMNS], rows, caption, "results")
+
+
+def terms_to_html(terms: pd.DataFrame, columns, objective: str, problem_variant: str = "") -> str:
+    columns = list(columns)
+    caption = (f"Per-term cost of the best design, {objective}" + (f", {problem_variant}" if problem_variant else "")
+               + " (mean over seeds of each run's best candidate)")
+    rows = [[(t["method"], False), (t["seeds"], False), (t["fitness"], False)] + [(t[c], False) for c in columns]
+            for t in term_cells(terms, columns)]
+    return _html_table(["Method", "Seeds", "fitness"] + [_term_head(c) for c in columns], rows, caption, "terms")
