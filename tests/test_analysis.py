@@ -268,14 +268,70 @@ def test_rank_sum_p_known_answer_and_nan_cases():
     assert np.isnan(metrics.rank_sum_p([1, 2], []))
 
 
-def test_bootstrap_ci_known_answer_and_deterministic():
+# Final BSF of CMA-ES on the 4-D mups problem, seeds 0-4 (docs/results/paper_table/finals.csv).
+CMAES_FINALS = [18.74213082777748, 18.504036639080795, 18.7413088625458, 18.652475088284888, 18.683892582348818]
+
+
+def test_bootstrap_ci_is_bca_known_answer_and_deterministic():
     x = [1.0, 2.0, 3.0, 4.0, 5.0]
     lo, hi = metrics.bootstrap_ci(x, n_boot=20_000, seed=3)
     # the mean of 5 draws has sd sqrt(2/5) = 0.632, so the 95 % interval is about 3 ± 1.24
     assert lo == pytest.approx(1.8, abs=0.15) and hi == pytest.approx(4.2, abs=0.15)
     assert metrics.bootstrap_ci(x, n_boot=20_000, seed=3) == (lo, hi)
-    assert metrics.bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    assert metrics.bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)  # degenerate: no bootstrap, no warning
     assert all(np.isnan(metrics.bootstrap_ci([1.0])))
+    # BCa vs percentile on 5 skewed values (one low seed): BCa [18.56, 18.72], percentile [18.58, 18.73]
+    lo, hi = metrics.bootstrap_ci(CMAES_FINALS, n_boot=10_000, seed=0)
+    assert (round(lo, 2), round(hi, 2)) == (18.56, 18.72)
+    rng = np.random.default_rng(0)
+    a = np.asarray(CMAES_FINALS)
+    pct = np.quantile(a[rng.integers(0, 5, (10_000, 5))].mean(axis=1), [0.025, 0.975])
+    assert tuple(np.round(pct, 2)) == (18.58, 18.73)
+    # BCa's bias correction: on right-skewed data the interval shifts right of the percentile one
+    skewed = [1.0, 1.1, 1.2, 1.3, 5.0, 1.05, 1.15, 1.25]
+    b_lo, b_hi = metrics.bootstrap_ci(skewed, n_boot=10_000, seed=0)
+    p_lo, p_hi = np.quantile(np.asarray(skewed)[rng.integers(0, 8, (10_000, 8))].mean(axis=1), [0.025, 0.975])
+    assert b_lo > p_lo and b_hi > p_hi
+
+
+def test_benjamini_hochberg_known_answer_and_min_p():
+    # step-up: p_(i) * m / i, then the running minimum from the largest p down
+    adj = metrics.bh_adjust([0.01, 0.04, 0.03, 0.20, np.nan])
+    np.testing.assert_allclose(adj[:4], [0.04, 0.16 / 3, 0.16 / 3, 0.20])
+    assert np.isnan(adj[4])  # not part of the family
+    np.testing.assert_allclose(metrics.bh_adjust([0.01] * 5), [0.01] * 5)
+    assert metrics.min_rank_sum_p(5, 5) == pytest.approx(2 / 252)  # 0.0079: 5 seeds can do no better
+    assert metrics.rank_sum_p([1, 2, 3, 4, 5], [6, 7, 8, 9, 10]) == pytest.approx(metrics.min_rank_sum_p(5, 5))
+
+
+def test_std_of_identical_values_is_exactly_zero():
+    assert metrics.sample_std([0.1] * 3) == 0.0
+    assert np.std([0.1] * 3, ddof=1) != 0.0  # 1.7e-17 of round-off, which a table would print
+    assert metrics.sample_std([1.0, 3.0]) == pytest.approx(np.sqrt(2)) and np.isnan(metrics.sample_std([1.0]))
+
+
+def test_bold_marks_best_and_not_significantly_worse_only_where_lower_is_better():
+    runs = pd.DataFrame({"run_id": [f"{m}{i}" for m in "abc" for i in range(5)], "objective": "f",
+                         "method": ["cmaes"] * 5 + ["surge"] * 5 + ["gd"] * 5, "variant": ""})
+    runs["label"] = [style.run_label(m) for m in runs["method"]]
+    finals = pd.DataFrame({
+        "run_id": runs["run_id"],
+        "final_bsf": [1.0, 1.1, 1.2, 1.3, 1.4] + [1.05, 1.15, 1.25, 1.35, 1.45] + [9.0] * 5,  # gd: far worse
+        "final_gap": [1.0] * 10 + [np.nan] * 5, "time_s": [1.0] * 5 + [2.0] * 5 + [0.1] * 5,
+        "time_grad_s": [1e-6] * 5 + [0.5] * 5 + [0.01] * 5, "time_eval_s": 1.0,
+        "evaluations": [80.0] * 5 + [85.0] * 5 + [5.0] * 5,
+        "uses_gradient": [False] * 5 + [True] * 10})
+    s = metrics.summarise(runs, finals, n_boot=200).set_index("method")
+    assert s.loc["cmaes", "bold_bsf"] and s.loc["surge", "bold_bsf"] and not s.loc["gd", "bold_bsf"]
+    assert np.isnan(s.loc["cmaes", "time_grad_s"])  # CMA-ES computes no gradient: no t_grad, never bold
+    assert s.loc["gd", "bold_time_grad"] and not s.loc["surge", "bold_time_grad"]
+    assert s.loc["gd", "p_bh"] == pytest.approx(metrics.bh_adjust(s["p_value"].to_numpy())[list(s.index).index("gd")])
+    md = table.to_markdown(s.reset_index(), "f")
+    gd = next(line for line in md.splitlines() if line.startswith("| GD"))
+    assert "**5**" not in gd and "| 5 |" in gd  # the smallest budget is not a win
+    assert "9.000 ± 0 |" in gd  # identical seeds: std exactly 0
+    cma = next(line for line in md.splitlines() if line.startswith("| CMA-ES"))
+    assert "| — |" in cma  # no t_grad for a gradient-free method
 
 
 def test_evaluations_to_target_and_ecdf_known_answer():
@@ -451,8 +507,8 @@ def test_fmt_num_significant_digits_and_scientific_ends():
                            "time_s": 1e-4, "time_grad_s": 0.0, "time_eval_s": 1e-4, "evaluations": 10.0})
     s = metrics.summarise(runs, finals, n_boot=100)
     md, tex = table.to_markdown(s, "f"), table.to_latex(s, "f")
-    assert "| CMA-ES | **2.000e-09 ± 1.414e-09** |" in md and "0.000000" not in md  # never all zeros
-    assert r"\textbf{2.000e-09 $\pm$ 1.414e-09}" in tex and "2.100e-07" in md and "2.100e-07" in tex
+    assert "| CMA-ES | **2.000e-09 ± 1.4e-09** |" in md and "0.000000" not in md  # never all zeros; std: 2 digits
+    assert r"\textbf{2.000e-09 $\pm$ 1.4e-09}" in tex and "2.100e-07" in md and "2.100e-07" in tex
 
 
 def test_style_order_colours_and_fallback():
@@ -464,6 +520,10 @@ def test_style_order_colours_and_fallback():
     assert pal["SurGE (eta0=0.1)"].colour == style.METHOD_COLOURS["surge"]
     assert pal["SurGE (eta0=0.3)"].colour != pal["SurGE (eta0=0.1)"].colour
     assert pal["zzz"].colour == style.method_colour("zzz") == style.palette(runs.iloc[::-1])["zzz"].colour
+    styles = [pal[k].linestyle for k in ("CMA-ES", "GD", "SurGE (eta0=0.1)")]
+    assert len({repr(x) for x in styles}) == 3  # every method its own line style, not only a colour
+    assert pal["SurGE (eta0=0.3)"].linestyle == pal["SurGE (eta0=0.1)"].linestyle  # variants: shade + marker
+    assert pal["SurGE (eta0=0.3)"].marker and not pal["SurGE (eta0=0.1)"].marker
 
 
 def test_table_marks_best_and_formats():
@@ -471,11 +531,11 @@ def test_table_marks_best_and_formats():
     s = metrics.summarise(runs, metrics.run_finals(g, pop), n_boot=500)
     md = table.to_markdown(s, "f", ("a",))
     lines = [l for l in md.splitlines() if l.startswith("| CMA-ES") or l.startswith("| GD")]
-    assert lines[0].startswith("| CMA-ES | **2.000 ± 1.414** | **2.500** | **1.500**")
+    assert lines[0].startswith("| CMA-ES | **2.000 ± 1.4** | **2.500** | **1.500**")
     assert "| — |" in lines[1]  # GD has no population gap
-    assert "**3**" in lines[1]  # fewest evaluations
+    assert "**3**" not in lines[1] and "| 3 |" in lines[1]  # fewest evaluations: the budget, never bold
     tex = table.to_latex(s, "f")
-    assert r"\textbf{2.000 $\pm$ 1.414}" in tex and r"\toprule" in tex and "---" in tex
+    assert r"\textbf{2.000 $\pm$ 1.4}" in tex and r"\toprule" in tex and "---" in tex
 
 
 # ---------------------------------------------------------------- loading a sweep
