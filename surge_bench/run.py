@@ -109,8 +109,8 @@ def _report_generation(progress: _Progress, g: int, row: dict) -> None:
     log.debug("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
               row["gen_best"], row["sigma"], row["eta"], row["time_s"])
     if progress.enabled:
-        progress.bar.set_postfix(bsf=f"{row['bsf']:.4g}", sigma=f"{row['sigma']:.3g}", refresh=False)
         progress.bar.update(1)
+        progress.bar.set_postfix(bsf=f"{row['bsf']:.4g}", sigma=f"{row['sigma']:.3g}")  # redraws the bar
 
 
 def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None) -> dict:

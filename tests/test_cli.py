@@ -39,7 +39,8 @@ def test_single_run_writes_complete_records(tmp_path):
     assert summary["final_population_gap"] == pytest.approx(pop[pop.generation == 3].fitness.mean() - pop.fitness.min())
     assert (out / ".hydra" / "config.yaml").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # nothing written into the cwd
-    assert "gen   3" in res.stderr + res.stdout  # a log line per generation
+    assert "gen   3" in (out / "surge_bench.log").read_text()  # a log line per generation, in the run's log file
+    assert "gen   3" not in res.stderr + res.stdout  # ... not on the console (DEBUG)
 
 
 def test_multirun_of_all_optimizers_writes_complete_records(tmp_path):
