@@ -125,7 +125,7 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
     """The page for a :class:`analysis.report.Report` (``problems``: report.problems_in_order)."""
     records = report.records
     runs, left = records.runs, records.not_selected()
-    body = [f"<h1>surge-bench report</h1>",
+    body = ["<h1>surge-bench report</h1>",
             f'<p class="small">{len(runs)} run folders, {len(runs) - len(left)} used in the statistics '
             f"(status in {escape(', '.join(records.statuses))}), {len(left)} left out; "
             f"{len(records.landscapes)} landscape records; {len(report.figures)} figures."

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
+from tqdm import tqdm
 
 from analysis import style
 
@@ -357,7 +358,8 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
     rows, gens, pops, configs, issues = [], [], [], {}, []
-    for run_dir in run_dirs:
+    # progress on a terminal only (disable=None): loading a few hundred runs takes seconds
+    for run_dir in tqdm(run_dirs, desc="analysis: loading runs", unit="run", disable=None, leave=False):
         row, g, p, cfg = read_run(run_dir)
         kind = row.pop("kind")
         if kind == "landscape":  # a landscape job that has not written landscape.csv

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
 from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, html_report,
                       load, metrics, query, style, table)
@@ -92,7 +93,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     targets = metrics.ecdf_targets(finals, sel.runs)
     hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
     ecdf = metrics.ecdf(hits)
-    for problem, _, _ in problems:
+    for problem, _, _ in tqdm(problems, desc="analysis: figures", unit="problem", disable=None, leave=False):
         params, units = _problem_params(sel.runs, problem)
         pcurves = metrics.param_curves(sel.generations, style.select_problem(sel.runs, problem), params)
         _try(report, f"bsf ({problem})", lambda: fig_bsf.plot_bsf(curves, all_runs, problem, out_dir, logy=bsf_logy))
@@ -188,7 +189,7 @@ def significance_note(summary: pd.DataFrame, alpha: float = metrics.ALPHA) -> st
             f"rate {alpha}), {bonf} after Bonferroni (p < {alpha}/{m} = {alpha / m:.2g}). "
             f"The smallest two-sided Mann–Whitney p these sample sizes can give is {floor:.2g}")
     if floor >= alpha / m:
-        text += f", above the Bonferroni threshold: no comparison can pass it, whatever the data"
+        text += ", above the Bonferroni threshold: no comparison can pass it, whatever the data"
     text += (". A rank test on this many seeds detects only differences that separate the seeds almost "
              "completely; a difference smaller than the seed-to-seed spread stays undetected, and a "
              "non-significant p is no evidence that two methods are equal.")

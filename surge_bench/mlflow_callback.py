@@ -89,7 +89,7 @@ def _finite(value) -> bool:
 def log_run_folder(run_dir: Path, tracking_uri: str, experiment: str, artifact_root: str) -> str:
     """Log one run folder's records as an MLflow run; returns the MLflow run id."""
     import pandas as pd
-    from mlflow.entities import Metric, Param, RunTag
+    from mlflow.entities import Metric, Param
 
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
