@@ -94,7 +94,12 @@ class _Progress:
 
     def __enter__(self):
         if self._redirect is not None:
+            root = logging.getLogger()
+            before = set(root.handlers)
+            consoles = [h.level for h in root.handlers if type(h) is logging.StreamHandler]
             self._redirect.__enter__()
+            for handler in set(root.handlers) - before:  # tqdm's handler does not keep the console's level
+                handler.setLevel(min(consoles, default=logging.NOTSET))
         return self
 
     def __exit__(self, *exc):
