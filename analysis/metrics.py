@@ -153,14 +153,11 @@ def _uses_gradient(g: pd.DataFrame, out: pd.DataFrame) -> pd.Series:
 
 def _aggregate(frame: pd.DataFrame, keys: list[str], value: str) -> pd.DataFrame:
     grouped = frame.groupby(keys, sort=False)[value]
-    return grouped.agg(
-        n="count",
-        mean="mean",
-        std=sample_std,
-        median="median",
-        q25=lambda v: v.quantile(0.25),
-        q75=lambda v: v.quantile(0.75),
-    ).reset_index()
+    out = grouped.agg(n="count", mean="mean", std="std", median="median", lo_="min", hi_="max")
+    quartiles = grouped.quantile([0.25, 0.75]).unstack()
+    out["q25"], out["q75"] = quartiles[0.25], quartiles[0.75]
+    out.loc[(out["lo_"] == out["hi_"]) & (out["n"] > 1), "std"] = 0.0  # identical values: exactly 0 (sample_std)
+    return out.drop(columns=["lo_", "hi_"]).reset_index()
 
 
 def bsf_curves(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:

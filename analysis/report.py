@@ -187,7 +187,7 @@ def significance_note(summary: pd.DataFrame, alpha: float = metrics.ALPHA) -> st
     text = (f"**What {'/'.join(map(str, seeds))} seeds can show.** {m} comparison{'s' if m > 1 else ''} "
             f"against the baseline; {raw} with p < {alpha}, {bh} after Benjamini–Hochberg (false discovery "
             f"rate {alpha}), {bonf} after Bonferroni (p < {alpha}/{m} = {alpha / m:.2g}). "
-            f"The smallest two-sided Mann–Whitney p these sample sizes can give is {floor:.2g}")
+            f"The smallest two-sided Mann–Whitney p these sample sizes can give (exact test, no ties) is {floor:.2g}")
     if floor >= alpha / m:
         text += ", above the Bonferroni threshold: no comparison can pass it, whatever the data"
     text += (". A rank test on this many seeds detects only differences that separate the seeds almost "
