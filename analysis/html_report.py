@@ -48,6 +48,8 @@ figcaption{font-size:.9em;margin-top:.4em}
 code{background:#f2f2f2;padding:0 .2em;border-radius:3px}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5em .8em}
 .small{font-size:.85em;color:#555}
+.scroll{overflow-x:auto}
+table.runs td.path,table.runs td.error{text-align:left;word-break:break-all;font-size:.85em}
 """
 
 
@@ -80,11 +82,14 @@ def _runs_table(runs: pd.DataFrame) -> str:
             v = r.get(c)
             if c == "seed" and v == v and v is not None:
                 v = int(v)
+            if c == "git_commit" and isinstance(v, str):
+                v = v[:12] + ("-dirty" if v.endswith("-dirty") else "")  # the full hash: Environment
             vals.append("" if v is None or (isinstance(v, float) and v != v) else str(v))
         status = style.safe_name(vals[0]).replace("-", "_")
         tds = "".join(f'<td class="{escape(c)}">{escape(v)}</td>' for c, v in zip(cols, vals))
         rows.append(f'<tr class="status-{status}">{tds}</tr>')
-    return f'<table class="runs"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
+    return (f'<div class="scroll"><table class="runs"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}'
+            "</tbody></table></div>")
 
 
 def _run_environments(runs: pd.DataFrame) -> list[tuple[str, int]]:
@@ -143,7 +148,7 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
             continue
         row = style.select_problem(runs_used, problem)
         params = tuple(row.iloc[0]["params"]) if not row.empty else ()
-        body.append(table.to_html(part, objective, params, variant))
+        body.append(f'<div class="scroll">{table.to_html(part, objective, params, variant)}</div>')
         terms = style.select_problem(report.terms, problem) if not report.terms.empty else report.terms
         columns = metrics.term_columns(records.population, row["run_id"]) if not terms.empty else []
         if columns:
