@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from analysis import load, report, style
+from analysis import load, query, report, style
 from surge_bench import robustness
 
 
@@ -55,6 +55,9 @@ def parser() -> argparse.ArgumentParser:
                    help="sigma of the robust scores to show, normalised units (default: %(default)s)")
     p.add_argument("--robust-seed", type=int, default=robust["seed"],
                    help="seed of the robust scores' perturbations (default: %(default)s)")
+    p.add_argument("--where", metavar="SQL", default=None,
+                   help="select runs by a SQL condition on the runs table of python -m analysis.query, e.g. "
+                        "\"optimizer.eta0 = 0.3 AND objective = 'mups'\" (config keys are columns)")
     return p
 
 
@@ -76,10 +79,14 @@ def main(argv=None) -> int:
         p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(style.METHOD_LABELS)}")
     statuses = (load.STATUS_COMPLETE, "running", "interrupted", "failed", "unknown") if args.include_incomplete else (
         load.STATUS_COMPLETE,)
-    rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
-                       n_boot=args.bootstrap, seed=args.seed,
-                       evals_logx=_SCALE[args.evals_axis], bsf_logy=_SCALE[args.bsf_yscale],
-                       robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
+    try:
+        rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
+                           n_boot=args.bootstrap, seed=args.seed, evals_logx=_SCALE[args.evals_axis],
+                           bsf_logy=_SCALE[args.bsf_yscale], where=args.where,
+                           robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
+    except query.QueryError as exc:
+        print(f"analysis: --where: {exc}", file=sys.stderr)
+        return 2
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
           f"{len(rep.records.landscapes)} landscapes -> {args.out}")
@@ -88,7 +95,7 @@ def main(argv=None) -> int:
         print(f"  left out [{r['status']}] {r['label']} {r['problem']} seed={r['seed']} {r['path']}{err}")
     for where, what in rep.records.record_issues:
         print(f"  record issue: {where}: {what}")
-    print(f"  wrote table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
+    print(f"  wrote index.html, table.md, table.tex, runs.md, figures.md and {len(rep.figures)} figures"
           + (f"; skipped {len(rep.skipped)}" if rep.skipped else "")
           + (f"; FAILED {len(rep.failed)}: " + ", ".join(n for n, _ in rep.failed) if rep.failed else ""))
     if runs.empty:

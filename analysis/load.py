@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
 
 from analysis import style
 from surge_bench.heartbeat import live_status
@@ -285,6 +286,7 @@ def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.Da
         "summary_final_bsf": summary.get("final_bsf"),
         "git_commit": summary.get("git_commit"),
         "issues": "; ".join(notes or []),
+        "f_opt": _known_optimum(summary),
     }
     return row, gens, pop, flatten(cfg)
 
@@ -321,6 +323,16 @@ def plan_issues(run_dirs: list[Path]) -> list[tuple[str, str]]:
             if job in missing:
                 issues.append((str(sweep), f"planned job {num} ({' '.join(job)}) has no records"))
     return issues
+
+
+def _known_optimum(summary: dict) -> float:
+    """f* from the objective's own description (synthetic landscapes, BBOB: 0); NaN where unknown (MUPS)."""
+    info = summary.get("objective_info") or {}
+    value = info.get("f_opt") if isinstance(info, dict) else None
+    try:
+        return float(value) if value is not None else np.nan
+    except (TypeError, ValueError):
+        return np.nan
 
 
 def read_landscape(land_dir: Path) -> Landscape:
@@ -442,7 +454,7 @@ RUN_COLUMNS = (
     "run_id", "path", "status", "error", "method", "variant", "label", "objective", "problem",
     "problem_variant", "problem_config", "seed",
     "generations_planned", "generations_done", "params", "units", "best_design", "summary_final_bsf",
-    "git_commit", "issues",
+    "git_commit", "issues", "f_opt",
 )
 
 
@@ -450,7 +462,8 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
     rows, gens, pops, configs, issues, record_issues = [], [], [], {}, [], []
-    for run_dir in run_dirs:
+    # progress on a terminal only (disable=None): loading a few hundred runs takes seconds
+    for run_dir in tqdm(run_dirs, desc="analysis: loading runs", unit="run", disable=None, leave=False):
         notes: list[str] = []
         try:
             row, g, p, cfg = read_run(run_dir, notes)

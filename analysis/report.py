@@ -7,7 +7,8 @@ has ``term_<t>`` columns) and its own figures: ``bsf_`` (vs generation), ``bsf_e
 cumulative evaluations), ``params_``, ``ecdf_``, ``terms_`` and, for UPS parameters, ``spring_``.
 When an objective's problems differ in one numeric key, ``bias_<key>`` sums the sweep up.
 
-Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
+Writes ``index.html`` (everything on one self-contained page, :mod:`analysis.html_report`),
+``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure, and a line for
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 (``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
@@ -21,10 +22,12 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+from tqdm import tqdm
 
-from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
-                      style, table)
+from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, html_report,
+                      load, metrics, query, style, table)
 from surge_bench import robustness
 
 
@@ -70,14 +73,19 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
-          bsf_logy: bool | None = None, robust: dict | None = None) -> Report:
+          bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
     ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
     ``robust``: {k, sigma, seed} of the robust scores to show (None: the defaults of
-    conf/robustness.yaml)."""
+    conf/robustness.yaml);
+    ``where``: a SQL condition on :mod:`analysis.query`'s ``runs`` table (e.g. ``optimizer.eta0 = 0.3``)
+    that selects the runs (raises :class:`analysis.query.QueryError` when DuckDB refuses it)."""
     out_dir = Path(out_dir)
+    selected = query.select_run_ids(where, paths) if where else None  # a bad condition fails before any work
     out_dir.mkdir(parents=True, exist_ok=True)
     records = load.load(paths, statuses=tuple(statuses))
+    if selected is not None:
+        records = query.restrict(records, selected)
     sel = records.selected()
     all_runs = records.runs
     finals = metrics.run_finals(sel.generations, sel.population)
@@ -92,7 +100,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     targets = metrics.ecdf_targets(finals, sel.runs)
     hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
     ecdf = metrics.ecdf(hits)
-    for problem, _, _ in problems:
+    for problem, _, _ in tqdm(problems, desc="analysis: figures", unit="problem", disable=None, leave=False):
         params, units = _problem_params(sel.runs, problem)
         pcurves = metrics.param_curves(sel.generations, style.select_problem(sel.runs, problem), params)
         _try(report, f"bsf ({problem})", lambda: fig_bsf.plot_bsf(curves, all_runs, problem, out_dir, logy=bsf_logy))
@@ -130,6 +138,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     _write_figures_md(report)
     _write_runs_md(report)
     _write_frames(report, finals, curves, ecurves, bias, best)
+    html_report.write(report, problems, sel.runs, significance_note(report.summary), where)
     return report
 
 
@@ -145,12 +154,18 @@ def _add_robust(report: Report, runs: pd.DataFrame, finals: pd.DataFrame, baseli
 def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
     md = ["# Results (paper Table II layout)", "",
           "One section per problem (objective plus the objective.* settings that differ between runs). "
-          "BSF: final best-so-far, mean ± std over seeds; L̄ − L*: final population mean minus BSF "
+          "BSF: final best-so-far, mean ± std over seeds (std to 2 significant digits; 0 when every seed "
+          "ends on the same value); L̄ − L*: final population mean minus BSF "
           "(— where a method has one candidate per generation); Time/Iter: median over runs of the "
-          "median wall time per generation, with its gradient and evaluation parts; CI: bootstrap "
-          "95 % CI of the mean BSF; p: two-sided Mann–Whitney test of the final BSF against CMA-ES on "
-          "the same problem; Evaluations: median objective evaluations per run. Bold: best per column. "
-          f"Numbers: {table.SIG_DIGITS} significant digits, scientific below 1e-3 and from 1e5.", ""]
+          "median wall time per generation, with its gradient part (— for methods that compute no "
+          "gradient) and evaluation part; CI: BCa bootstrap 95 % CI of the mean BSF; p: two-sided "
+          "Mann–Whitney test of the final BSF against CMA-ES on the same problem, p (BH): "
+          "Benjamini–Hochberg adjusted over every comparison in this report; Evaluations: median "
+          "objective evaluations per run (the budget). Bold: in the BSF, L̄ − L*, Time/Iter and t_grad "
+          "columns, the best method and every method not significantly different from it "
+          f"(Mann–Whitney, BH-adjusted over the column, α = {metrics.ALPHA}). "
+          f"Numbers: {table.SIG_DIGITS} significant digits, scientific below 1e-3 and from 1e5.", "",
+          significance_note(report.summary), ""]
     tex = ["% generated by python -m analysis; needs \\usepackage{booktabs,graphicx}", ""]
     if report.summary.empty:
         md.append("No complete runs.")
@@ -177,6 +192,32 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
                   "`python -m surge_bench.robustness <these folders>` adds them.")
     (report.out_dir / "table.md").write_text("\n".join(md) + "\n")
     (report.out_dir / "table.tex").write_text("\n".join(tex) + "\n")
+
+
+def significance_note(summary: pd.DataFrame, alpha: float = metrics.ALPHA) -> str:
+    """What the seeds can and cannot show: the smallest possible p, Bonferroni vs BH counts."""
+    if summary.empty or "p_value" not in summary:
+        return ""
+    p = summary["p_value"].to_numpy(float)
+    tested = summary[np.isfinite(p)]
+    if tested.empty:
+        return "No method was compared with the baseline (no baseline runs on the same problem)."
+    m = len(tested)
+    floor = min(metrics.min_rank_sum_p(int(a), int(b)) for a, b in zip(tested["seeds"], tested["baseline_seeds"]))
+    raw = int((tested["p_value"] < alpha).sum())
+    bh = int((tested["p_bh"] < alpha).sum())
+    bonf = int((tested["p_value"] < alpha / m).sum())
+    seeds = sorted(set(tested["seeds"].astype(int)) | set(tested["baseline_seeds"].astype(int)))
+    text = (f"**What {'/'.join(map(str, seeds))} seeds can show.** {m} comparison{'s' if m > 1 else ''} "
+            f"against the baseline; {raw} with p < {alpha}, {bh} after Benjamini–Hochberg (false discovery "
+            f"rate {alpha}), {bonf} after Bonferroni (p < {alpha}/{m} = {alpha / m:.2g}). "
+            f"The smallest two-sided Mann–Whitney p these sample sizes can give (exact test, no ties) is {floor:.2g}")
+    if floor >= alpha / m:
+        text += ", above the Bonferroni threshold: no comparison can pass it, whatever the data"
+    text += (". A rank test on this many seeds detects only differences that separate the seeds almost "
+             "completely; a difference smaller than the seed-to-seed spread stays undetected, and a "
+             "non-significant p is no evidence that two methods are equal.")
+    return text
 
 
 def _write_figures_md(report: Report) -> None:

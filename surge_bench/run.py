@@ -15,11 +15,12 @@ import hydra.utils
 from hydra.errors import InstantiationException
 from omegaconf import DictConfig
 from tqdm import tqdm
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import Recorder, now_iso, write_json
+from surge_bench.records import Recorder, flat_config, now_iso, write_json
 from surge_bench.resources import simulator_threads
 from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
@@ -97,7 +98,16 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
         "generations": cfg.get("generations"),
         "versions": versions(),
         "git_commit": git_commit(),
+        "config": _flat_config_or_none(cfg),
     }
+
+
+def _flat_config_or_none(cfg: DictConfig) -> dict | None:
+    """flat_config, or None when the config cannot be resolved (the error is the run's to report)."""
+    try:
+        return flat_config(cfg)
+    except Exception:  # noqa: BLE001 - an unresolvable config fails in build() with its own message
+        return None
 
 
 def write_failed(run_dir: Path, meta: dict, error: str) -> None:
@@ -106,6 +116,41 @@ def write_failed(run_dir: Path, meta: dict, error: str) -> None:
     summary = {"status": "failed", "error": error, **meta, "generations_done": 0,
                "start_time": now_iso(), "end_time": now_iso()}
     write_json(run_dir / "summary.json", summary)
+
+
+class _Progress:
+    """One tqdm bar (single runs on a terminal) with logging routed through it, or nothing."""
+
+    def __init__(self, total: int, meta: dict, enabled: bool):
+        self.enabled = enabled
+        self.bar = tqdm(total=total, disable=not enabled, desc=f"{meta['optimizer']}/{meta['objective']}",
+                        leave=False, dynamic_ncols=True)
+        self._redirect = logging_redirect_tqdm(loggers=[logging.getLogger()]) if enabled else None
+
+    def __enter__(self):
+        if self._redirect is not None:
+            root = logging.getLogger()
+            before = set(root.handlers)
+            consoles = [h.level for h in root.handlers if type(h) is logging.StreamHandler]
+            self._redirect.__enter__()
+            for handler in set(root.handlers) - before:  # tqdm's handler does not keep the console's level
+                handler.setLevel(min(consoles, default=logging.NOTSET))
+        return self
+
+    def __exit__(self, *exc):
+        if self._redirect is not None:
+            self._redirect.__exit__(*exc)
+        self.bar.close()
+        return False
+
+
+def _report_generation(progress: _Progress, g: int, row: dict) -> None:
+    """Per generation: a DEBUG line (the run's log file; the console shows INFO) and the bar's postfix."""
+    log.debug("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
+              row["gen_best"], row["sigma"], row["eta"], row["time_s"])
+    if progress.enabled:
+        progress.bar.update(1)
+        progress.bar.set_postfix(bsf=f"{row['bsf']:.4g}", sigma=f"{row['sigma']:.3g}")  # redraws the bar
 
 
 def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | None = None,
@@ -132,15 +177,14 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
-        for g in tqdm(range(cfg.generations), disable=not progress, desc=f"{meta['optimizer']}/{meta['objective']}",
-                      leave=False):
-            gen = optimizer.step(objective, g)
-            if check_step:
-                gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
-            row = recorder.write(g, gen)
-            log.info("gen %3d  bsf %.6g  gen_best %.6g  sigma %.4g  eta %.4g  time %.3fs", g, row["bsf"],
-                     row["gen_best"], row["sigma"], row["eta"], row["time_s"])
-    except BaseException as exc:
+        with _Progress(cfg.generations, meta, progress) as bar:
+            for g in range(cfg.generations):
+                gen = optimizer.step(objective, g)
+                if check_step:
+                    gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
+                row = recorder.write(g, gen)
+                _report_generation(bar, g, row)
+    except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
         status = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
         recorder.finish(status, f"{type(exc).__name__}: {exc}")
         raise

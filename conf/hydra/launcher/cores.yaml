@@ -5,4 +5,6 @@
 defaults:
   - joblib
 
-n_jobs: ${surge_bench.cores:}
+n_jobs: ${surge_bench.cores:}  # as many workers as the allocation's cores (surge_bench/resources.py)
+verbose: 10       # joblib's progress: "Done k out of N | elapsed: ... remaining: ..." (stderr)
+pre_dispatch: all # hand every job to joblib at once, so it knows N and can estimate "remaining"
