@@ -16,6 +16,38 @@ from objectives.base import Evaluation, NoSurrogateError, Objective, SurrogateRe
 from objectives.space import ConfigError, DesignSpace
 
 
+@dataclass(frozen=True)
+class ExtraColumn:
+    """One optimizer-specific column of generations.csv (docs/records.md), with the value a
+    generation that does not set it records."""
+
+    name: str
+    default: float
+    doc: str
+
+
+# The one schema of the optimizer record extras: records.py writes these columns, in this order,
+# after ``sigma``; plugins fill them through :func:`record_extras`. Any other key a plugin returns
+# is written after the design columns, sorted by name.
+RECORD_EXTRAS: tuple[ExtraColumn, ...] = (
+    ExtraColumn("eta", 0.0, "gradient step eta_g of this generation (0 for methods without one)"),
+    ExtraColumn("grad_norm", float("nan"), "norm of the surrogate gradient before the clip"),
+    ExtraColumn("grad_norm_clipped", float("nan"), "norm after the clip"),
+    ExtraColumn("shift_norm", 0.0, "length of the gradient mean shift, normalised units"),
+    ExtraColumn("grad_skipped", 0.0, "1 if a zero / non-finite gradient skipped the gradient step"),
+    ExtraColumn("surrogate_value", float("nan"), "objective value the surrogate call returned"),
+)
+EXTRA_NAMES = tuple(c.name for c in RECORD_EXTRAS)
+
+
+def record_extras(**values) -> dict:
+    """The record extras of one generation: every :data:`RECORD_EXTRAS` column (its default where
+    ``values`` does not set it), then the plugin's own keys."""
+    out = {c.name: values.pop(c.name, c.default) for c in RECORD_EXTRAS}
+    out.update(values)
+    return out
+
+
 @dataclass
 class Generation:
     """What one generation produced; the recorder turns it into CSV rows."""
@@ -25,7 +57,7 @@ class Generation:
     mean: np.ndarray  # (n,) normalised sampling mean (feasible image) of this generation
     sigma: float  # step size used to sample (GD: learning rate)
     evaluations: int  # objective evaluations spent this generation (candidates + surrogate rollouts)
-    extras: dict = field(default_factory=dict)  # eta, grad_norm, grad_norm_clipped, shift_norm, grad_skipped, ...
+    extras: dict = field(default_factory=dict)  # RECORD_EXTRAS columns (see record_extras), then plugin-own keys
     timings: dict = field(default_factory=dict)  # grad_s, eval_s, update_s
 
 
@@ -104,7 +136,8 @@ class Optimizer(ABC):
         )
 
     def _prepare(self, objective: CountingObjective, generation: int) -> dict:
-        """Work before sampling (surrogate gradient, mean shift); returns record extras."""
+        """Work before sampling (surrogate gradient, mean shift); returns record extras
+        (:func:`record_extras`; an empty dict records every default)."""
         return {}
 
     @abstractmethod

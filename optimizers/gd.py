@@ -12,7 +12,7 @@ import torch
 
 from objectives.base import Evaluation
 from objectives.space import DesignSpace
-from optimizers.base import CountingObjective, Optimizer, require_positive
+from optimizers.base import CountingObjective, Optimizer, record_extras, require_positive
 
 
 class GD(Optimizer):
@@ -41,8 +41,8 @@ class GD(Optimizer):
         norm = float(torch.linalg.vector_norm(self.x.grad)) if finite else float("nan")
         if self.grad_clip is not None and finite:
             torch.nn.utils.clip_grad_norm_([self.x], self.grad_clip)
-        return {"eta": 0.0, "grad_norm": norm, "grad_norm_clipped": float(torch.linalg.vector_norm(self.x.grad)),
-                "shift_norm": 0.0, "grad_skipped": int(not (finite and norm > 0)), "surrogate_value": float(result.value)}
+        return record_extras(grad_norm=norm, grad_norm_clipped=float(torch.linalg.vector_norm(self.x.grad)),
+                             grad_skipped=int(not (finite and norm > 0)), surrogate_value=float(result.value))
 
     def _ask(self) -> np.ndarray:
         return self._current[None, :].copy()

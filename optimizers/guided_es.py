@@ -19,7 +19,7 @@ import numpy as np
 
 from objectives.base import Evaluation
 from objectives.space import ConfigError, DesignSpace
-from optimizers.base import CountingObjective, Optimizer, clip_norm, require_positive
+from optimizers.base import CountingObjective, Optimizer, clip_norm, record_extras, require_positive
 
 
 class GuidedES(Optimizer):
@@ -54,8 +54,7 @@ class GuidedES(Optimizer):
         return q[:, keep] if keep.any() else None
 
     def _prepare(self, objective: CountingObjective, generation: int) -> dict:
-        extras = {"eta": 0.0, "grad_norm": float("nan"), "grad_norm_clipped": float("nan"), "shift_norm": 0.0,
-                  "grad_skipped": 0, "surrogate_value": float("nan")}
+        extras = record_extras(grad_skipped=0)
         if self.needs_surrogate:
             result = objective.surrogate_detailed(self.x)
             grad = np.asarray(result.grad, dtype=float)

@@ -23,7 +23,7 @@ import warnings
 import numpy as np
 
 from objectives.space import ConfigError, DesignSpace
-from optimizers.base import CountingObjective, clip_norm, require_positive
+from optimizers.base import CountingObjective, clip_norm, record_extras, require_positive
 from optimizers.cmaes import CMAES
 from optimizers.schedules import get_schedule
 
@@ -72,8 +72,7 @@ class SurGE(CMAES):
         result = objective.surrogate_detailed(m)
         grad = np.asarray(result.grad, dtype=float)
         norm = float(np.linalg.norm(grad)) if np.all(np.isfinite(grad)) else float("nan")
-        extras = {"eta": eta, "grad_norm": norm, "grad_norm_clipped": float("nan"), "shift_norm": 0.0,
-                  "grad_skipped": 0, "surrogate_value": float(result.value)}
+        extras = record_extras(eta=eta, grad_norm=norm, grad_skipped=0, surrogate_value=float(result.value))
         self._gradf = None
         if not (math.isfinite(norm) and norm > 0.0):
             extras["grad_skipped"] = 1

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from objectives.space import DesignSpace
-from optimizers.base import Generation
+from optimizers.base import EXTRA_NAMES, RECORD_EXTRAS, Generation
 
-EXTRA_COLUMNS = ("eta", "grad_norm", "grad_norm_clipped", "shift_norm", "grad_skipped", "surrogate_value")
+EXTRA_COLUMNS = EXTRA_NAMES  # the optimizer record-extras schema lives in optimizers/base.py
 TIME_COLUMNS = ("time_s", "time_grad_s", "time_eval_s", "time_update_s")
 
 
@@ -102,8 +102,7 @@ class Recorder:
         row = {"generation": generation, "evaluations": self.evaluations, "gen_best": float(ev.fitness[best]),
                "bsf": self.bsf, "pop_mean_fitness": self._last_pop_mean, "pop_std_fitness": float(np.std(ev.fitness)),
                "n_flagged": int(np.sum(ev.flagged)), "sigma": gen.sigma}
-        row.update({k: gen.extras.get(k, 0.0 if k in ("eta", "shift_norm", "grad_skipped") else math.nan)
-                    for k in EXTRA_COLUMNS})
+        row.update({c.name: gen.extras.get(c.name, c.default) for c in RECORD_EXTRAS})
         mean_phys, bsf_phys = self.space.to_physical(gen.mean), self.space.to_physical(self.bsf_x)
         row.update({f"mean_{p}": v for p, v in zip(self.space.names, mean_phys)})
         row.update({f"bsf_{p}": v for p, v in zip(self.space.names, bsf_phys)})
