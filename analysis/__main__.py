@@ -24,12 +24,13 @@ def parser() -> argparse.ArgumentParser:
             "objective key, final BSF vs that key (bias_*); landscapes where landscape.csv exists."),
         epilog=("Problems vs methods: config keys under objective.* that differ between the runs of "
                 "one objective define the PROBLEM, a facet with its own table section, figures, "
-                "ECDF targets and p-values against CMA-ES on the same problem, e.g. "
+                "ECDF targets and p-values against the --baseline method on the same problem, e.g. "
                 "'rosenbrock (surrogate.angle_deg=30)'. Other differing keys (optimizer.*, "
                 "generations, ...; seed and hydra.* excluded) split a method into VARIANTS, e.g. "
                 "'SurGE (eta0=0.3)'. Table numbers have 4 significant digits, scientific below 1e-3 "
                 "and from 1e5. Only complete runs enter the statistics unless --include-incomplete "
-                "is given."),
+                "is given. Labels, colours and order of the methods come from each optimizer YAML's "
+                "display: {label, colour, order} block, recorded in summary.json."),
     )
     p.add_argument("dirs", nargs="*", type=Path, metavar="RUN_OR_SWEEP_DIRS",
                    default=[Path("outputs")],
@@ -37,7 +38,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("outputs/report"), help="report folder (default: outputs/report)")
     p.add_argument("--include-incomplete", action="store_true",
                    help="also use running and failed runs (up to their last generation) in the statistics")
-    p.add_argument("--baseline", default=style.BASELINE,
+    p.add_argument("--baseline", default=style.DEFAULT_BASELINE,
                    help="optimizer config name the rank-sum p-values compare against (default: %(default)s)")
     p.add_argument("--bootstrap", type=int, default=10_000, help="bootstrap resamples for the 95%% CI (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap generator (default: %(default)s)")

@@ -16,6 +16,7 @@ from matplotlib import patheffects
 
 from analysis import style
 from analysis.load import Landscape
+from objectives.vectors import cosine_rows
 
 LEVELS = 20
 MAX_ARROWS_PER_AXIS = 16
@@ -106,16 +107,21 @@ def _landscape_problem(same: pd.DataFrame, land: Landscape) -> pd.DataFrame:
     return same[same["problem"] == first]
 
 
-def pick_path_runs(runs: pd.DataFrame, land: Landscape, methods=("cmaes", "surge")) -> list[str]:
+def pick_path_runs(runs: pd.DataFrame, land: Landscape, methods=None) -> list[str]:
     """One run per method on the landscape's objective (or, if the landscape does not name one,
     any objective over exactly its two parameters): the lowest seed of the first variant, on one
-    problem (the landscape's own, when its config names the differing ``objective.*`` values)."""
+    problem (the landscape's own, when its config names the differing ``objective.*`` values).
+
+    ``methods``: optimizer config names to draw, in that order; None: every method with a run
+    there, in display order (optimizer YAML ``display.order``)."""
     same = runs[runs["objective"] == land.objective] if land.objective else runs.iloc[0:0]
     if same.empty:
         same = runs[runs["params"].map(lambda p: tuple(p) in (land.params, land.params[::-1]))]
     if same.empty:
         return []
     same = _landscape_problem(same, land)
+    if methods is None:
+        methods = sorted(set(same["method"]), key=style.method_rank)
     picked = []
     for method in methods:
         m = same[same["method"] == method]
@@ -169,7 +175,7 @@ def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFram
                + ("; white arrows: −∇/‖∇‖ of the surrogate gradient, normalised coordinates" if arrows else
                   "; no surrogate gradient recorded")
                + ("; population-mean paths of " + " and ".join(drawn) + ", ○ start, ★ end" if drawn else
-                  "; no CMA-ES or SurGE run on this objective to overlay")
+                  "; no optimisation run on this objective to overlay")
                + ") (cf. paper Fig. 1a).")
     return style.save(fig, out_dir, f"landscape_{style.safe_name(name)}{suffix}", caption)
 
@@ -201,6 +207,4 @@ def cosine_similarity(land: Landscape) -> np.ndarray:
     f, ps = land.frame, land.params
     a = np.stack([f[f"grad_ad_{p}"].to_numpy(float) for p in ps], axis=1)
     b = np.stack([f[f"grad_fd_{p}"].to_numpy(float) for p in ps], axis=1)
-    denom = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(denom > 0, (a * b).sum(axis=1) / denom, np.nan)
+    return cosine_rows(a, b)

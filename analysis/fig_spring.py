@@ -1,7 +1,8 @@
 """Paper Fig. 1c: spring torque vs knee angle of the initial design and each method's best design.
 
-The torque formula is the project's own (``objectives.mups.spring.spring_torque``), so the figure
-shows exactly the spring the simulator applies. Only objectives whose parameters are a subset of
+The curve comes from the objective's documented API (``objectives.mups.curves``: the simulator's
+own spring formula, nominal values and knee range), so the figure shows exactly the spring the
+simulator applies. Only objectives whose parameters are a subset of
 the UPS parameters qualify; parameters a run does not optimise stay at their nominal values.
 One figure per problem.
 """
@@ -13,10 +14,9 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
+from objectives.mups import curves
 
-SPRING_PARAMS = ("k_s", "l_0", "l_r", "l_c")
-NOMINAL = (4115.0, 0.138, 0.10, 0.02)
-KNEE_RANGE = (-2.6, -1.3)  # rad
+SPRING_PARAMS = curves.PARAM_NAMES
 
 
 def eligible(params) -> bool:
@@ -25,7 +25,7 @@ def eligible(params) -> bool:
 
 def full_design(values: dict) -> np.ndarray:
     """(4,) physical design from {param: value}, nominal for the missing ones."""
-    return np.array([float(values.get(p, n)) for p, n in zip(SPRING_PARAMS, NOMINAL)])
+    return curves.full_design({p: v for p, v in values.items() if p in SPRING_PARAMS})
 
 
 def initial_design(generations: pd.DataFrame, run_id: str, params) -> np.ndarray:
@@ -44,10 +44,7 @@ def best_design(row: pd.Series, generations: pd.DataFrame, params) -> np.ndarray
 
 
 def torque_curve(design: np.ndarray, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
-    from objectives.mups.spring import spring_torque
-
-    q = np.linspace(*KNEE_RANGE, n)
-    return q, np.asarray(spring_torque(q, np.broadcast_to(design, (n, 4))), dtype=float)
+    return curves.spring_torque_curve(design, n=n)
 
 
 def _best_runs(runs: pd.DataFrame, finals: pd.DataFrame, problem: str) -> pd.DataFrame:
@@ -66,10 +63,6 @@ def plot_spring(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFr
     params = tuple(part["params"].iloc[0])
     if not eligible(params):
         raise style.SkipFigure(f"{problem!r} optimises {params}, not a subset of {SPRING_PARAMS}")
-    try:
-        import objectives.mups.spring  # noqa: F401
-    except ImportError as exc:
-        raise style.SkipFigure(f"objectives.mups.spring not importable ({exc})") from exc
     best = _best_runs(part, finals, problem)
     if best.empty:
         raise style.SkipFigure(f"no finished run with a best design on {problem!r}")
@@ -89,10 +82,10 @@ def plot_spring(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFr
         entries.append(f"{row['label']} (" + ", ".join(f"{p}={v:.4g}" for p, v in zip(SPRING_PARAMS, d)) + ")")
     ax.set_xlabel(r"knee angle $q$ [rad]")
     ax.set_ylabel(r"spring torque $\tau_s$ [N$\cdot$m]")
-    ax.set_xlim(*KNEE_RANGE)
+    ax.set_xlim(*curves.knee_range())
     style.legend_above(fig, [ax], ncol=2)
     caption = (f"Spring torque vs knee angle on `{problem}` for the initial design ("
                + ", ".join(f"{p}={v:.4g}" for p, v in zip(SPRING_PARAMS, d0))
                + ") and the best design of each method's best run: " + "; ".join(entries)
-               + f"; parameters not optimised stay at nominal {NOMINAL} (cf. paper Fig. 1c).")
+               + f"; parameters not optimised stay at nominal {tuple(curves.nominal_design().values())} (cf. paper Fig. 1c).")
     return style.save(fig, out_dir, f"spring_{style.stem_name(problem)}", caption)

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from analysis import style
+from analysis import naming
 
 SUMMARY, GENERATIONS, POPULATION, LANDSCAPE = "summary.json", "generations.csv", "population.csv", "landscape.csv"
 HYDRA_CONFIG = Path(".hydra") / "config.yaml"
@@ -40,7 +40,7 @@ HYDRA_CONFIG = Path(".hydra") / "config.yaml"
 # Config keys that never make a variant: the seed (it is what varies across repetitions) and
 # anything Hydra adds. A key matches when it equals an entry or its last dotted part does.
 IGNORED_KEYS = ("seed",)
-IGNORED_PREFIXES = ("hydra",)
+IGNORED_PREFIXES = ("hydra", "optimizer.display")  # display metadata is presentation, never a variant
 
 STATUS_COMPLETE = "complete"
 
@@ -198,7 +198,7 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
         status, error = "unreadable", f"status complete but {GENERATIONS} is missing or empty"
     seed = _first(summary.get("seed"), cfg.get("seed"))
     params = summary.get("params") or _params_from_columns(gens.columns)
-    units = summary.get("units") or [style.PARAM_UNITS.get(p, "") for p in params]
+    units = summary.get("units") or [naming.PARAM_UNITS.get(p, "") for p in params]
     row = {
         "run_id": str(run_dir),
         "path": str(run_dir),
@@ -215,6 +215,7 @@ def read_run(run_dir: Path) -> tuple[dict, pd.DataFrame, pd.DataFrame, dict]:
         "best_design": summary.get("best_design") or {},
         "summary_final_bsf": summary.get("final_bsf"),
         "git_commit": summary.get("git_commit"),
+        "display": _first(summary.get("display"), _cfg_get(cfg, "optimizer.display")),
     }
     return row, gens, pop, flatten(cfg)
 
@@ -238,7 +239,8 @@ PROBLEM_PREFIX = "objective."  # config keys below this prefix define the proble
 
 def _ignored(key: str) -> bool:
     last = key.rsplit(".", 1)[-1]
-    return key in IGNORED_KEYS or last in IGNORED_KEYS or key.split(".", 1)[0] in IGNORED_PREFIXES
+    return key in IGNORED_KEYS or last in IGNORED_KEYS or any(
+        key == p or key.startswith(p + ".") for p in IGNORED_PREFIXES)
 
 
 def _is_problem_key(key: str) -> bool:
@@ -327,7 +329,7 @@ def split_configs(configs: dict[str, dict], objectives: dict[str, str],
     for rid in objectives:
         pv = problem_variant(problems[rid])
         out[rid] = dict(problem_config=problems[rid], problem_variant=pv,
-                        problem=style.problem_label(objectives[rid], pv), variant=variants[rid])
+                        problem=naming.problem_label(objectives[rid], pv), variant=variants[rid])
     return out
 
 
@@ -361,16 +363,19 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             gens.append(g.assign(run_id=row["run_id"]))
         if not p.empty:
             pops.append(p.assign(run_id=row["run_id"]))
+    naming.clear_registered()
+    for row in sorted(rows, key=lambda r: r["path"]):
+        register_display(row)
     split = split_configs(configs, {r["run_id"]: r["objective"] for r in rows},
                           {r["run_id"]: r["method"] for r in rows})
     for row in rows:
         row.update(split[row["run_id"]])
-        row["label"] = style.run_label(row["method"], row["variant"])
+        row["label"] = naming.run_label(row["method"], row["variant"])
     runs = pd.DataFrame(rows, columns=list(RUN_COLUMNS))
     if not runs.empty:
         order = sorted(range(len(runs)), key=lambda i: (
-            style.problem_sort_key(runs["objective"][i], runs["problem_variant"][i]),
-            style.sort_key(runs["method"][i], runs["variant"][i]),
+            naming.problem_sort_key(runs["objective"][i], runs["problem_variant"][i]),
+            naming.sort_key(runs["method"][i], runs["variant"][i]),
             runs["seed"][i] if runs["seed"][i] == runs["seed"][i] else math.inf, runs["path"][i]))
         runs = runs.iloc[order].reset_index(drop=True)
     landscapes = []
@@ -388,6 +393,21 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
         statuses=tuple(statuses),
         landscape_issues=issues,
     )
+
+
+def register_display(row: dict) -> None:
+    """Register the display metadata a run carries (summary.json, else .hydra/config.yaml) for its
+    method; a malformed block is reported on stderr and the method falls back (naming.display)."""
+    node = row.pop("display", None)
+    if node is None:
+        return
+    try:
+        found = naming.parse_display(row["method"], node)
+    except ValueError as exc:
+        print(f"analysis: {row['path']}: {exc}; using the fallback", file=sys.stderr)
+        return
+    if found is not None:
+        naming.register(row["method"], found)
 
 
 def _concat(frames: list[pd.DataFrame], columns: list[str]) -> pd.DataFrame:

@@ -1,7 +1,10 @@
-"""One place for the look of every figure: method order, labels, colours, parameter labels, saving.
+"""One place for the look of every figure: colours, line styles, themes, saving.
 
-Figures never pick colours themselves; they ask :func:`palette` with the full runs frame, so one
-method has one colour in every figure of a report (cocopp keeps its styles in one module too).
+Labels, method order and parameter names are :mod:`analysis.naming`'s (re-exported here); a
+method's label, colour and order come from its optimizer YAML's ``display`` block, carried into
+summary.json. Figures never pick colours themselves; they ask :func:`palette` with the full runs
+frame, so one method has one colour in every figure of a report and no two methods share one
+(cocopp keeps its styles in one module too).
 Variants of a method (e.g. an eta0 ablation) share the method's hue, shaded and dashed by rank.
 Problems (objective plus the ``objective.*`` keys that differ, :mod:`analysis.load`) are not
 styled: each gets its own figures; :func:`problem_label` / :func:`stem_name` name them.
@@ -14,6 +17,10 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from analysis.naming import (BASELINE, DEFAULT_BASELINE, PARAM_LABELS, PARAM_UNITS, display,  # noqa: F401
+                             method_label, method_rank, param_label, problem_label, problem_sort_key, run_label,
+                             sort_key)
+
 import matplotlib
 
 matplotlib.use("Agg")  # headless: the report runs on servers and in tests
@@ -21,32 +28,13 @@ import matplotlib.colors as mcolors  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import seaborn as sns  # noqa: E402
 
-# Known optimizer config names in the paper's order (Table II), with display labels and colours
-# (Okabe–Ito, colour-blind safe).
-METHOD_ORDER = ("cmaes", "gd", "guided_es", "surge_nodecay", "surge")
-METHOD_LABELS = {
-    "cmaes": "CMA-ES",
-    "gd": "GD",
-    "guided_es": "Guided ES",
-    "surge_nodecay": "SurGE w/o decay",
-    "surge": "SurGE",
-}
-METHOD_COLOURS = {
-    "cmaes": "#0072B2",
-    "gd": "#E69F00",
-    "guided_es": "#009E73",
-    "surge_nodecay": "#CC79A7",
-    "surge": "#D55E00",
-}
-# Unknown methods get one of these, chosen by a stable hash of the name (not Python's hash()).
-FALLBACK_COLOURS = ("#56B4E9", "#8C564B", "#17BECF", "#BCBD22", "#7F7F7F", "#000000", "#9467BD")
+# Fallbacks only: a method's label, colour and order come from its optimizer YAML's ``display``
+# block (analysis.naming). A method without a colour gets the first of these (Okabe–Ito, then
+# tab10, colour-blind-safe first) that no other method of the report uses, starting at a stable
+# hash of its name (not Python's hash()).
+FALLBACK_COLOURS = ("#56B4E9", "#8C564B", "#17BECF", "#BCBD22", "#7F7F7F", "#000000", "#9467BD",
+                    "#F0E442", "#1F77B4", "#FF7F0E", "#2CA02C", "#D62728", "#E377C2")
 VARIANT_LINESTYLES = ("-", "--", ":", "-.")
-
-BASELINE = "cmaes"
-
-# Design parameters (MUPS names; synthetic objectives fall back to the raw name).
-PARAM_LABELS = {"k_s": r"$k_s$", "l_0": r"$l_0$", "l_r": r"$l_r$", "l_c": r"$l_c$"}
-PARAM_UNITS = {"k_s": "N/m", "l_0": "m", "l_r": "m", "l_c": "m"}
 
 FIG_WIDTH = 6.4  # inches; one paper column is about 3.5, the figures are read on screen first
 
@@ -64,19 +52,10 @@ class Written:
     caption: str
 
 
-def method_label(method: str) -> str:
-    return METHOD_LABELS.get(method, method)
 
 
-def run_label(method: str, variant: str = "") -> str:
-    """Display label of a (method, variant): "SurGE" or "SurGE (eta0=0.3)"."""
-    base = method_label(method)
-    return f"{base} ({variant})" if variant else base
 
 
-def problem_label(objective: str, problem_variant: str = "") -> str:
-    """Display label of a problem: "rosenbrock" or "rosenbrock (surrogate.angle_deg=30)"."""
-    return f"{objective} ({problem_variant})" if problem_variant else objective
 
 
 def select_problem(frame, problem: str):
@@ -85,9 +64,6 @@ def select_problem(frame, problem: str):
     return frame[frame[column] == problem]
 
 
-def problem_sort_key(objective: str, problem_variant: str = "") -> tuple:
-    """Problems sort by objective, then the plain problem first, then numerically by their values."""
-    return (objective, _variant_key(problem_variant))
 
 
 def stem_name(text: str) -> str:
@@ -96,33 +72,12 @@ def stem_name(text: str) -> str:
     return out or "_"
 
 
-def method_rank(method: str) -> tuple[int, str]:
-    """Sort key: the paper's order first, unknown methods after, alphabetically."""
-    if method in METHOD_ORDER:
-        return (METHOD_ORDER.index(method), "")
-    return (len(METHOD_ORDER), method)
 
 
-def sort_key(method: str, variant: str = "") -> tuple:
-    return method_rank(method) + (_variant_key(variant),)
 
 
-def _variant_key(variant: str) -> tuple:
-    """Variants sort with "" first, then numerically where the values are numbers."""
-    parts = []
-    for item in variant.split(", ") if variant else []:
-        value = item.split("=", 1)[-1]
-        try:
-            parts.append((0, float(value), ""))
-        except ValueError:
-            parts.append((1, 0.0, value))
-    return (len(parts) > 0, tuple(parts))
 
 
-def method_colour(method: str) -> str:
-    if method in METHOD_COLOURS:
-        return METHOD_COLOURS[method]
-    return FALLBACK_COLOURS[zlib.crc32(method.encode()) % len(FALLBACK_COLOURS)]
 
 
 def _shade(colour: str, rank: int) -> str:
@@ -142,12 +97,43 @@ class LineStyle:
     linestyle: str
 
 
+def method_colours(methods) -> dict[str, str]:
+    """Method -> colour, no two methods alike: display colours first (in display order; a colour
+    already taken by an earlier method is not reused), then a free fallback for each of the rest,
+    probing :data:`FALLBACK_COLOURS` from a stable hash of the name (and evenly spaced HUSL hues
+    once those run out)."""
+    methods = sorted(set(methods), key=method_rank)
+    out: dict[str, str] = {}
+    taken: set[str] = set()
+    for method in methods:
+        colour = display(method).colour
+        if colour is not None and mcolors.to_hex(colour) not in taken:
+            out[method] = colour
+            taken.add(mcolors.to_hex(colour))
+    rest = [m for m in methods if m not in out]
+    extra = [mcolors.to_hex(c) for c in sns.husl_palette(max(1, len(rest)))]
+    for method in rest:
+        start = zlib.crc32(method.encode()) % len(FALLBACK_COLOURS)
+        probe = FALLBACK_COLOURS[start:] + FALLBACK_COLOURS[:start] + tuple(extra)
+        colour = next((c for c in probe if mcolors.to_hex(c) not in taken),
+                      extra[len(taken) % len(extra)])
+        out[method] = colour
+        taken.add(mcolors.to_hex(colour))
+    return out
+
+
+def method_colour(method: str) -> str:
+    """The colour ``method`` gets when it is the only method of a report."""
+    return method_colours([method])[method]
+
+
 def palette(runs) -> dict[str, LineStyle]:
     """Label -> style for every (method, variant) in the runs frame, in display order.
 
     Call it with the full runs frame of a report so that every figure agrees.
     """
     pairs = sorted({(m, v) for m, v in zip(runs["method"], runs["variant"])}, key=lambda p: sort_key(*p))
+    colours = method_colours(m for m, _ in pairs)
     out: dict[str, LineStyle] = {}
     rank_in_method: dict[str, int] = {}
     for method, variant in pairs:
@@ -156,16 +142,10 @@ def palette(runs) -> dict[str, LineStyle]:
         label = run_label(method, variant)
         out[label] = LineStyle(
             label=label,
-            colour=_shade(method_colour(method), rank),
+            colour=_shade(colours[method], rank),
             linestyle=VARIANT_LINESTYLES[rank % len(VARIANT_LINESTYLES)],
         )
     return out
-
-
-def param_label(name: str, unit: str | None = None) -> str:
-    unit = unit if unit else PARAM_UNITS.get(name, "")
-    text = PARAM_LABELS.get(name, name)
-    return f"{text} [{unit}]" if unit else text
 
 
 def apply_theme() -> None:

@@ -31,7 +31,7 @@ COLUMNS = (
     ("time_eval", "t_eval [s] ↓", r"$t_\mathrm{eval}$ [s] $\downarrow$", True),
     ("seeds", "Seeds", "Seeds", False),
     ("ci", "BSF 95 % CI", r"BSF 95\,\% CI", False),
-    ("p", "p vs CMA-ES", r"$p$ vs CMA-ES", False),
+    ("p", "p vs {baseline}", r"$p$ vs {baseline}", False),  # {baseline}: the rank test's baseline label
     ("evals", "Evaluations ↓", r"Evals. $\downarrow$", True),
 )
 
@@ -121,11 +121,18 @@ def _title(objective: str, problem_variant: str = "") -> str:
     return f"`{objective}`" + (f", {problem_variant}" if problem_variant else "")
 
 
-def to_markdown(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "") -> str:
-    """Table II of one problem: ``objective`` plus its ``problem_variant`` (e.g. "surrogate.angle_deg=30")."""
+def baseline_label(baseline: str = style.DEFAULT_BASELINE) -> str:
+    """Display label of the rank test's baseline method (its optimizer YAML's display.label)."""
+    return style.method_label(baseline)
+
+
+def to_markdown(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "",
+                baseline: str = style.DEFAULT_BASELINE) -> str:
+    """Table II of one problem: ``objective`` plus its ``problem_variant`` (e.g. "surrogate.angle_deg=30");
+    ``baseline``: the optimizer config name the p-values were computed against."""
     text, value = cells(summary)
     flags = _best_flags(text, value)
-    head = [h for _, h, _, _ in COLUMNS]
+    head = [h.replace("{baseline}", baseline_label(baseline)) for _, h, _, _ in COLUMNS]
     lines = [f"### Objective {_title(objective, problem_variant)}"
              + (f" ({len(params)}-D: {', '.join(params)})" if params else ""), "",
              "| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":-:"] * (len(head) - 1)) + "|"]
@@ -148,7 +155,8 @@ def _tex_cell(s: str) -> str:
     return s
 
 
-def to_latex(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "") -> str:
+def to_latex(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "",
+             baseline: str = style.DEFAULT_BASELINE) -> str:
     text, value = cells(summary)
     flags = _best_flags(text, value)
     spec = "l" + "c" * (len(COLUMNS) - 1)
@@ -164,7 +172,8 @@ def to_latex(summary: pd.DataFrame, objective: str, params=(), problem_variant: 
         f"  \\label{{tab:results_{style.stem_name(style.problem_label(objective, problem_variant))}}}",
         r"  \resizebox{\linewidth}{!}{%",
         f"  \\begin{{tabular}}{{{spec}}}", r"  \toprule",
-        "  " + " & ".join(h for _, _, h, _ in COLUMNS) + r" \\", r"  \midrule",
+        "  " + " & ".join(h.replace("{baseline}", _tex_escape(baseline_label(baseline))) for _, _, h, _ in COLUMNS)
+        + r" \\", r"  \midrule",
     ]
     for t, f in zip(text, flags):
         row = [(rf"\textbf{{{_tex_cell(t[k])}}}" if f.get(k) else _tex_cell(t[k])) for k, _, _, _ in COLUMNS]

@@ -14,6 +14,7 @@ from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.space import ConfigError, box_space
 from objectives.surrogate_bias import build_surrogate, to_plain
 from objectives.synthetic import make_landscape
+from objectives.vectors import cosine
 
 
 def _vector(field: str, value, dim: int) -> np.ndarray:
@@ -82,10 +83,8 @@ class SyntheticObjective(Objective):
         true = self.true_grad(x)
         grad = self._surrogate_grad(x)
         grad = np.where(np.isfinite(grad), grad, 0.0)
-        denom = np.linalg.norm(grad) * np.linalg.norm(true)
-        cosine = float(grad @ true / denom) if np.isfinite(denom) and denom > 0 else float("nan")
         return SurrogateResult(value=float(evaluation.fitness[0]), grad=grad, evaluation=evaluation,
-                               info={"true_grad": true, "cosine": cosine})
+                               info={"true_grad": true, "cosine": cosine(grad, true)})
 
     def describe(self) -> dict:
         return {

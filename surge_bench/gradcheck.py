@@ -12,13 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from objectives.base import Objective
+from objectives.vectors import cosine
 
-
-def cosine(a: np.ndarray, b: np.ndarray) -> float:
-    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-    if na == 0.0 or nb == 0.0 or not np.isfinite(na * nb):
-        return float("nan")
-    return float(a @ b / (na * nb))
+__all__ = ["cosine", "norm_ratio", "fd_true_gradients", "gradient_check"]
 
 
 def norm_ratio(a: np.ndarray, b: np.ndarray) -> float:

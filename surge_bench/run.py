@@ -10,7 +10,7 @@ from pathlib import Path
 
 import hydra.utils
 from hydra.errors import InstantiationException
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from objectives.space import ConfigError
@@ -22,10 +22,16 @@ from surge_bench.seeding import generators
 log = logging.getLogger("surge_bench")
 
 
+# Keys of a plugin config that describe the plugin to the harness and are not constructor arguments.
+PRESENTATION_KEYS = ("display",)
+
+
 def instantiate_plugin(node: DictConfig, group: str, **kwargs):
     """hydra.utils.instantiate, with the plugin's own ConfigError surfaced as itself."""
     if "_target_" not in node:
         raise ConfigError(f"{group}: the config has no _target_ (choose one of the {group}/ configs)")
+    if any(k in node for k in PRESENTATION_KEYS):
+        node = OmegaConf.masked_copy(node, [k for k in node if k not in PRESENTATION_KEYS])
     try:
         factory = hydra.utils.instantiate(node, _convert_="all", _partial_=True)
         return factory(**kwargs)
@@ -40,8 +46,33 @@ def instantiate_plugin(node: DictConfig, group: str, **kwargs):
         raise
 
 
+def display_meta(node: DictConfig | None, method: str) -> dict:
+    """The optimizer config's ``display: {label, colour, order}`` (each optional), checked, with
+    the label defaulting to the config name; carried into summary.json for the analysis."""
+    raw = node.get("display") if node is not None else None
+    raw = {} if raw is None else OmegaConf.to_container(raw, resolve=True) if OmegaConf.is_config(raw) else raw
+    if not isinstance(raw, dict):
+        raise ConfigError(f"optimizer.display: expected a mapping with label, colour, order; got {raw!r}")
+    unknown = sorted(set(raw) - {"label", "colour", "order"})
+    if unknown:
+        raise ConfigError(f"optimizer.display: unknown keys {unknown}; allowed: label, colour, order")
+    label, colour, order = raw.get("label", method), raw.get("colour"), raw.get("order")
+    if not isinstance(label, str) or not label:
+        raise ConfigError(f"optimizer.display.label: must be a non-empty string, got {label!r}")
+    if colour is not None:
+        from matplotlib.colors import is_color_like
+
+        if not (isinstance(colour, str) and is_color_like(colour)):
+            raise ConfigError(f"optimizer.display.colour: must be a matplotlib colour ('#RRGGBB', 'tab:blue', ...), "
+                              f"got {colour!r}")
+    if order is not None and (isinstance(order, bool) or not isinstance(order, (int, float)) or order != order):
+        raise ConfigError(f"optimizer.display.order: must be a number, got {order!r}")
+    return {"label": label, "colour": colour, "order": order}
+
+
 def build(cfg: DictConfig):
     """Objective and optimizer for cfg (raises ConfigError before anything runs)."""
+    display_meta(cfg.get("optimizer"), "optimizer")
     generations = cfg.get("generations")
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
         raise ConfigError(f"generations: must be an integer >= 1, got {generations!r}")
@@ -54,8 +85,14 @@ def build(cfg: DictConfig):
 
 def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
     choices = choices or {}
+    method = choices.get("optimizer") or cfg.optimizer.get("name")
+    try:
+        display = display_meta(cfg.optimizer, str(method))
+    except ConfigError:
+        display = None  # build() reports it; the failed run's summary still gets written
     return {
-        "optimizer": choices.get("optimizer") or cfg.optimizer.get("name"),
+        "optimizer": method,
+        "display": display,
         "optimizer_target": cfg.optimizer.get("_target_"),
         "objective": choices.get("objective") or cfg.objective.get("name"),
         "seed": cfg.get("seed"),

@@ -14,13 +14,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.colors as mcolors
 import numpy as np
 import pandas as pd
 import pytest
+from omegaconf import OmegaConf
 from scipy import stats
 
 from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
-                      report, style, table)
+                      naming, report, style, table)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -456,14 +458,38 @@ def test_fmt_num_significant_digits_and_scientific_ends():
 
 
 def test_style_order_colours_and_fallback():
+    """Labels, colours and order come from the packaged optimizer YAMLs' display blocks; an
+    unknown method gets a fallback colour no other method of the report has."""
+    naming.clear_registered()
     runs = pd.DataFrame({"method": ["surge", "zzz", "cmaes", "surge", "gd"],
                          "variant": ["eta0=0.3", "", "", "eta0=0.1", ""]})
     pal = style.palette(runs)
     assert list(pal) == ["CMA-ES", "GD", "SurGE (eta0=0.1)", "SurGE (eta0=0.3)", "zzz"]
-    assert pal["CMA-ES"].colour == style.METHOD_COLOURS["cmaes"]
-    assert pal["SurGE (eta0=0.1)"].colour == style.METHOD_COLOURS["surge"]
+    cmaes_yaml = OmegaConf.load(REPO / "conf" / "optimizer" / "cmaes.yaml").display
+    surge_yaml = OmegaConf.load(REPO / "conf" / "optimizer" / "surge.yaml").display
+    assert pal["CMA-ES"].colour == cmaes_yaml.colour and style.method_label("cmaes") == cmaes_yaml.label
+    assert pal["SurGE (eta0=0.1)"].colour == surge_yaml.colour
     assert pal["SurGE (eta0=0.3)"].colour != pal["SurGE (eta0=0.1)"].colour
-    assert pal["zzz"].colour == style.method_colour("zzz") == style.palette(runs.iloc[::-1])["zzz"].colour
+    assert pal["zzz"].colour == style.palette(runs.iloc[::-1])["zzz"].colour
+    base = {pal[label].colour for label in ("CMA-ES", "GD", "SurGE (eta0=0.1)")}
+    assert pal["zzz"].colour not in base
+
+
+def test_new_methods_never_share_a_colour():
+    """Two methods with no display colour, or one whose colour an earlier method already has,
+    each get a colour of their own, independent of the row order."""
+    naming.clear_registered()
+    naming.register("mine_a", naming.Display("Mine A", colour=None, order=5))
+    naming.register("mine_b", naming.Display("Mine B", colour="#0072B2", order=60))  # CMA-ES's colour
+    methods = ["cmaes", "mine_a", "mine_b", "surge"] + [f"new{i}" for i in range(20)]
+    colours = style.method_colours(methods)
+    hexes = [mcolors.to_hex(c) for c in colours.values()]
+    assert len(set(hexes)) == len(methods)
+    assert colours == style.method_colours(methods[::-1])
+    assert colours["cmaes"] == "#0072B2" and colours["mine_b"] != "#0072B2"
+    runs = pd.DataFrame({"method": ["surge", "mine_b", "mine_a", "cmaes"], "variant": [""] * 4})
+    assert list(style.palette(runs)) == ["Mine A", "CMA-ES", "SurGE", "Mine B"]
+    naming.clear_registered()
 
 
 def test_table_marks_best_and_formats():
@@ -476,6 +502,24 @@ def test_table_marks_best_and_formats():
     assert "**3**" in lines[1]  # fewest evaluations
     tex = table.to_latex(s, "f")
     assert r"\textbf{2.000 $\pm$ 1.414}" in tex and r"\toprule" in tex and "---" in tex
+
+
+def test_table_names_the_actual_rank_test_baseline():
+    g, runs, pop = hand_generations()
+    finals = metrics.run_finals(g, pop)
+    s = metrics.summarise(runs, finals, baseline="gd", n_boot=200)
+    md, tex = table.to_markdown(s, "f", baseline="gd"), table.to_latex(s, "f", baseline="gd")
+    assert "| p vs GD |" in md and "p vs CMA-ES" not in md
+    assert r"$p$ vs GD" in tex and "CMA-ES" not in tex.split(r"\midrule")[0]
+    assert "| p vs CMA-ES |" in table.to_markdown(metrics.summarise(runs, finals, n_boot=200), "f")
+
+
+def test_load_does_not_import_the_plotting_style():
+    """analysis.load sets no matplotlib backend: it imports neither analysis.style nor pyplot."""
+    code = ("import sys, analysis.load; bad = [m for m in ('analysis.style', 'matplotlib.pyplot', 'seaborn') "
+            "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
+    assert out.returncode == 0, out.stdout + out.stderr
 
 
 # ---------------------------------------------------------------- loading a sweep

@@ -8,3 +8,7 @@ k: 1               # number of past surrogate gradients spanning the guiding sub
 beta: 2.0
 lr: 0.05
 grad_clip: 1.0
+display:  # how tables and figures show this method (carried into summary.json; analysis/naming.py)
+  label: Guided ES
+  colour: "#009E73"  # Okabe–Ito, colour-blind safe
+  order: 30  # rows and legends sort by it (the paper's Table II order)
