@@ -30,8 +30,9 @@ def instantiate_plugin(node: DictConfig, group: str, **kwargs):
     """hydra.utils.instantiate, with the plugin's own ConfigError surfaced as itself."""
     if "_target_" not in node:
         raise ConfigError(f"{group}: the config has no _target_ (choose one of the {group}/ configs)")
-    if any(k in node for k in PRESENTATION_KEYS):
-        node = OmegaConf.masked_copy(node, [k for k in node if k not in PRESENTATION_KEYS])
+    if any(k in node for k in PRESENTATION_KEYS):  # resolved first: interpolations point into the full config
+        node = OmegaConf.create({k: v for k, v in OmegaConf.to_container(node, resolve=True).items()
+                                 if k not in PRESENTATION_KEYS})
     try:
         factory = hydra.utils.instantiate(node, _convert_="all", _partial_=True)
         return factory(**kwargs)

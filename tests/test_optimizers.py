@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import compose_cfg
+from conftest import CONF, compose_cfg
 from objectives.base import Evaluation, SurrogateResult
 from objectives.space import box_space
 from objectives.synthetic_objective import SyntheticObjective
@@ -17,7 +17,8 @@ from optimizers.surge import SurGE, mean_shift
 from surge_bench.run import build
 
 LANDSCAPES = ["sphere", "ellipsoid", "rosenbrock", "rastrigin", "flat_basin"]
-OPTIMIZERS = ["cmaes", "surge", "surge_nodecay", "gd", "guided_es"]
+# Every optimizer config of the project: a new conf/optimizer/<name>.yaml is tested without an edit here.
+OPTIMIZERS = sorted(p.stem for p in (CONF / "optimizer").glob("*.yaml"))
 
 
 def make(optimizer: str, objective: str, seed: int = 1, extra: list[str] | None = None):
@@ -36,19 +37,26 @@ def bsf_curve(optimizer: str, objective: str, seed: int, generations: int, extra
 @pytest.mark.parametrize("landscape", LANDSCAPES)
 @pytest.mark.parametrize("optimizer", OPTIMIZERS)
 def test_every_optimizer_runs_on_every_landscape(optimizer, landscape):
-    obj, opt = make(optimizer, landscape, extra=["generations=5"])
+    cfg = compose_cfg([f"optimizer={optimizer}", f"objective={landscape}", "seed=1", "generations=5"])
+    obj, opt = build(cfg)
     n, best = obj.space.dim, math.inf
+    f_x0 = float(obj.evaluate(obj.space.x0[None])[0])
     for g in range(5):
         gen = opt.step(obj, g)
         P = gen.candidates.shape[0]
         assert gen.candidates.shape == (P, n) and gen.evaluation.fitness.shape == (P,) and gen.mean.shape == (n,)
         assert np.all(gen.candidates >= obj.space.lower) and np.all(gen.candidates <= obj.space.upper)
         assert np.all(np.isfinite(gen.evaluation.fitness))
-        assert gen.evaluations == P + (1 if opt.needs_surrogate and optimizer != "gd" else 0)  # GD's candidate is its surrogate rollout
-        new_best = min(best, float(gen.evaluation.fitness.min()))
-        assert new_best <= best
-        best = new_best
-    assert P == (1 if optimizer == "gd" else 16)
+        # the reported fitness is the true value of exactly the reported candidates
+        np.testing.assert_array_equal(gen.evaluation.fitness, obj.evaluate(gen.candidates))
+        # every candidate costs one evaluation; a surrogate call at most one rollout more
+        assert P <= gen.evaluations <= P + int(opt.needs_surrogate)
+        if "popsize" in cfg.optimizer:
+            assert P == cfg.optimizer.popsize
+        best = min(best, float(gen.evaluation.fitness.min()))
+    # five generations from x0 = 5 σ0 away from the optimum find something better than x0
+    # (GD's first candidate is x0 itself and its lr 0.01 steps are small, so "no worse" for it)
+    assert best < f_x0 if P > 1 else best <= f_x0
 
 
 def test_mean_shift_matches_paper_equation_from_pycma_state():
