@@ -11,7 +11,8 @@ Writes ``table.md``, ``table.tex``, ``figures.md`` (one caption line per figure,
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 (``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
-``bias.csv``, ``terms.csv``).
+``bias.csv``, ``terms.csv``), and ``methods.csv``: each method's label, colour and order as the
+figures use them (from its optimizer YAML's ``display`` block, recorded in summary.json).
 """
 from __future__ import annotations
 
@@ -214,3 +215,8 @@ def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame, ec
     ecurves.to_csv(report.out_dir / "bsf_evals.csv", index=False)
     bias.to_csv(report.out_dir / "bias.csv", index=False)
     best.to_csv(report.out_dir / "terms.csv", index=False)
+    methods = sorted(set(report.records.runs["method"]), key=style.method_rank) if len(report.records.runs) else []
+    colours = style.method_colours(methods)
+    pd.DataFrame([dict(method=m, label=style.method_label(m), colour=colours[m], order=style.display(m).order)
+                  for m in methods], columns=["method", "label", "colour", "order"]).to_csv(
+        report.out_dir / "methods.csv", index=False)
