@@ -23,4 +23,3 @@ hydra:
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
   job:
     name: surge_bench   # log file name and --help title (the module is __main__)
-    chdir: false

@@ -15,5 +15,3 @@ batch: 1024         # designs per batched surrogate pass
 hydra:
   run:
     dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
-  job:
-    chdir: false

@@ -16,5 +16,3 @@ batch: 1024         # designs per evaluate call (memory bound for large grids)
 hydra:
   run:
     dir: outputs/landscapes/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_g${grid}
-  job:
-    chdir: false

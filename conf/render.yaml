@@ -26,5 +26,3 @@ gl: egl             # MUJOCO_GL backend: egl | osmesa | glfw; the environment's 
 hydra:
   run:
     dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
-  job:
-    chdir: false

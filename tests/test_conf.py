@@ -5,8 +5,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from omegaconf import OmegaConf
 
-from conftest import CONF, compose_cfg
+from conftest import CONF, ROOT, compose_cfg
 from surge_bench.run import build
 
 OPTIMIZERS = sorted(p.stem for p in (CONF / "optimizer").glob("*.yaml"))
@@ -61,3 +63,37 @@ def test_launcher_is_joblib_with_one_worker_per_core():
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
     assert cfg.hydra.launcher.n_jobs == -1
     assert Path(cfg.hydra.sweep.dir).parts[0] == "outputs"
+
+
+# ---------------------------------------------------------------- configs that compose
+
+COMPOSED = ROOT / "tests" / "data" / "composed_objectives.yaml"
+
+
+@pytest.mark.parametrize("objective", OBJECTIVES)
+def test_composed_objective_config_is_unchanged_by_the_defaults_lists(objective):
+    """mups_slice inherits from mups and the synthetic landscapes from one base, yet each composes
+    to exactly the node it had when every file was written out in full (order of keys aside:
+    with a shared base, a landscape's own parameters now follow ``surrogate``)."""
+    expected = yaml.safe_load(COMPOSED.read_text())
+    for entry in ("config", "landscape", "gradquality", "render"):
+        node = OmegaConf.to_container(compose_cfg([f"objective={objective}"], config_name=entry).objective)
+        assert node == expected[objective], entry
+
+
+def test_mups_slice_and_the_synthetic_landscapes_inherit():
+    slice_yaml = yaml.safe_load((CONF / "objective" / "mups_slice.yaml").read_text())
+    assert slice_yaml["defaults"] == ["mups", "_self_"]
+    assert set(slice_yaml) == {"defaults", "name", "active", "x0_physical"}
+    mups, part = (OmegaConf.to_container(compose_cfg([f"objective={o}"]).objective) for o in ("mups", "mups_slice"))
+    assert {k for k in mups if mups[k] != part[k]} == {"name", "active", "x0_physical"}
+    for name in ("sphere", "ellipsoid", "rosenbrock", "rastrigin", "flat_basin"):
+        own = yaml.safe_load((CONF / "objective" / f"{name}.yaml").read_text())
+        assert own["defaults"][0] == "/objective_base/synthetic@_here_"
+        assert not {"_target_", "dim", "lower", "upper", "surrogate"} & set(own)  # written once, in the base
+
+
+def test_no_entry_repeats_hydra_job_chdir():
+    """chdir is Hydra 1.3's default (False) for every entry; no config repeats it."""
+    for path in CONF.rglob("*.yaml"):
+        assert "chdir" not in path.read_text(), path

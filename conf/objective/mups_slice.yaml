@@ -1,34 +1,9 @@
 # MUPS v2 2-D hardware slice (facts §4, §8): k_s and l_0 active, start (8000, 0.10); l_r and l_c
 # fixed at the nominal 0.10 / 0.02 (the code, the hardware); `fixed: centre` gives the
-# paper figure's range centres (0.11 / 0.03).
-_target_: objectives.mups.objective.MupsObjective
-_convert_: all
+# paper figure's range centres (0.11 / 0.03). Everything else is mups.yaml's.
+defaults:
+  - mups
+  - _self_
 name: mups_slice
 active: [k_s, l_0]
-fixed: nominal  # values of inactive parameters: nominal | centre | {param: physical value}
 x0_physical: [8000.0, 0.10]
-threads: null  # threads for batched stepping; null = all cores
-n_steps: 100
-fall_penalty_per_step: 10.0  # a fall after step k: cost so far + this per remaining step
-diverged_penalty: 10000.0
-cost:
-  w_heat: 1.0
-  w_mech: 0.0
-  w_height: 5.0
-  w_speed: 0.0  # the paper's speed term; the code has none
-  z_des: 0.5  # m, also the policy's apex height
-  v_des: 0.0  # m/s, also the policy's commanded speed
-  use_log1p: true
-  torque: surrogate_pd  # surrogate_pd (K_p 40, K_d 1, as the code) | sim_motor (substep mean)
-  kp: 40.0
-  kd: 1.0
-sim:
-  gains: consistent  # consistent (sim PD = objective PD, 40/1.0) | original (sim 35/1.5)
-  integrator: implicitfast  # implicitfast | implicit | euler
-  pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
-  contact_solref: [0.01, 1.0]  # soft, critically damped contact (MuJoCo has no restitution)
-policy_params: {}  # overrides of objectives.mups.policy.PolicyParams
-surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
-  srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
-  contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule
-  detail: false  # per-term gradients in SurrogateResult.info (one extra backward per term)

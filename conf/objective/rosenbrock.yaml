@@ -1,14 +1,7 @@
 # Rosenbrock: f = sum_{i<n-1} 100 (y_{i+1} - y_i^2)^2 + (1 - y_i)^2, y = x - center + 1; x* = center, f* = 0.
-_target_: objectives.synthetic_objective.SyntheticObjective
+# center 1 (the base's): the classic Rosenbrock, optimum at 1, start at 0.
+defaults:
+  - /objective_base/synthetic@_here_
+  - _self_
 name: rosenbrock
 landscape: rosenbrock
-dim: 4
-lower: -2.0
-upper: 2.0
-x0: 0.0  # box centre, 1 (= 5 sigma0 at sigma0 = 0.2) away from the optimum on every axis
-center: 1.0  # optimum x* (the classic Rosenbrock: optimum at 1, start at 0)
-surrogate:  # exact | rotated | noisy | shifted, or a list applied innermost first
-  kind: exact
-  angle_deg: 0.0  # rotated: angle between surrogate and true gradient
-  relative_noise: 0.0  # noisy: E|noise| / |true gradient|
-  shift: 0.0  # shifted: scalar or list; the surrogate minimum sits at center + shift
