@@ -23,3 +23,14 @@ hydra:
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
   job:
     name: surge_bench   # log file name and --help title (the module is __main__)
+  help:
+    app_name: surge-bench
+    header: |
+      surge-bench (python -m surge_bench): one optimisation run (an optimizer on an objective for `generations`
+      generations) or, with -m, a sweep; records generations.csv, population.csv and summary.json into
+      outputs/runs/<time>_<optimizer>_<objective>_s<seed>/ (sweeps: outputs/multirun/<time>/...).
+      Usage: surge-bench [optimizer=surge] [objective=mups] [seed=0] [generations=50] [key=value ...]
+             surge-bench -m optimizer=cmaes,surge objective=rosenbrock 'seed=range(5)'
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

@@ -15,3 +15,13 @@ batch: 1024         # designs per batched surrogate pass
 hydra:
   run:
     dir: outputs/gradquality/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+  help:
+    app_name: surge-bench-gradquality
+    header: |
+      surge-bench-gradquality (python -m surge_bench.gradquality): the surrogate gradient against a central finite
+      difference of the true objective, per design, per cost term and per path -> gradquality.csv and summary.json
+      (medians and quartiles of every cosine) in outputs/gradquality/<time>_<objective>/.
+      Usage: surge-bench-gradquality [objective=mups_slice] [grid=8 | n_random=64] [step=0.02] [compare_steps=[0.01,0.02]] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

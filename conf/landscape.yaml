@@ -16,3 +16,13 @@ batch: 1024         # designs per evaluate call (memory bound for large grids)
 hydra:
   run:
     dir: outputs/landscapes/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}_g${grid}
+  help:
+    app_name: surge-bench-landscape
+    header: |
+      surge-bench-landscape (python -m surge_bench.landscape): the true objective on a grid x grid mesh over a 2-D
+      objective's box, its surrogate gradient and a finite-difference gradient at every point -> landscape.csv
+      and summary.json in outputs/landscapes/<time>_<objective>_g<grid>/.
+      Usage: surge-bench-landscape [objective=mups_slice] [grid=32] [fd.method=step|grid] [fd.step=0.02] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

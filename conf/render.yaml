@@ -26,3 +26,12 @@ gl: egl             # MUJOCO_GL backend: egl | osmesa | glfw; the environment's 
 hydra:
   run:
     dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+  help:
+    app_name: surge-bench-render
+    header: |
+      surge-bench-render (python -m surge_bench.render): one design's rollout on the objective's own simulator ->
+      rollout.gif (offscreen MuJoCo render), timeseries.png and summary.json in outputs/render/<time>_<objective>/.
+      Usage: surge-bench-render [objective=mups] ['design=[9040,0.1196,0.1115,0.0236]'] [width=480] [height=360] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

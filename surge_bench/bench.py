@@ -1,53 +1,68 @@
-"""``python -m surge_bench.bench``: time of the MUPS objective's `evaluate` against the mj_step floor.
+"""``python -m surge_bench.bench [objective=mups] [repeats=5] [threads=N]``: time of the MUPS
+objective's `evaluate` against the mj_step floor, and a method against a baseline per generation.
 
-One run measures, on the machine it runs on:
+The bench composes ``conf/`` like every other entry (``conf/bench.yaml``: the ``objective`` group,
+two optimizer configs ``baseline`` and ``method``), so it times the problem a run solves: the
+run's objective config (``objective=mups_slice``, ``objective.n_steps=...``, cost and simulator
+settings) and, for the optimizers, its x0. One run measures, on the machine it runs on:
 
-(a) the floor: one generation (``--designs`` designs × ``--n-steps`` control × 4 physics steps) of
-    plain single-thread ``mujoco.mj_step`` calls on one MjData of the same model, replaying the
-    controls of a real evaluate (PD targets and the spring command of each control step);
-(b) ``MupsObjective.evaluate`` on that batch with 1 thread and with ``--threads`` (default: all
-    cores, ``os.cpu_count()``), the minimum over ``--repeats`` calls;
+(a) the floor (:func:`floor_time`): one generation (``designs`` designs uniform in the objective's
+    box × ``objective.n_steps`` control × 4 physics steps) of plain single-thread
+    ``mujoco.mj_step`` calls on one MjData of the same model, replaying the controls of a real
+    evaluate (PD targets and the spring command of each control step);
+(b) ``evaluate`` on that batch with 1 thread and with ``threads`` (default: all cores), the
+    minimum over ``repeats`` calls;
 (c) their ratios to the floor, against the targets (≤ 1.25 single-thread, ≤ 0.9 multi-thread);
-(d) designs per second of evaluate on a ``--large``-design batch, 1 thread and all cores;
-(e) a breakdown of one single-thread evaluate: Batch.step alone, the compiled per-physics-step
-    torque program (spring + motor clip), the compiled control program (policy), the cost, and the
-    rest (bookkeeping), each timed on its own.
+(d) designs per second of evaluate on a ``large``-design batch, 1 thread and all cores;
+(e) a breakdown of one single-thread evaluate (``breakdown=true``): Batch.step alone, the compiled
+    per-physics-step torque program (spring + motor clip), the compiled control program
+    (policy), the cost, and the rest (bookkeeping), each timed on its own;
+(f) ``method`` (default SurGE) vs ``baseline`` (default CMA-ES) per generation from the
+    objective's x0, same seed, stepping alternately for ``generations`` generations.
 
-It prints a table and writes everything as JSON (default ``outputs/bench/<timestamp>.json``, never
-the working directory itself; the path is printed), with the machine's facts (cpu count, load
-average at start and end, versions, git commit). Timings on a shared machine are noisy: the
-minimum of the repeats is reported, and the load average says how busy the machine was.
-
-    python -m surge_bench.bench [--repeats 5] [--threads N] [--out FILE.json]
+It prints a table and writes everything as JSON to ``<run dir>/bench.json`` (the run dir is
+``outputs/bench/<timestamp>`` unless ``hydra.run.dir`` says otherwise; ``out=FILE.json`` writes
+there instead), with the machine's facts (cpu count, load average at start and end, versions,
+git commit). Timings on a shared machine are noisy: the minimum of the repeats is reported, and the
+load average says how busy the machine was.
 
 Speed targets are checked here, never by timed tests (tests/test_bench.py only checks the fields).
 """
 from __future__ import annotations
 
-import argparse
+import logging
 import os
 import platform
 import sys
 import time
-from datetime import datetime
 from pathlib import Path
 
+import hydra
 import mujoco
 import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
-from objectives.mups.objective import MupsObjective
+from objectives.mups.actuation import pd_target
+from objectives.space import ConfigError
+from surge_bench.cli import config_error_exit
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import write_json
+from surge_bench.run import instantiate_plugin
+from surge_bench.seeding import generators
+
+log = logging.getLogger("surge_bench.bench")
 
 TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread
 TARGET_RATIO_N = 0.9  # evaluate / floor, all cores (the issue's 2-thread target)
+TARGET_RATIO_METHOD = 1.3  # method / baseline per generation
 PAPER_GPU_S = 0.58  # the paper's GPU time per generation
 
 
-def bench_designs(n: int, seed: int) -> np.ndarray:
-    """n normalised 4-D designs, uniform in the box (the survey's timing set for seed 1)."""
-    return np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, size=(n, 4))
+def bench_designs(space, n: int, seed: int) -> np.ndarray:
+    """n normalised designs, uniform in the objective's box (for mups and seed 1: the survey's timing set)."""
+    return np.random.default_rng(seed).uniform(space.lower, space.upper, size=(n, space.dim))
 
 
 def _min_time(fn, repeats: int) -> float:
@@ -59,12 +74,16 @@ def _min_time(fn, repeats: int) -> float:
     return best
 
 
-def floor_time(obj: MupsObjective, X: np.ndarray, repeats: int) -> float:
-    """Single-thread mj_step time for the same steps, replaying a real rollout's controls."""
+def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
+    """Single-thread mj_step time for the steps of one evaluate of X, replaying a real rollout's
+    controls (PD targets :func:`~objectives.mups.actuation.pd_target` of its actions and its spring
+    commands) on one MjData of the objective's model; the minimum over ``repeats``.
+
+    The one home of the floor: ``objectives.mups.survey`` calls this too."""
     tr = obj.rollout(X)
     model = obj.simulator.model
     data = mujoco.MjData(model)
-    targets = C.Q0 + C.ACTION_SCALE * tr.action
+    targets = np.asarray(pd_target(tr.action))
     spring = tr.tau_spring_sim
 
     def run():
@@ -80,16 +99,17 @@ def floor_time(obj: MupsObjective, X: np.ndarray, repeats: int) -> float:
     return _min_time(run, repeats)
 
 
-def evaluate_time(X: np.ndarray, threads: int, repeats: int, n_steps: int) -> float:
-    obj = MupsObjective(threads=threads, n_steps=n_steps)
+def evaluate_time(make_objective, X: np.ndarray, threads: int, repeats: int) -> float:
+    obj = make_objective(threads)
     obj.evaluate(X)  # warm: batch creation, compiled programs
     return _min_time(lambda: obj.evaluate(X), repeats)
 
 
-def breakdown(X: np.ndarray, repeats: int, n_steps: int) -> dict | None:
+def breakdown(make_objective, X: np.ndarray, repeats: int) -> dict | None:
     """Parts of one single-thread evaluate, each timed alone (None if the simulator has no
     `profile_parts`, e.g. an older checkout)."""
-    obj = MupsObjective(threads=1, n_steps=n_steps)
+    obj = make_objective(1)
+    n_steps = obj.n_steps
     parts = getattr(obj.simulator, "profile_parts", None)
     if parts is None:
         return None
@@ -109,33 +129,29 @@ def breakdown(X: np.ndarray, repeats: int, n_steps: int) -> dict | None:
     return out
 
 
-def bench_optimizers(make_objective, threads: int, repeats: int, generations: int = 10, seed: int = 1) -> dict:
-    """SurGE vs CMA-ES time per generation on the 4-D problem, same seed, same objective.
+def bench_optimizers(make_objective, make_optimizers, threads: int, generations: int) -> dict:
+    """``method`` vs ``baseline`` time per generation on the objective, same seed, from its x0.
 
     The two optimizers step alternately, generation by generation, so a change in the machine's
-    load hits both alike; medians over ``generations`` (repeats is unused: every generation is a
-    repeat). SurGE's parts: the surrogate (one P = 1 rollout + one batched torch pass) and the
-    16-candidate evaluation. The paper (GPU, IsaacGym): 1.27 s vs 0.58 s per iteration, ratio 2.19.
+    load hits both alike; medians over ``generations`` (every generation is a repeat). The
+    method's parts: its gradient work (SurGE: one P = 1 rollout + one batched torch pass) and its
+    candidate evaluation. The paper (GPU, IsaacGym): SurGE 1.27 s vs CMA-ES 0.58 s per iteration.
     """
-    from optimizers.cmaes import CMAES
-    from optimizers.surge import SurGE
-    from surge_bench.seeding import generators
-
     objective = make_objective(threads)
-    cma = CMAES(objective.space, generators(seed)["optimizer"])
-    surge = SurGE(objective.space, generators(seed)["optimizer"], generations=generations)
-    times = {"cmaes": [], "surge": [], "surge_grad": [], "surge_eval": []}
+    (base_name, baseline), (method_name, method) = make_optimizers(objective)
+    times = {"baseline": [], "method": [], "method_grad": [], "method_eval": []}
     for g in range(generations):
-        for name, opt in (("cmaes", cma), ("surge", surge)):
+        for key, opt in (("baseline", baseline), ("method", method)):
             gen = opt.step(objective, g)
-            times[name].append(sum(gen.timings.values()))
-            if name == "surge":
-                times["surge_grad"].append(gen.timings["grad_s"])
-                times["surge_eval"].append(gen.timings["eval_s"])
+            times[key].append(sum(gen.timings.values()))
+            if key == "method":
+                times["method_grad"].append(gen.timings["grad_s"])
+                times["method_eval"].append(gen.timings["eval_s"])
     med = {k: float(np.median(v)) for k, v in times.items()}
-    return {"generations": generations, "threads": threads, "cmaes_generation_s": med["cmaes"],
-            "surge_generation_s": med["surge"], "surge_surrogate_s": med["surge_grad"],
-            "surge_evaluate_s": med["surge_eval"], "ratio": med["surge"] / med["cmaes"], "target_ratio": 1.3,
+    return {"generations": generations, "threads": threads, "baseline": base_name, "method": method_name,
+            "baseline_generation_s": med["baseline"], "method_generation_s": med["method"],
+            "method_grad_s": med["method_grad"], "method_evaluate_s": med["method_eval"],
+            "ratio": med["method"] / med["baseline"], "target_ratio": TARGET_RATIO_METHOD,
             "paper": {"cmaes_s": 0.58, "surge_s": 1.27, "ratio": 1.27 / 0.58}}
 
 
@@ -152,25 +168,82 @@ def machine_facts() -> dict:
             "load_average_start": list(os.getloadavg()), "versions": versions(), "git_commit": git_commit()}
 
 
-def run_bench(repeats: int = 5, threads: int | None = None, designs: int = 16, large: int = 256,
-              n_steps: int = C.N_STEPS, seed: int = 1, with_breakdown: bool = True) -> dict:
-    threads = int(threads or os.cpu_count() or 1)
+def _positive_int(cfg: DictConfig, key: str, allow_none: bool = False) -> int | None:
+    value = cfg.get(key)
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"{key}: must be an integer >= 1{' or null' if allow_none else ''}, got {value!r}")
+    return int(value)
+
+
+def objective_factory(cfg: DictConfig):
+    """threads -> a fresh objective built from cfg.objective with ``threads`` set (ConfigError if
+    the objective is not a MUPS one: the floor is MuJoCo's)."""
+    def make(threads: int):
+        node = OmegaConf.merge(cfg.objective, {"threads": int(threads)})
+        obj = instantiate_plugin(node, "objective", rng=generators(cfg.seed)["objective"])
+        if not (hasattr(obj, "simulator") and hasattr(obj, "rollout")):
+            raise ConfigError(f"objective: the bench times MuJoCo rollouts and needs a MUPS objective "
+                              f"(mups, mups_slice), got {obj.name!r}")
+        return obj
+
+    return make
+
+
+def optimizer_factory(cfg: DictConfig, choices: dict | None = None):
+    """objective -> ((name, baseline), (name, method)) built from cfg.baseline / cfg.method."""
+    choices = choices or {}
+
+    def make(objective):
+        out = []
+        for key in ("baseline", "method"):
+            node = cfg.get(key)
+            if node is None:
+                raise ConfigError(f"{key}: no optimizer config (e.g. {key}=cmaes)")
+            rng = generators(cfg.seed)["optimizer"]
+            opt = instantiate_plugin(node, key, space=objective.space, rng=rng)
+            opt.check_objective(objective)
+            out.append((str(choices.get(f"optimizer@{key}") or node.get("name") or key), opt))
+        return tuple(out)
+
+    return make
+
+
+def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
+    """Every measurement of the module docstring for the composed config ``cfg`` (conf/bench.yaml)."""
+    repeats = _positive_int(cfg, "repeats")
+    designs, large = _positive_int(cfg, "designs"), _positive_int(cfg, "large")
+    generations = _positive_int(cfg, "generations")
+    threads = _positive_int(cfg, "threads", allow_none=True) or os.cpu_count() or 1
+    seed = cfg.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}")
+    make_objective = objective_factory(cfg)
+    probe = make_objective(1)
+    make_optimizers = optimizer_factory(cfg, choices)
+    make_optimizers(probe)  # config errors of the optimizers before anything is timed
+    n_steps = probe.n_steps
     facts = machine_facts()
-    X = bench_designs(designs, seed)
-    X_large = bench_designs(large, seed + 1)
-    floor = floor_time(MupsObjective(threads=1, n_steps=n_steps), X, repeats)
-    t1 = evaluate_time(X, 1, repeats, n_steps)
-    tn = evaluate_time(X, threads, repeats, n_steps)
+    X = bench_designs(probe.space, designs, seed)
+    X_large = bench_designs(probe.space, large, seed + 1)
+    floor = floor_time(probe, X, repeats)
+    t1 = evaluate_time(make_objective, X, 1, repeats)
+    tn = evaluate_time(make_objective, X, threads, repeats)
     large_repeats = max(1, min(repeats, 3))
-    t1_large = evaluate_time(X_large, 1, large_repeats, n_steps)
-    tn_large = evaluate_time(X_large, threads, large_repeats, n_steps)
-    parts = breakdown(X, repeats, n_steps) if with_breakdown else None
+    t1_large = evaluate_time(make_objective, X_large, 1, large_repeats)
+    tn_large = evaluate_time(make_objective, X_large, threads, large_repeats)
+    parts = breakdown(make_objective, X, repeats) if cfg.get("breakdown", True) else None
+    optimizers = bench_optimizers(make_objective, make_optimizers, threads, generations)
     facts["load_average_end"] = list(os.getloadavg())
-    result = {
+    return {
         "machine": facts,
         "settings": {"repeats": repeats, "threads": threads, "designs": designs, "large_designs": large,
                      "n_steps": n_steps, "physics_per_control": C.DECIMATION, "seed": seed,
                      "mj_step_calls": designs * n_steps * C.DECIMATION},
+        "objective": {"name": probe.name, "params": list(probe.space.names),
+                      "x0": probe.space.to_physical(probe.space.x0).tolist(),
+                      "config": OmegaConf.to_container(cfg.objective, resolve=True)},
         "floor_s": floor,
         "mj_step_us": 1e6 * floor / (designs * n_steps * C.DECIMATION),
         "evaluate_s": {"1": t1, str(threads): tn},
@@ -180,9 +253,8 @@ def run_bench(repeats: int = 5, threads: int | None = None, designs: int = 16, l
         "large_evaluate_s": {"1": t1_large, str(threads): tn_large},
         "designs_per_s": {"1": large / t1_large, str(threads): large / tn_large},
         "breakdown_s": parts,
-        "optimizers": bench_optimizers(lambda t: MupsObjective(threads=t, n_steps=n_steps), threads, repeats),
+        "optimizers": optimizers,
     }
-    return result
 
 
 def format_table(r: dict) -> str:
@@ -190,7 +262,8 @@ def format_table(r: dict) -> str:
     n = str(s["threads"])
     load = ", ".join(f"{v:.2f}" for v in m["load_average_start"])
     lines = [
-        f"evaluate of {s['designs']} designs × {s['n_steps']} control × {s['physics_per_control']} physics steps "
+        f"{r['objective']['name']}: evaluate of {s['designs']} designs × {s['n_steps']} control × "
+        f"{s['physics_per_control']} physics steps "
         f"(min of {s['repeats']}); {m['cpu_count']} CPUs, load average at start {load}",
         "| threads | evaluate (s) | mj_step floor, 1 thread (s) | ratio | target | met |",
         "|---|---|---|---|---|---|",
@@ -210,41 +283,34 @@ def format_table(r: dict) -> str:
             f"{k} {1e3 * v:.1f} ms" for k, v in b.items()))
     o = r.get("optimizers")
     if o is not None:
-        lines.append(f"SurGE vs CMA-ES on mups ({o['generations']} generations each, alternating, {o['threads']} thread(s)):")
-        lines.append(f"  CMA-ES {o['cmaes_generation_s']:.4f} s/gen | SurGE {o['surge_generation_s']:.4f} s/gen "
-                     f"(surrogate {o['surge_surrogate_s']:.4f} + evaluate {o['surge_evaluate_s']:.4f}) | "
-                     f"ratio {o['ratio']:.2f} (target <= {o['target_ratio']}; paper GPU {o['paper']['ratio']:.2f})")
+        lines.append(f"{o['method']} vs {o['baseline']} on {r['objective']['name']} from its x0 "
+                     f"({o['generations']} generations each, alternating, {o['threads']} thread(s)):")
+        lines.append(f"  {o['baseline']} {o['baseline_generation_s']:.4f} s/gen | {o['method']} "
+                     f"{o['method_generation_s']:.4f} s/gen (gradient {o['method_grad_s']:.4f} + evaluate "
+                     f"{o['method_evaluate_s']:.4f}) | ratio {o['ratio']:.2f} (target <= {o['target_ratio']}; "
+                     f"paper GPU SurGE/CMA-ES {o['paper']['ratio']:.2f})")
     return "\n".join(lines)
 
 
-def default_out() -> Path:
-    return Path("outputs") / "bench" / f"{datetime.now().strftime('%Y-%m-%d_%H-%M-%S')}.json"
-
-
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5, help="timed calls per measurement (the minimum is kept)")
-    ap.add_argument("--threads", type=int, default=None, help="threads of the multi-thread runs (default: all cores)")
-    ap.add_argument("--designs", type=int, default=16, help="designs of one generation")
-    ap.add_argument("--large", type=int, default=256, help="designs of the throughput batch")
-    ap.add_argument("--n-steps", type=int, default=C.N_STEPS, help="control steps per rollout")
-    ap.add_argument("--seed", type=int, default=1, help="seed of the random designs")
-    ap.add_argument("--no-breakdown", action="store_true")
-    ap.add_argument("--out", type=Path, default=None, help="JSON file (default outputs/bench/<timestamp>.json)")
-    args = ap.parse_args(argv)
-    if args.repeats < 1 or args.designs < 1 or args.large < 1 or args.n_steps < 1:
-        ap.error("--repeats, --designs, --large and --n-steps must be >= 1")
-    if args.threads is not None and args.threads < 1:
-        ap.error("--threads must be >= 1")
-    result = run_bench(args.repeats, args.threads, args.designs, args.large, args.n_steps, args.seed,
-                       with_breakdown=not args.no_breakdown)
-    out = args.out or default_out()
+def bench(cfg: DictConfig, run_dir: Path, choices: dict | None = None) -> dict:
+    """Run the bench, write the JSON (``cfg.out`` or ``<run_dir>/bench.json``), print the table."""
+    result = run_bench(cfg, choices)
+    out = Path(cfg.out) if cfg.get("out") else Path(run_dir) / "bench.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)
     print(format_table(result))
     print(f"wrote {out}")
     sys.stdout.flush()
     return result
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="bench")
+def main(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    try:
+        bench(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
+    except ConfigError as exc:
+        config_error_exit(exc)
 
 
 if __name__ == "__main__":

@@ -1,18 +1,29 @@
 """Regenerates the numbers of NOTES.md: hop success of the reference policy over the design box,
 the coarse 2-D landscape of the true objective, and the evaluate time against the mj_step floor.
 
-    python -m objectives.mups.survey [--grid 16] [--random 256] [--seed 0] [--repeats 5]
+    python -m objectives.mups.survey [slice=mups_slice] [full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
+
+Composes ``conf/survey.yaml`` like every other entry: the two objectives it surveys are objective
+configs (``slice``: a 2-D one, gridded; ``full``: any, sampled uniformly in its box), so the
+survey describes the problems runs solve, with every override a run takes
+(e.g. ``full.cost.w_speed=1``). Prints the report and writes it to ``<run dir>/survey.md``.
+The mj_step floor is :func:`surge_bench.bench.floor_time` (one home).
 """
 from __future__ import annotations
 
-import argparse
+import contextlib
+import io
+import sys
 import time
+from pathlib import Path
 
-import mujoco
+import hydra
 import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
-from objectives.mups.objective import MupsObjective
+from objectives.space import ConfigError
 
 
 def hop_stats(tr) -> dict:
@@ -26,7 +37,7 @@ def hop_stats(tr) -> dict:
     return {"apex": apexes, "pitch": np.abs(tr.base[:, :, 2]).max(axis=1), "drift": np.abs(tr.base[:, -1, 0])}
 
 
-def describe(name: str, obj: MupsObjective, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def describe(name: str, obj, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     tr = obj.rollout(X)
     ev = obj.evaluation_from(tr)
     s = hop_stats(tr)
@@ -43,53 +54,42 @@ def describe(name: str, obj: MupsObjective, X: np.ndarray) -> tuple[np.ndarray, 
     return ev.fitness, ok
 
 
-def landscape(obj: MupsObjective, n: int) -> None:
-    ks = np.linspace(C.BOUNDS_LOWER[0], C.BOUNDS_UPPER[0], n)
-    l0 = np.linspace(C.BOUNDS_LOWER[1], C.BOUNDS_UPPER[1], n)
-    K, L = np.meshgrid(ks, l0)  # xy indexing as the original: k_s along columns
+def landscape(obj, n: int) -> None:
+    space = obj.space
+    if space.dim != 2:
+        raise ConfigError(f"slice: the survey grids a 2-D objective, {obj.name!r} has {space.dim} parameters "
+                          f"{list(space.names)} (e.g. slice=mups_slice)")
+    a0 = np.linspace(space.lower[0], space.upper[0], n)
+    a1 = np.linspace(space.lower[1], space.upper[1], n)
+    K, L = np.meshgrid(a0, a1)  # xy indexing as the original: the first parameter along columns
     X = np.stack([K.ravel(), L.ravel()], axis=1)
-    fitness, ok = describe(f"{n}x{n} (k_s, l_0) slice grid, l_r/l_c nominal", obj, X)
+    fixed = ", ".join(f"{p} = {v:.4g}" for p, v in zip(C.PARAM_NAMES, obj.base_design) if p not in space.names)
+    fitness, ok = describe(f"{n}x{n} ({', '.join(space.names)}) slice grid of {obj.name}, {fixed}", obj, X)
     ev = obj.evaluate_detailed(X)
     F = fitness.reshape(n, n)
     i, j = np.unravel_index(np.argmin(F), F.shape)
     d = obj.full_design(X[[i * n + j]])[0]
-    print(f"slice optimum on the grid: k_s = {d[0]:.0f} N/m, l_0 = {d[1]:.4f} m, fitness {F[i, j]:.3f} "
-          f"(heat {ev.terms['heat'][i * n + j]:.3f}, height {ev.terms['height'][i * n + j]:.3f})")
+    terms = ", ".join(f"{t} {v[i * n + j]:.3f}" for t, v in ev.terms.items() if t in ("heat", "height"))
+    print(f"slice optimum on the grid: k_s = {d[0]:.0f} N/m, l_0 = {d[1]:.4f} m, fitness {F[i, j]:.3f} ({terms})")
     print(f"fitness range over non-failing points: [{fitness[ok].min():.3f}, {fitness[ok].max():.3f}]")
-    print("fitness grid (rows l_0 low->high, columns k_s low->high):")
+    print(f"fitness grid (rows {space.names[1]} low->high, columns {space.names[0]} low->high):")
     for r in range(n):
         print("  " + " ".join(f"{v:6.2f}" for v in F[r]))
 
 
-def floor_time(obj: MupsObjective, X: np.ndarray) -> float:
-    """Raw mj_step time for the same number of steps, replaying the rollout's controls per step."""
-    tr = obj.rollout(X)
-    model = obj.simulator.model
-    data = mujoco.MjData(model)
-    targets = C.Q0 + C.ACTION_SCALE * tr.action
-    start = time.perf_counter()
-    for p in range(X.shape[0]):
-        mujoco.mj_resetData(model, data)
-        data.qpos[:] = (*C.BASE0, *C.Q0)
-        for k in range(tr.n_steps):
-            data.ctrl[0:2] = targets[p, k]
-            data.ctrl[2] = tr.tau_spring_sim[p, k]
-            for _ in range(C.DECIMATION):
-                mujoco.mj_step(model, data)
-    return time.perf_counter() - start
+def timing(make_objective, repeats: int, seed: int = 1) -> None:
+    """evaluate of 16 designs (uniform in the objective's box, seed 1) vs the mj_step floor, 1 and 2 threads."""
+    from surge_bench.bench import bench_designs, floor_time
 
-
-def timing(repeats: int) -> None:
-    rng = np.random.default_rng(1)
-    X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, size=(16, 4))
     rows = []
     for threads in (1, 2):
-        obj = MupsObjective(threads=threads)
+        obj = make_objective(threads)
+        X = bench_designs(obj.space, 16, seed)
         obj.evaluate(X)  # warm
         t_eval = min(_timed(lambda: obj.evaluate(X)) for _ in range(repeats))
-        t_floor = min(floor_time(obj, X) for _ in range(repeats))
+        t_floor = floor_time(obj, X, repeats)
         rows.append((threads, t_eval, t_floor))
-    print("## evaluate of 16 designs × 100 control × 4 physics steps (min of repeats)")
+    print(f"## evaluate of 16 designs × {obj.n_steps} control × 4 physics steps (min of repeats)")
     print("| threads | evaluate (s) | single-thread mj_step floor (s) | ratio |")
     print("|---|---|---|---|")
     for threads, t_eval, t_floor in rows:
@@ -102,21 +102,71 @@ def _timed(fn) -> float:
     return time.perf_counter() - start
 
 
-def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grid", type=int, default=16)
-    ap.add_argument("--random", type=int, default=256)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--no-timing", action="store_true")
-    args = ap.parse_args(argv)
-    slice_obj = MupsObjective(name="mups_slice", active=["k_s", "l_0"], x0_physical=[8000.0, 0.10], threads=2)
-    landscape(slice_obj, args.grid)
-    full = MupsObjective(threads=2)
-    X = np.random.default_rng(args.seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, size=(args.random, 4))
-    describe(f"{args.random} uniform random 4-D designs (seed {args.seed})", full, X)
-    if not args.no_timing:
-        timing(args.repeats)
+def _objective(cfg: DictConfig, key: str, threads=None):
+    from surge_bench.run import instantiate_plugin
+    from surge_bench.seeding import generators
+
+    node = cfg.get(key)
+    if node is None:
+        raise ConfigError(f"{key}: no objective config (e.g. {key}=mups)")
+    if threads is not None:
+        node = OmegaConf.merge(node, {"threads": int(threads)})
+    obj = instantiate_plugin(node, key, rng=generators(cfg.get("seed"))["objective"])
+    if not hasattr(obj, "rollout"):
+        raise ConfigError(f"{key}: the survey needs a MUPS objective (mups, mups_slice), got {obj.name!r}")
+    return obj
+
+
+def _count(cfg: DictConfig, key: str, minimum: int = 1) -> int:
+    value = cfg.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{key}: must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+class _Tee(io.TextIOBase):
+    """Write to several text streams at once (the console and the survey.md buffer)."""
+
+    def __init__(self, *streams):
+        self.streams = streams
+
+    def write(self, text: str) -> int:
+        for stream in self.streams:
+            stream.write(text)
+        return len(text)
+
+    def flush(self) -> None:
+        for stream in self.streams:
+            stream.flush()
+
+
+def survey(cfg: DictConfig, run_dir: Path | None = None) -> str:
+    """The whole survey for the composed config (conf/survey.yaml); returns the printed text."""
+    grid, n_random, repeats, seed = (_count(cfg, "grid", 2), _count(cfg, "random"), _count(cfg, "repeats"),
+                                     _count(cfg, "seed", 0))
+    slice_obj, full = _objective(cfg, "slice"), _objective(cfg, "full")
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(_Tee(sys.stdout, buffer)):
+        landscape(slice_obj, grid)
+        X = np.random.default_rng(seed).uniform(full.space.lower, full.space.upper, size=(n_random, full.space.dim))
+        describe(f"{n_random} uniform random {full.space.dim}-D designs of {full.name} (seed {seed})", full, X)
+        if cfg.get("timing", True):
+            timing(lambda t: _objective(cfg, "full", t), repeats)
+    text = buffer.getvalue()
+    if run_dir is not None:
+        Path(run_dir).mkdir(parents=True, exist_ok=True)
+        (Path(run_dir) / "survey.md").write_text(text)
+    return text
+
+
+@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="survey")
+def main(cfg: DictConfig) -> None:
+    from surge_bench.cli import config_error_exit
+
+    try:
+        survey(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except ConfigError as exc:
+        config_error_exit(exc)
 
 
 if __name__ == "__main__":

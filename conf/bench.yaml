@@ -1,0 +1,32 @@
+# python -m surge_bench.bench [objective=mups] [repeats=5] [threads=N] [method=surge] [baseline=cmaes]
+# Times the problem a run solves: the objective config below (any override of a run works here,
+# e.g. objective=mups_slice or objective.n_steps=50) and, for the optimizers, its x0.
+defaults:
+  - objective: mups
+  - optimizer@baseline: cmaes   # the per-generation comparison: method vs baseline
+  - optimizer@method: surge
+  - _self_
+
+seed: 1             # designs uniform in the objective's box (seed 1: the survey's timing set) and the optimizers' seed
+repeats: 5          # timed calls per measurement (the minimum is kept)
+threads: null       # threads of the multi-thread measurements (null: all cores)
+designs: 16         # designs of one generation
+large: 256          # designs of the throughput batch
+generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
+breakdown: true     # time the parts of one single-thread evaluate
+out: null           # JSON file (null: <run dir>/bench.json)
+
+hydra:
+  run:
+    dir: outputs/bench/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
+  help:
+    app_name: surge-bench-bench
+    header: |
+      surge-bench-bench (python -m surge_bench.bench): time of the MUPS objective's evaluate against the
+      single-thread mj_step floor (1 thread and all cores), throughput on a large batch, a breakdown of one
+      evaluate, and a method against a baseline per generation from the objective's x0. Prints a table and
+      writes <run dir>/bench.json (run dir: outputs/bench/<time>_<objective>).
+      Usage: surge-bench-bench [objective=mups|mups_slice] [repeats=5] [threads=2] [method=surge] [baseline=cmaes] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.
