@@ -1,4 +1,4 @@
-# python -m objectives.mups.survey [slice=mups_slice] [full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
+# python -m objectives.mups.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
 # The numbers of objectives/mups/NOTES.md for the objective configs runs use (any override works,
 # e.g. full.cost.w_speed=1 or slice.fixed=centre).
 defaults:
@@ -21,7 +21,7 @@ hydra:
       surge-bench-survey (python -m objectives.mups.survey): hop success of the reference policy over a grid of the
       2-D `slice` objective and uniform random designs of the `full` one, the slice's coarse landscape and
       optimum, and the evaluate time against the mj_step floor. Prints the report and writes <run dir>/survey.md.
-      Usage: surge-bench-survey [slice=mups_slice] [full=mups] [grid=16] [random=256] [seed=0] [timing=false] [key=value ...]
+      Usage: surge-bench-survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [timing=false] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
       shared bases of objective configs, not a choice.

@@ -181,7 +181,9 @@ def objective_factory(cfg: DictConfig):
     """threads -> a fresh objective built from cfg.objective with ``threads`` set (ConfigError if
     the objective is not a MUPS one: the floor is MuJoCo's)."""
     def make(threads: int):
-        node = OmegaConf.merge(cfg.objective, {"threads": int(threads)})
+        node = cfg.objective
+        if "threads" in node:  # (a non-MUPS objective has none and is refused below)
+            node = OmegaConf.merge(node, {"threads": int(threads)})
         obj = instantiate_plugin(node, "objective", rng=generators(cfg.seed)["objective"])
         if not (hasattr(obj, "simulator") and hasattr(obj, "rollout")):
             raise ConfigError(f"objective: the bench times MuJoCo rollouts and needs a MUPS objective "
@@ -200,7 +202,7 @@ def optimizer_factory(cfg: DictConfig, choices: dict | None = None):
         for key in ("baseline", "method"):
             node = cfg.get(key)
             if node is None:
-                raise ConfigError(f"{key}: no optimizer config (e.g. {key}=cmaes)")
+                raise ConfigError(f"{key}: no optimizer config (e.g. optimizer@{key}=cmaes)")
             rng = generators(cfg.seed)["optimizer"]
             opt = instantiate_plugin(node, key, space=objective.space, rng=rng)
             opt.check_objective(objective)

@@ -16,13 +16,17 @@ import mujoco
 import numpy as np
 import pytest
 
+from omegaconf import OmegaConf
+
+from conftest import compose_cfg, run_cli
 from objectives.mups import constants as C
+from objectives.mups.actuation import pd_target
 from objectives.mups import policy, sim
 from objectives.mups.objective import MupsObjective
 from objectives.mups.sim import Observation, clipped_action, knee_command
 from surge_bench import bench
 
-TINY = ["--repeats", "1", "--designs", "2", "--large", "3", "--n-steps", "5", "--threads", "2"]
+TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2"]
 BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
 
 
@@ -39,26 +43,54 @@ def _check_result(r: dict) -> None:
     assert set(parts) == {"step", "physics", "control", "cost", "bookkeeping", "evaluate"}
     assert all(parts[k] > 0 for k in ("step", "physics", "control", "cost", "evaluate"))
     o = r["optimizers"]  # SurGE vs CMA-ES per generation, same seed
-    assert o["cmaes_generation_s"] > 0 and o["surge_generation_s"] > 0 and o["surge_surrogate_s"] > 0
-    assert o["ratio"] == o["surge_generation_s"] / o["cmaes_generation_s"]
+    assert (o["baseline"], o["method"], o["generations"]) == ("cmaes", "surge", 2)
+    assert o["baseline_generation_s"] > 0 and o["method_generation_s"] > 0 and o["method_grad_s"] > 0
+    assert o["ratio"] == o["method_generation_s"] / o["baseline_generation_s"]
 
 
 def test_bench_writes_all_fields(tmp_path, capsys):
-    out = tmp_path / "b.json"
-    result = bench.main([*TINY, "--out", str(out)])
-    written = json.loads(out.read_text())
+    cfg = compose_cfg(TINY, config_name="bench")
+    result = bench.bench(cfg, tmp_path, {"optimizer@baseline": "cmaes", "optimizer@method": "surge"})
+    written = json.loads((tmp_path / "bench.json").read_text())
     _check_result(written)
     assert written["evaluate_s"] == result["evaluate_s"]
     printed = capsys.readouterr().out
-    assert "| threads |" in printed and str(out) in printed
+    assert "| threads |" in printed and str(tmp_path / "bench.json") in printed
 
 
-def test_bench_default_output_is_under_outputs_bench(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    bench.main([*TINY, "--no-breakdown"])
+def test_bench_times_the_problem_a_run_solves(tmp_path):
+    """The bench composes conf/ like a run: objective=mups_slice times the 2-D slice from its x0."""
+    cfg = compose_cfg([*TINY, "objective=mups_slice", "breakdown=false"], config_name="bench")
+    run_cfg = compose_cfg(["objective=mups_slice"])
+    r = bench.bench(cfg, tmp_path)
+    assert r["objective"]["name"] == "mups_slice" and r["objective"]["params"] == ["k_s", "l_0"]
+    assert r["objective"]["x0"] == pytest.approx(list(run_cfg.objective.x0_physical))
+    assert {k: v for k, v in r["objective"]["config"].items() if k not in ("threads", "n_steps")} == {
+        k: v for k, v in OmegaConf.to_container(run_cfg.objective).items() if k not in ("threads", "n_steps")}
+    space = bench.objective_factory(cfg)(1).space
+    X = bench.bench_designs(space, 8, 1)
+    assert X.shape == (8, 2) and np.all((X >= space.lower) & (X <= space.upper))
+
+
+def test_bench_cli_writes_under_outputs_bench_and_rejects_other_objectives(tmp_path):
+    res = run_cli([*TINY, "breakdown=false"], cwd=tmp_path, module="surge_bench.bench")
+    assert res.returncode == 0, res.stderr
     assert os.listdir(tmp_path) == ["outputs"]  # nothing written into the cwd itself
-    files = list((tmp_path / "outputs" / "bench").glob("*.json"))
+    files = list((tmp_path / "outputs" / "bench").glob("*/bench.json"))
     assert len(files) == 1 and json.loads(files[0].read_text())["breakdown_s"] is None
+    res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="surge_bench.bench")
+    assert res.returncode == 2 and "config error: objective: the bench times MuJoCo rollouts" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_floor_replays_the_rollout_controls():
+    """The floor is one mj_step loop on the objective's model with the rollout's PD targets and
+    spring commands: replayed untimed here, it reproduces the rollout's trajectory."""
+    obj = MupsObjective(threads=1, n_steps=5)
+    X = np.ones((1, 4))
+    tr = obj.rollout(X)
+    assert bench.floor_time(obj, X) > 0
+    np.testing.assert_array_equal(np.asarray(pd_target(tr.action)), C.Q0 + C.ACTION_SCALE * tr.action)
 
 
 # --- the fast evaluate path -------------------------------------------------------------------

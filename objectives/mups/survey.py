@@ -1,7 +1,7 @@
 """Regenerates the numbers of NOTES.md: hop success of the reference policy over the design box,
 the coarse 2-D landscape of the true objective, and the evaluate time against the mj_step floor.
 
-    python -m objectives.mups.survey [slice=mups_slice] [full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
+    python -m objectives.mups.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
 
 Composes ``conf/survey.yaml`` like every other entry: the two objectives it surveys are objective
 configs (``slice``: a 2-D one, gridded; ``full``: any, sampled uniformly in its box), so the
@@ -42,7 +42,8 @@ def describe(name: str, obj, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ev = obj.evaluation_from(tr)
     s = hop_stats(tr)
     ok = ~tr.failed
-    apex = np.concatenate([a for a, good in zip(s["apex"], ok) if good and a.size]) if ok.any() else np.array([np.nan])
+    apexes = [a for a, good in zip(s["apex"], ok) if good and a.size]  # none in a rollout shorter than two hops
+    apex = np.concatenate(apexes) if apexes else np.array([np.nan])
     print(f"## {name}: {ok.sum()}/{ok.size} hop all {tr.n_steps} steps ({ok.mean():.1%})")
     print(f"apex after the first hop: mean {apex.mean():.3f} m, std {apex.std():.3f}, 5-95% "
           f"[{np.percentile(apex, 5):.3f}, {np.percentile(apex, 95):.3f}]")
@@ -58,7 +59,7 @@ def landscape(obj, n: int) -> None:
     space = obj.space
     if space.dim != 2:
         raise ConfigError(f"slice: the survey grids a 2-D objective, {obj.name!r} has {space.dim} parameters "
-                          f"{list(space.names)} (e.g. slice=mups_slice)")
+                          f"{list(space.names)} (e.g. objective@slice=mups_slice)")
     a0 = np.linspace(space.lower[0], space.upper[0], n)
     a1 = np.linspace(space.lower[1], space.upper[1], n)
     K, L = np.meshgrid(a0, a1)  # xy indexing as the original: the first parameter along columns
@@ -108,8 +109,8 @@ def _objective(cfg: DictConfig, key: str, threads=None):
 
     node = cfg.get(key)
     if node is None:
-        raise ConfigError(f"{key}: no objective config (e.g. {key}=mups)")
-    if threads is not None:
+        raise ConfigError(f"{key}: no objective config (e.g. objective@{key}=mups)")
+    if threads is not None and "threads" in node:
         node = OmegaConf.merge(node, {"threads": int(threads)})
     obj = instantiate_plugin(node, key, rng=generators(cfg.get("seed"))["objective"])
     if not hasattr(obj, "rollout"):
