@@ -7,8 +7,8 @@ flags are exactly the optimizer's) and writes into its run directory (``conf/ren
   (gantry) plane. The frames are replayed, not re-simulated: the Trajectory's base (x, z, pitch)
   and joint angles (hip, knee) are the model's qpos in its joint order, so each frame is
   ``qpos = (x, z, pitch, hip, knee)``, ``mj_forward``, render. The render model is the objective's
-  MJCF plus visual-only additions (checker floor, light, target-height line) made with MjSpec; the
-  objective's physics is untouched.
+  MJCF plus visual-only additions (checker floor, light, target-height line) made with MjSpec in
+  :mod:`objectives.mups.visual`, beside the MJCF; the objective's physics is untouched.
 - ``timeseries.png``: hip height (with the target), pitch, knee angle, spring torque, motor
   torques and foot contact on one time axis; a fall or divergence is marked.
 - ``summary.json``: design, fitness and its terms, flags, a few gait numbers, paths.
@@ -40,7 +40,6 @@ from surge_bench.records import now_iso, write_json
 log = logging.getLogger("surge_bench.render")
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
-QPOS_JOINTS = ("root_x", "root_z", "root_pitch", "Hip", "Knee")  # Trajectory base (x, z, pitch) + q (hip, knee)
 EGL_ERROR_ENV = "SURGE_RENDER_EGL_ERROR"  # set on the OSMesa retry: the EGL failure, for the final message
 
 
@@ -116,65 +115,11 @@ def check_design(objective, design) -> np.ndarray:
 
 
 def render_model(objective, cfg: DictConfig):
-    """The objective's MJCF with visual-only additions; same bodies, joints and qpos layout."""
-    import mujoco
+    """The objective's MJCF with visual-only additions (objectives.mups.visual); same qpos layout."""
+    from objectives.mups.visual import visual_model
 
-    from objectives.mups import constants as C
-
-    spec = mujoco.MjSpec.from_file(str(C.MODEL_XML))
-    floor = spec.geom("floor")
-    if floor is not None and not floor.material:
-        spec.add_texture(name="floor_checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=256, height=256,
-                         rgb1=[0.62, 0.66, 0.70], rgb2=[0.48, 0.52, 0.57],
-                         mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.75, 0.78, 0.8])
-        mat = spec.add_material(name="floor_checker", texrepeat=[10, 10], texuniform=True, reflectance=0.0)
-        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor_checker"
-        floor.material = "floor_checker"
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     width=64, height=64, rgb1=[0.75, 0.82, 0.9], rgb2=[0.97, 0.98, 1.0])
-    for geom, rgba in (("torso", (0.85, 0.45, 0.15, 1)), ("front_weight", (0.35, 0.35, 0.4, 1)),
-                       ("back_weight", (0.35, 0.35, 0.4, 1)), ("thigh", (0.2, 0.45, 0.8, 1)),
-                       ("shank", (0.2, 0.65, 0.45, 1)), ("foot", (0.15, 0.15, 0.15, 1))):
-        g = spec.geom(geom)
-        if g is not None:
-            g.rgba = rgba
-    # The URDF collision boxes leave gaps at the joints; thin visual-only links (group 2, no contact,
-    # no mass: every body has an explicit <inertial>) show the chain torso - hip - knee - foot.
-
-    bone = dict(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.005, 0, 0], rgba=[0.15, 0.15, 0.18, 1], contype=0,
-                conaffinity=0, group=2, mass=0)
-    links = {"Torso": [(0, 0, 0), (0, 0, 0.0525)], "Thigh": [(0, 0, 0), (0, 0, -C.THIGH_LENGTH)],
-             "Shank": [(0, 0, 0), tuple(_child_pos(spec, "Shank", "Foot"))]}
-    for body, (a, b) in links.items():
-        spec.body(body).add_geom(name=f"link_{body.lower()}", fromto=[*a, *b], **bone)
-    for body in ("Thigh", "Shank"):  # joint markers at the hip and the knee
-        spec.body(body).add_geom(name=f"joint_{body.lower()}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.011, 0, 0],
-                                 rgba=[0.9, 0.9, 0.9, 1], contype=0, conaffinity=0, group=2, mass=0)
-    spec.worldbody.add_light(name="key", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, -1.0, 3.0],
-                             dir=[0.0, 0.3, -1.0], diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1], castshadow=True)
-    if cfg.show_target:
-        z = float(objective.cost_settings.z_des)
-        spec.worldbody.add_geom(name="target_height", type=mujoco.mjtGeom.mjGEOM_BOX, size=[3.0, 0.0015, 0.0015],
-                                pos=[0, 0.05, z], rgba=[0.1, 0.65, 0.1, 0.8], contype=0, conaffinity=0,
-                                group=2, mass=0)
-    vis = spec.visual
-    vis.global_.offwidth = max(int(cfg.width), 640)
-    vis.global_.offheight = max(int(cfg.height), 480)
-    vis.quality.shadowsize = 2048
-    model = spec.compile()
-    adr = [int(model.jnt_qposadr[model.joint(j).id]) for j in QPOS_JOINTS]
-    if adr != list(range(5)) or model.nq != 5:
-        raise RuntimeError(f"mups_v2.xml: expected qpos ordered {QPOS_JOINTS}, got addresses {adr} (nq {model.nq})")
-    return model
-
-
-def _child_pos(spec, parent: str, child: str) -> np.ndarray:
-    """Position of a child body in its parent's frame, as the MJCF gives it."""
-    body = spec.body(child)
-    if body is None or body.parent.name != parent:
-        raise RuntimeError(f"mups_v2.xml: expected body {child!r} inside {parent!r}")
-    return np.asarray(body.pos, dtype=float)
+    target = float(objective.cost_settings.z_des) if cfg.show_target else None
+    return visual_model(int(cfg.width), int(cfg.height), target_height=target)
 
 
 def make_renderer(model, width: int, height: int, backend: str):
@@ -188,10 +133,8 @@ def make_renderer(model, width: int, height: int, backend: str):
 
 
 def frame_steps(tr, stride: int, max_frames: int | None) -> np.ndarray:
-    """Recorded state indices to render: every stride-th up to the last real state."""
-    N = tr.n_steps
-    k = int(tr.fail_step[0])
-    last = N if k < 0 else (k if tr.diverged[0] else min(k + 1, N))
+    """Recorded state indices to render: every stride-th up to the last real state (Trajectory.last_real)."""
+    last = int(tr.last_real[0])
     idx = np.arange(0, last + 1, stride)
     if idx[-1] != last:
         idx = np.append(idx, last)
@@ -201,6 +144,8 @@ def frame_steps(tr, stride: int, max_frames: int | None) -> np.ndarray:
 def render_frames(renderer, model, tr, steps: np.ndarray, cfg: DictConfig, dt: float) -> list[np.ndarray]:
     import mujoco
 
+    from objectives.mups.visual import VISUAL_GROUP, state_qpos
+
     data = mujoco.MjData(model)
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -209,11 +154,11 @@ def render_frames(renderer, model, tr, steps: np.ndarray, cfg: DictConfig, dt: f
     cam.elevation = float(cfg.camera.elevation)
     lookat = np.array(cfg.camera.lookat, dtype=float)
     opt = mujoco.MjvOption()
-    opt.geomgroup[2] = 1
-    fail = int(tr.fail_step[0])
+    opt.geomgroup[VISUAL_GROUP] = 1
+    failed, last = bool(tr.fail_step[0] >= 0), int(tr.last_real[0])
     frames = []
     for k in steps:
-        data.qpos[:] = np.concatenate([tr.base[0, k], tr.q[0, k]])
+        data.qpos[:] = state_qpos(tr.base[0, k], tr.q[0, k])
         data.qvel[:] = 0.0
         mujoco.mj_forward(model, data)
         cam.lookat[:] = lookat
@@ -223,7 +168,7 @@ def render_frames(renderer, model, tr, steps: np.ndarray, cfg: DictConfig, dt: f
         img = renderer.render().copy()
         if cfg.overlay:
             status = ""
-            if fail >= 0 and k >= (fail if tr.diverged[0] else fail + 1):
+            if failed and k >= last:
                 status = tr.reason[0]
             img = _overlay(img, f"t = {k * dt:4.2f} s", status)
         frames.append(img)
@@ -274,7 +219,7 @@ def plot_timeseries(path: Path, objective, tr, ev, design: np.ndarray, dt: float
     tau_spring, tau_motor = tr.tau_spring_sim[0].copy(), tr.tau_motor_sim[0].copy()
     tau_cost = objective.motor_torque(tr)[0].copy()
     if fail >= 0:  # the Trajectory repeats the last state after a failure: plot nothing there
-        last = fail if tr.diverged[0] else fail + 1
+        last = int(tr.last_real[0])
         for a in (base, q, contact):
             a[last + 1:] = np.nan
         for a in (tau_spring, tau_motor, tau_cost):

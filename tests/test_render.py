@@ -87,3 +87,23 @@ def test_egl_failure_falls_back_to_osmesa_or_names_both_backends(tmp_path):
         lines = [l for l in res.stderr.splitlines() if l.startswith("surge-bench: render error:")]
         assert len(lines) == 1, res.stderr
         assert "MUJOCO_GL=egl" in lines[0] and "MUJOCO_GL=osmesa" in lines[0] and "libosmesa6" in lines[0]
+
+
+def test_visual_model_keeps_the_physics_models_bodies_masses_and_qpos_layout():
+    """objectives.mups.visual adds geoms in group 2 only: no mass, no contact, same qpos layout."""
+    import mujoco
+
+    from objectives.mups import constants as C
+    from objectives.mups.visual import QPOS_JOINTS, VISUAL_GROUP, state_qpos, visual_model
+
+    physics = mujoco.MjModel.from_xml_path(str(C.MODEL_XML))
+    vis = visual_model(96, 72, target_height=0.5)
+    assert vis.nq == physics.nq == len(QPOS_JOINTS) and vis.nbody == physics.nbody
+    np.testing.assert_array_equal(vis.body_mass, physics.body_mass)
+    added = [i for i in range(vis.ngeom) if vis.geom(i).name not in {physics.geom(j).name for j in range(physics.ngeom)}]
+    assert {vis.geom(i).name for i in added} >= {"target_height", "link_thigh", "joint_shank"}
+    assert all(vis.geom_group[i] == VISUAL_GROUP and vis.geom_contype[i] == 0 and vis.geom_conaffinity[i] == 0
+               for i in added)
+    plain = visual_model(96, 72)
+    assert "target_height" not in {plain.geom(i).name for i in range(plain.ngeom)}
+    np.testing.assert_array_equal(state_qpos([0.1, 0.3, 0.0], [0.9, -1.8]), [0.1, 0.3, 0.0, 0.9, -1.8])
