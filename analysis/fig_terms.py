@@ -3,7 +3,7 @@
 Input is population.csv's ``term_<t>`` columns (docs/records.md; MUPS writes heat, mech, height,
 speed, fall_penalty). For one run per method (its lowest seed), every candidate that was not
 flagged is a small translucent dot; the run's best candidate (lowest fitness) is a large star.
-Terms are taken in :data:`analysis.metrics.TERM_ORDER`; terms that are constant over the drawn
+Terms are taken in :func:`analysis.metrics.term_order`; terms that are constant over the drawn
 candidates (e.g. a zero weight) are left out; with three or more, the first three give three
 panels (A–B, A–C, B–C). Problems with fewer than two varying terms are skipped.
 """

@@ -25,6 +25,8 @@ frames without a ``problem`` column (hand-made ones) use the objective as the pr
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pandas as pd
 from scipy import stats
@@ -325,18 +327,27 @@ def bias_points(finals: pd.DataFrame, runs: pd.DataFrame, sweeps: dict[str, str]
 # ---------------------------------------------------------------- per-term costs
 
 TERM_PREFIX = "term_"
-# Terms shown first where present (MUPS: heat and height tracking are the trade-off of interest).
-TERM_ORDER = ("heat", "height", "mech", "speed", "fall_penalty")
+# Terms shown first where present (MUPS: heat and height tracking are the trade-off of interest),
+# then the objective's other cost terms (objectives.mups.cost.COST_TERMS), then its fall penalty.
+TERM_FIRST = ("heat", "height")
+
+
+@functools.lru_cache(maxsize=1)
+def term_order() -> tuple[str, ...]:
+    """heat, height, the other MUPS cost terms in their order, fall_penalty (imported lazily: torch)."""
+    from objectives.mups.cost import COST_TERMS
+
+    return TERM_FIRST + tuple(t for t in COST_TERMS if t not in TERM_FIRST) + ("fall_penalty",)
 
 
 def _term_rank(column: str) -> tuple:
-    name = column[len(TERM_PREFIX):]
-    return (TERM_ORDER.index(name), "") if name in TERM_ORDER else (len(TERM_ORDER), name)
+    name, order = column[len(TERM_PREFIX):], term_order()
+    return (order.index(name), "") if name in order else (len(order), name)
 
 
 def term_columns(population: pd.DataFrame, run_ids=None) -> list[str]:
     """``term_<t>`` columns with at least one finite value (among the runs ``run_ids`` if given),
-    in :data:`TERM_ORDER`, then alphabetically."""
+    in :func:`term_order`, then alphabetically."""
     p = population if run_ids is None else population[population["run_id"].isin(set(run_ids))]
     cols = [c for c in p.columns if c.startswith(TERM_PREFIX)]
     cols = [c for c in cols if np.isfinite(pd.to_numeric(p[c], errors="coerce").to_numpy(float)).any()]
