@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from typing import Mapping
 
@@ -76,6 +77,7 @@ def clear_registered() -> None:
     _REGISTERED.clear()
 
 
+@lru_cache(maxsize=None)
 def packaged_display(method: str) -> Display | None:
     """The ``display`` block of the project's own conf/optimizer/<method>.yaml, if there is one."""
     from omegaconf import OmegaConf

@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
+from conftest import compose_cfg
 from objectives.base import NoSurrogateError
 from objectives.bbob import BbobObjective
 from objectives.space import ConfigError
@@ -16,7 +15,6 @@ from objectives.surrogate_bias import build_surrogate
 from objectives.synthetic import LANDSCAPES
 from objectives.synthetic_objective import SyntheticObjective
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "objective"
 CONFIGS = ["sphere", "ellipsoid", "rosenbrock", "rastrigin", "flat_basin", "bbob"]
 
 
@@ -218,7 +216,7 @@ def test_bbob_has_no_surrogate_and_validates_its_settings():
 
 @pytest.mark.parametrize("stem", CONFIGS)
 def test_every_config_instantiates_and_evaluates(stem):
-    cfg = OmegaConf.load(CONF / f"{stem}.yaml")
+    cfg = compose_cfg([f"objective={stem}"]).objective  # composed (defaults lists), as a run sees it
     obj = instantiate(cfg, rng=np.random.default_rng(0))
     assert obj.name == stem and obj.space.dim == 4
     X = obj.space.x0 + 0.2 * np.random.default_rng(1).standard_normal((6, 4))
@@ -230,8 +228,8 @@ def test_every_config_instantiates_and_evaluates(stem):
 
 
 def test_command_line_style_overrides_select_a_biased_surrogate():
-    cfg = OmegaConf.merge(OmegaConf.load(CONF / "sphere.yaml"),
-                          OmegaConf.from_dotlist(["surrogate.kind=rotated", "surrogate.angle_deg=30"]))
+    cfg = compose_cfg(["objective=sphere", "objective.surrogate.kind=rotated",
+                       "objective.surrogate.angle_deg=30"]).objective
     obj = instantiate(cfg, rng=np.random.default_rng(0))
     r = obj.surrogate_detailed(obj.space.x0)
     assert angle_deg(r.grad, r.info["true_grad"]) == pytest.approx(30.0)
