@@ -174,7 +174,7 @@ def plot_landscape(land: Landscape, generations: pd.DataFrame, runs: pd.DataFram
                f"({LEVELS}-level filled contour"
                + ("; white arrows: −∇/‖∇‖ of the surrogate gradient, normalised coordinates" if arrows else
                   "; no surrogate gradient recorded")
-               + ("; population-mean paths of " + " and ".join(drawn) + ", ○ start, ★ end" if drawn else
+               + ("; population-mean paths of " + ", ".join(drawn) + ", ○ start, ★ end" if drawn else
                   "; no optimisation run on this objective to overlay")
                + ") (cf. paper Fig. 1a).")
     return style.save(fig, out_dir, f"landscape_{style.safe_name(name)}{suffix}", caption)

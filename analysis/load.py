@@ -366,6 +366,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     naming.clear_registered()
     for row in sorted(rows, key=lambda r: r["path"]):
         register_display(row)
+    naming.disambiguate(r["method"] for r in rows)
     split = split_configs(configs, {r["run_id"]: r["objective"] for r in rows},
                           {r["run_id"]: r["method"] for r in rows})
     for row in rows:

@@ -77,6 +77,21 @@ def clear_registered() -> None:
     _REGISTERED.clear()
 
 
+def disambiguate(methods) -> None:
+    """Give methods that would share a label (e.g. a YAML that inherits ``display`` from the
+    config it extends) distinct ones: the method whose own packaged YAML gives the label keeps it
+    (else the first in display order); the others get " [<config name>]"."""
+    seen: dict[str, str] = {}
+    owner_first = lambda m: (packaged_display(m) is None or packaged_display(m).label != display(m).label,
+                             method_rank(m))
+    for method in sorted(set(methods), key=owner_first):
+        d = display(method)
+        if d.label in seen and seen[d.label] != method:
+            _REGISTERED[method] = Display(label=f"{d.label} [{method}]", colour=d.colour, order=d.order)
+        else:
+            seen[d.label] = method
+
+
 @lru_cache(maxsize=None)
 def packaged_display(method: str) -> Display | None:
     """The ``display`` block of the project's own conf/optimizer/<method>.yaml, if there is one."""

@@ -489,6 +489,11 @@ def test_new_methods_never_share_a_colour():
     assert colours["cmaes"] == "#0072B2" and colours["mine_b"] != "#0072B2"
     runs = pd.DataFrame({"method": ["surge", "mine_b", "mine_a", "cmaes"], "variant": [""] * 4})
     assert list(style.palette(runs)) == ["Mine A", "CMA-ES", "SurGE", "Mine B"]
+    # a YAML that inherits SurGE's display block: its own method, its own label and colour
+    naming.register("my_surge", naming.display("surge"))
+    naming.disambiguate(["surge", "my_surge"])
+    pal = style.palette(pd.DataFrame({"method": ["surge", "my_surge"], "variant": [""] * 2}))
+    assert set(pal) == {"SurGE", "SurGE [my_surge]"} and pal["SurGE"].colour != pal["SurGE [my_surge]"].colour
     naming.clear_registered()
 
 
