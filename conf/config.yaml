@@ -22,7 +22,7 @@ hydra:
     dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_s${seed}
   job:
-    name: surge_bench   # log file name and --help title (the module is __main__)
+    name: surge_bench   # log file name (the module is __main__); --help text: hydra.help below
   help:
     app_name: surge-bench
     header: |
