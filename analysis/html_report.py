@@ -97,8 +97,11 @@ def _run_environments(runs: pd.DataFrame) -> list[tuple[str, int]]:
     counts: Counter = Counter()
     for path in runs["path"]:
         try:
-            versions = json.loads((Path(path) / load.SUMMARY).read_text()).get("versions") or {}
+            summary = json.loads((Path(path) / load.SUMMARY).read_text())
         except (OSError, ValueError):
+            continue
+        versions = summary.get("versions") if isinstance(summary, dict) else None  # a corrupt summary: none
+        if not isinstance(versions, dict):
             continue
         counts[", ".join(f"{k} {v}" for k, v in sorted(versions.items()) if v)] += 1
     return counts.most_common()

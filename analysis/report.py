@@ -12,8 +12,10 @@ Writes ``index.html`` (everything on one self-contained page, :mod:`analysis.htm
 every figure skipped and why), ``runs.md`` (every run with its status and error, the ones left
 out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 (``runs.csv``, ``finals.csv``, ``summary.csv``, ``bsf_curves.csv``, ``bsf_evals.csv``,
-``bias.csv``, ``terms.csv``, ``robust.csv``). Runs scored by ``python -m surge_bench.robustness``
-get a robust-score table per problem (raw BSF beside the perturbation mean, ranked on both).
+``bias.csv``, ``terms.csv``, ``robust.csv``), and ``methods.csv``: each method's label, colour and
+order as the figures use them (from its optimizer YAML's ``display`` block, recorded in summary.json).
+Runs scored by ``python -m surge_bench.robustness`` get a robust-score table per problem (raw BSF
+beside the perturbation mean, ranked on both).
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ class Report:
     robust_settings: dict = field(default_factory=dict)  # k, sigma, seed of the robust scores shown
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (figure, reason)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
+    baseline: str = style.DEFAULT_BASELINE  # optimizer config name of the rank test's baseline
 
 
 def _try(report: Report, name: str, make) -> None:
@@ -71,7 +74,7 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
     return sorted(triples, key=lambda t: style.problem_sort_key(t[1], t[2]))
 
 
-def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.BASELINE,
+def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.DEFAULT_BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
           bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
@@ -91,7 +94,8 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     finals = metrics.run_finals(sel.generations, sel.population)
     summary = metrics.summarise(sel.runs, finals, baseline=baseline, n_boot=n_boot, seed=seed)
     best = metrics.best_terms(sel.population, sel.runs)
-    report = Report(out_dir=out_dir, records=records, summary=summary, terms=metrics.term_summary(best))
+    report = Report(out_dir=out_dir, records=records, summary=summary, terms=metrics.term_summary(best),
+                    baseline=baseline)
     _add_robust(report, sel.runs, finals, baseline, robust)
 
     problems = problems_in_order(sel.runs)
@@ -159,7 +163,8 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
           "(— where a method has one candidate per generation); Time/Iter: median over runs of the "
           "median wall time per generation, with its gradient part (— for methods that compute no "
           "gradient) and evaluation part; CI: BCa bootstrap 95 % CI of the mean BSF; p: two-sided "
-          "Mann–Whitney test of the final BSF against CMA-ES on the same problem, p (BH): "
+          f"Mann–Whitney test of the final BSF against {table.baseline_label(report.baseline)} "
+          f"(`{report.baseline}`) on the same problem, p (BH): "
           "Benjamini–Hochberg adjusted over every comparison in this report; Evaluations: median "
           "objective evaluations per run (the budget). Bold: in the BSF, L̄ − L*, Time/Iter and t_grad "
           "columns, the best method and every method not significantly different from it "
@@ -174,8 +179,8 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
         if part.empty:
             continue
         params, _ = _problem_params(runs, problem)
-        md.append(table.to_markdown(part, objective, params, variant))
-        tex.append(table.to_latex(part, objective, params, variant))
+        md.append(table.to_markdown(part, objective, params, variant, baseline=report.baseline))
+        tex.append(table.to_latex(part, objective, params, variant, baseline=report.baseline))
         terms = style.select_problem(report.terms, problem) if not report.terms.empty else report.terms
         ids = style.select_problem(runs, problem)["run_id"]
         columns = metrics.term_columns(report.records.population, ids) if not terms.empty else []
@@ -281,3 +286,8 @@ def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame, ec
     bias.to_csv(report.out_dir / "bias.csv", index=False)
     best.to_csv(report.out_dir / "terms.csv", index=False)
     report.robust.to_csv(report.out_dir / "robust.csv", index=False)
+    methods = sorted(set(report.records.runs["method"]), key=style.method_rank) if len(report.records.runs) else []
+    colours = style.method_colours(methods)
+    pd.DataFrame([dict(method=m, label=style.method_label(m), colour=colours[m], order=style.display(m).order)
+                  for m in methods], columns=["method", "label", "colour", "order"]).to_csv(
+        report.out_dir / "methods.csv", index=False)

@@ -24,4 +24,3 @@ hydra:
     dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}
   job:
     name: policy_report
-    chdir: false

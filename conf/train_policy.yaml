@@ -47,4 +47,3 @@ hydra:
     dir: outputs/train_policy/${now:%Y-%m-%d_%H-%M-%S}_s${seed}
   job:
     name: train_policy
-    chdir: false
