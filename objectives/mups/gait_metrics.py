@@ -47,9 +47,49 @@ def _segments(flag: np.ndarray, value: int) -> list[tuple[int, int]]:
     return out
 
 
+def foot_clearance(tr: Trajectory) -> np.ndarray:
+    """(P, N+1) height of the foot's lowest point above the ground (m; negative: penetration), from
+    the recorded pose: the foot centre sits at −ℓ(q_knee)(sin ψ, cos ψ) from the hip, ψ the leg angle."""
+    from objectives.mups.policy import leg_length
+
+    pitch, q1, q2 = tr.base[:, :, 2], tr.q[:, :, 0], tr.q[:, :, 1]
+    ell, _ = leg_length(q2, np)
+    psi = pitch + q1 + 0.5 * (q2 + C.FOOT_OFFSET_ANGLE)
+    return tr.base[:, :, 1] - ell * np.cos(psi) - C.FOOT_RADIUS
+
+
+def _crossings(h: np.ndarray) -> tuple[list[float], list[float]]:
+    """Touchdown and lift-off times (in control steps, linearly interpolated) where h crosses 0."""
+    down, up = [], []
+    for k in range(len(h) - 1):
+        a, b = h[k], h[k + 1]
+        if a > 0 >= b:
+            down.append(k + a / (a - b))
+        elif a <= 0 < b:
+            up.append(k + a / (a - b))
+    return down, up
+
+
+def stance_times(tr: Trajectory) -> list[np.ndarray]:
+    """Per design, the durations (s) of completed stances between interpolated foot-clearance
+    crossings (touchdown → lift-off), the initial settling included as the first."""
+    h = foot_clearance(tr)
+    out = []
+    for i in range(h.shape[0]):
+        down, up = _crossings(h[i, :tr.last_real[i] + 1])
+        durations = []
+        for t in down:
+            later = [u for u in up if u > t]
+            if later:
+                durations.append((later[0] - t) * C.CONTROL_DT)
+        out.append(np.array(durations))
+    return out
+
+
 def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
-    """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) and stance time (s) over
-    hops 2+ (NaN without one), final |x| (m), and the failure flag. Only real states count."""
+    """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) over hops 2+ and median
+    stance time (s, interpolated foot-clearance crossings) over stances 2+ (NaN without one), final
+    |x| (m), and the failure flag. Only real states count."""
     P = tr.design.shape[0]
     out = {k: np.full(P, np.nan) for k in ("touchdowns", "apex", "stance_time", "final_abs_x")}
     last = tr.last_real
@@ -58,13 +98,13 @@ def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
         z = tr.base[i, :last[i] + 1, 1]
         out["touchdowns"][i] = int((np.diff(c.astype(int)) > 0).sum())
         flights = [(a, b) for a, b in _segments(c, 0) if a > 0]  # flights after a stance (not the initial drop)
-        stances = [(a, b) for a, b in _segments(c, 1) if b < len(c)]  # completed stances
         apexes = [z[a:b].max() for a, b in flights[1:] if b < len(c)]
         if apexes:
             out["apex"][i] = float(np.median(apexes))
-        if len(stances) > 1:
-            out["stance_time"][i] = float(np.median([(b - a) * C.CONTROL_DT for a, b in stances[1:]]))
         out["final_abs_x"][i] = abs(tr.base[i, last[i], 0])
+    for i, durations in enumerate(stance_times(tr)):
+        if durations.size > 1:
+            out["stance_time"][i] = float(np.median(durations[1:]))
     out["failed"] = tr.failed.copy()
     return out
 
