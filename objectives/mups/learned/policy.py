@@ -10,8 +10,10 @@ the privileged vector whose last 4 entries are the normalised design, so
 - ``forward`` (surrogate): all N recorded steps at once, the last actions and clock taken from the
   recording, differentiable in the design through the privileged encoder (the paper's ∂a/∂d).
 
-Both run the same float64 copy of the network, so the surrogate recomputes the simulator's actions
-to rounding. The checkpoint (:mod:`learned.checkpoint`) is loaded with ``weights_only=True``.
+Both run the same float64 weights; the per-step numpy forward (:class:`_NumpyActor`) evaluates the
+design-only privileged encoder once per rollout and the actor body with numpy matmuls (per-call
+overhead of torch would otherwise dominate a 16-design control step), so the surrogate's torch
+forward recomputes the simulator's actions to rounding (``action_recompute_max_err``). The checkpoint (:mod:`learned.checkpoint`) is loaded with ``weights_only=True``.
 """
 from __future__ import annotations
 
@@ -31,6 +33,34 @@ from objectives.space import ConfigError
 SETTINGS = ("checkpoint",)
 
 
+def _elu(x):
+    return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))
+
+
+class _NumpyActor:
+    """The actor of :class:`networks.PrivilegedActor` in numpy float64 (same weights)."""
+
+    def __init__(self, actor: torch.nn.Module):
+        lin = lambda seq: [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+                           for m in seq if isinstance(m, torch.nn.Linear)]
+        self.encoder, self.body = lin(actor.encoder), lin(actor.body)
+        self.out = (actor.output_layer.weight.detach().numpy().T.copy(), actor.output_layer.bias.detach().numpy().copy())
+
+    def latent(self, priv: np.ndarray) -> np.ndarray:
+        x = priv
+        for i, (w, b) in enumerate(self.encoder):
+            x = x @ w + b
+            if i < len(self.encoder) - 1:
+                x = _elu(x)
+        return x
+
+    def action(self, frame: np.ndarray, latent: np.ndarray) -> np.ndarray:
+        x = np.concatenate([frame, latent, np.zeros((frame.shape[0], 1))], axis=1)
+        for w, b in self.body:
+            x = _elu(x @ w + b)
+        return x @ self.out[0] + self.out[1]
+
+
 class LearnedPolicy(Policy):
     name = "learned"
     traceable = False
@@ -40,8 +70,9 @@ class LearnedPolicy(Policy):
         for p in self.actor.parameters():
             p.requires_grad_(False)
         self.source, self.meta = source, dict(meta or {})
+        self._np = _NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
-        self._priv: torch.Tensor | None = None
+        self._latent = np.zeros((0, 10))
 
     @classmethod
     def from_settings(cls, params: Mapping, task: Mapping) -> "LearnedPolicy":
@@ -60,20 +91,16 @@ class LearnedPolicy(Policy):
     def reset(self, design: np.ndarray) -> None:
         design = np.asarray(design, dtype=float)
         self._last = np.zeros((design.shape[0], 2))
-        self._priv = torch.from_numpy(privileged(design / C.DESIGN_NOMINAL))
+        self._latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
 
-    @torch.no_grad()
     def act(self, obs, design, k):
-        f = torch.from_numpy(frame(obs, self._last, k + 1))
-        a = self.actor(torch.cat([f, self._priv], dim=-1)).numpy()
+        a = self._np.action(frame(obs, self._last, k + 1), self._latent)
         self._last = clip_action(a)
         return a
 
-    @torch.no_grad()
     def query(self, obs, design, k, last_action):
-        f = torch.from_numpy(frame(obs, np.asarray(last_action, dtype=float), k + 1))
-        priv = torch.from_numpy(privileged(np.asarray(design, dtype=float) / C.DESIGN_NOMINAL))
-        return self.actor(torch.cat([f, priv], dim=-1)).numpy()
+        latent = self._np.latent(privileged(np.asarray(design, dtype=float) / C.DESIGN_NOMINAL))
+        return self._np.action(frame(obs, np.asarray(last_action, dtype=float), k + 1), latent)
 
     def forward(self, obs, actions, design):
         P, N = actions.shape[:2]
