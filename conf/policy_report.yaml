@@ -19,8 +19,23 @@ noise:
   samples: 64
   at: []                  # physical 4-D designs [[k_s, l_0, l_r, l_c], ...] (e.g. an optimum); [] skips it
 
+overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+
 hydra:
+  callbacks:
+    run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
+      _target_: surge_bench.run_dir.RunDirGuard
   run:
-    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}
+    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}_${surge_bench.uid:}
   job:
     name: policy_report
+  help:
+    app_name: surge-bench-policy-report
+    header: |
+      surge-bench-policy-report (python -m surge_bench.policy_report): how a MUPS policy hops and how much the
+      design shapes its gait (survival, hopping, one-step leakage, gait vs spring, surrogate height signal,
+      roughness, local noise) -> report.json and report.md in outputs/policy_report/<time>_<policy>/.
+      Usage: surge-bench-policy-report [objective.policy=learned] [objective.policy_checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

@@ -44,6 +44,17 @@ eval_designs: 32          # uniform 4-D designs for the end-of-training check (1
 
 hydra:
   run:
-    dir: outputs/train_policy/${now:%Y-%m-%d_%H-%M-%S}_s${seed}
+    dir: outputs/train_policy/${now:%Y-%m-%d_%H-%M-%S}_s${seed}_${surge_bench.uid:}
   job:
     name: train_policy
+  help:
+    app_name: surge-bench-train-policy
+    header: |
+      surge-bench-train-policy (python -m surge_bench.train_policy): train the paper's design-conditioned policy
+      (facts §9) on the objective's simulator: DAgger warm start from the reference controller, then PPO
+      (rsl-rl-lib). Writes progress.csv, tb/ (TensorBoard), checkpoints/, policy_warm_start.pt and policy.pt
+      into outputs/train_policy/<time>_s<seed>/.
+      Usage: surge-bench-train-policy [envs=256] [dagger.iterations=40] [ppo.iterations=150] [resume=<checkpoint>] [key=value ...]
+    footer: |-
+      Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
+      shared bases of objective configs, not a choice.

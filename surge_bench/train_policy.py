@@ -203,7 +203,7 @@ def evaluate_policy(path: Path, n: int, seed: int) -> dict:
     """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy."""
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(path)}, threads=1)
+    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1)
     X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
     tr = obj.rollout(X)
     touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)

@@ -19,6 +19,8 @@ ENTRIES = {
     "surge-bench-bench": "surge_bench.bench",
     "surge-bench-survey": "objectives.mups.survey",
     "surge-bench-analysis": "analysis",
+    "surge-bench-train-policy": "surge_bench.train_policy",
+    "surge-bench-policy-report": "surge_bench.policy_report",
 }
 
 

@@ -144,7 +144,7 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
     assert len(rows) == 1 + 1 + 2  # header, one DAgger and two PPO iterations
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(path)}, threads=1, n_steps=10)
+    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1, n_steps=10)
     assert np.isfinite(obj.evaluate(np.ones((2, 4)))).all()
 
 
@@ -152,14 +152,14 @@ def test_missing_and_wrong_checkpoints_are_config_errors(tmp_path):
     from objectives.mups.objective import MupsObjective
 
     with pytest.raises(ConfigError, match="no such file"):
-        MupsObjective(policy="learned", policy_params={"checkpoint": str(tmp_path / "none.pt")})
+        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "none.pt"))
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     with pytest.raises(ConfigError, match="not a policy checkpoint"):
-        MupsObjective(policy="learned", policy_params={"checkpoint": str(bad)})
+        MupsObjective(policy="learned", policy_checkpoint=str(bad))
     torch.save({"format": ckpt.FORMAT, "actor": {"w": torch.zeros(2)}}, tmp_path / "shape.pt")
     with pytest.raises(ConfigError, match="does not fit"):
-        MupsObjective(policy="learned", policy_params={"checkpoint": str(tmp_path / "shape.pt")})
+        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "shape.pt"))
     with pytest.raises(ConfigError, match="objective.policy: unknown policy"):
         MupsObjective(policy="ppo")
 
@@ -179,7 +179,7 @@ def test_state_alignment_and_ad_vs_fd_through_the_learned_policy(random_checkpoi
     from objectives.mups.objective import MupsObjective
     from objectives.mups.surrogate import surrogate_pass
 
-    obj = MupsObjective(policy="learned", policy_params={"checkpoint": str(random_checkpoint)}, threads=1, n_steps=30)
+    obj = MupsObjective(policy="learned", policy_checkpoint=str(random_checkpoint), threads=1, n_steps=30)
     X = np.array([[1.5, 0.9, 1.1, 1.2], [0.8, 1.0, 1.2, 1.6]])
     res, ev = obj.surrogate_batch_detailed(X)
     np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)

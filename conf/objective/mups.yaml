@@ -27,8 +27,9 @@ sim:
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
   contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
   compiled: true  # replay the spring/PD and a traceable policy as compiled numpy programs (false: plain calls)
-policy: reference  # reference: the analytic controller (objectives/mups/policy.py) | learned: the PPO policy
-policy_params: {}  # settings of the chosen policy (reference: objectives.mups.policy.PolicyParams fields)
+policy: reference  # reference: the analytic controller (objectives/mups/policy.py) | learned: the trained policy
+policy_params: {}  # settings of the reference policy (objectives.mups.policy.PolicyParams fields)
+policy_checkpoint: null  # policy=learned: its checkpoint (null: the shipped objectives/mups/learned/policy.pt)
 surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
   srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
   contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule

@@ -44,7 +44,7 @@ class MupsObjective(Objective):
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
                  cost: Mapping | None = None, sim: Mapping | None = None, policy: str = "reference",
-                 policy_params: Mapping | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
+                 policy_params: Mapping | None = None, policy_checkpoint: str | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
                  surrogate: Mapping | None = None):
         self.name = name
@@ -68,7 +68,7 @@ class MupsObjective(Objective):
         self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
-            sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task),
+            sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task, policy_checkpoint),
             srb=srb_params_for(surrogate_settings.srb, self.simulator.model, sim_settings.spring),
             surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),

@@ -87,14 +87,18 @@ class FunctionPolicy(Policy):
 POLICY_CHOICES = ("reference", "learned")
 
 
-def make_policy(name: str, params: Mapping | None, task: Mapping) -> Policy:
+def make_policy(name: str, params: Mapping | None, task: Mapping, checkpoint: str | None = None) -> Policy:
     """The policy ``objective.policy`` names, with ``objective.policy_params`` over the task settings
-    (apex height, commanded speed and the simulator's PD gains, from the objective)."""
+    (apex height, commanded speed and the simulator's PD gains, from the objective);
+    ``objective.policy_checkpoint`` is the learned policy's file (None: the shipped one)."""
     params = dict(params or {})
+    if checkpoint is not None and name != "learned":
+        raise ConfigError(f"objective.policy_checkpoint: only policy 'learned' loads a checkpoint, "
+                          f"got policy {name!r} with {checkpoint!r}")
     if name == "reference":
         return ReferencePolicy(reference.PolicyParams(**{**task, **params}))  # unknown keys: the harness's TypeError rule
     if name == "learned":
         from objectives.mups.learned.policy import LearnedPolicy
 
-        return LearnedPolicy.from_settings(params, task)
+        return LearnedPolicy.from_settings(params, task, checkpoint)
     raise ConfigError(f"objective.policy: unknown policy {name!r}; allowed: {', '.join(POLICY_CHOICES)}")

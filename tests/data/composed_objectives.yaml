@@ -2,7 +2,7 @@
 # before the objective configs were made to compose (mups_slice from mups, the synthetic
 # landscapes from conf/objective_base/synthetic.yaml). tests/test_conf.py checks that the
 # composed configs still equal these (key order aside).
-# Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null` (issues 8, 12).
+# Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null`, `policy_checkpoint` (issues 8, 9, 12).
 sphere:
   _target_: objectives.synthetic_objective.SyntheticObjective
   name: sphere
@@ -125,6 +125,7 @@ mups:
     compiled: true
   policy: reference
   policy_params: {}
+  policy_checkpoint: null
   surrogate:
     srb: model
     contact: sim
@@ -163,6 +164,7 @@ mups_slice:
     compiled: true
   policy: reference
   policy_params: {}
+  policy_checkpoint: null
   surrogate:
     srb: model
     contact: sim

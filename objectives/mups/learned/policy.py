@@ -30,9 +30,6 @@ from objectives.mups.learned.frame import frame, privileged
 from objectives.mups.policy_api import Policy
 from objectives.space import ConfigError
 
-SETTINGS = ("checkpoint",)
-
-
 def _elu(x):
     return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))
 
@@ -75,12 +72,11 @@ class LearnedPolicy(Policy):
         self._latent = np.zeros((0, 10))
 
     @classmethod
-    def from_settings(cls, params: Mapping, task: Mapping) -> "LearnedPolicy":
-        unknown = sorted(set(params) - set(SETTINGS))
-        if unknown:
-            raise ConfigError(f"objective.policy_params: unknown key(s) {unknown} for policy 'learned'; "
-                              f"allowed: {list(SETTINGS)}")
-        path = params.get("checkpoint") or ckpt.SHIPPED
+    def from_settings(cls, params: Mapping, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
+        if params:
+            raise ConfigError(f"objective.policy_params: policy 'learned' takes no settings (its checkpoint is "
+                              f"objective.policy_checkpoint), got {sorted(params)}")
+        path = checkpoint or ckpt.SHIPPED
         actor, meta = ckpt.load_actor(Path(path))
         return cls(actor, str(path), meta)
 
