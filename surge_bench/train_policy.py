@@ -211,6 +211,34 @@ def evaluate_policy(path: Path, n: int, seed: int) -> dict:
             "median_max_z": float(np.median(tr.base[:, :, 1].max(axis=1)))}
 
 
+def plot_progress(progress_csv: Path, out_png: Path) -> Path:
+    """The learning curve of a training run: the warm start's imitation loss and episode length, then
+    PPO's mean reward per step and episode length, against wall time (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    df = pd.read_csv(progress_csv)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), constrained_layout=True)
+    d, p = df[df.phase == "dagger"], df[df.phase == "ppo"]
+    if len(d):
+        axes[0].semilogy(d.wall_s / 60, d.bc_loss, "o-", ms=3, color="#0072B2")
+        axes[0].set(title="warm start (DAgger): imitation MSE", xlabel="wall time (min)", ylabel="MSE (action²)")
+    if len(p):
+        axes[1].plot(p.wall_s / 60, p.mean_reward / 0.02, color="#D55E00")  # reward per second of the paper's terms
+        axes[1].set(title="PPO: mean reward", xlabel="wall time (min)", ylabel="reward / s (facts §9.7)")
+    for phase, frame, colour in (("DAgger", d, "#0072B2"), ("PPO", p, "#D55E00")):
+        ok = frame.episode_length.notna()
+        axes[2].plot(frame.wall_s[ok] / 60, frame.episode_length[ok], ".-", color=colour, label=phase)
+    axes[2].set(title="episode length (control steps)", xlabel="wall time (min)", ylabel="steps before fall / time-out")
+    axes[2].legend()
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+    return Path(out_png)
+
+
 def train(cfg: DictConfig, out: Path) -> Path:
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(int(cfg.torch_threads))
@@ -227,6 +255,7 @@ def train(cfg: DictConfig, out: Path) -> Path:
     path = out / "policy.pt"
     ckpt.save(path, net, {**meta, "stage": "ppo" if cfg.ppo.iterations > 0 or cfg.resume else "dagger",
                           "wall_s": round(time.perf_counter() - progress.start, 1)})
+    plot_progress(out / "progress.csv", out / "progress.png")
     result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1)
     _LOG.info("trained policy %s: %s", path, result)
     return path
