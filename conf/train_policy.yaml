@@ -10,7 +10,11 @@ envs: 256                 # parallel environments (the paper: 4096, the code: 10
 episode_length: 300       # control steps (6 s; the original: 1000 = 20 s)
 threads: 1                # simulator threads
 torch_threads: 1          # one torch thread was faster than two for these network sizes
+init_policy: null         # a co-design checkpoint (policy*.pt) to start PPO from, skipping the warm start
 resume: null              # a training checkpoint (checkpoints/model_<it>.pt) to continue PPO from
+
+reward:
+  height_kernel: code     # code: exp(−(z − 0.5)² / 0.25) (facts §9.7) | paper: exp(−|z − 0.5| / 0.25²) (Table III)
 
 expert:                   # the warm start's teacher: the reference controller (objectives/mups/policy.py)
   stance_spring_compensation: 0.6   # share of the spring torque the teacher's stance law cancels (1 = all)

@@ -89,7 +89,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         with open_dict(gq):
             gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
                                              "policy": cfg.objective.policy,
-                                             "policy_params": OmegaConf.to_container(cfg.objective.policy_params)})
+                                             "policy_params": OmegaConf.to_container(cfg.objective.policy_params),
+                                             "policy_checkpoint": cfg.objective.get("policy_checkpoint")})
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")

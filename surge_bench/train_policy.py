@@ -86,7 +86,7 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     kp, kd = sim.kp_kd
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
-                     expert=ReferencePolicy(params))
+                     expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel)
 
 
 def actor_input(obs) -> torch.Tensor:
@@ -246,8 +246,10 @@ def train(cfg: DictConfig, out: Path) -> Path:
     env = make_env(cfg)
     progress = Progress(out, resume=bool(cfg.resume))
     net = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    if cfg.get("init_policy"):  # start PPO from a trained actor (e.g. an earlier run's policy_warm_start.pt)
+        net, _ = ckpt.load_actor(Path(cfg.init_policy))
     meta = {"config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(), "versions": versions()}
-    if not cfg.resume and cfg.dagger.iterations > 0:
+    if not cfg.resume and not cfg.get("init_policy") and cfg.dagger.iterations > 0:
         dagger(env, net, cfg, progress, rng)
         ckpt.save(out / "policy_warm_start.pt", net, {**meta, "stage": "dagger"})
     if cfg.ppo.iterations > 0 or cfg.resume:

@@ -15,4 +15,4 @@ hydra:
   sweeper:
     params:
       optimizer: cmaes,surge
-      seed: range(5)
+      seed: range(10)

@@ -25,10 +25,11 @@ from tensordict import TensorDict
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action, pd_torque
 from objectives.mups.learned.frame import History, base_frame, frame, privileged
-from objectives.mups.learned.rewards import RewardState, total_reward
+from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, total_reward
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.trajectory import Observation, failure_tests
+from objectives.space import ConfigError
 
 
 class HopperEnv:
@@ -37,7 +38,8 @@ class HopperEnv:
     num_actions = 2
 
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
-                 threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER):
+                 threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
+                 height_kernel: str = "code"):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
@@ -46,6 +48,9 @@ class HopperEnv:
         self.sim = Simulator(sim, threads=threads)
         self.ws = self.sim.stepper(B)
         self.expert = expert
+        if height_kernel not in HEIGHT_KERNELS:
+            raise ConfigError(f"reward.height_kernel: expected one of {sorted(HEIGHT_KERNELS)}, got {height_kernel!r}")
+        self.height_kernel = height_kernel
         self.kp, self.kd = sim.kp_kd
         self.pitch_limit = sim.pitch_limit
         self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
@@ -151,6 +156,6 @@ class HopperEnv:
             last_torque=self.last_torque, foot_contact=ws.extras[:, 0] > 0.5,
             foot_force=np.sqrt((foot * foot).sum(1)), body_forces=np.sqrt((term * term).sum(2)), step=self.counter)
         with np.errstate(invalid="ignore", over="ignore"):
-            reward, terms = total_reward(state)
+            reward, terms = total_reward(state, self.height_kernel)
         reward = np.where(diverged | ~np.isfinite(reward), 0.0, reward)
         return reward, terms

@@ -47,6 +47,12 @@ def tracking_target_height(s: RewardState):
     return np.exp(-(s.z - TARGET_HEIGHT) ** 2 / TRACKING_SIGMA)
 
 
+def tracking_target_height_paper(s: RewardState):
+    """The paper's Table III form exp(−|z − 0.5| / 0.25²) (facts §9.7 ⚠: the code uses the squared
+    error over 0.25); ``height_kernel: paper`` swaps it in for the code's."""
+    return np.exp(-np.abs(s.z - TARGET_HEIGHT) / TRACKING_SIGMA ** 2)
+
+
 def tracking_lin_vel(s: RewardState):
     err = s.commands[:, :2] - s.v_base[:, :2]
     return np.exp(-(err * err).sum(axis=1) / TRACKING_SIGMA)
@@ -107,12 +113,18 @@ SCALES = {  # facts §9.7
 }
 
 
-def reward_terms(s: RewardState) -> dict[str, np.ndarray]:
-    """Each scaled term × dt, (B,) per name."""
-    return {fn.__name__: scale * DT * fn(s) for fn, scale in SCALES.items()}
+HEIGHT_KERNELS = {"code": tracking_target_height, "paper": tracking_target_height_paper}
 
 
-def total_reward(s: RewardState) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def reward_terms(s: RewardState, height_kernel: str = "code") -> dict[str, np.ndarray]:
+    """Each scaled term × dt, (B,) per name; ``height_kernel`` picks the height term's form."""
+    fns = {fn: scale for fn, scale in SCALES.items()}
+    fns[HEIGHT_KERNELS[height_kernel]] = fns.pop(tracking_target_height)
+    return {"tracking_target_height" if fn is HEIGHT_KERNELS[height_kernel] else fn.__name__: scale * DT * fn(s)
+            for fn, scale in fns.items()}
+
+
+def total_reward(s: RewardState, height_kernel: str = "code") -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The clipped sum (B,) and the terms."""
-    terms = reward_terms(s)
+    terms = reward_terms(s, height_kernel)
     return np.maximum(sum(terms.values()), 0.0), terms
