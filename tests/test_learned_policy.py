@@ -194,3 +194,17 @@ def test_state_alignment_and_ad_vs_fd_through_the_learned_policy(random_checkpoi
         e[j] = h
         fd = (F(X + e) - F(X - e)) / (2 * h)
         np.testing.assert_allclose(g[:, j], fd, rtol=1e-5, atol=1e-7)
+
+
+def test_shipped_checkpoint_loads_weights_only_and_hops():
+    blob = torch.load(ckpt.SHIPPED, map_location="cpu", weights_only=True)  # plain tensors and metadata
+    assert blob["format"] == ckpt.FORMAT and blob["meta"]["commit"] and "config" in blob["meta"]
+    assert ckpt.SHIPPED.stat().st_size < 5 * 2 ** 20
+    from objectives.mups.gait_metrics import hop_metrics
+    from objectives.mups.objective import MupsObjective
+
+    obj = MupsObjective(policy="learned", threads=1)
+    X = np.random.default_rng(7).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
+    m = hop_metrics(obj.rollout(X))
+    assert not m["failed"].any() and (m["touchdowns"] >= 4).all()
+    assert np.all((m["apex"] > 0.35) & (m["apex"] < 0.65))
