@@ -28,8 +28,21 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, html_report,
-                      load, metrics, query, style, table)
+from analysis import (
+    fig_bias,
+    fig_bsf,
+    fig_ecdf,
+    fig_landscape,
+    fig_params,
+    fig_spring,
+    fig_terms,
+    html_report,
+    load,
+    metrics,
+    query,
+    style,
+    table,
+)
 from surge_bench import robustness
 
 

@@ -17,11 +17,22 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from analysis.naming import (BASELINE, DEFAULT_BASELINE, PARAM_LABELS, PARAM_UNITS, display,  # noqa: F401
-                             method_label, method_rank, param_label, problem_label, problem_sort_key, run_label,
-                             sort_key)
-
 import matplotlib
+
+from analysis.naming import (  # noqa: F401
+    BASELINE,
+    DEFAULT_BASELINE,
+    PARAM_LABELS,
+    PARAM_UNITS,
+    display,
+    method_label,
+    method_rank,
+    param_label,
+    problem_label,
+    problem_sort_key,
+    run_label,
+    sort_key,
+)
 
 matplotlib.use("Agg")  # headless: the report runs on servers and in tests
 import matplotlib.colors as mcolors  # noqa: E402

@@ -37,12 +37,12 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives import validate
+from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.space import ConfigError
+from surge_bench.cli import run_tool
 from surge_bench.gradcheck import cosine, fd_true_gradients, gradient_check, norm_ratio
 from surge_bench.landscape import grid_points
-from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 from surge_bench.run import instantiate_plugin

@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from objectives.base import Evaluation, NoSurrogateError, Objective
 from objectives import validate
+from objectives.base import Evaluation, NoSurrogateError, Objective
 from objectives.space import ConfigError
 from surge_bench.cli import run_tool
 from surge_bench.gradcheck import fd_true_gradients

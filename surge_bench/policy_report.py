@@ -14,7 +14,6 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 """
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 

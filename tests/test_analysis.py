@@ -21,8 +21,21 @@ import pytest
 from omegaconf import OmegaConf
 from scipy import stats
 
-from analysis import (fig_bias, fig_bsf, fig_ecdf, fig_landscape, fig_params, fig_spring, fig_terms, load, metrics,
-                      naming, report, style, table)
+from analysis import (
+    fig_bias,
+    fig_bsf,
+    fig_ecdf,
+    fig_landscape,
+    fig_params,
+    fig_spring,
+    fig_terms,
+    load,
+    metrics,
+    naming,
+    report,
+    style,
+    table,
+)
 from surge_bench.heartbeat import heartbeat
 
 REPO = Path(__file__).resolve().parents[1]

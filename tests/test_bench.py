@@ -15,13 +15,12 @@ import os
 import mujoco
 import numpy as np
 import pytest
-
+from conftest import compose_cfg, run_cli
 from omegaconf import OmegaConf
 
-from conftest import compose_cfg, run_cli
 from objectives.mups import constants as C
+from objectives.mups import sim
 from objectives.mups.actuation import pd_target
-from objectives.mups import policy, sim
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import clipped_action, knee_command

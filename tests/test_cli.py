@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import compose_cfg, run_cli
+
 from objectives.space import ConfigError
 from surge_bench.records import strip_timing
 from surge_bench.run import build, run

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import CONF, ROOT, compose_cfg
 from omegaconf import OmegaConf
 
-from conftest import CONF, ROOT, compose_cfg
 from surge_bench.run import build
 
 OPTIMIZERS = sorted(p.stem for p in (CONF / "optimizer").glob("*.yaml"))
@@ -56,7 +56,8 @@ def test_paper_defaults():
 
 
 def test_launcher_is_joblib_with_one_worker_per_core():
-    from hydra import compose as hcompose, initialize_config_dir
+    from hydra import compose as hcompose
+    from hydra import initialize_config_dir
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = hcompose(config_name="config", return_hydra_config=True)

@@ -3,10 +3,9 @@ composing conf/ like the other Hydra entries."""
 from __future__ import annotations
 
 import importlib
-import tomllib
 
 import pytest
-
+import tomllib
 from conftest import ROOT, compose_cfg, run_cli
 
 SCRIPTS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]

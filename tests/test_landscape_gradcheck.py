@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import CONF, run_cli
+
 from objectives.synthetic_objective import SyntheticObjective
 from surge_bench.gradcheck import gradient_check
 

@@ -7,8 +7,8 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import run_cli
+
 from objectives.mups import constants as C
 from objectives.mups import fidelity as F
 from objectives.mups.objective import MupsObjective

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import run_cli
+
 from objectives.mups import cost
 from objectives.mups.objective import MupsObjective
 from objectives.mups.surrogate import surrogate_pass

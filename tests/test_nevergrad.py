@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, compose_cfg, run_cli
+
 from objectives.space import ConfigError
 from optimizers import ng as ng_plugin
 from surge_bench.records import strip_timing

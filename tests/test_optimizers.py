@@ -6,8 +6,8 @@ import os
 
 import numpy as np
 import pytest
-
 from conftest import CONF, compose_cfg
+
 from objectives.base import Evaluation, SurrogateResult
 from objectives.space import box_space
 from objectives.synthetic_objective import SyntheticObjective

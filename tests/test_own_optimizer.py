@@ -9,7 +9,6 @@ import os
 import textwrap
 
 import pandas as pd
-
 from conftest import ROOT, run_cli
 
 OPTIMIZER_PY = '''

@@ -6,7 +6,6 @@ import json
 import imageio.v3 as iio
 import numpy as np
 import pytest
-
 from conftest import run_cli
 
 SMALL = ["width=96", "height=72", "fps=25"]

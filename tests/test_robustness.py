@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import compose_cfg
 from omegaconf import OmegaConf
 
 from analysis import load, metrics, report
-from conftest import compose_cfg
 from objectives.base import Evaluation, Objective
 from objectives.space import ConfigError, box_space
 from surge_bench import robustness

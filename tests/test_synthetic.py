@@ -5,9 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import compose_cfg
 from hydra.utils import instantiate
 
-from conftest import compose_cfg
 from objectives.base import NoSurrogateError
 from objectives.bbob import BbobObjective
 from objectives.space import ConfigError

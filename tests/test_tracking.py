@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import compose_cfg, run_cli
 
 from analysis import query, report
-from conftest import compose_cfg, run_cli
 from surge_bench.run import run
 
 SWEEP_ARGS = ["-m", "optimizer=cmaes,surge", "objective=sphere", "objective.surrogate.kind=rotated",

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from objectives import validate
 from objectives.mups import constants as C
 from objectives.mups.actuation import pd_torque  # noqa: F401  (re-exported: the cost's PD)
 from objectives.mups.arraymath import xp_for
-from objectives import validate
 from objectives.space import ConfigError
 
 TORQUE_CHOICES = ("surrogate_pd", "sim_motor")

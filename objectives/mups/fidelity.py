@@ -43,11 +43,11 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.objective import MupsObjective
 from objectives.mups.actuation import pd_target
+from objectives.mups.objective import MupsObjective
 from objectives.mups.sim import clipped_action, knee_command
-from objectives.mups.trajectory import Observation
 from objectives.mups.survey import hop_stats
+from objectives.mups.trajectory import Observation
 
 JOINTS = ("Hip", "Knee")
 SPEED_LIMIT = 30.0  # rad/s, URDF velocity limit of Hip and Knee (facts §1.2)

@@ -51,9 +51,9 @@ import numpy as np
 import torch
 
 from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
-from objectives.mups.trajectory import Observation, Trajectory
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
+from objectives.mups.trajectory import Observation, Trajectory
 from objectives.space import ConfigError
 
 F64 = torch.float64

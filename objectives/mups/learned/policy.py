@@ -30,6 +30,7 @@ from objectives.mups.learned.frame import frame, privileged
 from objectives.mups.policy_api import Policy
 from objectives.space import ConfigError
 
+
 def _elu(x):
     return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))
 
