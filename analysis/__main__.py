@@ -10,6 +10,7 @@ from surge_bench import robustness
 
 
 def parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m analysis`` (folders, --out, --baseline, --bootstrap, ...)."""
     p = argparse.ArgumentParser(
         prog="python -m analysis",
         description=(
@@ -66,6 +67,7 @@ _SCALE = {"auto": None, "log": True, "linear": False}
 
 
 def main(argv=None) -> int:
+    """Entry of ``python -m analysis``: check the arguments (exit 2 on bad ones), write the report."""
     p = parser()
     args = p.parse_args(argv)
     missing = [str(d) for d in args.dirs if not d.is_dir()]

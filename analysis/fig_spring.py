@@ -20,6 +20,7 @@ SPRING_PARAMS = curves.PARAM_NAMES
 
 
 def eligible(params) -> bool:
+    """Whether a problem's parameters are all UPS (spring) parameters, so Fig. 1c applies."""
     return bool(params) and set(params) <= set(SPRING_PARAMS)
 
 
@@ -29,6 +30,7 @@ def full_design(values: dict) -> np.ndarray:
 
 
 def initial_design(generations: pd.DataFrame, run_id: str, params) -> np.ndarray:
+    """Full physical design of a run's first-generation mean; parameters it does not optimise stay nominal."""
     g = generations[generations["run_id"] == run_id].sort_values("generation")
     first = g.iloc[0]
     return full_design({p: first[f"mean_{p}"] for p in params if f"mean_{p}" in g})
@@ -44,6 +46,7 @@ def best_design(row: pd.Series, generations: pd.DataFrame, params) -> np.ndarray
 
 
 def torque_curve(design: np.ndarray, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Knee angles and spring torque τ_s(q) of a design over the knee range (``curves.spring_torque_curve``)."""
     return curves.spring_torque_curve(design, n=n)
 
 

@@ -178,6 +178,7 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
 
 
 def write(report, problems, runs_used: pd.DataFrame, significance: str, where: str | None = None) -> Path:
+    """Render the report page and write it as ``index.html`` in the report folder; returns its path."""
     path = Path(report.out_dir) / INDEX
     path.write_text(render(report, problems, runs_used, significance, where), encoding="utf-8")
     return path

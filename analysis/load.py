@@ -337,6 +337,7 @@ def _known_optimum(summary: dict) -> float:
 
 
 def read_landscape(land_dir: Path) -> Landscape:
+    """Read a landscape record (landscape.csv, summary, config) into a :class:`Landscape`."""
     frame = read_csv(land_dir / LANDSCAPE)
     summary, _ = read_summary(land_dir)
     cfg = read_config(land_dir)

@@ -125,6 +125,7 @@ def display(method: str) -> Display:
 
 
 def method_label(method: str) -> str:
+    """Display label of an optimizer config name."""
     return display(method).label
 
 
@@ -141,6 +142,7 @@ def method_rank(method: str) -> tuple:
 
 
 def sort_key(method: str, variant: str = "") -> tuple:
+    """Sort key placing methods in the report's method order, then by variant."""
     return method_rank(method) + (_variant_key(variant),)
 
 
@@ -173,6 +175,7 @@ PARAM_LABELS = {p: "${}_{}$".format(*p.split("_", 1)) for p in mups_constants.PA
 
 
 def param_label(name: str, unit: str | None = None) -> str:
+    """Axis label of a design parameter, with its unit in brackets when it has one."""
     unit = unit if unit else PARAM_UNITS.get(name, "")
     text = PARAM_LABELS.get(name, name)
     return f"{text} [{unit}]" if unit else text

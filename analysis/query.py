@@ -207,6 +207,7 @@ def restrict(records: load.Records, run_ids: set[str]) -> load.Records:
 
 
 def parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m analysis.query`` (SQL, folders, --csv, --max-rows)."""
     p = argparse.ArgumentParser(
         prog="python -m analysis.query",
         description="Run SQL (DuckDB) over the records of every run under the given folders. Tables: runs "
@@ -224,6 +225,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Entry of ``python -m analysis.query``: run the SQL and print (and optionally save) the result."""
     args = parser().parse_args(argv)
     missing = [str(d) for d in args.dirs if not d.is_dir()]
     if missing:

@@ -185,17 +185,20 @@ def palette(runs) -> dict[str, LineStyle]:
 
 
 def apply_theme() -> None:
+    """Set the seaborn/matplotlib theme every figure of the report uses."""
     sns.set_theme(context="paper", style="whitegrid", font_scale=1.1)
     plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 150, "pdf.fonttype": 42, "legend.frameon": False})
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, width: float = FIG_WIDTH, height: float | None = None, **kw):
+    """New themed figure and axes grid (``plt.subplots``, constrained layout, squeeze=False)."""
     apply_theme()
     height = height if height is not None else 0.62 * width
     return plt.subplots(nrows, ncols, figsize=(width, height), layout="constrained", squeeze=False, **kw)
 
 
 def safe_name(text: str) -> str:
+    """Text made safe for a file name: characters other than alphanumerics and ``._-`` become ``_``."""
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in str(text))
 
 

@@ -69,6 +69,7 @@ def fmt_sig(x, digits: int = SIG_DIGITS) -> str:
 
 
 def fmt_p(p) -> str:
+    """A p-value for a table cell: ``<0.001``, two significant digits, or a dash when missing."""
     if p is None or not _finite(p):
         return DASH
     return "<0.001" if p < 0.001 else f"{p:.2g}"
@@ -169,6 +170,7 @@ def _tex_cell(s: str) -> str:
 
 def to_latex(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "",
              baseline: str = style.DEFAULT_BASELINE) -> str:
+    """Table II of one problem as a LaTeX table (best values bold)."""
     text, value = cells(summary)
     flags = _best_flags(text, value)
     spec = "l" + "c" * (len(COLUMNS) - 1)
@@ -221,6 +223,7 @@ def terms_to_markdown(terms: pd.DataFrame, columns, objective: str, problem_vari
 
 
 def terms_to_latex(terms: pd.DataFrame, columns, objective: str, problem_variant: str = "") -> str:
+    """Per-term cost table of one problem as LaTeX."""
     columns = list(columns)
     head = ["Method", "Seeds", "Fitness"] + [rf"\texttt{{{_tex_escape(_term_head(c))}}}" for c in columns]
     title = f"\\texttt{{{_tex_escape(objective)}}}" + (
@@ -283,6 +286,7 @@ def _robust_bold(value: list[dict]) -> list[dict]:
 
 
 def robust_settings_text(k, sigma) -> str:
+    """One-line description of the robust-score settings (K perturbations of std σ)."""
     return f"K = {int(k)} perturbations of σ = {fmt_num(sigma)} (normalised units)"
 
 
@@ -303,6 +307,7 @@ def robust_to_markdown(robust: pd.DataFrame, objective: str, problem_variant: st
 
 
 def robust_to_latex(robust: pd.DataFrame, objective: str, problem_variant: str = "", k=None, sigma=None) -> str:
+    """Robust-score table of one problem as LaTeX (best values bold)."""
     text, value = robust_cells(robust)
     flags = _robust_bold(value)
     title = f"\\texttt{{{_tex_escape(objective)}}}" + (
@@ -348,6 +353,7 @@ def to_html(summary: pd.DataFrame, objective: str, params=(), problem_variant: s
 
 
 def terms_to_html(terms: pd.DataFrame, columns, objective: str, problem_variant: str = "") -> str:
+    """Per-term cost table of one problem as HTML."""
     columns = list(columns)
     caption = (f"Per-term cost of the best design, {objective}" + (f", {problem_variant}" if problem_variant else "")
                + " (mean over seeds of each run's best candidate)")

@@ -23,10 +23,12 @@ def _number(field: str, value, allowed: str) -> float:
 
 
 def finite(field: str, value) -> float:
+    """The value as a float; ConfigError naming the field unless it is a finite number."""
     return _number(field, value, "a finite number")
 
 
 def non_negative(field: str, value) -> float:
+    """The value as a float; ConfigError naming the field unless it is a finite number >= 0."""
     v = _number(field, value, "a finite number >= 0")
     if v < 0:
         raise ConfigError(f"{field}: must be a finite number >= 0, got {value!r}")
@@ -34,6 +36,7 @@ def non_negative(field: str, value) -> float:
 
 
 def positive(field: str, value) -> float:
+    """The value as a float; ConfigError naming the field unless it is a finite number > 0."""
     v = _number(field, value, "a finite number > 0")
     if v <= 0:
         raise ConfigError(f"{field}: must be a finite number > 0, got {value!r}")
@@ -41,6 +44,7 @@ def positive(field: str, value) -> float:
 
 
 def integer(field: str, value, minimum: int | None = None) -> int:
+    """The value as an int; ConfigError naming the field unless it is integral (and >= minimum)."""
     allowed = "an integer" + (f" >= {minimum}" if minimum is not None else "")
     if isinstance(value, bool) or not isinstance(value, (Integral, Real)):
         raise ConfigError(f"{field}: must be {allowed}, got {value!r}")

@@ -100,6 +100,7 @@ class CountingObjective:
 
 
 def require_positive(field_name: str, value, allowed: str = "> 0") -> None:
+    """ConfigError naming the field unless the value is a finite number > 0."""
     if not (isinstance(value, (int, float, np.floating, np.integer)) and np.isfinite(value) and value > 0):
         raise ConfigError(f"{field_name}: must be a number {allowed}, got {value!r}")
 

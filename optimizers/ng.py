@@ -73,6 +73,7 @@ def import_nevergrad():
 
 
 def sklearn_available() -> bool:
+    """Whether scikit-learn imports (Nevergrad's MetaModel needs it)."""
     try:
         importlib.import_module("sklearn")
         return True

@@ -43,6 +43,7 @@ SCHEDULES: dict[str, Schedule] = {"cosine": cosine, "constant": constant, "linea
 
 
 def get_schedule(name: str) -> Schedule:
+    """The named step-size schedule; ConfigError naming optimizer.schedule with the allowed names."""
     try:
         return SCHEDULES[name]
     except (KeyError, TypeError):

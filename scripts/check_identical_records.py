@@ -32,6 +32,7 @@ FILES = {"surge_bench": ("generations.csv", "population.csv"), "surge_bench.land
 
 
 def run_jobs(tree: Path, out: Path, jobs: list[str]) -> None:
+    """Run each job's entry from a source tree, writing its records under out/<job>."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     for job in jobs:
         module, overrides = JOBS[job]
@@ -43,12 +44,14 @@ def run_jobs(tree: Path, out: Path, jobs: list[str]) -> None:
 
 
 def read(path: Path) -> bytes:
+    """A record file's bytes, with generations.csv's timing columns stripped."""
     from surge_bench.records import strip_timing
 
     return strip_timing(path) if path.name == "generations.csv" else path.read_bytes()
 
 
 def compare(a: Path, b: Path, jobs: list[str]) -> bool:
+    """Compare two record folders file by file, printing the first differing line; True when identical."""
     same = True
     for job in jobs:
         for name in FILES[JOBS[job][0]]:
@@ -67,6 +70,7 @@ def compare(a: Path, b: Path, jobs: list[str]) -> bool:
 
 
 def main() -> int:
+    """Run the jobs on the base ref and on the working tree and compare their records; 0 when identical."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", default="HEAD", help="git ref to compare the working tree against (default HEAD)")
     ap.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated subset of {list(JOBS)}")

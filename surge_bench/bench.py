@@ -100,6 +100,7 @@ def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
 
 
 def evaluate_time(make_objective, X: np.ndarray, threads: int, repeats: int) -> float:
+    """Minimum wall time of ``evaluate(X)`` over repeats, after one warm-up call."""
     obj = make_objective(threads)
     obj.evaluate(X)  # warm: batch creation, compiled programs
     return _min_time(lambda: obj.evaluate(X), repeats)
@@ -156,6 +157,7 @@ def bench_optimizers(make_objective, make_optimizers, threads: int, generations:
 
 
 def machine_facts() -> dict:
+    """CPU count and model, platform, load average, package versions and git commit of this machine."""
     model = platform.processor()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -260,6 +262,7 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
 
 
 def format_table(r: dict) -> str:
+    """The bench result as text: a header line and Markdown tables of times, ratios and targets."""
     s, m = r["settings"], r["machine"]
     n = str(s["threads"])
     load = ", ".join(f"{v:.2f}" for v in m["load_average_start"])
@@ -308,6 +311,7 @@ def bench(cfg: DictConfig, run_dir: Path, choices: dict | None = None) -> dict:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="bench")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m surge_bench.bench`` (Hydra); exit 2 on a config error."""
     hc = HydraConfig.get()
     try:
         bench(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))

@@ -15,6 +15,7 @@ CONFIG_ERROR_EXIT = 2
 
 
 def config_error_exit(exc: ConfigError) -> NoReturn:
+    """Print the config error as one line on stderr and exit with the config-error status (2)."""
     print(f"surge-bench: config error: {exc}", file=sys.stderr)
     sys.exit(CONFIG_ERROR_EXIT)
 

@@ -18,6 +18,7 @@ __all__ = ["cosine", "norm_ratio", "fd_true_gradients", "gradient_check"]
 
 
 def norm_ratio(a: np.ndarray, b: np.ndarray) -> float:
+    """‖a‖ / ‖b‖, NaN when b is zero."""
     nb = float(np.linalg.norm(b))
     return float(np.linalg.norm(a) / nb) if nb > 0 else float("nan")
 

@@ -81,6 +81,7 @@ class _Batched:
 
 
 def design_set(objective: Objective, grid, n_random, seed: int) -> tuple[pd.DataFrame, np.ndarray, dict]:
+    """The designs to check: n_random uniform ones, or a grid x grid mesh of a 2-D objective."""
     space = objective.space
     if n_random is not None:
         if isinstance(n_random, bool) or not isinstance(n_random, int) or n_random < 1:
@@ -108,6 +109,7 @@ def _quartiles(values: pd.Series) -> dict:
 
 
 def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
+    """Check the surrogate gradient against finite differences of the true objective; write the CSV and summary."""
     step = validate.positive("step", cfg.step)  # normalised units
     extra_steps = [validate.positive("compare_steps", h) for h in (cfg.get("compare_steps") or [])]
     objective = instantiate_plugin(cfg.objective, "objective", rng=generators(cfg.seed)["objective"])
@@ -187,6 +189,7 @@ def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="gradquality")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m surge_bench.gradquality`` (Hydra)."""
     run_tool(gradquality, cfg)
 
 

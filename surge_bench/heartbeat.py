@@ -25,11 +25,13 @@ def heartbeat() -> dict:
 
 
 def stale_after(summary: dict) -> float:
+    """Seconds after which a running record's heartbeat counts as stale."""
     median = summary.get("median_time_per_generation_s")
     return max(MIN_STALE_S, STALE_GENERATIONS * float(median)) if isinstance(median, (int, float)) else MIN_STALE_S
 
 
 def pid_alive(pid: int) -> bool:
+    """Whether a process with this pid exists on this host."""
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:

@@ -42,6 +42,7 @@ def grid_points(objective: Objective, n: int) -> tuple[np.ndarray, np.ndarray, n
 
 
 def evaluate_batched(objective: Objective, X: np.ndarray, batch: int) -> Evaluation:
+    """``evaluate_detailed`` over X in chunks of batch designs, joined into one Evaluation."""
     parts = [objective.evaluate_detailed(X[i:i + batch]) for i in range(0, len(X), batch)]
     return Evaluation(np.concatenate([p.fitness for p in parts]), np.concatenate([p.flagged for p in parts]),
                       {k: np.concatenate([p.terms[k] for p in parts]) for k in parts[0].terms},
@@ -62,6 +63,7 @@ def fd_gradient(objective: Objective, X: np.ndarray, f: np.ndarray, n: int, meth
 
 
 def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
+    """Evaluate f, the surrogate gradient and a finite-difference gradient on a grid; write the CSV and summary."""
     if cfg.fd.method not in FD_METHODS:
         raise ConfigError(f"fd.method: unknown method {cfg.fd.method!r}; allowed: {', '.join(FD_METHODS)}")
     n = cfg.grid
@@ -114,6 +116,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="landscape")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m surge_bench.landscape`` (Hydra)."""
     run_tool(landscape, cfg)
 
 

@@ -48,6 +48,7 @@ def _med(v) -> float:
 
 
 def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
+    """Measure one policy (survival, hopping, leakage, spring correlation, ...); write report.json/.md."""
     obj = _objective(cfg, "mups")
     sl = _objective(cfg, "mups_slice")
     rng = np.random.default_rng(cfg.seed)
@@ -101,6 +102,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def render(r: dict) -> str:
+    """The policy report as Markdown."""
     s, h = r["survival"], r["hopping"]
     lines = [f"# Policy report: {r['policy']}", "",
              f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
@@ -124,6 +126,7 @@ def render(r: dict) -> str:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="policy_report")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m surge_bench.policy_report`` (Hydra)."""
     run_tool(policy_report, cfg)
 
 

@@ -10,6 +10,7 @@ PACKAGES = ("numpy", "torch", "mujoco", "cma", "hydra-core", "omegaconf", "panda
 
 
 def versions() -> dict[str, str | None]:
+    """Versions of Python, surge-bench and the packages the records depend on."""
     out = {"python": platform.python_version(), "surge-bench": _version("surge-bench")}
     out.update({name: _version(name) for name in PACKAGES})
     return out

@@ -28,6 +28,7 @@ TIME_COLUMNS = ("time_s", "time_grad_s", "time_eval_s", "time_update_s")
 
 
 def now_iso() -> str:
+    """The current UTC time in ISO 8601, to the second."""
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 

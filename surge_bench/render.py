@@ -142,6 +142,7 @@ def frame_steps(tr, stride: int, max_frames: int | None) -> np.ndarray:
 
 
 def render_frames(renderer, model, tr, steps: np.ndarray, cfg: DictConfig, dt: float) -> list[np.ndarray]:
+    """Offscreen frames of a trajectory's states at the given steps, from the configured camera."""
     import mujoco
 
     from objectives.mups.visual import VISUAL_GROUP, state_qpos
@@ -205,6 +206,7 @@ def write_gif(path: Path, frames: list[np.ndarray], frame_s: float, hold_s: floa
 
 
 def plot_timeseries(path: Path, objective, tr, ev, design: np.ndarray, dt: float) -> None:
+    """Plot a rollout's hip height, pitch, knee angle, spring and motor torques and contact vs time to path."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -288,6 +290,7 @@ def plot_timeseries(path: Path, objective, tr, ev, design: np.ndarray, dt: float
 
 
 def render(cfg: DictConfig, run_dir: Path) -> dict:
+    """Roll out the configured design, write rollout.gif, timeseries.png and summary.json; returns the summary."""
     _check_settings(cfg)
     node = cfg.objective
     if "_target_" in node and not str(node._target_).startswith("objectives.mups."):
@@ -361,6 +364,7 @@ def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="render")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m surge_bench.render`` (Hydra); retries with OSMesa when EGL fails."""
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
     try:

@@ -43,5 +43,6 @@ def simulator_threads(jobs: int = 1) -> int:
 
 
 def register_resolvers() -> None:
+    """Register the ``surge_bench.cores`` resolver with OmegaConf (once)."""
     if not OmegaConf.has_resolver("surge_bench.cores"):
         OmegaConf.register_new_resolver("surge_bench.cores", cores)

@@ -57,6 +57,7 @@ def settings_key(k: int, sigma: float, seed: int) -> str:
 
 
 def check_settings(k, sigma, seed, batch=1) -> None:
+    """ConfigError naming the first of k, sigma, seed, batch that is out of range."""
     for field, value, ok, allowed in (
             ("k", k, isinstance(k, int) and not isinstance(k, bool) and k >= 1, "an integer >= 1"),
             ("sigma", sigma, isinstance(sigma, (int, float)) and not isinstance(sigma, bool) and np.isfinite(sigma)
@@ -203,6 +204,7 @@ def score_runs(paths, k: int, sigma: float, seed: int = 0, batch: int = 512, for
 
 
 def parser(d: dict) -> argparse.ArgumentParser:
+    """The command line of ``python -m surge_bench.robustness`` (defaults from the config)."""
     p = argparse.ArgumentParser(
         prog="python -m surge_bench.robustness",
         description=("Robust score of every complete run's best design under the given folders: f at K "
@@ -220,6 +222,7 @@ def parser(d: dict) -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Entry of ``python -m surge_bench.robustness``: score the runs, print what was scored."""
     from surge_bench.cli import CONFIG_ERROR_EXIT
 
     args = parser(defaults()).parse_args(argv)

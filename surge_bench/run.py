@@ -121,6 +121,7 @@ def build(cfg: DictConfig, parallel_jobs: int = 1):
 
 
 def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
+    """Run metadata for summary.json: optimizer, display, objective, seed, generations, ..."""
     choices = choices or {}
     method = choices.get("optimizer") or cfg.optimizer.get("name")
     try:

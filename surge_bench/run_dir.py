@@ -47,6 +47,7 @@ HASH_EXCLUDED = ("resume", "overwrite", "objective.threads")
 
 
 def register_resolvers() -> None:
+    """Register the ``surge_bench.uid`` resolver (a random hex id, cached per run) with OmegaConf."""
     if not OmegaConf.has_resolver("surge_bench.uid"):
         OmegaConf.register_new_resolver("surge_bench.uid", lambda: secrets.token_hex(3), use_cache=True)
 
@@ -92,6 +93,7 @@ def switches(cfg) -> tuple[bool, bool]:
 
 
 def read_summary(run_dir: Path) -> dict | None:
+    """A run folder's summary.json as a dict; None when missing or unreadable."""
     path = Path(run_dir) / "summary.json"
     try:
         data = json.loads(path.read_text())
@@ -101,6 +103,7 @@ def read_summary(run_dir: Path) -> dict | None:
 
 
 def has_records(run_dir: Path) -> bool:
+    """Whether the folder holds any run record file."""
     return any((Path(run_dir) / name).exists() for name in RECORD_FILES)
 
 
@@ -125,6 +128,7 @@ def claim(folder: Path, exclusive: bool = True) -> None:
 
 
 def refusal(field: str, folder: Path, what: str, can_resume: bool = True) -> str:
+    """The one-line refusal to write into a folder that already holds records, with the options."""
     resume = "resume=true (skip jobs complete with the same config, rerun the rest) or " if can_resume else ""
     return f"{field}: {folder} already holds {what}; pass {resume}overwrite=true (replace it), or choose another {field}"
 

@@ -14,6 +14,7 @@ STREAMS = ("optimizer", "objective", "policy")
 
 
 def generators(seed) -> dict[str, np.random.Generator]:
+    """One independent generator per stream from the seed (SeedSequence.spawn); ConfigError on a bad seed."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}")
     children = np.random.SeedSequence(int(seed)).spawn(len(STREAMS))

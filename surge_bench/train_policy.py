@@ -82,6 +82,7 @@ class Progress:
 
 
 def make_env(cfg: DictConfig) -> HopperEnv:
+    """The training environment with the reference controller as DAgger expert (facts §9)."""
     sim = SimSettings()
     kp, kd = sim.kp_kd
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
@@ -90,10 +91,12 @@ def make_env(cfg: DictConfig) -> HopperEnv:
 
 
 def actor_input(obs) -> torch.Tensor:
+    """The actor's input: current frame and privileged observation, concatenated."""
     return torch.cat([obs["frame"], obs["privileged"]], dim=-1)
 
 
 def episode_stats(env: HopperEnv) -> dict:
+    """Mean return and length of the episodes finished since the last call (then cleared)."""
     r, n = env.finished_returns, env.finished_lengths
     out = {"episodes": len(n), "episode_return": float(np.mean(r)) if r else float("nan"),
            "episode_length": float(np.mean(n)) if n else float("nan")}
@@ -137,6 +140,7 @@ def dagger(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Prog
 
 
 def make_ppo(env: HopperEnv, cfg: DictConfig):
+    """rsl-rl PPO with the actor, critic and rollout storage of the config (facts §9)."""
     from rsl_rl.algorithms import PPO
     from rsl_rl.models import MLPModel
     from rsl_rl.storage import RolloutStorage
@@ -156,6 +160,7 @@ def make_ppo(env: HopperEnv, cfg: DictConfig):
 
 
 def save_training(path: Path, alg, it: int, cfg: DictConfig) -> None:
+    """Save actor, critic, optimizer state, iteration and config for resuming."""
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save({"actor": alg.actor.state_dict(), "critic": alg.critic.state_dict(),
                 "optimizer": alg.optimizer.state_dict(), "iteration": it,
@@ -240,6 +245,7 @@ def plot_progress(progress_csv: Path, out_png: Path) -> Path:
 
 
 def train(cfg: DictConfig, out: Path) -> Path:
+    """Train the policy (DAgger warm start, then PPO), save policy.pt and its progress plot; returns its path."""
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(int(cfg.torch_threads))
     rng = np.random.default_rng(cfg.seed)
@@ -270,6 +276,7 @@ def _hydra_main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    """Entry of ``python -m surge_bench.train_policy`` (Hydra)."""
     _hydra_main()
 
 

@@ -247,6 +247,7 @@ def fidelity_report(obj: MupsObjective, X: np.ndarray) -> dict:
 
 
 def format_table(rep: dict) -> str:
+    """The fidelity report as text: a summary line and a Markdown table per quantity and rate."""
     lines = [(f"{rep['n_designs']} designs: survival {rep['survival']:.1%} (fell {rep['fell']}, diverged "
               f"{rep['diverged']}), median apex {rep['apex_median']:.3f} m, touchdowns per design {rep['touchdowns_median']:g} "
               f"(median), one-step stances {rep['short_stances']}, knee's highest angle − limit {rep['knee_reach_median_rad']:+.4f} rad "
@@ -269,6 +270,7 @@ def format_table(rep: dict) -> str:
 
 
 def main(argv=None) -> int:
+    """Entry of ``python -m objectives.mups.fidelity``: measure, print the table, optionally write JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--random", type=int, default=256, help="number of uniform random 4-D designs (survey's draw)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the draw (survey's default 0)")

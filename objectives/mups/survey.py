@@ -38,6 +38,7 @@ def hop_stats(tr) -> dict:
 
 
 def describe(name: str, obj, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roll out designs X, print hop success, apex, pitch and drift; returns (fitness, hopped all steps)."""
     tr = obj.rollout(X)
     ev = obj.evaluation_from(tr)
     s = hop_stats(tr)
@@ -56,6 +57,7 @@ def describe(name: str, obj, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def landscape(obj, n: int) -> None:
+    """Grid a 2-D objective n x n, describe it, print the grid optimum, the fitness range and the grid."""
     space = obj.space
     if space.dim != 2:
         raise ConfigError(f"slice: the survey grids a 2-D objective, {obj.name!r} has {space.dim} parameters "
@@ -162,6 +164,7 @@ def survey(cfg: DictConfig, run_dir: Path | None = None) -> str:
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="survey")
 def main(cfg: DictConfig) -> None:
+    """Entry of ``python -m objectives.mups.survey`` (Hydra); exit 2 on a config error."""
     from surge_bench.cli import config_error_exit
 
     try:

@@ -104,6 +104,7 @@ class Trajectory:
 
 
 def empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
+    """A Trajectory of P designs and N steps with NaN states and zero actions, torques and flags."""
     P = design.shape[0]
     nan = lambda *shape: np.full(shape, np.nan)
     return Trajectory(design=design.copy(), base=nan(P, N + 1, 3), base_vel=nan(P, N + 1, 3), q=nan(P, N + 1, 2),

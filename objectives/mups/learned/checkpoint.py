@@ -27,6 +27,7 @@ def save(path: Path, actor: torch.nn.Module, meta: dict, extra: dict | None = No
 
 
 def load_blob(path: Path) -> dict:
+    """Load a policy checkpoint's dict; ConfigError naming objective.policy_checkpoint when it is not one."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"objective.policy_checkpoint: no such file {str(path)!r} "

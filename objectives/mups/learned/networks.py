@@ -24,6 +24,7 @@ ESTIMATE_SIZE = 1
 
 
 def mlp(sizes: list[int], last_activation: bool = False) -> nn.Sequential:
+    """Linear layers of the given sizes with ELU between them (and after the last if asked)."""
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
         layers.append(nn.Linear(sizes[i], sizes[i + 1]))

@@ -44,59 +44,73 @@ class RewardState:
 
 
 def tracking_target_height(s: RewardState):
+    """Height tracking term exp(−(z − 0.5)² / 0.25) (facts §9.7, the code's kernel)."""
     return np.exp(-(s.z - TARGET_HEIGHT) ** 2 / TRACKING_SIGMA)
 
 
 def tracking_lin_vel(s: RewardState):
+    """Linear velocity tracking term exp(−‖cmd_xy − v_xy‖² / σ) (facts §9.7)."""
     err = s.commands[:, :2] - s.v_base[:, :2]
     return np.exp(-(err * err).sum(axis=1) / TRACKING_SIGMA)
 
 
 def tracking_ang_vel(s: RewardState):
+    """Yaw rate tracking term exp(−(cmd_ω − ω_z)² / σ) (facts §9.7)."""
     return np.exp(-(s.commands[:, 2] - s.w_base[:, 2]) ** 2 / TRACKING_SIGMA)
 
 
 def orientation(s: RewardState):
+    """Orientation penalty: squared x and y components of the projected gravity (facts §9.7)."""
     return s.gravity[:, 0] ** 2 + s.gravity[:, 1] ** 2
 
 
 def action_rate(s: RewardState):
+    """Action rate penalty ‖a_{k−1} − a_k‖² (facts §9.7)."""
     return ((s.last_action - s.action) ** 2).sum(axis=1)
 
 
 def delta_torques(s: RewardState):
+    """Torque change penalty ‖τ_k − τ_{k−1}‖² (facts §9.7)."""
     return ((s.torque - s.last_torque) ** 2).sum(axis=1)
 
 
 def torques(s: RewardState):
+    """Torque penalty ‖τ‖² (facts §9.7)."""
     return (s.torque ** 2).sum(axis=1)
 
 
 def dof_acc(s: RewardState):
+    """Joint acceleration penalty ‖(q̇_{k−1} − q̇_k) / dt‖² (facts §9.7)."""
     return (((s.last_qd - s.qd) / DT) ** 2).sum(axis=1)
 
 
 def dof_error(s: RewardState):
+    """Joint position error ‖q − q0‖² from the default pose (facts §9.7)."""
     return ((s.q - C.Q0) ** 2).sum(axis=1)
 
 
 def collision(s: RewardState):
+    """Collision count: penalised bodies with contact force above 0.1 N (facts §9.7)."""
     return (s.body_forces > COLLISION_FORCE).sum(axis=1).astype(float)
 
 
 def lin_vel_z_up(s: RewardState):
+    """Upward base velocity penalty max(v_z, 0)² while below the target height (facts §9.7)."""
     return np.maximum(s.v_base[:, 2], 0.0) ** 2 * (s.z < TARGET_HEIGHT)
 
 
 def phase_contact_match(s: RewardState):
+    """+1 when foot contact matches the phase clock's wanted stance, −1 otherwise (facts §9.7)."""
     return np.where(s.foot_contact == stance_wanted(s.step), 1.0, -1.0)
 
 
 def ang_vel_xy(s: RewardState):
+    """Roll and pitch rate penalty ω_x² + ω_y² (facts §9.7)."""
     return s.w_base[:, 0] ** 2 + s.w_base[:, 1] ** 2
 
 
 def feet_contact_forces(s: RewardState):
+    """Foot contact force above 100 N (facts §9.7)."""
     return np.maximum(s.foot_force - FOOT_FORCE_LIMIT, 0.0)
 
 
