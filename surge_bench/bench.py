@@ -45,6 +45,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
 from objectives.mups.actuation import pd_target
+from objectives.mups.sim import NO_STAGE, VEL_STAGE, clipped_action
 from objectives.space import ConfigError
 from surge_bench.cli import config_error_exit
 from surge_bench.provenance import git_commit, versions
@@ -106,22 +107,57 @@ def evaluate_time(make_objective, X: np.ndarray, threads: int, repeats: int) -> 
     return _min_time(lambda: obj.evaluate(X), repeats)
 
 
+def profile_parts(simulator, design: np.ndarray, policy, n_steps: int = C.N_STEPS) -> dict:
+    """Callables that each run one part of a rollout of these designs on its own, for the
+    benchmark: 'step' (the Batch.step calls, replaying a rollout's controls),
+    'physics' (the knee-command program, once per physics step) and 'control' (the controller
+    program, once per control step), and 'reset' (the batch reset that 'step' starts with).
+    Each leaves the batch in some state: rollout resets it."""
+    design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+    tr = simulator.rollout(design, policy, n_steps)
+    ws = simulator.stepper(design.shape[0])
+    ws.reset(design)
+    control = ws.controller_program(policy)
+    targets = pd_target(tr.action)
+    N, b = tr.n_steps, ws.batch
+
+    def step():
+        ws.reset(design)
+        for k in range(N):
+            ws.ctrl_target[:] = targets[:, k]
+            ws.ctrl_spring[:] = tr.tau_spring_sim[:, k]
+            for sub in range(C.DECIMATION):
+                b.step(stage=VEL_STAGE if sub == C.DECIMATION - 1 else NO_STAGE)
+
+    def physics():
+        run = ws.physics
+        for _ in range(N * C.DECIMATION):
+            run()
+
+    def control_part():
+        if control is None:
+            obs = tr.observation(0)
+            for k in range(N):
+                clipped_action(lambda o, d: policy.act(o, d, k), obs, design)
+        else:
+            for _ in range(N):
+                control()
+
+    return {"step": step, "physics": physics, "control": control_part, "reset": lambda: ws.reset(design)}
+
+
 def breakdown(make_objective, X: np.ndarray, repeats: int) -> dict | None:
     """Parts of one single-thread evaluate, each timed alone (None if the simulator has no
     `profile_parts`, e.g. an older checkout)."""
     obj = make_objective(1)
     n_steps = obj.n_steps
-    parts = getattr(obj.simulator, "profile_parts", None)
-    if parts is None:
-        return None
     design = obj.full_design(X)
     obj.evaluate(X)
     total = _min_time(lambda: obj.evaluate(X), repeats)
     tr = obj.rollout(X)
     cost = _min_time(lambda: obj.evaluation_from(tr), repeats)
-    fns = parts(design, obj.policy, n_steps)
-    reset = _min_time(fns["reset"], repeats)
-    out = {"step": _min_time(fns["step"], repeats) - reset,  # Batch.step alone (its reset removed)
+    fns = profile_parts(obj.simulator, design, obj.policy, n_steps)
+    out = {"step": _min_time(fns["step"], repeats),  # the Batch.step calls (with one batch reset, ~µs)
            "physics": _min_time(fns["physics"], repeats),  # spring + motor clip, once per physics step
            "control": _min_time(fns["control"], repeats),  # the policy, once per control step
            "cost": cost}

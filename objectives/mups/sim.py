@@ -235,45 +235,6 @@ class Simulator:
         np.copyto(rec_x[N], extras)
         return rec
 
-    def profile_parts(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS) -> dict:
-        """Callables that each run one part of a rollout of these designs on its own, for the
-        benchmark (surge_bench.bench): 'step' (the Batch.step calls, replaying a rollout's controls),
-        'physics' (the knee-command program, once per physics step) and 'control' (the controller
-        program, once per control step), and 'reset' (the batch reset that 'step' starts with).
-        Each leaves the batch in some state: rollout resets it."""
-        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
-        tr = self.rollout(design, policy, n_steps)
-        ws = self._space(design.shape[0])
-        ws.reset(design)
-        control = ws.controller_program(policy)
-        targets = pd_target(tr.action)
-        N, b = tr.n_steps, ws.batch
-
-        def step():
-            ws.reset(design)
-            for k in range(N):
-                ws.ctrl_target[:] = targets[:, k]
-                ws.ctrl_spring[:] = tr.tau_spring_sim[:, k]
-                for sub in range(C.DECIMATION):
-                    b.step(stage=VEL_STAGE if sub == C.DECIMATION - 1 else NO_STAGE)
-
-        def physics():
-            run = ws.physics
-            for _ in range(N * C.DECIMATION):
-                run()
-
-        def control_part():
-            if control is None:
-                obs = tr.observation(0)
-                for k in range(N):
-                    clipped_action(lambda o, d: policy.act(o, d, k), obs, design)
-            else:
-                for _ in range(N):
-                    control()
-
-        return {"step": step, "physics": physics, "control": control_part, "reset": lambda: ws.reset(design)}
-
-
 class _Workspace:
     """One batch size's Batch, its live views, the loop's buffers and the compiled programs."""
 
