@@ -43,11 +43,13 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.objective import MupsObjective
 from objectives.mups.actuation import pd_target
+from objectives.mups.cost import step_costs
+from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import Policy
 from objectives.mups.sim import clipped_action, knee_command
-from objectives.mups.trajectory import Observation
 from objectives.mups.survey import hop_stats
+from objectives.mups.trajectory import Observation
 
 JOINTS = ("Hip", "Knee")
 SPEED_LIMIT = 30.0  # rad/s, URDF velocity limit of Hip and Knee (facts §1.2)
@@ -268,6 +270,94 @@ def format_table(rep: dict) -> str:
     return "\n".join(lines)
 
 
+# --------------------------------------------------------------------------- deviations (README table)
+# One small measurement per row of the README's "Deviations from the original" that needs a number no
+# other command prints (``--deviations``): gains, standing cost (fall penalty scale), SRB constants,
+# fixed slice parameters, gait clock. Each is a handful of batched rollouts (seconds).
+
+
+class HoldDefaultPose(Policy):
+    """a = 0 at every step: the PD holds the default joint angles (a standing robot, facts §3 action map)."""
+
+    name = "hold_default_pose"
+
+    def act(self, obs, design, k):
+        return np.zeros((design.shape[0], 2))
+
+    def forward(self, obs, actions, design):
+        import torch
+        return torch.zeros(actions.shape, dtype=torch.float64)
+
+
+def standing_cost(obj: MupsObjective) -> dict:
+    """Per-step cost (our cost settings, facts §5) of the robot standing at the default pose at the
+    objective's x0, next to the fall penalty per remaining step: how much a fall costs in standing steps."""
+    tr = obj.simulator.rollout(obj.full_design(obj.space.x0[None, :]), HoldDefaultPose(), obj.n_steps)
+    terms = step_costs(obj.model.heat_torque(tr), tr.z_next, tr.base_vel[:, 1:, 0], tr.qd[:, 1:], obj.model.cost)
+    counted = tr.counted[0]  # the steps before a fall (a = 0 does not balance pitch: the robot tips over)
+    per_step = {k: float(v[0][counted].mean()) for k, v in terms.items()}
+    total = sum(per_step.values())
+    return {"fell": bool(tr.failed[0]), "reason": tr.reason[0], "steps_counted": int(counted.sum()),
+            "hip_height_m": float(tr.z_next[0][counted].mean()), "per_step": per_step,
+            "per_step_total": total, "fall_penalty_per_step": obj.fall_penalty_per_step,
+            "penalty_over_standing": obj.fall_penalty_per_step / total}
+
+
+def _hop_summary(obj: MupsObjective, X: np.ndarray) -> dict:
+    tr, cs = control_step_stats(obj, X)
+    ev = obj.evaluation_from(tr)
+    return {"survival": float(cs["ok"].mean()), "fell": cs["fell"], "diverged": cs["diverged"],
+            "apex_median": float(np.nanmedian(cs["apex"])), "fitness_median": float(np.median(ev.fitness)),
+            "touchdowns_median": float(np.median(cs["touchdowns"])), "short_stances": int(cs["short_stances"].sum())}
+
+
+def gains_comparison(X: np.ndarray, threads: int) -> dict:
+    """``objective.sim.gains`` consistent (40/1.0) vs original (35/1.5): hops over X and the BSF-scale
+    fitness at the 4-D start x0 (facts §3 gain mismatch)."""
+    out = {}
+    for gains in ("consistent", "original"):
+        obj = MupsObjective(sim={"gains": gains}, threads=threads)
+        x0 = obj.evaluate_detailed(obj.space.x0[None, :])
+        out[gains] = {**_hop_summary(obj, X), "fitness_x0": float(x0.fitness[0]), "flagged_x0": bool(x0.flagged[0])}
+    return out
+
+
+def fixed_comparison(grid: int, threads: int) -> dict:
+    """``objective.fixed`` nominal (l_r 0.10, l_c 0.02) vs centre (0.11, 0.03) on the slice: the grid
+    optimum (the survey's grid) and the fitness at the slice's x0."""
+    out = {}
+    for fixed in ("nominal", "centre"):
+        obj = MupsObjective(name="mups_slice", active=["k_s", "l_0"], fixed=fixed, x0_physical=[8000.0, 0.10],
+                            threads=threads)
+        sp = obj.space
+        K, L = np.meshgrid(np.linspace(sp.lower[0], sp.upper[0], grid), np.linspace(sp.lower[1], sp.upper[1], grid))
+        X = np.stack([K.ravel(), L.ravel()], axis=1)
+        ev = obj.evaluate_detailed(X)
+        f = np.where(ev.flagged, np.inf, ev.fitness)
+        best = obj.full_design(X[[int(np.argmin(f))]])[0]
+        out[fixed] = {"fixed_l_r_l_c": obj.base_design[2:].tolist(), "grid_best": best[:2].tolist(),
+                      "grid_best_fitness": float(f.min()), "survival": float((~ev.flagged).mean()),
+                      "fitness_x0": float(obj.evaluate(sp.x0[None, :])[0])}
+    return out
+
+
+def srb_constants(threads: int) -> dict:
+    """``objective.surrogate.srb`` model vs original: the SRB's mass and pitch inertia (facts §6)."""
+    out = {}
+    for srb in ("model", "original"):
+        p = MupsObjective(surrogate={"srb": srb}, threads=threads).model.srb
+        out[srb] = {"mass_kg": float(p.mass), "pitch_inertia_kg_m2": float(p.pitch_inertia)}
+    return out
+
+
+def deviations_report(X: np.ndarray, threads: int, grid: int = 16) -> dict:
+    """Every number of the README's deviations table that ``fidelity_report`` does not give."""
+    obj = MupsObjective(threads=threads)
+    return {"standing": standing_cost(obj), "gains": gains_comparison(X, threads),
+            "fixed": fixed_comparison(grid, threads), "srb": srb_constants(threads),
+            "gait_period_s": C.CONTROL_DT * obj.n_steps / _hop_summary(obj, X)["touchdowns_median"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--random", type=int, default=256, help="number of uniform random 4-D designs (survey's draw)")
@@ -275,6 +365,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2, help="threads of the batched rollout")
     ap.add_argument("--json", type=Path, default=None, help="write the report here (default: stdout only)")
     ap.add_argument("--variant", default="model", help=f"model settings to measure, one of {', '.join(VARIANTS)}")
+    ap.add_argument("--deviations", action="store_true",
+                    help="instead: the README deviations table's other numbers (gains, standing cost, SRB, fixed, gait)")
     args = ap.parse_args(argv)
     if args.random < 1:
         print(f"fidelity: --random: must be >= 1, got {args.random}", file=sys.stderr)
@@ -282,6 +374,13 @@ def main(argv=None) -> int:
     if args.variant not in VARIANTS:
         print(f"fidelity: --variant: unknown {args.variant!r}; allowed: {', '.join(VARIANTS)}", file=sys.stderr)
         return 2
+    if args.deviations:
+        text = json.dumps(deviations_report(survey_designs(args.random, args.seed), args.threads), indent=2)
+        print(text)
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(text + "\n")
+        return 0
     obj = MupsObjective(threads=args.threads)
     apply_variant(obj.simulator.model, args.variant)  # before the first rollout builds the batch from it
     rep = {"variant": args.variant, **fidelity_report(obj, survey_designs(args.random, args.seed))}
