@@ -276,6 +276,13 @@ def format_table(rep: dict) -> str:
 # fixed slice parameters, gait clock. Each is a handful of batched rollouts (seconds).
 
 
+def variant_objective(variant: str = "model", threads: int = 1, **settings) -> MupsObjective:
+    """A MupsObjective with one VARIANTS entry written into its model (before its first rollout)."""
+    obj = MupsObjective(threads=threads, **settings)
+    apply_variant(obj.simulator.model, variant)
+    return obj
+
+
 class HoldDefaultPose(Policy):
     """a = 0 at every step: the PD holds the default joint angles (a standing robot, facts §3 action map)."""
 
@@ -311,24 +318,24 @@ def _hop_summary(obj: MupsObjective, X: np.ndarray) -> dict:
             "touchdowns_median": float(np.median(cs["touchdowns"])), "short_stances": int(cs["short_stances"].sum())}
 
 
-def gains_comparison(X: np.ndarray, threads: int) -> dict:
+def gains_comparison(X: np.ndarray, threads: int, variant: str = "model") -> dict:
     """``objective.sim.gains`` consistent (40/1.0) vs original (35/1.5): hops over X and the BSF-scale
     fitness at the 4-D start x0 (facts §3 gain mismatch)."""
     out = {}
     for gains in ("consistent", "original"):
-        obj = MupsObjective(sim={"gains": gains}, threads=threads)
+        obj = variant_objective(variant, threads, sim={"gains": gains})
         x0 = obj.evaluate_detailed(obj.space.x0[None, :])
         out[gains] = {**_hop_summary(obj, X), "fitness_x0": float(x0.fitness[0]), "flagged_x0": bool(x0.flagged[0])}
     return out
 
 
-def fixed_comparison(grid: int, threads: int) -> dict:
+def fixed_comparison(grid: int, threads: int, variant: str = "model") -> dict:
     """``objective.fixed`` nominal (l_r 0.10, l_c 0.02) vs centre (0.11, 0.03) on the slice: the grid
     optimum (the survey's grid) and the fitness at the slice's x0."""
     out = {}
     for fixed in ("nominal", "centre"):
-        obj = MupsObjective(name="mups_slice", active=["k_s", "l_0"], fixed=fixed, x0_physical=[8000.0, 0.10],
-                            threads=threads)
+        obj = variant_objective(variant, threads, name="mups_slice", active=["k_s", "l_0"], fixed=fixed,
+                                x0_physical=[8000.0, 0.10])
         sp = obj.space
         K, L = np.meshgrid(np.linspace(sp.lower[0], sp.upper[0], grid), np.linspace(sp.lower[1], sp.upper[1], grid))
         X = np.stack([K.ravel(), L.ravel()], axis=1)
@@ -350,11 +357,12 @@ def srb_constants(threads: int) -> dict:
     return out
 
 
-def deviations_report(X: np.ndarray, threads: int, grid: int = 16) -> dict:
-    """Every number of the README's deviations table that ``fidelity_report`` does not give."""
-    obj = MupsObjective(threads=threads)
-    return {"standing": standing_cost(obj), "gains": gains_comparison(X, threads),
-            "fixed": fixed_comparison(grid, threads), "srb": srb_constants(threads),
+def deviations_report(X: np.ndarray, threads: int, grid: int = 16, variant: str = "model") -> dict:
+    """Every number of the README's deviations table that ``fidelity_report`` does not give, under one
+    model variant (``--variant soft_limits``: the survey's slice grid before the joint-limit change)."""
+    obj = variant_objective(variant, threads)
+    return {"variant": variant, "standing": standing_cost(obj), "gains": gains_comparison(X, threads, variant),
+            "fixed": fixed_comparison(grid, threads, variant), "srb": srb_constants(threads),
             "gait_period_s": C.CONTROL_DT * obj.n_steps / _hop_summary(obj, X)["touchdowns_median"]}
 
 
@@ -375,7 +383,8 @@ def main(argv=None) -> int:
         print(f"fidelity: --variant: unknown {args.variant!r}; allowed: {', '.join(VARIANTS)}", file=sys.stderr)
         return 2
     if args.deviations:
-        text = json.dumps(deviations_report(survey_designs(args.random, args.seed), args.threads), indent=2)
+        text = json.dumps(deviations_report(survey_designs(args.random, args.seed), args.threads,
+                                                variant=args.variant), indent=2)
         print(text)
         if args.json is not None:
             args.json.parent.mkdir(parents=True, exist_ok=True)
