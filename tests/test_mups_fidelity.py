@@ -2,13 +2,17 @@
 from __future__ import annotations
 
 import json
+import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-
+import yaml
 from conftest import run_cli
+from omegaconf import OmegaConf
+
 from objectives.mups import constants as C
 from objectives.mups import fidelity as F
 from objectives.mups.objective import MupsObjective
@@ -99,3 +103,86 @@ def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
     bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.fidelity")
     assert bad.returncode == 2 and "--variant" in bad.stderr and "soft_limits" in bad.stderr
+
+
+# --------------------------------------------------------------------------- README "Deviations from the original"
+README = Path(__file__).resolve().parents[1] / "README.md"
+MUPS_YAML = Path(__file__).resolve().parents[1] / "conf" / "objective" / "mups.yaml"
+# the rows the issue asks for, by a word of their first cell
+DEVIATION_ROWS = ("joint limits", "foot penetration", "restitution", "velocity", "gains", "fall", "gantry", "srb",
+                  "fixed", "contact flag", "pd formula", "policy")
+SETTING = re.compile(r"`(objective\.[A-Za-z_.]+)(?:=([^`]+))?`")
+
+
+def _deviations_section() -> str:
+    text = README.read_text()
+    start = text.index("\n## Deviations from the original\n")
+    end = text.index("\n## Design notes\n")
+    assert start < end, "the deviations section sits directly before the design notes"
+    return text[start:end]
+
+
+def _table_rows(section: str) -> list[list[str]]:
+    lines = [ln for ln in section.splitlines() if ln.startswith("|")]
+    header, rule, *rows = lines
+    assert set(rule.replace("|", "").strip()) <= {"-", " "}
+    cells = [[c.strip() for c in re.split(r"(?<!\\)\|", ln)[1:-1]] for ln in rows]
+    assert all(len(c) == len(header.split("|")) - 2 for c in cells), "every row has one cell per column"
+    return cells
+
+
+def test_readme_deviations_table_has_every_row_with_a_measured_size():
+    rows = _table_rows(_deviations_section())
+    firsts = [r[0].lower() for r in rows]
+    for word in DEVIATION_ROWS:
+        assert any(word in f for f in firsts), f"no deviations row for {word!r}"
+    for r in rows:
+        if not r[0].lower().startswith("policy"):  # the policy row points to its own section
+            assert re.search(r"\d", r[3]), f"row {r[0]!r} has no measured number"
+
+
+def test_readme_deviations_settings_are_in_the_table_and_exist_in_the_mups_config():
+    section = _deviations_section()
+    rows = _table_rows(section)
+    table = "\n".join("|".join(r) for r in rows)
+    named = SETTING.findall(section)
+    keys = {k for k, _ in named if k.split(".")[1] in ("sim", "surrogate")}
+    assert {"objective.sim.gains", "objective.surrogate.srb", "objective.sim.contact_solref"} <= keys
+    conf = OmegaConf.load(MUPS_YAML)
+    for key, value in named:
+        assert f"`{key}" in table, f"{key} is named in the section but not in the table"
+        path = key.split(".", 1)[1]
+        assert OmegaConf.select(conf, path, default="<missing>") != "<missing>", f"{key} not in conf/objective/mups.yaml"
+        if value and path != "policy":  # a named value is one the objective accepts (the learned policy: its tests)
+            *parents, leaf = path.split(".")
+            settings = {leaf: yaml.safe_load(value)}
+            for p in reversed(parents):
+                settings = {p: settings}
+            MupsObjective(threads=1, **settings)
+    assert ("objective.sim.gains", "original") in named and ("objective.surrogate.srb", "original") in named
+    assert ("objective.fixed", "centre") in named
+
+
+def test_deviation_measurements():
+    obj = MupsObjective(threads=1)
+    standing = F.standing_cost(obj)
+    assert 0 < standing["steps_counted"] <= obj.n_steps and 0.1 < standing["per_step_total"] < 1.0
+    assert standing["penalty_over_standing"] == pytest.approx(obj.fall_penalty_per_step / standing["per_step_total"])
+    srb = F.srb_constants(1)
+    assert srb["original"] == {"mass_kg": 2.5, "pitch_inertia_kg_m2": 0.05}
+    assert srb["model"]["mass_kg"] == pytest.approx(1.9498, abs=1e-4) and 0.055 < srb["model"]["pitch_inertia_kg_m2"] < 0.063
+    X = F.survey_designs(4, 0)
+    gains = F.gains_comparison(X, 1)
+    assert gains["consistent"]["fitness_x0"] != gains["original"]["fitness_x0"]  # the setting reaches the simulator
+    fixed = F.fixed_comparison(2, 1)
+    assert fixed["nominal"]["fixed_l_r_l_c"] == [0.10, 0.02] and fixed["centre"]["fixed_l_r_l_c"] == [0.11, 0.03]
+    assert fixed["nominal"]["fitness_x0"] != fixed["centre"]["fitness_x0"]
+
+
+def test_cli_deviations_writes_json(tmp_path):
+    out = tmp_path / "dev.json"
+    proc = run_cli(["--deviations", "--random", "2", "--threads", "1", "--json", str(out)], tmp_path,
+                   module="objectives.mups.fidelity")
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads(out.read_text())
+    assert {"standing", "gains", "fixed", "srb", "gait_period_s"} <= set(rep) and rep["variant"] == "model"
