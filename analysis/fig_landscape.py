@@ -37,14 +37,27 @@ def _grid(land: Landscape):
     return X, Y, z.to_numpy(float)
 
 
+def _levels(f: pd.DataFrame):
+    """Contour levels over the unflagged designs' range (a few falls' penalties would otherwise take the
+    whole colour scale; flagged designs are marked × and coloured as the top level)."""
+    ok = ~f["flagged"].astype(bool) if "flagged" in f else np.ones(len(f), bool)
+    z = f["objective"].to_numpy(float)[ok.to_numpy() if hasattr(ok, "to_numpy") else ok]
+    z = z[np.isfinite(z)]
+    if z.size < 2 or np.ptp(z) == 0:
+        return LEVELS
+    return np.linspace(z.min(), z.max(), LEVELS + 1)
+
+
 def _contour(ax, land: Landscape, alpha: float = 1.0):
     f, (p0, p1) = land.frame, land.params
     grid = _grid(land)
+    levels = _levels(f)
+    extend = "neither" if isinstance(levels, int) else "max"
     if grid is not None:
-        cs = ax.contourf(*grid, levels=LEVELS, cmap=CMAP, alpha=alpha)
+        cs = ax.contourf(*grid, levels=levels, cmap=CMAP, alpha=alpha, extend=extend)
     else:
         cs = ax.tricontourf(f[p0].to_numpy(float), f[p1].to_numpy(float), f["objective"].to_numpy(float),
-                            levels=LEVELS, cmap=CMAP, alpha=alpha)
+                            levels=levels, cmap=CMAP, alpha=alpha, extend=extend)
     if "flagged" in f and f["flagged"].astype(bool).any():
         bad = f[f["flagged"].astype(bool)]
         ax.scatter(bad[p0], bad[p1], marker="x", s=10, c="0.85", lw=0.6, label="_flagged")
