@@ -191,6 +191,12 @@ def prepare_job(run_dir: Path, cfg_hash: str, resume: bool, overwrite: bool) -> 
 
 
 def _select(cfg: DictConfig, key: str) -> str:
+    """The resolved value of ``key``; the ``${hydra:...}`` resolvers of the default folder names need the
+    Hydra config, which Hydra sets only after ``on_run_start``, so it is set here first (as run_job does)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized() and "hydra" in cfg:
+        HydraConfig.instance().set_config(cfg)
     return str(OmegaConf.select(cfg, key))
 
 
