@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -40,5 +41,20 @@ def main(cfg: DictConfig) -> float:
     return summary["final_bsf"]
 
 
+def cli() -> None:
+    """The command line: Hydra's own composition errors (an unknown group choice such as
+    ``optimizer=nope``, a key that is not in the config) become one config-error line and exit 2,
+    like every other config error; Hydra would print several lines and exit 1."""
+    from hydra.errors import CompactHydraException
+
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # let Hydra's exception reach this frame
+    try:
+        main()
+    except CompactHydraException as exc:
+        message = " ".join(str(exc).split()).split(" Config search path:")[0]
+        print(f"surge-bench: config error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
 if __name__ == "__main__":
-    main()
+    cli()

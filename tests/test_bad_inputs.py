@@ -170,3 +170,15 @@ def test_multirun_records_each_bad_job_as_failed_and_ends_with_one_line(tmp_path
     assert all("optimizer.sigma0" in s["error"] for s in summaries.values() if s["status"] == "failed")
     end = [line for line in res.stderr.splitlines() if line.startswith("surge-bench: sweep")]
     assert len(end) == 1 and "4 jobs: 2 complete" in end[0] and "2 failed" in end[0]
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["optimizer=nope"], "Could not find 'optimizer/nope' Available options in 'optimizer': cmaes"),
+    (["objective.foo=1"], "Could not override 'objective.foo'. To append to your config use +objective.foo=1"),
+])
+def test_hydra_composition_errors_are_one_line_and_exit_2(tmp_path, args, fragment):
+    res = run_cli(args, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and fragment in lines[0]
+    assert "Traceback" not in res.stderr and not (tmp_path / "outputs").exists()
