@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import logging
-import os
 import sys
 from pathlib import Path
 
@@ -12,7 +11,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import config_error_exit, hydra_cli
 from surge_bench.resources import parallel_jobs
 from surge_bench.run import run
 
@@ -42,18 +41,8 @@ def main(cfg: DictConfig) -> float:
 
 
 def cli() -> None:
-    """The command line: Hydra's own composition errors (an unknown group choice such as
-    ``optimizer=nope``, a key that is not in the config) become one config-error line and exit 2,
-    like every other config error; Hydra would print several lines and exit 1."""
-    from hydra.errors import CompactHydraException
-
-    os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # let Hydra's exception reach this frame
-    try:
-        main()
-    except CompactHydraException as exc:
-        message = " ".join(str(exc).split()).split(" Config search path:")[0]
-        print(f"surge-bench: config error: {message}", file=sys.stderr)
-        sys.exit(2)
+    """The command line (``surge-bench``): Hydra's own composition errors are one line, exit 2."""
+    hydra_cli(main)
 
 
 if __name__ == "__main__":

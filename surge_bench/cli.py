@@ -31,3 +31,20 @@ def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> Non
         tool(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ConfigError as exc:
         config_error_exit(exc)
+
+
+def hydra_cli(entry: Callable[[], object]) -> None:
+    """Run a ``@hydra.main`` entry so that Hydra's own composition errors (an unknown group choice such
+    as ``optimizer=nope``, a key that is not in the config) are one config-error line with exit 2,
+    like every other config error (Hydra alone prints several lines and exits 1)."""
+    import os
+
+    from hydra.errors import CompactHydraException
+
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # let Hydra's exception reach this frame
+    try:
+        entry()
+    except CompactHydraException as exc:
+        message = " ".join(str(exc).split()).split(" Config search path:")[0]
+        print(f"surge-bench: config error: {message}", file=sys.stderr)
+        sys.exit(2)

@@ -193,5 +193,12 @@ def main(cfg: DictConfig) -> None:
     run_tool(gradquality, cfg)
 
 
+def cli() -> None:
+    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
+    from surge_bench.cli import hydra_cli
+
+    hydra_cli(main)
+
+
 if __name__ == "__main__":
-    main()
+    cli()

@@ -278,8 +278,10 @@ def _hydra_main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    """Entry of ``python -m surge_bench.train_policy`` (Hydra)."""
-    _hydra_main()
+    """The command line: Hydra's own composition errors are one config-error line, exit 2."""
+    from surge_bench.cli import hydra_cli
+
+    hydra_cli(_hydra_main)
 
 
 if __name__ == "__main__":

@@ -182,3 +182,14 @@ def test_hydra_composition_errors_are_one_line_and_exit_2(tmp_path, args, fragme
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and fragment in lines[0]
     assert "Traceback" not in res.stderr and not (tmp_path / "outputs").exists()
+
+
+@pytest.mark.parametrize("module", ["surge_bench.landscape", "surge_bench.gradquality", "surge_bench.render",
+                                    "surge_bench.bench", "objectives.mups.survey", "surge_bench.train_policy",
+                                    "surge_bench.policy_report"])
+def test_every_tool_entry_turns_hydra_errors_into_one_line(tmp_path, module):
+    res = run_cli(["objective=nope"], cwd=tmp_path, module=module)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and "objective" in lines[0]
+    assert "Traceback" not in res.stderr
