@@ -132,10 +132,9 @@ HEIGHT_KERNELS = {"code": tracking_target_height, "paper": tracking_target_heigh
 
 def reward_terms(s: RewardState, height_kernel: str = "code") -> dict[str, np.ndarray]:
     """Each scaled term × dt, (B,) per name; ``height_kernel`` picks the height term's form."""
-    fns = {fn: scale for fn, scale in SCALES.items()}
-    fns[HEIGHT_KERNELS[height_kernel]] = fns.pop(tracking_target_height)
-    return {"tracking_target_height" if fn is HEIGHT_KERNELS[height_kernel] else fn.__name__: scale * DT * fn(s)
-            for fn, scale in fns.items()}
+    terms = {fn.__name__: scale * DT * fn(s) for fn, scale in SCALES.items() if fn is not tracking_target_height}
+    terms["tracking_target_height"] = SCALES[tracking_target_height] * DT * HEIGHT_KERNELS[height_kernel](s)
+    return terms
 
 
 def total_reward(s: RewardState, height_kernel: str = "code") -> tuple[np.ndarray, dict[str, np.ndarray]]:
