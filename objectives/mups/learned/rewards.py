@@ -132,9 +132,9 @@ HEIGHT_KERNELS = {"code": tracking_target_height, "paper": tracking_target_heigh
 
 def reward_terms(s: RewardState, height_kernel: str = "code") -> dict[str, np.ndarray]:
     """Each scaled term × dt, (B,) per name; ``height_kernel`` picks the height term's form."""
-    terms = {fn.__name__: scale * DT * fn(s) for fn, scale in SCALES.items() if fn is not tracking_target_height}
-    terms["tracking_target_height"] = SCALES[tracking_target_height] * DT * HEIGHT_KERNELS[height_kernel](s)
-    return terms
+    height = HEIGHT_KERNELS[height_kernel]
+    return {fn.__name__: scale * DT * (height(s) if fn is tracking_target_height else fn(s))
+            for fn, scale in SCALES.items()}
 
 
 def total_reward(s: RewardState, height_kernel: str = "code") -> tuple[np.ndarray, dict[str, np.ndarray]]:
