@@ -42,6 +42,12 @@ ppo:
   max_grad_norm: 1.0
   init_std: 0.3           # after the warm start (the original starts at 1.0 from scratch)
   critic_warmup: 10       # iterations that train the critic only (actor frozen) after the warm start
+  bc:                     # a pull towards the teacher after each PPO update (0: pure PPO)
+    coef: 0.0             # Adam steps on ‖μ(s) − a_teacher(s)‖² at ppo.lr × coef, at PPO iteration 0
+    final_coef: 0.0       # ... decaying linearly to this
+    decay_iterations: 0   # over these iterations (0: constant coef)
+    updates: 20           # Adam steps per iteration on the iteration's visited states
+    batch_size: 1024
 
 checkpoint_every: 50      # PPO iterations between checkpoints
 eval_designs: 32          # uniform 4-D designs for the end-of-training check (100-step co-design rollouts)

@@ -167,9 +167,41 @@ def save_training(path: Path, alg, it: int, cfg: DictConfig) -> None:
                 "config": OmegaConf.to_container(cfg, resolve=True)}, path)
 
 
-def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progress, out: Path) -> object:
+def bc_coefficient(bc: DictConfig, it: int) -> float:
+    """Weight of the pull towards the teacher at PPO iteration ``it``: ``bc.coef`` decaying linearly
+    to ``bc.final_coef`` over ``bc.decay_iterations`` (0: constant ``coef``)."""
+    if bc.coef <= 0.0 and bc.final_coef <= 0.0:
+        return 0.0
+    if bc.decay_iterations <= 0:
+        return float(bc.coef)
+    frac = min(1.0, it / bc.decay_iterations)
+    return float(bc.coef + frac * (bc.final_coef - bc.coef))
+
+
+def bc_step(mlp: torch.nn.Module, opt, X: torch.Tensor, Y: torch.Tensor, weight: float, updates: int,
+            batch_size: int, rng) -> float:
+    """A few Adam steps on ‖μ(s) − a_teacher(s)‖² over this iteration's visited states, at PPO's learning
+    rate × ``weight`` (the decaying pull towards the expert, taken as a separate step after PPO's
+    update: Adam's steps are scale-free, so the weight sets their length, not the loss's scale)."""
+    for group in opt.param_groups:
+        group["lr"] = group["base_lr"] * weight
+    losses = []
+    for _ in range(updates):
+        idx = torch.from_numpy(rng.integers(0, len(X), min(batch_size, len(X))))
+        loss = ((mlp(X[idx]) - Y[idx]) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return float(np.mean(losses))
+
+
+def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progress, out: Path,
+        meta: dict | None = None, rng=None) -> object:
     """PPO fine-tuning (module doc, step 2); returns the algorithm (its actor's mlp is the policy)."""
     p = cfg.ppo
+    meta = meta or {}
+    rng = rng if rng is not None else np.random.default_rng(cfg.seed)
     alg = make_ppo(env, cfg)
     start = 0
     if cfg.resume:
@@ -182,25 +214,41 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
         alg.actor.mlp.load_state_dict(net.state_dict())
     obs = env.get_observations()
     actor_params = list(alg.actor.parameters())
+    bc_opt = None
     for it in range(start, p.iterations):
         warm = it < p.critic_warmup and not cfg.resume
         for q in actor_params:
             q.requires_grad_(not warm)
         alg.train_mode()
-        rewards = []
+        rewards, bc_inputs, bc_labels = [], [], []
+        bc_weight = bc_coefficient(p.bc, it)
         with torch.inference_mode():
             for _ in range(p.steps_per_env):
+                if bc_weight > 0.0:
+                    bc_inputs.append(actor_input(obs).clone())
+                    bc_labels.append(torch.as_tensor(env.expert_action(), dtype=torch.float32))
                 actions = alg.act(obs)
                 obs, rew, done, extras = env.step(actions)
                 alg.process_env_step(obs, rew, done, extras)
                 rewards.append(float(rew.mean()))
             alg.compute_returns(obs)
         losses, stats = alg.update()
+        bc_loss = float("nan")
+        if bc_weight > 0.0 and not warm:
+            if bc_opt is None:
+                bc_opt = torch.optim.Adam(alg.actor.mlp.parameters(), lr=p.lr)
+                for group in bc_opt.param_groups:
+                    group["base_lr"] = p.lr
+            bc_loss = bc_step(alg.actor.mlp, bc_opt, torch.cat(bc_inputs), torch.cat(bc_labels), bc_weight,
+                              p.bc.updates, p.bc.batch_size, rng)
         progress.row("ppo", it, {"mean_reward": float(np.mean(rewards)), "value_loss": losses["value"],
                                  "surrogate_loss": losses["surrogate"], "action_std": stats["Model/mean_policy_std"],
-                                 "critic_only": int(warm), **episode_stats(env)})
+                                 "critic_only": int(warm), "bc_weight": bc_weight, "bc_loss": bc_loss,
+                                 **episode_stats(env)})
         if (it + 1) % cfg.checkpoint_every == 0 or it == p.iterations - 1:
             save_training(out / "checkpoints" / f"model_{it}.pt", alg, it, cfg)
+            ckpt.save(out / "checkpoints" / f"policy_{it}.pt", alg.actor.mlp,  # co-design checkpoint of it
+                      {**meta, "stage": "ppo", "iteration": it})
     return alg
 
 
@@ -259,7 +307,7 @@ def train(cfg: DictConfig, out: Path) -> Path:
         dagger(env, net, cfg, progress, rng)
         ckpt.save(out / "policy_warm_start.pt", net, {**meta, "stage": "dagger"})
     if cfg.ppo.iterations > 0 or cfg.resume:
-        net = ppo(env, net, cfg, progress, out).actor.mlp
+        net = ppo(env, net, cfg, progress, out, meta, rng).actor.mlp
     path = out / "policy.pt"
     ckpt.save(path, net, {**meta, "stage": "ppo" if cfg.ppo.iterations > 0 or cfg.resume else "dagger",
                           "wall_s": round(time.perf_counter() - progress.start, 1)})

@@ -10,6 +10,9 @@ threads: null  # threads for batched stepping; null = cores // parallel jobs (su
 n_steps: 100
 fall_penalty_per_step: 10.0  # a fall after step k: cost so far + this per remaining step
 diverged_penalty: 10000.0
+starts:  # start-averaged objective (objectives/mups/starts.py): mean cost over `count` initial hip heights
+  count: 1  # 1: the single start of the original (facts §1.6); K > 1 costs K rollouts per design
+  height: 0.01  # m, the offsets are evenly spaced over [-height, +height] (used when count > 1)
 cost:
   w_heat: 1.0
   w_mech: 0.0

@@ -5,7 +5,8 @@ the surrogate pass (:func:`surrogate.surrogate_pass`) both read it, so neither r
 other's state. It holds the simulator settings (model, gains, spring), the cost settings (facts §5),
 the policy (:mod:`policy_api`), the SRB constants and surrogate options (facts §6), the design
 mapping (normalised active parameters → physical design with the fixed ones filled in, facts §4)
-and the failure penalties, with the two formulas they define:
+the failure penalties and the start offsets of the start-averaged objective (:mod:`starts`), with
+the two formulas they define:
 
 - :meth:`physical`: d = x ⊙ nominal in the active slots, the fixed values elsewhere (numpy or torch);
 - :meth:`penalised`: the fitness of a rollout from its per-term totals: their sum plus
@@ -38,6 +39,7 @@ class MupsModel:
     n_steps: int
     fall_penalty_per_step: float
     diverged_penalty: float
+    starts: tuple[float, ...] = (0.0,)  # initial hip-height offsets of the start-averaged objective (starts.py)
 
     def physical(self, X):
         """Normalised active parameters (P, n) -> physical designs (P, 4); numpy in, numpy out, a

@@ -26,6 +26,7 @@ from objectives.mups.cost import CostSettings, step_costs
 from objectives.mups.model import MupsModel
 from objectives.mups.policy_api import make_policy
 from objectives.mups.sim import SimSettings, Simulator
+from objectives.mups.starts import average_evaluation, average_pass, expand, start_offsets
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
 from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace
@@ -46,7 +47,7 @@ class MupsObjective(Objective):
                  cost: Mapping | None = None, sim: Mapping | None = None, policy: str = "reference",
                  policy_params: Mapping | None = None, policy_checkpoint: str | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
-                 surrogate: Mapping | None = None):
+                 surrogate: Mapping | None = None, starts: Mapping | None = None):
         self.name = name
         self.active = tuple(active)
         unknown = [p for p in self.active if p not in C.PARAM_NAMES]
@@ -73,7 +74,8 @@ class MupsObjective(Objective):
             surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
             fall_penalty_per_step=validate.non_negative("objective.fall_penalty_per_step", fall_penalty_per_step),
-            diverged_penalty=validate.positive("objective.diverged_penalty", diverged_penalty))
+            diverged_penalty=validate.positive("objective.diverged_penalty", diverged_penalty),
+            starts=start_offsets(**_start_settings(starts)))
         self.penalty = self.model.diverged_penalty
 
     # views of the model, for callers that read one setting
@@ -91,11 +93,13 @@ class MupsObjective(Objective):
         return self.model.physical(self.space.check_batch(X))
 
     def rollout(self, X: np.ndarray) -> Trajectory:
+        """The rollouts of designs X (P, n): P rows, or P·K design-major rows with ``starts.count`` K > 1."""
         return self._rollout(self.space.check_batch(X))
 
     def _rollout(self, X: np.ndarray) -> Trajectory:
-        """Rollout of checked designs X (P, n)."""
-        return self.simulator.rollout(self.model.physical(X), self.model.policy, self.model.n_steps)
+        """Rollout of checked designs X (P, n), one row per design and start (starts.py)."""
+        design, heights = expand(self.model.physical(X), self.model.starts)
+        return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights)
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         return self.evaluation_from(self.rollout(X))
@@ -114,7 +118,8 @@ class MupsObjective(Objective):
         totals["fall_penalty"] = m.fall_penalty(tr)
         for v in totals.values():
             v[tr.diverged] = 0.0
-        return Evaluation(fitness=fitness, flagged=tr.failed, terms=totals, reasons=list(tr.reason))
+        ev = Evaluation(fitness=fitness, flagged=tr.failed, terms=totals, reasons=list(tr.reason))
+        return average_evaluation(ev, len(m.starts))  # per design over its starts (starts.py)
 
     # ------------------------------------------------------------------ surrogate (SurGE, GD)
 
@@ -126,7 +131,9 @@ class MupsObjective(Objective):
         X = self.space.check_batch(X)  # the one input check of a surrogate call
         tr = self._rollout(X)
         detail = self.model.surrogate.detail if detail is None else bool(detail)
-        return surrogate_pass(self.model, tr, X, detail=detail), self.evaluation_from(tr)
+        K = len(self.model.starts)
+        rows = X if K == 1 else np.repeat(X, K, axis=0)
+        return average_pass(surrogate_pass(self.model, tr, rows, detail=detail), K), self.evaluation_from(tr)
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         res, ev = self.surrogate_batch_detailed(np.asarray(x, dtype=float).reshape(1, -1))
@@ -159,6 +166,15 @@ def _fixed_design(fixed) -> np.ndarray:
     else:
         raise ConfigError(f"objective.fixed: expected 'nominal', 'centre' or a mapping, got {fixed!r}")
     return np.array([values[p] for p in C.PARAM_NAMES], dtype=float)
+
+
+def _start_settings(starts) -> dict:
+    """objective.starts as keyword arguments of starts.start_offsets (count 1: the single facts start)."""
+    starts = dict(starts or {})
+    bad = sorted(set(starts) - {"count", "height"})
+    if bad:
+        raise ConfigError(f"objective.starts: unknown key(s) {bad}; expected count, height")
+    return {"count": starts.get("count", 1), "height": starts.get("height", 0.0)}
 
 
 def _tuples(d: dict) -> dict:

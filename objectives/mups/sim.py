@@ -177,13 +177,15 @@ class Simulator:
     def _batch(self, P: int) -> mujoco.batch.Batch:
         return self._space(P).batch
 
-    def rollout(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS) -> Trajectory:
+    def rollout(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS,
+                start_height: np.ndarray | None = None) -> Trajectory:
         """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps of the
-        policy (:class:`policy_api.Policy`) on the physical designs (P, 4)."""
+        policy (:class:`policy_api.Policy`) on the physical designs (P, 4); ``start_height`` (P,)
+        offsets each row's initial hip height (None: the facts' start for all)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         P, N = design.shape[0], int(n_steps)
         ws = self._space(P)
-        ws.reset(design)
+        ws.reset(design, start_height)
         policy.reset(design)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
@@ -285,10 +287,12 @@ class _Workspace:
         self.policy = None
         self._controls: dict = {}
 
-    def reset(self, design: np.ndarray) -> None:
+    def reset(self, design: np.ndarray, start_height: np.ndarray | None = None) -> None:
         b = self.batch
         b.reset(stage=NO_STAGE)  # the forward below computes the stages of the state written here
         self.qpos[:] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
+        if start_height is not None:
+            self.qpos[:, 1] += start_height
         self.qvel[:] = 0.0
         self.ctrl[:] = 0.0
         b.forward()

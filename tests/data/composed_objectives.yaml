@@ -106,6 +106,9 @@ mups:
   n_steps: 100
   fall_penalty_per_step: 10.0
   diverged_penalty: 10000.0
+  starts:
+    count: 1
+    height: 0.01
   cost:
     w_heat: 1.0
     w_mech: 0.0
@@ -145,6 +148,9 @@ mups_slice:
   n_steps: 100
   fall_penalty_per_step: 10.0
   diverged_penalty: 10000.0
+  starts:
+    count: 1
+    height: 0.01
   cost:
     w_heat: 1.0
     w_mech: 0.0

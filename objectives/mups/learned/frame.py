@@ -13,12 +13,13 @@ Observations are clipped to ±50 (facts §9.1).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.arraymath import xp_for
+from objectives.mups.arraymath import NUMPY, xp_for
 
 FRAME_SIZE = 21
 HISTORY = 10
@@ -36,33 +37,62 @@ def phase(step):
     return np.mod(t, PHASE_PERIOD) / PHASE_PERIOD
 
 
+def _clock(step):
+    """(sin 2πφ, cos 2πφ) of the 0.4 s clock at ``step`` (facts §9.1)."""
+    two_pi_phase = 2.0 * math.pi * phase(step)
+    return np.sin(two_pi_phase), np.cos(two_pi_phase)
+
+
+@functools.lru_cache(maxsize=4096)
+def clock(step: int) -> tuple[float, float]:
+    """:func:`_clock` of one integer step counter, as Python floats (cached: a rollout asks for the
+    same few counters at every step)."""
+    s, c = _clock(step)
+    return float(s), float(c)
+
+
 def base_frame(pitch, vx, vz, xp):
     """Projected gravity (g_x, g_z) and base-frame linear velocity (v_x, v_z) on the gantry."""
     s, c = xp.sin(pitch), xp.cos(pitch)
     return (s, -c), (vx * c - vz * s, vx * s + vz * c)
 
 
-def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0)):
-    """The 21-value frame (..., 21) of observations ``obs`` (trajectory.Observation, fields (..., k)),
-    the last applied clipped action (..., 2) and the step counter (scalar or (...,))."""
-    xp = xp_for(obs.base, last_action)
+def frame_columns(obs, last_action, step, commands=(0.0, 0.0, 0.0), xp=None) -> list:
+    """The 21 frame entries before the clip, in order (facts §9.1): arrays (...,) or Python floats for
+    the entries that are constant over the batch (the zeros, commands, and the clock when ``step`` is
+    a scalar). The one formula of the frame; :func:`frame` assembles it."""
+    xp = xp or xp_for(obs.base, last_action)
     z, pitch = obs.base[..., 1], obs.base[..., 2]
     vx, vz, rate = obs.base_vel[..., 0], obs.base_vel[..., 1], obs.base_vel[..., 2]
     (gx, gz), (bvx, bvz) = base_frame(pitch, vx, vz, xp)
-    zero = z * 0.0
-    ph = phase(step)
-    two_pi_phase = 2.0 * math.pi * ph
-    sin_p = xp.asarray(np.sin(two_pi_phase), like=z) + zero
-    cos_p = xp.asarray(np.cos(two_pi_phase), like=z) + zero
-    q0 = xp.asarray(C.Q0, like=z)
-    dq = obs.q - q0
-    cols = [z, LIN_VEL_SCALE * bvx, zero, LIN_VEL_SCALE * bvz,
-            zero, ANG_VEL_SCALE * rate, zero,
-            gx, zero, gz,
-            zero + COMMAND_SCALE[0] * commands[0], zero + COMMAND_SCALE[1] * commands[1],
-            zero + COMMAND_SCALE[2] * commands[2],
-            dq[..., 0], dq[..., 1], DOF_VEL_SCALE * obs.qd[..., 0], DOF_VEL_SCALE * obs.qd[..., 1],
+    sin_p, cos_p = clock(int(step)) if np.ndim(step) == 0 else _clock(step)
+    q, qd = obs.q, obs.qd
+    return [z, LIN_VEL_SCALE * bvx, 0.0, LIN_VEL_SCALE * bvz,
+            0.0, ANG_VEL_SCALE * rate, 0.0,
+            gx, 0.0, gz,
+            COMMAND_SCALE[0] * commands[0], COMMAND_SCALE[1] * commands[1], COMMAND_SCALE[2] * commands[2],
+            q[..., 0] - C.Q0[0], q[..., 1] - C.Q0[1], DOF_VEL_SCALE * qd[..., 0], DOF_VEL_SCALE * qd[..., 1],
             last_action[..., 0], last_action[..., 1], sin_p, cos_p]
+
+
+def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), out=None):
+    """The 21-value frame (..., 21) of observations ``obs`` (trajectory.Observation, fields (..., k)),
+    the last applied clipped action (..., 2) and the step counter (scalar or (...,)), clipped to ±50.
+    numpy: written column by column into ``out`` (a (..., 21) view, e.g. the first columns of the
+    actor's input buffer) or a new array; torch: stacked (differentiable)."""
+    xp = xp_for(obs.base, last_action)
+    cols = frame_columns(obs, last_action, step, commands, xp)
+    z = cols[0]
+    if xp is NUMPY:
+        if out is None:
+            out = np.empty(np.shape(z) + (FRAME_SIZE,))
+        for i, c in enumerate(cols):
+            out[..., i] = c
+        np.maximum(out, -OBS_CLIP, out=out)
+        np.minimum(out, OBS_CLIP, out=out)
+        return out
+    zero = z * 0.0
+    cols = [c if isinstance(c, type(z)) else xp.asarray(np.asarray(c), like=z) + zero for c in cols]
     out = xp.stack(cols, axis=-1)
     return xp.minimum(xp.maximum(out, -OBS_CLIP), OBS_CLIP)
 
