@@ -11,6 +11,8 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
   :func:`surge_bench.gradquality.gradquality` on the slice grid;
 - smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs.
+Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
+signal, roughness, local noise) use the configured objective, ``objective.starts`` included.
 """
 from __future__ import annotations
 
@@ -49,8 +51,10 @@ def _med(v) -> float:
 
 def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     """Measure one policy (survival, hopping, leakage, spring correlation, ...); write report.json/.md."""
-    obj = _objective(cfg, "mups")
-    sl = _objective(cfg, "mups_slice")
+    single = {"starts": {"count": 1, "height": 0.0}}  # gait metrics: one rollout per design, the facts' start
+    obj = _objective(cfg, "mups", **single)
+    sl = _objective(cfg, "mups_slice", **single)
+    obj_f, sl_f = _objective(cfg, "mups"), _objective(cfg, "mups_slice")  # objective values: as configured
     rng = np.random.default_rng(cfg.seed)
     X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
     tr = obj.rollout(X)
@@ -62,6 +66,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     tr_slice = sl.rollout(np.stack([A.ravel(), B.ravel()], 1))
     report = {
         "policy": obj.model.policy.describe(),
+        "starts": {"count": len(obj_f.model.starts), "offsets": list(obj_f.model.starts)},
         "survival": {"random_4d": float(ok.mean()), "random_4d_n": int(ok.size), "diverged_4d": int(tr.diverged.sum()),
                      "slice_grid": float(1 - tr_slice.failed.mean()), "slice_grid_n": int(tr_slice.failed.size),
                      "diverged_slice": int(tr_slice.diverged.sum())},
@@ -73,7 +78,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)
-    F = G.grid_objective(sl, int(cfg.roughness_grid))
+    F = G.grid_objective(sl_f, int(cfg.roughness_grid))
     report["roughness"] = {"grid": int(cfg.roughness_grid), "threshold": float(cfg.roughness_threshold),
                            "fraction": G.roughness(F, float(cfg.roughness_threshold)),
                            "fraction_above_1": G.roughness(F, 1.0)}
@@ -81,7 +86,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     for d in cfg.noise.at:
         x = np.asarray(d, float) / C.DESIGN_NOMINAL
         report["local_noise"].append({"design": list(map(float, d)), "sigma": float(cfg.noise.sigma),
-                                      **G.local_noise(obj, x, float(cfg.noise.sigma), int(cfg.noise.samples), int(cfg.seed))})
+                                      **G.local_noise(obj_f, x, float(cfg.noise.sigma), int(cfg.noise.samples), int(cfg.seed))})
     if int(cfg.gradquality_grid) > 0:
         from surge_bench.gradquality import gradquality
 
@@ -90,7 +95,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
             gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
                                              "policy": cfg.objective.policy,
                                              "policy_params": OmegaConf.to_container(cfg.objective.policy_params),
-                                             "policy_checkpoint": cfg.objective.get("policy_checkpoint")})
+                                             "policy_checkpoint": cfg.objective.get("policy_checkpoint"),
+                                             "starts": OmegaConf.to_container(cfg.objective.starts)})
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
@@ -105,7 +111,10 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
 def render(r: dict) -> str:
     """The policy report as Markdown."""
     s, h = r["survival"], r["hopping"]
+    K = r.get("starts", {"count": 1})["count"]
+    objective = "one start (facts §1.6)" if K == 1 else f"the mean over {K} starts (objective.starts)"
     lines = [f"# Policy report: {r['policy']}", "",
+             f"- objective: {objective} for the surrogate, roughness and noise; gait metrics from one start",
              f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "

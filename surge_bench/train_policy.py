@@ -53,7 +53,9 @@ CRITIC_NET = "objectives.mups.learned.networks:Critic"
 
 
 class Progress:
-    """progress.csv + TensorBoard + one console line per iteration."""
+    """progress.csv + TensorBoard + one console line per iteration. The CSV's columns are the union
+    of every phase's values (DAgger and PPO log different ones); it is rewritten whole, atomically,
+    after each row (a few hundred rows), and a resumed run keeps the rows already there."""
 
     def __init__(self, out: Path, resume: bool):
         from torch.utils.tensorboard import SummaryWriter
@@ -61,18 +63,22 @@ class Progress:
         self.path = out / "progress.csv"
         self.tb = SummaryWriter(str(out / "tb"))
         self.start = time.perf_counter()
-        self.fields: list[str] | None = None
-        self._append = resume and self.path.exists()
+        self.rows: list[dict] = []
+        if resume and self.path.exists():
+            with open(self.path, newline="") as f:
+                self.rows = list(csv.DictReader(f))
+        self.fields: list[str] = list(self.rows[0]) if self.rows else []
 
     def row(self, phase: str, it: int, values: dict) -> None:
         values = {"phase": phase, "iteration": it, "wall_s": round(time.perf_counter() - self.start, 2), **values}
-        if self.fields is None:
-            self.fields = list(values)
-            if not self._append:
-                with open(self.path, "w", newline="") as f:
-                    csv.writer(f).writerow(self.fields)
-        with open(self.path, "a", newline="") as f:
-            csv.writer(f).writerow([values.get(k, "") for k in self.fields])
+        self.rows.append(values)
+        self.fields += [k for k in values if k not in self.fields]
+        tmp = self.path.with_suffix(".csv.tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, self.fields, restval="")
+            w.writeheader()
+            w.writerows(self.rows)
+        tmp.replace(self.path)
         for k, v in values.items():
             if isinstance(v, (int, float)) and k not in ("iteration",):
                 self.tb.add_scalar(f"{phase}/{k}", v, it)
@@ -243,7 +249,7 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
                               p.bc.updates, p.bc.batch_size, rng)
         progress.row("ppo", it, {"mean_reward": float(np.mean(rewards)), "value_loss": losses["value"],
                                  "surrogate_loss": losses["surrogate"], "action_std": stats["Model/mean_policy_std"],
-                                 "critic_only": int(warm), "bc_weight": bc_weight, "bc_loss": bc_loss,
+                                 "critic_only": int(warm), "bc_weight": bc_weight, "teacher_mse": bc_loss,
                                  **episode_stats(env)})
         if (it + 1) % cfg.checkpoint_every == 0 or it == p.iterations - 1:
             save_training(out / "checkpoints" / f"model_{it}.pt", alg, it, cfg)

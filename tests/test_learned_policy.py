@@ -137,15 +137,35 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
         cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
                                                  "dagger.steps=10", "ppo.iterations=2", "ppo.steps_per_env=8",
-                                                 "ppo.critic_warmup=1", "checkpoint_every=1", "eval_designs=2"])
+                                                 "ppo.critic_warmup=1", "checkpoint_every=1", "eval_designs=2",
+                                                 "ppo.bc.coef=0.5", "ppo.bc.updates=2"])
     path = train(cfg, tmp_path)
     assert path.is_file() and (tmp_path / "progress.csv").is_file() and (tmp_path / "checkpoints" / "model_1.pt").is_file()
-    rows = (tmp_path / "progress.csv").read_text().splitlines()
-    assert len(rows) == 1 + 1 + 2  # header, one DAgger and two PPO iterations
+    import pandas as pd
+
+    progress = pd.read_csv(tmp_path / "progress.csv")
+    assert list(progress.phase) == ["dagger", "ppo", "ppo"]  # one DAgger and two PPO iterations
+    ppo = progress[progress.phase == "ppo"]
+    assert ppo.bc_weight.tolist() == [0.5, 0.5]
+    assert np.isnan(ppo.teacher_mse.iloc[0]) and np.isfinite(ppo.teacher_mse.iloc[1])  # no pull while the critic warms up
+    assert ppo.value_loss.notna().all() and progress.bc_loss.iloc[:1].notna().all()  # both phases' columns kept
     from objectives.mups.objective import MupsObjective
 
     obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1, n_steps=10)
     assert np.isfinite(obj.evaluate(np.ones((2, 4)))).all()
+    final = ckpt.load_actor(tmp_path / "checkpoints" / "policy_1.pt")[0]  # each checkpoint's co-design file
+    assert all(torch.equal(a, b) for a, b in zip(final.state_dict().values(), ckpt.load_actor(path)[0].state_dict().values()))
+
+
+def test_the_pull_towards_the_teacher_decays_linearly():
+    from omegaconf import OmegaConf
+
+    from surge_bench.train_policy import bc_coefficient
+
+    bc = OmegaConf.create({"coef": 1.0, "final_coef": 0.2, "decay_iterations": 4})
+    assert [bc_coefficient(bc, it) for it in range(6)] == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2, 0.2])
+    assert bc_coefficient(OmegaConf.create({"coef": 0.0, "final_coef": 0.0, "decay_iterations": 0}), 3) == 0.0
+    assert bc_coefficient(OmegaConf.create({"coef": 0.3, "final_coef": 0.0, "decay_iterations": 0}), 99) == 0.3
 
 
 def test_missing_and_wrong_checkpoints_are_config_errors(tmp_path):
