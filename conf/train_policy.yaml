@@ -20,16 +20,17 @@ expert:                   # the warm start's teacher: the reference controller (
   stance_spring_compensation: 0.6   # share of the spring torque the teacher's stance law cancels (1 = all)
 
 dagger:
-  iterations: 16          # 0 skips the warm start
+  iterations: 40          # 0 skips the warm start
   steps: 60               # control steps per env per iteration
-  expert_until: 8         # the teacher acts with probability 1 − it / expert_until (then the student alone)
+  expert_until: 20        # the teacher acts with probability 1 − it / expert_until (then the student alone)
   action_noise: 0.1       # Gaussian noise on the executed action (state coverage)
   updates: 300            # Adam minibatch steps per iteration on all data so far
   batch_size: 2048
   lr: 1.0e-3
 
 ppo:
-  iterations: 200         # 0 skips PPO
+  iterations: 50          # 0 skips PPO (the shipped policy: 50; longer runs trade design dependence and
+                          # smoothness for the clock's contact schedule, README "Learned policy")
   steps_per_env: 24       # as the original
   epochs: 5
   mini_batches: 4
@@ -49,7 +50,7 @@ ppo:
     updates: 20           # Adam steps per iteration on the iteration's visited states
     batch_size: 1024
 
-checkpoint_every: 50      # PPO iterations between checkpoints
+checkpoint_every: 10      # PPO iterations between checkpoints (model_<it>.pt and the co-design policy_<it>.pt)
 eval_designs: 32          # uniform 4-D designs for the end-of-training check (100-step co-design rollouts)
 
 hydra:
