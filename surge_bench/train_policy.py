@@ -300,6 +300,10 @@ def plot_progress(progress_csv: Path, out_png: Path) -> Path:
 
 def train(cfg: DictConfig, out: Path) -> Path:
     """Train the policy (DAgger warm start, then PPO), save policy.pt and its progress plot; returns its path."""
+    try:
+        import rsl_rl  # noqa: F401  (PPO and its rollout storage)
+    except ImportError:
+        raise ConfigError("train_policy: PPO needs rsl-rl-lib, the [train] extra: pip install -e '.[train]'") from None
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(int(cfg.torch_threads))
     rng = np.random.default_rng(cfg.seed)

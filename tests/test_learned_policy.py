@@ -4,6 +4,7 @@ objective (state alignment, AD vs FD through the policy)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from objectives.mups.learned.frame import FRAME_SIZE, History, frame, phase, pri
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.trajectory import Observation
 from objectives.space import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _obs(pitch=0.0, vx=0.0, vz=0.0, rate=0.0, z=0.5, q=(0.9, -1.8), qd=(0.0, 0.0)):
@@ -228,3 +231,35 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
     m = hop_metrics(obj.rollout(X))
     assert not m["failed"].any() and (m["touchdowns"] >= 4).all()
     assert np.all((m["apex"] > 0.35) & (m["apex"] < 0.65))
+
+
+def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
+    """scripts/checkpoint_table.py: one policy report per checkpoint (warm start = −1), a CSV and a table."""
+    import subprocess
+    import sys
+
+    import pandas as pd
+    from hydra import compose, initialize_config_module
+
+    from surge_bench.train_policy import train
+
+    with initialize_config_module("surge_bench.conf", version_base="1.3"):
+        cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
+                                                 "dagger.steps=10", "ppo.iterations=1", "ppo.steps_per_env=8",
+                                                 "ppo.critic_warmup=0", "checkpoint_every=1", "eval_designs=2"])
+    train(cfg, tmp_path)
+    tiny = ["random_designs=4", "slice_grid=2", "lhs_designs=6", "leakage_states=2", "roughness_grid=3",
+            "gradquality_grid=0", "objective.n_steps=20"]
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(tmp_path), *tiny],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    table = pd.read_csv(tmp_path / "checkpoint_table.csv")
+    assert table.iteration.tolist() == [-1, 0]
+    assert table.survival_4d.between(0, 1).all() and table.roughness.between(0, 1).all()
+    assert (tmp_path / "checkpoint_reports" / "0" / "report.json").is_file()
+    assert (tmp_path / "checkpoint_table.md").read_text().startswith("| iteration |")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(empty)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "no checkpoints" in bad.stderr

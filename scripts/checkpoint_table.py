@@ -1,0 +1,91 @@
+"""How a training run's policy changes over its checkpoints: one policy report per checkpoint.
+
+    python scripts/checkpoint_table.py RUN_DIR [--out FILE.md] [policy_report overrides ...]
+
+For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
+``python -m surge_bench.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
+``python -m surge_bench.policy_report objective.policy=learned objective.policy_checkpoint=<it>`` into
+``RUN_DIR/checkpoint_reports/<it>/`` (kept: a rerun only reports new checkpoints), then writes one
+row per checkpoint — survival, apex, touchdowns, the smaller stance/flight leakage, Spearman ρ,
+the surrogate's height signal, roughness — to ``RUN_DIR/checkpoint_table.csv`` and a Markdown table
+(``--out``, default ``RUN_DIR/checkpoint_table.md``). Default overrides make one report ≈ 12 s:
+``random_designs=128 slice_grid=8 gradquality_grid=8`` (later overrides win). The reports are the
+measurements themselves (surge_bench/policy_report.py); this script only loops and tabulates.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+QUICK = ["random_designs=128", "slice_grid=8", "gradquality_grid=8"]
+
+
+def checkpoints(run: Path) -> list[tuple[int, Path]]:
+    """(iteration, file) of the run's co-design checkpoints, the warm start as −1, in order."""
+    found = [(int(m.group(1)), p) for p in (run / "checkpoints").glob("policy_*.pt")
+             if (m := re.fullmatch(r"policy_(\d+)\.pt", p.name))]
+    if (run / "policy_warm_start.pt").is_file():
+        found.append((-1, run / "policy_warm_start.pt"))
+    return sorted(found)
+
+
+def _num(v) -> float:
+    return float("nan") if v is None else float(v)  # report.json writes NaN as null
+
+
+def row(it: int, report: dict) -> dict:
+    """The table row of one policy report."""
+    h, leak, rho = report["hopping"], report["leakage"], report["spring_correlation"]
+    sh = report.get("surrogate_height", {})
+    least = lambda key: min((x for v in leak.values() if (x := _num(v[key])) == x), default=float("nan"))
+    return {"iteration": it, "survival_4d": _num(report["survival"]["random_4d"]), "apex_m": _num(h["apex_median"]),
+            "touchdowns": _num(h["touchdowns_median"]), "leakage_vz_min": least("vz"),
+            "leakage_knee_min": least("knee_speed"), "rho_stance": _num(rho["stance_time"]["rho"]),
+            "rho_apex": _num(rho["apex"]["rho"]), "norm_ratio_height": _num(sh.get("norm_ratio_height")),
+            "cos_height": _num(sh.get("cos_height")), "roughness": _num(report["roughness"]["fraction"])}
+
+
+def main(argv=None) -> int:
+    """Report every checkpoint of a training run and tabulate (module doc)."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path, help="a train_policy run directory (with checkpoints/policy_<it>.pt)")
+    ap.add_argument("--out", type=Path, default=None, help="Markdown table (default RUN/checkpoint_table.md)")
+    args, overrides = ap.parse_known_args(argv)
+    found = checkpoints(args.run)
+    if not found:
+        print(f"checkpoint_table: no checkpoints/policy_<it>.pt in {args.run} (train with "
+              f"`python -m surge_bench.train_policy`)", file=sys.stderr)
+        return 2
+    rows = []
+    for it, path in found:
+        out = args.run / "checkpoint_reports" / str(it)
+        if not (out / "report.json").is_file():
+            cmd = [sys.executable, "-m", "surge_bench.policy_report", "objective.policy=learned",
+                   f"objective.policy_checkpoint={path.resolve()}", *QUICK, *overrides, f"hydra.run.dir={out}",
+                   "overwrite=true"]
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            if done.returncode != 0:
+                print(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}",
+                      file=sys.stderr)
+                return done.returncode
+        rows.append(row(it, json.loads((out / "report.json").read_text())))
+        print(" ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rows[-1].items()))
+    df = pd.DataFrame(rows)
+    df.to_csv(args.run / "checkpoint_table.csv", index=False)
+    md = args.out or args.run / "checkpoint_table.md"
+    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in df.itertuples(index=False)]
+    md.write_text("\n".join(lines) + "\n")
+    print(f"-> {md}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
