@@ -14,6 +14,7 @@ designs: 16         # designs of one generation
 large: 256          # designs of the throughput batch
 generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
 breakdown: true     # time the parts of one single-thread evaluate
+policies: true      # also time floor and 1-thread evaluate with both policies (reference, learned), side by side
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:

@@ -12,7 +12,9 @@ settings) and, for the optimizers, its x0. One run measures, on the machine it r
     evaluate (PD targets and the spring command of each control step);
 (b) ``evaluate`` on that batch with 1 thread and with ``threads`` (default: all cores), the
     minimum over ``repeats`` calls;
-(c) their ratios to the floor, against the targets (≤ 1.25 single-thread, ≤ 0.9 multi-thread);
+(c) their ratios to the floor, against the targets (single-thread ≤ 1.25 with the reference policy,
+    ≤ 1.5 with the learned one; ≤ 0.9 multi-thread); ``policies=true`` also times the floor and the
+    single-thread evaluate of the same designs with both policies, side by side;
 (d) designs per second of evaluate on a ``large``-design batch, 1 thread and all cores;
 (e) a breakdown of one single-thread evaluate (``breakdown=true``): Batch.step alone, the compiled
     per-physics-step torque program (spring + motor clip), the compiled control program
@@ -55,7 +57,9 @@ from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench.bench")
 
-TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread
+TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread (reference policy)
+TARGET_RATIO_1_POLICY = {"reference": TARGET_RATIO_1, "learned": 1.5}  # the learned-policy issue's bar
+POLICIES = ("reference", "learned")
 TARGET_RATIO_N = 0.9  # evaluate / floor, all cores (the issue's 2-thread target)
 TARGET_RATIO_METHOD = 1.3  # method / baseline per generation
 PAPER_GPU_S = 0.58  # the paper's GPU time per generation
@@ -250,6 +254,29 @@ def optimizer_factory(cfg: DictConfig, choices: dict | None = None):
     return make
 
 
+def target_1(objective) -> float:
+    """The single-thread evaluate / floor target of the objective's policy."""
+    return TARGET_RATIO_1_POLICY.get(objective.policy.name, TARGET_RATIO_1)
+
+
+def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int) -> dict:
+    """Floor and single-thread evaluate of the same designs with each policy of :data:`POLICIES`
+    (the objective config otherwise as composed; a policy other than the configured one gets its
+    default settings), so one bench run reports both policies side by side."""
+    out = {}
+    current = cfg.objective.get("policy", "reference")
+    for name in POLICIES:
+        node = cfg.objective if name == current else OmegaConf.merge(
+            cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None})
+        make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
+        obj = make(1)
+        floor = floor_time(obj, X, repeats)
+        t1 = evaluate_time(make, X, 1, repeats)
+        out[name] = {"floor_s": floor, "evaluate_s": t1, "ratio": t1 / floor, "target": target_1(obj),
+                     "met": t1 / floor <= target_1(obj)}
+    return out
+
+
 def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     """Every measurement of the module docstring for the composed config ``cfg`` (conf/bench.yaml)."""
     repeats = _positive_int(cfg, "repeats")
@@ -274,6 +301,7 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     t1_large = evaluate_time(make_objective, X_large, 1, large_repeats)
     tn_large = evaluate_time(make_objective, X_large, threads, large_repeats)
     parts = breakdown(make_objective, X, repeats) if cfg.get("breakdown", True) else None
+    policies = compare_policies(cfg, X, repeats) if cfg.get("policies", True) else None
     optimizers = bench_optimizers(make_objective, make_optimizers, threads, generations)
     facts["load_average_end"] = list(os.getloadavg())
     return {
@@ -288,11 +316,12 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
         "mj_step_us": 1e6 * floor / (designs * n_steps * C.DECIMATION),
         "evaluate_s": {"1": t1, str(threads): tn},
         "ratio_to_floor": {"1": t1 / floor, str(threads): tn / floor},
-        "targets": {"ratio_1": TARGET_RATIO_1, "ratio_multi": TARGET_RATIO_N, "paper_gpu_generation_s": PAPER_GPU_S},
-        "met": {"ratio_1": t1 / floor <= TARGET_RATIO_1, "ratio_multi": tn / floor <= TARGET_RATIO_N},
+        "targets": {"ratio_1": target_1(probe), "ratio_multi": TARGET_RATIO_N, "paper_gpu_generation_s": PAPER_GPU_S},
+        "met": {"ratio_1": t1 / floor <= target_1(probe), "ratio_multi": tn / floor <= TARGET_RATIO_N},
         "large_evaluate_s": {"1": t1_large, str(threads): tn_large},
         "designs_per_s": {"1": large / t1_large, str(threads): large / tn_large},
         "breakdown_s": parts,
+        "policies": policies,
         "optimizers": optimizers,
     }
 
@@ -322,6 +351,11 @@ def format_table(r: dict) -> str:
         b = r["breakdown_s"]
         lines.append("breakdown of one single-thread evaluate (each part timed alone): " + ", ".join(
             f"{k} {1e3 * v:.1f} ms" for k, v in b.items()))
+    if r.get("policies"):
+        lines += ["both policies, 1 thread, same designs:", "| policy | evaluate (s) | floor (s) | ratio | target | met |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {k} | {v['evaluate_s']:.4f} | {v['floor_s']:.4f} | {v['ratio']:.2f} | ≤ {v['target']} | "
+                  f"{'yes' if v['met'] else 'no'} |" for k, v in r["policies"].items()]
     o = r.get("optimizers")
     if o is not None:
         lines.append(f"{o['method']} vs {o['baseline']} on {r['objective']['name']} from its x0 "

@@ -43,6 +43,11 @@ def _check_result(r: dict) -> None:
     parts = r["breakdown_s"]
     assert set(parts) == {"step", "physics", "control", "cost", "bookkeeping", "evaluate"}
     assert all(parts[k] > 0 for k in ("step", "physics", "control", "cost", "evaluate"))
+    pol = r["policies"]  # both policies side by side, each against its own target and floor
+    assert set(pol) == {"reference", "learned"}
+    assert (pol["reference"]["target"], pol["learned"]["target"]) == (1.25, 1.5)
+    assert all(v["floor_s"] > 0 and v["ratio"] == v["evaluate_s"] / v["floor_s"] for v in pol.values())
+    assert pol["reference"]["floor_s"] != pol["learned"]["floor_s"]  # each replays its own policy's controls
     o = r["optimizers"]  # SurGE vs CMA-ES per generation, same seed
     assert (o["baseline"], o["method"], o["generations"]) == ("cmaes", "surge", 2)
     assert o["baseline_generation_s"] > 0 and o["method_generation_s"] > 0 and o["method_grad_s"] > 0
@@ -57,6 +62,7 @@ def test_bench_writes_all_fields(tmp_path, capsys):
     assert written["evaluate_s"] == result["evaluate_s"]
     printed = capsys.readouterr().out
     assert "| threads |" in printed and str(tmp_path / "bench.json") in printed
+    assert "| reference |" in printed and "| learned |" in printed
 
 
 def test_bench_times_the_problem_a_run_solves(tmp_path):
