@@ -15,6 +15,7 @@ resume: null              # a training checkpoint (checkpoints/model_<it>.pt) to
 
 reward:
   height_kernel: code     # code: exp(−(z − 0.5)² / 0.25) (facts §9.7) | paper: exp(−|z − 0.5| / 0.25²) (Table III)
+  scales: {}              # ablations only: {term: scale} replacing the facts' §9.7 scales (rewards.SCALES), e.g. {feet_contact_forces: -1.0}
 
 expert:                   # the warm start's teacher: the reference controller (objectives/mups/policy.py)
   stance_spring_compensation: 0.6   # share of the spring torque the teacher's stance law cancels (1 = all)

@@ -93,7 +93,8 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     kp, kd = sim.kp_kd
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
-                     expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel)
+                     expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel,
+                     reward_scales=OmegaConf.to_container(cfg.reward.get("scales") or {}))
 
 
 def actor_input(obs) -> torch.Tensor:

@@ -263,3 +263,22 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(empty)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no checkpoints" in bad.stderr
+
+
+def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
+    s = R.RewardState(z=np.array([0.4]), v_base=np.zeros((1, 3)), w_base=np.zeros((1, 3)),
+                      gravity=np.array([[0.0, 0.0, -1.0]]), commands=np.zeros((1, 3)), q=np.array([C.Q0]),
+                      qd=np.zeros((1, 2)), last_qd=np.zeros((1, 2)), action=np.zeros((1, 2)),
+                      last_action=np.zeros((1, 2)), torque=np.zeros((1, 2)), last_torque=np.zeros((1, 2)),
+                      foot_contact=np.array([True]), foot_force=np.array([150.0]), body_forces=np.zeros((1, 3)),
+                      step=np.array([14]))
+    facts = R.reward_terms(s)
+    assert facts["feet_contact_forces"][0] == pytest.approx(-10.0 * 50.0 * R.DT)
+    ablated = R.reward_terms(s, scales=R.scales_with({"feet_contact_forces": -1.0}))
+    assert ablated["feet_contact_forces"][0] == pytest.approx(-1.0 * 50.0 * R.DT)
+    assert all(ablated[k] == facts[k] for k in facts if k != "feet_contact_forces")
+    assert R.scales_with() == R.SCALES
+    with pytest.raises(ConfigError, match=r"reward\.scales: unknown term"):
+        R.scales_with({"feet_force": -1.0})
+    with pytest.raises(ConfigError, match=r"reward\.scales\.torques"):
+        R.scales_with({"torques": float("nan")})

@@ -25,7 +25,7 @@ from tensordict import TensorDict
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action, pd_torque
 from objectives.mups.learned.frame import History, base_frame, frame, privileged
-from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, total_reward
+from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.trajectory import Observation, failure_tests
@@ -39,7 +39,7 @@ class HopperEnv:
 
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
                  threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
-                 height_kernel: str = "code"):
+                 height_kernel: str = "code", reward_scales: dict | None = None):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
@@ -51,6 +51,7 @@ class HopperEnv:
         if height_kernel not in HEIGHT_KERNELS:
             raise ConfigError(f"reward.height_kernel: expected one of {sorted(HEIGHT_KERNELS)}, got {height_kernel!r}")
         self.height_kernel = height_kernel
+        self.reward_scales = scales_with(reward_scales)  # the facts' scales unless overridden (ablations)
         self.kp, self.kd = sim.kp_kd
         self.pitch_limit = sim.pitch_limit
         self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
@@ -156,6 +157,6 @@ class HopperEnv:
             last_torque=self.last_torque, foot_contact=ws.extras[:, 0] > 0.5,
             foot_force=np.sqrt((foot * foot).sum(1)), body_forces=np.sqrt((term * term).sum(2)), step=self.counter)
         with np.errstate(invalid="ignore", over="ignore"):
-            reward, terms = total_reward(state, self.height_kernel)
+            reward, terms = total_reward(state, self.height_kernel, self.reward_scales)
         reward = np.where(diverged | ~np.isfinite(reward), 0.0, reward)
         return reward, terms

@@ -130,14 +130,33 @@ SCALES = {  # facts §9.7
 HEIGHT_KERNELS = {"code": tracking_target_height, "paper": tracking_target_height_paper}
 
 
-def reward_terms(s: RewardState, height_kernel: str = "code") -> dict[str, np.ndarray]:
-    """Each scaled term × dt, (B,) per name; ``height_kernel`` picks the height term's form."""
+TERM_NAMES = tuple(fn.__name__ for fn in SCALES)
+
+
+def scales_with(overrides: dict | None = None) -> dict:
+    """SCALES with some terms' scales replaced ({term name: scale}, for ablations; ConfigError naming
+    ``reward.scales`` for an unknown term or a non-finite scale)."""
+    from objectives import validate
+    from objectives.space import ConfigError
+
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(TERM_NAMES))
+    if unknown:
+        raise ConfigError(f"reward.scales: unknown term(s) {unknown}; expected names from {list(TERM_NAMES)}")
+    values = {k: validate.finite(f"reward.scales.{k}", v) for k, v in overrides.items()}
+    return {fn: values.get(fn.__name__, scale) for fn, scale in SCALES.items()}
+
+
+def reward_terms(s: RewardState, height_kernel: str = "code", scales: dict | None = None) -> dict[str, np.ndarray]:
+    """Each scaled term × dt, (B,) per name; ``height_kernel`` picks the height term's form, ``scales``
+    (from :func:`scales_with`) the scales (default: the facts' SCALES)."""
     height = HEIGHT_KERNELS[height_kernel]
     return {fn.__name__: scale * DT * (height(s) if fn is tracking_target_height else fn(s))
-            for fn, scale in SCALES.items()}
+            for fn, scale in (scales or SCALES).items()}
 
 
-def total_reward(s: RewardState, height_kernel: str = "code") -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def total_reward(s: RewardState, height_kernel: str = "code",
+                 scales: dict | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The clipped sum (B,) and the terms."""
-    terms = reward_terms(s, height_kernel)
+    terms = reward_terms(s, height_kernel, scales)
     return np.maximum(sum(terms.values()), 0.0), terms
