@@ -87,6 +87,11 @@ class Progress:
         _LOG.info("%s %s", phase, shown)
 
 
+def _plain(node) -> dict:
+    """A config mapping as a plain dict ({} for a missing or empty one)."""
+    return OmegaConf.to_container(node, resolve=True) if node else {}
+
+
 def make_env(cfg: DictConfig) -> HopperEnv:
     """The training environment with the reference controller as DAgger expert (facts §9)."""
     sim = SimSettings()
@@ -94,7 +99,7 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
                      expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel,
-                     reward_scales=OmegaConf.to_container(cfg.reward.get("scales") or {}))
+                     reward_scales=_plain(cfg.reward.get("scales")))
 
 
 def actor_input(obs) -> torch.Tensor:
