@@ -259,19 +259,21 @@ def target_1(objective) -> float:
     return TARGET_RATIO_1_POLICY.get(objective.policy.name, TARGET_RATIO_1)
 
 
-def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int) -> dict:
-    """Floor and single-thread evaluate of the same designs with each policy of :data:`POLICIES`
-    (the objective config otherwise as composed; a policy other than the configured one gets its
-    default settings), so one bench run reports both policies side by side."""
+def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tuple) -> dict:
+    """Floor and single-thread evaluate of the same designs with each policy of :data:`POLICIES`, so
+    one bench run reports both side by side. ``current`` = (objective, floor, evaluate time) already
+    measured for the configured policy; any other policy is timed on the same objective config with
+    its default settings."""
+    probe, floor0, t0 = current
     out = {}
-    current = cfg.objective.get("policy", "reference")
     for name in POLICIES:
-        node = cfg.objective if name == current else OmegaConf.merge(
-            cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None})
-        make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
-        obj = make(1)
-        floor = floor_time(obj, X, repeats)
-        t1 = evaluate_time(make, X, 1, repeats)
+        if name == probe.policy.name:
+            obj, floor, t1 = probe, floor0, t0
+        else:
+            node = OmegaConf.merge(cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None})
+            make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
+            obj = make(1)
+            floor, t1 = floor_time(obj, X, repeats), evaluate_time(make, X, 1, repeats)
         out[name] = {"floor_s": floor, "evaluate_s": t1, "ratio": t1 / floor, "target": target_1(obj),
                      "met": t1 / floor <= target_1(obj)}
     return out
@@ -301,7 +303,7 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     t1_large = evaluate_time(make_objective, X_large, 1, large_repeats)
     tn_large = evaluate_time(make_objective, X_large, threads, large_repeats)
     parts = breakdown(make_objective, X, repeats) if cfg.get("breakdown", True) else None
-    policies = compare_policies(cfg, X, repeats) if cfg.get("policies", True) else None
+    policies = compare_policies(cfg, X, repeats, (probe, floor, t1)) if cfg.get("policies", True) else None
     optimizers = bench_optimizers(make_objective, make_optimizers, threads, generations)
     facts["load_average_end"] = list(os.getloadavg())
     return {

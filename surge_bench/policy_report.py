@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
+from objectives.mups.starts import offsets_from
 from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
@@ -54,7 +55,9 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     single = {"starts": {"count": 1, "height": 0.0}}  # gait metrics: one rollout per design, the facts' start
     obj = _objective(cfg, "mups", **single)
     sl = _objective(cfg, "mups_slice", **single)
-    obj_f, sl_f = _objective(cfg, "mups"), _objective(cfg, "mups_slice")  # objective values: as configured
+    starts = cfg.objective.get("starts")
+    one_start = len(offsets_from(OmegaConf.to_container(starts) if starts else None)) == 1
+    obj_f, sl_f = (obj, sl) if one_start else (_objective(cfg, "mups"), _objective(cfg, "mups_slice"))  # as configured
     rng = np.random.default_rng(cfg.seed)
     X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
     tr = obj.rollout(X)

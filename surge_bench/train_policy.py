@@ -237,7 +237,7 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
         with torch.inference_mode():
             for _ in range(p.steps_per_env):
                 if bc_weight > 0.0:
-                    bc_inputs.append(actor_input(obs).clone())
+                    bc_inputs.append(actor_input(obs))
                     bc_labels.append(torch.as_tensor(env.expert_action(), dtype=torch.float32))
                 actions = alg.act(obs)
                 obs, rew, done, extras = env.step(actions)

@@ -26,7 +26,7 @@ from objectives.mups.cost import CostSettings, step_costs
 from objectives.mups.model import MupsModel
 from objectives.mups.policy_api import make_policy
 from objectives.mups.sim import SimSettings, Simulator
-from objectives.mups.starts import average_evaluation, average_pass, expand, start_offsets
+from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
 from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace
@@ -75,7 +75,7 @@ class MupsObjective(Objective):
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
             fall_penalty_per_step=validate.non_negative("objective.fall_penalty_per_step", fall_penalty_per_step),
             diverged_penalty=validate.positive("objective.diverged_penalty", diverged_penalty),
-            starts=start_offsets(**_start_settings(starts)))
+            starts=offsets_from(starts))
         self.penalty = self.model.diverged_penalty
 
     # views of the model, for callers that read one setting
@@ -131,9 +131,9 @@ class MupsObjective(Objective):
         X = self.space.check_batch(X)  # the one input check of a surrogate call
         tr = self._rollout(X)
         detail = self.model.surrogate.detail if detail is None else bool(detail)
-        K = len(self.model.starts)
-        rows = X if K == 1 else np.repeat(X, K, axis=0)
-        return average_pass(surrogate_pass(self.model, tr, rows, detail=detail), K), self.evaluation_from(tr)
+        rows, _ = expand(X, self.model.starts)  # the rollout's rows: each design once per start
+        return (average_pass(surrogate_pass(self.model, tr, rows, detail=detail), len(self.model.starts)),
+                self.evaluation_from(tr))
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         res, ev = self.surrogate_batch_detailed(np.asarray(x, dtype=float).reshape(1, -1))
@@ -166,15 +166,6 @@ def _fixed_design(fixed) -> np.ndarray:
     else:
         raise ConfigError(f"objective.fixed: expected 'nominal', 'centre' or a mapping, got {fixed!r}")
     return np.array([values[p] for p in C.PARAM_NAMES], dtype=float)
-
-
-def _start_settings(starts) -> dict:
-    """objective.starts as keyword arguments of starts.start_offsets (count 1: the single facts start)."""
-    starts = dict(starts or {})
-    bad = sorted(set(starts) - {"count", "height"})
-    if bad:
-        raise ConfigError(f"objective.starts: unknown key(s) {bad}; expected count, height")
-    return {"count": starts.get("count", 1), "height": starts.get("height", 0.0)}
 
 
 def _tuples(d: dict) -> dict:

@@ -14,12 +14,23 @@ the first flagged start's, with the start's index.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import replace
 
 import numpy as np
 
 from objectives import validate
 from objectives.base import Evaluation
+from objectives.space import ConfigError
+
+
+def offsets_from(starts: Mapping | None) -> tuple[float, ...]:
+    """The offsets of an ``objective.starts`` mapping {count, height} (missing: one start)."""
+    starts = dict(starts or {})
+    bad = sorted(set(starts) - {"count", "height"})
+    if bad:
+        raise ConfigError(f"objective.starts: unknown key(s) {bad}; expected count, height")
+    return start_offsets(starts.get("count", 1), starts.get("height", 0.0))
 
 
 def start_offsets(count, height) -> tuple[float, ...]:
@@ -30,8 +41,8 @@ def start_offsets(count, height) -> tuple[float, ...]:
 
 
 def expand(design: np.ndarray, offsets: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray | None]:
-    """Rows (P·K, ...) of each design repeated K times (design-major) and their start offsets (P·K,)
-    (None for the single facts start, so that path is unchanged)."""
+    """Rows (P·K, ...) of each design (physical or normalised) repeated K times (design-major) and their
+    start offsets (P·K,) (None for the single facts start, so that path is unchanged)."""
     K = len(offsets)
     if K == 1 and offsets[0] == 0.0:
         return design, None

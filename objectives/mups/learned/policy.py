@@ -31,12 +31,8 @@ from objectives.mups.policy_api import Policy
 from objectives.space import ConfigError
 
 
-def _elu(x):
-    return np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))
-
-
 def _elu_inplace(x: np.ndarray, tmp: np.ndarray) -> np.ndarray:
-    """ELU(x) = max(x, 0) + expm1(min(x, 0)), written into x (the same values as :func:`_elu`)."""
+    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), written into x; ``tmp`` is scratch."""
     np.minimum(x, 0.0, out=tmp)
     np.expm1(tmp, out=tmp)
     np.maximum(x, 0.0, out=x)
@@ -47,37 +43,36 @@ def _elu_inplace(x: np.ndarray, tmp: np.ndarray) -> np.ndarray:
 class _NumpyActor:
     """The actor of :class:`networks.PrivilegedActor` in numpy float64 (same weights).
 
-    ``action`` is the per-control-step forward: the input [frame | latent | estimate 0] lives in a
-    preallocated buffer whose latent part is written once per rollout (``bind``), the frame is written
-    into its first 21 columns, and every layer writes into its own buffer (no allocation per step)."""
+    The body's forward runs on preallocated buffers (:meth:`buffers`): the input [frame | latent |
+    estimate 0] whose latent part is written once (per rollout for ``act``), the frame written into
+    its first 21 columns, and one buffer per layer (no allocation per control step)."""
 
     def __init__(self, actor: torch.nn.Module):
         lin = lambda seq: [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                            for m in seq if isinstance(m, torch.nn.Linear)]
         self.encoder, self.body = lin(actor.encoder), lin(actor.body)
         self.out = (actor.output_layer.weight.detach().numpy().T.copy(), actor.output_layer.bias.detach().numpy().copy())
-        self._bufs: tuple | None = None
 
     def latent(self, priv: np.ndarray) -> np.ndarray:
         x = priv
         for i, (w, b) in enumerate(self.encoder):
             x = x @ w + b
             if i < len(self.encoder) - 1:
-                x = _elu(x)
+                x = _elu_inplace(x, np.empty_like(x))
         return x
 
-    def bind(self, latent: np.ndarray) -> np.ndarray:
-        """Allocate the step buffers for len(latent) rows and write the latent; returns the frame view."""
+    def buffers(self, latent: np.ndarray) -> tuple:
+        """(input, [(layer, scratch) ...], output) buffers for len(latent) rows, the latent written in;
+        the caller writes the frame into ``input[:, :FRAME_SIZE]``."""
         B = latent.shape[0]
         x = np.zeros((B, FRAME_SIZE + latent.shape[1] + 1))
         x[:, FRAME_SIZE:FRAME_SIZE + latent.shape[1]] = latent
         hidden = [(np.empty((B, w.shape[1])), np.empty((B, w.shape[1]))) for w, _ in self.body]
-        self._bufs = (x, hidden, np.empty((B, self.out[0].shape[1])))
-        return x[:, :FRAME_SIZE]
+        return x, hidden, np.empty((B, self.out[0].shape[1]))
 
-    def step_action(self) -> np.ndarray:
-        """The action of the bound input buffer (its frame columns written by the caller); a new array."""
-        x, hidden, out = self._bufs
+    def forward(self, bufs: tuple) -> np.ndarray:
+        """The action (a new array) of the input buffer of ``bufs``."""
+        x, hidden, out = bufs
         for (w, b), (h, tmp) in zip(self.body, hidden):
             np.matmul(x, w, out=h)
             h += b
@@ -87,10 +82,10 @@ class _NumpyActor:
         return out.copy()
 
     def action(self, frame: np.ndarray, latent: np.ndarray) -> np.ndarray:
-        x = np.concatenate([frame, latent, np.zeros((frame.shape[0], 1))], axis=1)
-        for w, b in self.body:
-            x = _elu(x @ w + b)
-        return x @ self.out[0] + self.out[1]
+        """The action of frames (B, 21) with latents (B, 10), on buffers of their own."""
+        bufs = self.buffers(latent)
+        bufs[0][:, :FRAME_SIZE] = frame
+        return self.forward(bufs)
 
 
 class LearnedPolicy(Policy):
@@ -123,11 +118,11 @@ class LearnedPolicy(Policy):
         design = np.asarray(design, dtype=float)
         self._last = np.zeros((design.shape[0], 2))
         self._latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
-        self._frame = self._np.bind(self._latent)
+        self._bufs = self._np.buffers(self._latent)
 
     def act(self, obs, design, k):
-        frame(obs, self._last, k + 1, out=self._frame)
-        a = self._np.step_action()
+        frame(obs, self._last, k + 1, out=self._bufs[0][:, :FRAME_SIZE])
+        a = self._np.forward(self._bufs)
         self._last = clip_action(a)
         return a
 

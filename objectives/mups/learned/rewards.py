@@ -11,8 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from objectives import validate
 from objectives.mups import constants as C
 from objectives.mups.learned.frame import stance_wanted
+from objectives.space import ConfigError
 
 TARGET_HEIGHT = 0.5  # m
 TRACKING_SIGMA = 0.25
@@ -136,9 +138,6 @@ TERM_NAMES = tuple(fn.__name__ for fn in SCALES)
 def scales_with(overrides: dict | None = None) -> dict:
     """SCALES with some terms' scales replaced ({term name: scale}, for ablations; ConfigError naming
     ``reward.scales`` for an unknown term or a non-finite scale)."""
-    from objectives import validate
-    from objectives.space import ConfigError
-
     overrides = dict(overrides or {})
     unknown = sorted(set(overrides) - set(TERM_NAMES))
     if unknown:
