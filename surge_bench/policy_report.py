@@ -5,7 +5,11 @@ measurements for one policy, so both policies are measured the same way (metrics
 Writes ``report.json`` and ``report.md`` into its run directory:
 - survival: the share of ``random_designs`` uniform 4-D designs and of the ``slice_grid``² mups_slice
   grid that complete the rollout without a fall, and how many diverged;
-- hopping (survivors of the random set): touchdowns in 2 s, median apex over hops 2+, final |x|;
+- hopping (survivors of the random set): touchdowns in 2 s, median apex over hops 2+, stance and
+  flight time, lift-off height and knee angle, final |x|;
+- apex budget (:mod:`objectives.mups.apex_budget`): the highest apex a gait that follows the 0.4 s
+  clock can reach in this model, and the flight the apex bar needs (at full extension and at the
+  policy's own lift-off height);
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
   time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
@@ -26,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
+from objectives.mups.apex_budget import apex_budget, ballistic_apex, flight_for_apex
 from objectives.mups.starts import offsets_from
 from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
@@ -76,8 +81,22 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         "hopping": {"touchdowns_median": _med(hop["touchdowns"][ok]),
                     "touchdowns_ge4_share": float((hop["touchdowns"][ok] >= 4).mean()) if ok.any() else float("nan"),
                     "apex_median": _med(hop["apex"][ok]), "final_abs_x_median": _med(hop["final_abs_x"][ok]),
-                    "stance_time_median": _med(hop["stance_time"][ok])},
+                    "stance_time_median": _med(hop["stance_time"][ok]),
+                    "flight_time_median": _med(hop["flight_time"][ok]),
+                    "liftoff_height_median": _med(hop["liftoff_height"][ok]),
+                    "liftoff_knee_median": _med(hop["liftoff_knee"][ok])},
     }
+    budget = apex_budget(obj.simulator.model)
+    lift = report["hopping"]["liftoff_height_median"]
+    hops = [rows for rows, alive in zip(G.flight_apexes(tr), ok) if alive and rows.size]
+    hops = np.concatenate(hops) if hops else np.zeros((0, 2))
+    h_max = budget["standing_height_max_m"]
+    report["apex_budget"] = {**budget, "flight_needed_at_liftoff_s": flight_for_apex(budget["apex_band"][0], lift)
+                             if np.isfinite(lift) else float("nan"),
+                             "hops": int(hops.shape[0]),
+                             "apex_below_bound_median_m": _med([ballistic_apex(h_max, t) - a for t, a in hops]),
+                             "flights_over_tick_limit": float((hops[:, 0] > budget["clock"]["flight_max_s"]).mean())
+                             if hops.size else float("nan")}
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)
@@ -122,6 +141,19 @@ def render(r: dict) -> str:
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
              f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, final |x| {h['final_abs_x_median']:.3f} m"]
+    if "apex_budget" in r:
+        b, c = r["apex_budget"], r["apex_budget"]["clock"]
+        lines.append(f"- flight {h['flight_time_median']:.3f} s, lift-off at hip height {h['liftoff_height_median']:.3f} m "
+                     f"(knee {h['liftoff_knee_median']:.3f} rad)")
+        lines.append(f"- apex budget of the clock: lift-off ≤ {b['standing_height_max_m']:.3f} m (knee at its limit); "
+                     f"flight {c['flight_s']:.3f} s (continuous schedule) → apex ≤ {b['apex_max_continuous_m']:.3f} m, "
+                     f"≤ {c['flight_max_s']:.2f} s without losing a tick of {c['ticks_per_period']} → apex ≤ "
+                     f"{b['apex_max_ticks_m']:.3f} m; apex {b['apex_band'][0]:.2f} m needs {b['flight_needed_s']:.3f} s "
+                     f"of flight at full extension, {b['flight_needed_at_liftoff_s']:.3f} s from the policy's lift-off")
+        if "hops" in b:
+            lines.append(f"- its {b['hops']} hops: apex {b['apex_below_bound_median_m']:.3f} m (median) below the ballistic "
+                         f"apex of their flight time from full extension; {b['flights_over_tick_limit']:.0%} fly longer "
+                         f"than {c['flight_max_s']:.2f} s (lose clock ticks)")
     for phase, v in r["leakage"].items():
         lines.append(f"- one-step leakage ({phase}, {v['states']} states): v_z {v['vz']:.3f}, knee speed {v['knee_speed']:.3f}")
     for key, v in r["spring_correlation"].items():

@@ -1,7 +1,9 @@
 """How a MUPS policy hops and how much the design shapes its gait, measured the same way for every
 policy (definitions: ``shared/reference/design_dependence.md``; the bars: issue "learned policy").
 
-- :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance time over hops 2+, final |x|;
+- :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance and flight time and the
+  lift-off height and knee angle over hops 2+, final |x| (read the apex against
+  :mod:`objectives.mups.apex_budget`);
 - :func:`one_step_leakage`: from the same state, the spread over designs of the next-step v_z and knee
   speed, relative to a counterfactual in which the policy is fed one fixed (nominal) design while the
   physical spring still varies — 0: the policy cancels the design's effect; ≈ 1: it does not adapt;
@@ -70,28 +72,78 @@ def _crossings(h: np.ndarray) -> tuple[list[float], list[float]]:
     return down, up
 
 
-def stance_times(tr: Trajectory) -> list[np.ndarray]:
-    """Per design, the durations (s) of completed stances between interpolated foot-clearance
-    crossings (touchdown → lift-off), the initial settling included as the first."""
+def _phase_durations(tr: Trajectory, stance: bool) -> list[np.ndarray]:
+    """Per design, the durations (s) of completed stances (touchdown → lift-off; ``stance``) or flights
+    (lift-off → touchdown) between interpolated foot-clearance crossings."""
     h = foot_clearance(tr)
     out = []
     for i in range(h.shape[0]):
         down, up = _crossings(h[i, :tr.last_real[i] + 1])
+        starts, ends = (down, up) if stance else (up, down)
         durations = []
-        for t in down:
-            later = [u for u in up if u > t]
+        for t in starts:
+            later = [u for u in ends if u > t]
             if later:
                 durations.append((later[0] - t) * C.CONTROL_DT)
         out.append(np.array(durations))
     return out
 
 
+def stance_times(tr: Trajectory) -> list[np.ndarray]:
+    """Per design, the durations (s) of completed stances between interpolated foot-clearance
+    crossings (touchdown → lift-off), the initial settling included as the first."""
+    return _phase_durations(tr, stance=True)
+
+
+def flight_times(tr: Trajectory) -> list[np.ndarray]:
+    """Per design, the durations (s) of completed flights (lift-off → touchdown, interpolated
+    foot-clearance crossings)."""
+    return _phase_durations(tr, stance=False)
+
+
+def liftoff_states(tr: Trajectory) -> list[np.ndarray]:
+    """Per design, (n, 2) hip height (m) and knee angle (rad) at each lift-off (linearly interpolated
+    between the control steps around the foot-clearance crossing)."""
+    h = foot_clearance(tr)
+    out = []
+    for i in range(h.shape[0]):
+        _, up = _crossings(h[i, :tr.last_real[i] + 1])
+        rows = []
+        for t in up:
+            k, w = int(t), t - int(t)
+            lerp = lambda v: (1.0 - w) * v[k] + w * v[min(k + 1, len(v) - 1)]
+            rows.append((lerp(tr.base[i, :, 1]), lerp(tr.q[i, :, 1])))
+        out.append(np.array(rows).reshape(-1, 2))
+    return out
+
+
+def flight_apexes(tr: Trajectory) -> list[np.ndarray]:
+    """Per design, (n, 2) flight time (s) and apex (highest recorded hip height in it, m) of each
+    completed flight (lift-off → touchdown, interpolated foot-clearance crossings)."""
+    h = foot_clearance(tr)
+    out = []
+    for i in range(h.shape[0]):
+        last = tr.last_real[i]
+        down, up = _crossings(h[i, :last + 1])
+        rows = []
+        for u in up:
+            later = [d for d in down if d > u]
+            if later:
+                z = tr.base[i, int(np.ceil(u)):int(np.floor(later[0])) + 1, 1]
+                if z.size:
+                    rows.append(((later[0] - u) * C.CONTROL_DT, z.max()))
+        out.append(np.array(rows).reshape(-1, 2))
+    return out
+
+
 def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
-    """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) over hops 2+ and median
-    stance time (s, interpolated foot-clearance crossings) over stances 2+ (NaN without one), final
-    |x| (m), and the failure flag. Only real states count."""
+    """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) over hops 2+, median
+    stance time (s, interpolated foot-clearance crossings) over stances 2+, median flight time (s)
+    and hip height / knee angle at lift-off over flights 2+ (NaN without one), final |x| (m), and the
+    failure flag. Only real states count."""
     P = tr.design.shape[0]
-    out = {k: np.full(P, np.nan) for k in ("touchdowns", "apex", "stance_time", "final_abs_x")}
+    out = {k: np.full(P, np.nan) for k in ("touchdowns", "apex", "stance_time", "flight_time", "liftoff_height",
+                                           "liftoff_knee", "final_abs_x")}
     last = tr.last_real
     for i in range(P):
         c = tr.contact[i, :last[i] + 1] > 0.5
@@ -105,6 +157,12 @@ def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
     for i, durations in enumerate(stance_times(tr)):
         if durations.size > 1:
             out["stance_time"][i] = float(np.median(durations[1:]))
+    for i, durations in enumerate(flight_times(tr)):
+        if durations.size > 1:
+            out["flight_time"][i] = float(np.median(durations[1:]))
+    for i, rows in enumerate(liftoff_states(tr)):
+        if rows.shape[0] > 1:
+            out["liftoff_height"][i], out["liftoff_knee"][i] = np.median(rows[1:], axis=0)
     out["failed"] = tr.failed.copy()
     return out
 

@@ -1,0 +1,91 @@
+"""Hop timing metrics and the clock's apex budget (objectives.mups.gait_metrics, .apex_budget)."""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from objectives.mups import constants as C
+from objectives.mups import gait_metrics as G
+from objectives.mups.apex_budget import (
+    apex_budget,
+    ballistic_apex,
+    clock_schedule,
+    flight_for_apex,
+    standing_height_max,
+)
+from objectives.mups.objective import MupsObjective
+from objectives.mups.sim import load_model
+
+
+def test_standing_height_max_is_the_highest_hip_with_the_foot_on_the_ground():
+    """Scan hip and knee over their ranges with MuJoCo's kinematics: the hip's height above the foot
+    wheel's lowest point never exceeds the bound, and reaches it at the knee's extension limit."""
+    model = load_model()
+    data = mujoco.MjData(model)
+    foot = model.body("Foot").id
+    best = 0.0
+    for knee in np.linspace(*model.jnt_range[model.joint("Knee").id], 14):
+        for hip in np.linspace(*model.jnt_range[model.joint("Hip").id], 200):
+            data.qpos[:] = (0.0, 1.0, 0.0, hip, knee)
+            mujoco.mj_kinematics(model, data)
+            best = max(best, 1.0 - data.xpos[foot][2] + C.FOOT_RADIUS)
+    h = standing_height_max(model)
+    assert best <= h + 1e-9 and best == pytest.approx(h, abs=2e-4)
+    assert h == pytest.approx(0.3583, abs=1e-4)
+
+
+def test_clock_schedule_matches_the_facts():
+    """Stance while sin 2πφ ≤ −1/3: 0.392 of the 0.4 s period (facts §9.7), 7 of 20 ticks at 50 Hz."""
+    c = clock_schedule()
+    assert c["stance_fraction"] == pytest.approx((math.pi - 2 * math.asin(1 / 3)) / (2 * math.pi))
+    assert c["stance_fraction"] == pytest.approx(0.392, abs=1e-3)
+    assert (c["ticks_per_period"], c["stance_ticks"], c["flight_ticks"]) == (20, 7, 13)
+    assert c["flight_max_s"] == pytest.approx(0.28) and c["stance_min_s"] == pytest.approx(0.12)
+    assert c["flight_s"] + c["stance_s"] == pytest.approx(0.4)
+
+
+def test_ballistic_apex_and_flight_for_apex_are_inverse():
+    assert ballistic_apex(0.3, 0.0) == 0.3
+    assert ballistic_apex(0.3, 0.2) == pytest.approx(0.3 + 9.81 * 0.1 ** 2 / 2)
+    for apex in (0.31, 0.45, 0.6):
+        assert ballistic_apex(0.3, flight_for_apex(apex, 0.3)) == pytest.approx(apex)
+    assert flight_for_apex(0.2, 0.3) == 0.0
+
+
+def test_apex_budget_of_the_model():
+    b = apex_budget(load_model())
+    assert b["apex_max_continuous_m"] == pytest.approx(0.431, abs=1e-3)
+    assert b["apex_max_ticks_m"] == pytest.approx(0.454, abs=1e-3)
+    assert b["apex_max_continuous_m"] < b["apex_band"][0] < b["apex_max_ticks_m"]
+    assert b["flight_needed_s"] + b["stance_left_s"] == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize("policy", ["reference", "learned"])
+def test_hop_timing_of_real_rollouts(policy):
+    """Lift-offs never happen above the leg's reach; stance + flight tile the time between touchdowns;
+    no hop rises above the ballistic apex of its flight time from that reach (apex_budget's bound)."""
+    obj = MupsObjective(policy=policy, threads=1)
+    X = np.random.default_rng(3).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
+    tr = obj.rollout(X)
+    m = G.hop_metrics(tr)
+    assert not m["failed"].any()
+    h_max = standing_height_max(obj.simulator.model)
+    knee_limit = obj.simulator.model.jnt_range[obj.simulator.model.joint("Knee").id][1]
+    clearance = G.foot_clearance(tr)
+    for i, (stances, flights, lifts) in enumerate(zip(G.stance_times(tr), G.flight_times(tr), G.liftoff_states(tr))):
+        down, up = G._crossings(clearance[i])
+        assert lifts.shape == (len(up), 2) and flights.size >= len(up) - 1
+        assert (lifts[:, 0] <= h_max + 2e-3).all() and (lifts[:, 1] <= knee_limit + 0.02).all()
+        assert (flights > 0).all() and (stances > 0).all()
+        shift = int(up[0] < down[0])  # the rollout may start in contact: a lift-off comes first
+        gaps = np.diff(down) * C.CONTROL_DT
+        n = min(gaps.size, stances.size, flights.size - shift)
+        assert n >= 2
+        np.testing.assert_allclose(stances[:n] + flights[shift:shift + n], gaps[:n], atol=1e-12)
+    for rows in G.flight_apexes(tr):  # every hop stays under the ballistic apex of its flight time
+        assert rows.shape[0] >= 3
+        bound = np.array([ballistic_apex(h_max, t) for t in rows[:, 0]])
+        assert (rows[:, 1] <= bound + 2e-3).all()
