@@ -11,10 +11,11 @@ settings) and, for the optimizers, its x0. One run measures, on the machine it r
     ``mujoco.mj_step`` calls on one MjData of the same model, replaying the controls of a real
     evaluate (PD targets and the spring command of each control step);
 (b) ``evaluate`` on that batch with 1 thread and with ``threads`` (default: all cores), the
-    minimum over ``repeats`` calls;
+    minimum over ``repeats`` calls, timed in turns with the floor (floor, 1 thread, all cores, floor,
+    ...) so that a slow spell of a shared machine hits the floor and the evaluate alike;
 (c) their ratios to the floor, against the targets (single-thread ≤ 1.25 with the reference policy,
     ≤ 1.5 with the learned one; ≤ 0.9 multi-thread); ``policies=true`` also times the floor and the
-    single-thread evaluate of the same designs with both policies, side by side;
+    single-thread evaluate of the same designs with both policies, side by side (each pair in turns);
 (d) designs per second of evaluate on a ``large``-design batch, 1 thread and all cores;
 (e) a breakdown of one single-thread evaluate (``breakdown=true``): Batch.step alone, the compiled
     per-physics-step torque program (spring + motor clip), the compiled control program
@@ -25,8 +26,8 @@ settings) and, for the optimizers, its x0. One run measures, on the machine it r
 It prints a table and writes everything as JSON to ``<run dir>/bench.json`` (the run dir is
 ``outputs/bench/<timestamp>`` unless ``hydra.run.dir`` says otherwise; ``out=FILE.json`` writes
 there instead), with the machine's facts (cpu count, load average at start and end, versions,
-git commit). Timings on a shared machine are noisy: the minimum of the repeats is reported, and the
-load average says how busy the machine was.
+git commit). Timings on a shared machine are noisy: the minimum of the repeats is reported, every
+ratio's two timings are taken in turns, and the load average says how busy the machine was.
 
 Speed targets are checked here, never by timed tests (tests/test_bench.py only checks the fields).
 """
@@ -79,12 +80,24 @@ def _min_time(fn, repeats: int) -> float:
     return best
 
 
-def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
-    """Single-thread mj_step time for the steps of one evaluate of X, replaying a real rollout's
-    controls (PD targets :func:`~objectives.mups.actuation.pd_target` of its actions and its spring
-    commands) on one MjData of the objective's model; the minimum over ``repeats``.
+def _round_robin_min(fns: dict, repeats: int) -> dict:
+    """Minimum wall time of each callable over ``repeats`` rounds, the callables taking turns within
+    every round, so a slow spell of a shared machine hits all of them alike (a ratio of two
+    minimums taken minutes apart mostly measures the spells)."""
+    best = {k: float("inf") for k in fns}
+    for _ in range(max(1, repeats)):
+        for k, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - start)
+    return best
 
-    The one home of the floor: ``objectives.mups.survey`` calls this too."""
+
+def floor_runner(obj, X: np.ndarray):
+    """A callable that runs the single-thread mj_step floor of one evaluate of X: the steps of that
+    evaluate, replaying a real rollout's controls (PD targets
+    :func:`~objectives.mups.actuation.pd_target` of its actions and its spring commands) on one
+    MjData of the objective's model."""
     tr = obj.rollout(X)
     model = obj.simulator.model
     data = mujoco.MjData(model)
@@ -101,14 +114,32 @@ def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
                 for _ in range(C.DECIMATION):
                     mujoco.mj_step(model, data)
 
-    return _min_time(run, repeats)
+    return run
+
+
+def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
+    """The minimum over ``repeats`` of :func:`floor_runner` (the one home of the floor:
+    ``objectives.mups.survey`` calls this too)."""
+    return _min_time(floor_runner(obj, X), repeats)
+
+
+def evaluate_runner(make_objective, X: np.ndarray, threads: int):
+    """``evaluate(X)`` of a fresh objective with ``threads``, after one warm-up call."""
+    obj = make_objective(threads)
+    obj.evaluate(X)  # warm: batch creation, compiled programs
+    return lambda: obj.evaluate(X)
 
 
 def evaluate_time(make_objective, X: np.ndarray, threads: int, repeats: int) -> float:
     """Minimum wall time of ``evaluate(X)`` over repeats, after one warm-up call."""
-    obj = make_objective(threads)
-    obj.evaluate(X)  # warm: batch creation, compiled programs
-    return _min_time(lambda: obj.evaluate(X), repeats)
+    return _min_time(evaluate_runner(make_objective, X, threads), repeats)
+
+
+def floor_and_evaluate(obj, make_objective, X: np.ndarray, repeats: int, threads: tuple = (1,)) -> dict:
+    """The floor and ``evaluate`` with each of ``threads``, timed in turns (:func:`_round_robin_min`):
+    {"floor": s, 1: s, ...}."""
+    fns = {"floor": floor_runner(obj, X), **{t: evaluate_runner(make_objective, X, t) for t in threads}}
+    return _round_robin_min(fns, repeats)
 
 
 def profile_parts(simulator, design: np.ndarray, policy, n_steps: int = C.N_STEPS) -> dict:
@@ -273,7 +304,8 @@ def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tupl
             node = OmegaConf.merge(cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None})
             make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
             obj = make(1)
-            floor, t1 = floor_time(obj, X, repeats), evaluate_time(make, X, 1, repeats)
+            t = floor_and_evaluate(obj, make, X, repeats)
+            floor, t1 = t["floor"], t[1]
         out[name] = {"floor_s": floor, "evaluate_s": t1, "ratio": t1 / floor, "target": target_1(obj),
                      "met": t1 / floor <= target_1(obj)}
     return out
@@ -296,9 +328,8 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     facts = machine_facts()
     X = bench_designs(probe.space, designs, seed)
     X_large = bench_designs(probe.space, large, seed + 1)
-    floor = floor_time(probe, X, repeats)
-    t1 = evaluate_time(make_objective, X, 1, repeats)
-    tn = evaluate_time(make_objective, X, threads, repeats)
+    t = floor_and_evaluate(probe, make_objective, X, repeats, tuple(dict.fromkeys((1, threads))))
+    floor, t1, tn = t["floor"], t[1], t[threads]
     large_repeats = max(1, min(repeats, 3))
     t1_large = evaluate_time(make_objective, X_large, 1, large_repeats)
     tn_large = evaluate_time(make_objective, X_large, threads, large_repeats)
