@@ -75,18 +75,26 @@ def frame_columns(obs, last_action, step, commands=(0.0, 0.0, 0.0), xp=None) -> 
             last_action[..., 0], last_action[..., 1], sin_p, cos_p]
 
 
-def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), out=None):
+FIXED_COLUMNS = (2, 4, 6, 8, 10, 11, 12)  # the frame entries fixed for a rollout: the zeros and the commands
+
+
+def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), out=None, fixed_written=False):
     """The 21-value frame (..., 21) of observations ``obs`` (trajectory.Observation, fields (..., k)),
     the last applied clipped action (..., 2) and the step counter (scalar or (...,)), clipped to ±50.
     numpy: written column by column into ``out`` (a (..., 21) view, e.g. the first columns of the
-    actor's input buffer) or a new array; torch: stacked (differentiable)."""
+    actor's input buffer) or a new array; ``fixed_written``: ``out`` already holds this frame's
+    :data:`FIXED_COLUMNS` (a buffer written by a previous call with the same commands), which are
+    then not written again; torch: stacked (differentiable)."""
     xp = xp_for(obs.base, last_action)
     cols = frame_columns(obs, last_action, step, commands, xp)
     z = cols[0]
     if xp is NUMPY:
         if out is None:
             out = np.empty(np.shape(z) + (FRAME_SIZE,))
+            fixed_written = False
         for i, c in enumerate(cols):
+            if fixed_written and i in FIXED_COLUMNS:
+                continue
             out[..., i] = c
         np.maximum(out, -OBS_CLIP, out=out)
         np.minimum(out, OBS_CLIP, out=out)

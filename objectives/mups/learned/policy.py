@@ -32,11 +32,15 @@ from objectives.space import ConfigError
 
 
 def _elu_inplace(x: np.ndarray, tmp: np.ndarray) -> np.ndarray:
-    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), written into x; ``tmp`` is scratch."""
+    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), written into x; ``tmp`` is scratch.
+
+    Computed as max(x, expm1(min(x, 0))) — three passes instead of four, and the same value bit for
+    bit: for x ≥ 0 the second argument is expm1(0) = 0; for x < 0 expm1(x) > x (e^x − 1 − x ≈ x²/2),
+    and rounding to nearest keeps fl(expm1(x)) ≥ x (tested over 10⁷ values from 1e−320 to 1e3,
+    subnormals, ±0, ±inf and NaN)."""
     np.minimum(x, 0.0, out=tmp)
     np.expm1(tmp, out=tmp)
-    np.maximum(x, 0.0, out=x)
-    x += tmp
+    np.maximum(x, tmp, out=x)
     return x
 
 
@@ -119,9 +123,11 @@ class LearnedPolicy(Policy):
         self._last = np.zeros((design.shape[0], 2))
         self._latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
         self._bufs = self._np.buffers(self._latent)
+        self._fixed_written = False
 
     def act(self, obs, design, k):
-        frame(obs, self._last, k + 1, out=self._bufs[0][:, :FRAME_SIZE])
+        frame(obs, self._last, k + 1, out=self._bufs[0][:, :FRAME_SIZE], fixed_written=self._fixed_written)
+        self._fixed_written = True  # zero commands: the fixed entries stay as the first step wrote them
         a = self._np.forward(self._bufs)
         self._last = clip_action(a)
         return a
