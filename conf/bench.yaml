@@ -1,4 +1,4 @@
-# python -m surge_bench.bench [objective=mups] [repeats=5] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
+# python -m surge_bench.bench [objective=mups] [repeats=9] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
 # Times the problem a run solves: the objective config below (any override of a run works here,
 # e.g. objective=mups_slice or objective.n_steps=50) and, for the optimizers, its x0.
 defaults:
@@ -8,7 +8,7 @@ defaults:
   - _self_
 
 seed: 1             # designs uniform in the objective's box (seed 1: the survey's timing set) and the optimizers' seed
-repeats: 5          # timed calls per measurement (the minimum is kept)
+repeats: 9          # timed rounds per measurement (the minimum is kept; floor and evaluate take turns in each round)
 threads: null       # threads of the multi-thread measurements (null: all cores)
 designs: 16         # designs of one generation
 large: 256          # designs of the throughput batch
@@ -27,7 +27,7 @@ hydra:
       single-thread mj_step floor (1 thread and all cores), throughput on a large batch, a breakdown of one
       evaluate, and a method against a baseline per generation from the objective's x0. Prints a table and
       writes <run dir>/bench.json (run dir: outputs/bench/<time>_<objective>).
-      Usage: surge-bench-bench [objective=mups|mups_slice] [repeats=5] [threads=2] [optimizer@method=surge] [optimizer@baseline=cmaes] [key=value ...]
+      Usage: surge-bench-bench [objective=mups|mups_slice] [repeats=9] [threads=2] [optimizer@method=surge] [optimizer@baseline=cmaes] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
       shared bases of objective configs, not a choice.

@@ -1,4 +1,4 @@
-"""``python -m surge_bench.bench [objective=mups] [repeats=5] [threads=N]``: time of the MUPS
+"""``python -m surge_bench.bench [objective=mups] [repeats=9] [threads=N]``: time of the MUPS
 objective's `evaluate` against the mj_step floor, and a method against a baseline per generation.
 
 The bench composes ``conf/`` like every other entry (``conf/bench.yaml``: the ``objective`` group,

@@ -174,3 +174,12 @@ def test_diverging_rollout_writes_nothing_into_the_cwd(tmp_path, monkeypatch, ca
     assert not mujoco.MjLogConfig.get().logto_file
     if mujoco.get_mju_user_warning() is sim._log_mujoco_warning:  # not replaced by another component
         assert any(r.getMessage().startswith("MuJoCo: Nan, Inf or huge value") for r in caplog.records)
+
+
+def test_ratio_timings_take_turns():
+    """The floor and the evaluates of a ratio are timed in turns, round by round, each keeping its minimum."""
+    calls = []
+    fns = {k: (lambda k=k: calls.append(k)) for k in ("floor", 1, 2)}
+    best = bench._round_robin_min(fns, 3)
+    assert calls == ["floor", 1, 2] * 3
+    assert set(best) == {"floor", 1, 2} and all(0 <= v < 1 for v in best.values())
