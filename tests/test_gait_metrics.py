@@ -89,3 +89,24 @@ def test_hop_timing_of_real_rollouts(policy):
         assert rows.shape[0] >= 3
         bound = np.array([ballistic_apex(h_max, t) for t in rows[:, 0]])
         assert (rows[:, 1] <= bound + 2e-3).all()
+
+
+def test_apex_budget_table_script(capsys):
+    """scripts/apex_budget_table.py: one row per checkpoint; bad arguments are one line, exit 2."""
+    import importlib.util
+    from pathlib import Path
+
+    from objectives.mups.learned.checkpoint import SHIPPED
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
+    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main([f"shipped={SHIPPED}", "--designs", "4"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == mod.HEADER and len(lines) == 3 and lines[2].startswith("| shipped | ")
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert 0.35 < float(cells[2]) < 0.5 and 0.2 < float(cells[3]) < 0.35
+    assert mod.main(["no-label"]) == 2
+    assert mod.main(["x=/nonexistent/policy.pt", "--designs", "2"]) == 2
+    assert "apex_budget_table:" in capsys.readouterr().err
