@@ -7,7 +7,8 @@ For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
 ``python -m surge_bench.policy_report objective.policy=learned objective.policy_checkpoint=<it>`` into
 ``RUN_DIR/checkpoint_reports/<it>/`` (kept: a rerun only reports new checkpoints), then writes one
 row per checkpoint — survival, apex, touchdowns, the smaller stance/flight leakage, Spearman ρ,
-the surrogate's height signal, roughness — to ``RUN_DIR/checkpoint_table.csv`` and a Markdown table
+the surrogate's height signal, roughness, and (reports since the apex budget) the median flight time,
+lift-off height and the share of flights longer than the clock allows — to ``RUN_DIR/checkpoint_table.csv`` and a Markdown table
 (``--out``, default ``RUN_DIR/checkpoint_table.md``). Default overrides make one report ≈ 12 s:
 ``random_designs=128 slice_grid=8 gradquality_grid=8`` (later overrides win). The reports are the
 measurements themselves (surge_bench/policy_report.py); this script only loops and tabulates.
@@ -48,7 +49,9 @@ def row(it: int, report: dict) -> dict:
             "touchdowns": _num(h["touchdowns_median"]), "leakage_vz_min": least("vz"),
             "leakage_knee_min": least("knee_speed"), "rho_stance": _num(rho["stance_time"]["rho"]),
             "rho_apex": _num(rho["apex"]["rho"]), "norm_ratio_height": _num(sh.get("norm_ratio_height")),
-            "cos_height": _num(sh.get("cos_height")), "roughness": _num(report["roughness"]["fraction"])}
+            "cos_height": _num(sh.get("cos_height")), "roughness": _num(report["roughness"]["fraction"]),
+            "flight_s": _num(h.get("flight_time_median")), "liftoff_m": _num(h.get("liftoff_height_median")),
+            "flights_over_tick_limit": _num(report.get("apex_budget", {}).get("flights_over_tick_limit"))}
 
 
 def main(argv=None) -> int:

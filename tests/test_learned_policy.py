@@ -291,6 +291,7 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     table = pd.read_csv(tmp_path / "checkpoint_table.csv")
     assert table.iteration.tolist() == [-1, 0]
     assert table.survival_4d.between(0, 1).all() and table.roughness.between(0, 1).all()
+    assert {"flight_s", "liftoff_m", "flights_over_tick_limit"} <= set(table.columns)
     assert (tmp_path / "checkpoint_reports" / "0" / "report.json").is_file()
     assert (tmp_path / "checkpoint_table.md").read_text().startswith("| iteration |")
     empty = tmp_path / "empty"
