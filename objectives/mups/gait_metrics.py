@@ -72,33 +72,45 @@ def _crossings(h: np.ndarray) -> tuple[list[float], list[float]]:
     return down, up
 
 
-def _phase_durations(tr: Trajectory, stance: bool) -> list[np.ndarray]:
-    """Per design, the durations (s) of completed stances (touchdown → lift-off; ``stance``) or flights
-    (lift-off → touchdown) between interpolated foot-clearance crossings."""
+def _next_after(starts: list[float], ends: list[float]) -> list[tuple[float, float]]:
+    """(start, the first end after it) for every start that has one: the completed phases."""
+    pairs = []
+    for t in starts:
+        later = [u for u in ends if u > t]
+        if later:
+            pairs.append((t, later[0]))
+    return pairs
+
+
+def _phases(tr: Trajectory, stance: bool) -> list[list[tuple[float, float]]]:
+    """Per design, its completed stances (touchdown → lift-off; ``stance``) or flights (lift-off →
+    touchdown) as (start, end) in control steps, between interpolated foot-clearance crossings of
+    its real states."""
     h = foot_clearance(tr)
     out = []
     for i in range(h.shape[0]):
         down, up = _crossings(h[i, :tr.last_real[i] + 1])
-        starts, ends = (down, up) if stance else (up, down)
-        durations = []
-        for t in starts:
-            later = [u for u in ends if u > t]
-            if later:
-                durations.append((later[0] - t) * C.CONTROL_DT)
-        out.append(np.array(durations))
+        out.append(_next_after(down, up) if stance else _next_after(up, down))
     return out
 
 
 def stance_times(tr: Trajectory) -> list[np.ndarray]:
     """Per design, the durations (s) of completed stances between interpolated foot-clearance
     crossings (touchdown → lift-off), the initial settling included as the first."""
-    return _phase_durations(tr, stance=True)
+    return [np.array([(b - a) * C.CONTROL_DT for a, b in p]) for p in _phases(tr, stance=True)]
 
 
 def flight_times(tr: Trajectory) -> list[np.ndarray]:
     """Per design, the durations (s) of completed flights (lift-off → touchdown, interpolated
     foot-clearance crossings)."""
-    return _phase_durations(tr, stance=False)
+    return [np.array([(b - a) * C.CONTROL_DT for a, b in p]) for p in _phases(tr, stance=False)]
+
+
+def _lerp(v: np.ndarray, t: float) -> float:
+    """v at fractional control step t (linear between the recorded steps)."""
+    k = int(t)
+    w = t - k
+    return (1.0 - w) * v[k] + w * v[min(k + 1, len(v) - 1)]
 
 
 def liftoff_states(tr: Trajectory) -> list[np.ndarray]:
@@ -108,11 +120,7 @@ def liftoff_states(tr: Trajectory) -> list[np.ndarray]:
     out = []
     for i in range(h.shape[0]):
         _, up = _crossings(h[i, :tr.last_real[i] + 1])
-        rows = []
-        for t in up:
-            k, w = int(t), t - int(t)
-            lerp = lambda v: (1.0 - w) * v[k] + w * v[min(k + 1, len(v) - 1)]
-            rows.append((lerp(tr.base[i, :, 1]), lerp(tr.q[i, :, 1])))
+        rows = [(_lerp(tr.base[i, :, 1], t), _lerp(tr.q[i, :, 1], t)) for t in up]
         out.append(np.array(rows).reshape(-1, 2))
     return out
 
@@ -120,18 +128,13 @@ def liftoff_states(tr: Trajectory) -> list[np.ndarray]:
 def flight_apexes(tr: Trajectory) -> list[np.ndarray]:
     """Per design, (n, 2) flight time (s) and apex (highest recorded hip height in it, m) of each
     completed flight (lift-off → touchdown, interpolated foot-clearance crossings)."""
-    h = foot_clearance(tr)
     out = []
-    for i in range(h.shape[0]):
-        last = tr.last_real[i]
-        down, up = _crossings(h[i, :last + 1])
+    for i, flights in enumerate(_phases(tr, stance=False)):
         rows = []
-        for u in up:
-            later = [d for d in down if d > u]
-            if later:
-                z = tr.base[i, int(np.ceil(u)):int(np.floor(later[0])) + 1, 1]
-                if z.size:
-                    rows.append(((later[0] - u) * C.CONTROL_DT, z.max()))
+        for a, b in flights:
+            z = tr.base[i, int(np.ceil(a)):int(np.floor(b)) + 1, 1]
+            if z.size:
+                rows.append(((b - a) * C.CONTROL_DT, z.max()))
         out.append(np.array(rows).reshape(-1, 2))
     return out
 
