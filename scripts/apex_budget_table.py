@@ -17,7 +17,7 @@ import numpy as np
 
 from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import apex_budget, ballistic_apex
+from objectives.mups.apex_budget import apex_budget, hops_against_budget
 from objectives.mups.objective import MupsObjective
 from objectives.space import ConfigError
 
@@ -32,10 +32,9 @@ def budget_row(label: str, checkpoint: str, X: np.ndarray) -> str:
     m, ok = G.hop_metrics(tr), ~tr.failed
     b = apex_budget(obj.simulator.model)
     hops = [r for r, alive in zip(G.flight_apexes(tr), ok) if alive and r.size]
-    hops = np.concatenate(hops) if hops else np.zeros((0, 2))
+    against = hops_against_budget(np.concatenate(hops) if hops else np.zeros((0, 2)), b)
     med = lambda k: float(np.nanmedian(m[k][ok])) if ok.any() else float("nan")
-    under = float(np.median([ballistic_apex(b["standing_height_max_m"], t) - a for t, a in hops])) if hops.size else float("nan")
-    over = float((hops[:, 0] > b["clock"]["flight_max_s"]).mean()) if hops.size else float("nan")
+    under, over = against["apex_below_bound_median_m"], against["flights_over_tick_limit"]
     return (f"| {label} | {med('touchdowns'):.0f} | {med('apex'):.3f} | {med('flight_time'):.3f} | "
             f"{med('liftoff_height'):.3f} | {med('liftoff_knee'):.3f} | {under:.3f} | {over:.0%} |")
 

@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import apex_budget, ballistic_apex, flight_for_apex
+from objectives.mups.apex_budget import apex_budget, flight_for_apex, hops_against_budget
 from objectives.mups.starts import offsets_from
 from surge_bench.cli import run_tool
 from surge_bench.provenance import git_commit, versions
@@ -89,14 +89,9 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     budget = apex_budget(obj.simulator.model)
     lift = report["hopping"]["liftoff_height_median"]
     hops = [rows for rows, alive in zip(G.flight_apexes(tr), ok) if alive and rows.size]
-    hops = np.concatenate(hops) if hops else np.zeros((0, 2))
-    h_max = budget["standing_height_max_m"]
     report["apex_budget"] = {**budget, "flight_needed_at_liftoff_s": flight_for_apex(budget["apex_band"][0], lift)
                              if np.isfinite(lift) else float("nan"),
-                             "hops": int(hops.shape[0]),
-                             "apex_below_bound_median_m": _med([ballistic_apex(h_max, t) - a for t, a in hops]),
-                             "flights_over_tick_limit": float((hops[:, 0] > budget["clock"]["flight_max_s"]).mean())
-                             if hops.size else float("nan")}
+                             **hops_against_budget(np.concatenate(hops) if hops else np.zeros((0, 2)), budget)}
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)

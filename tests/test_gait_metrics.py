@@ -110,3 +110,15 @@ def test_apex_budget_table_script(capsys):
     assert mod.main(["no-label"]) == 2
     assert mod.main(["x=/nonexistent/policy.pt", "--designs", "2"]) == 2
     assert "apex_budget_table:" in capsys.readouterr().err
+
+
+def test_hops_against_budget():
+    from objectives.mups.apex_budget import hops_against_budget
+
+    b = apex_budget(load_model())
+    h = b["standing_height_max_m"]
+    hops = np.array([[0.2, ballistic_apex(h, 0.2) - 0.01], [0.3, ballistic_apex(h, 0.3) - 0.03]])
+    r = hops_against_budget(hops, b)
+    assert r["hops"] == 2 and r["apex_below_bound_median_m"] == pytest.approx(0.02)
+    assert r["flights_over_tick_limit"] == 0.5
+    assert hops_against_budget(np.zeros((0, 2)), b)["hops"] == 0

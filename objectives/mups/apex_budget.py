@@ -81,3 +81,17 @@ def apex_budget(model: mujoco.MjModel, apex_band: tuple[float, float] = (0.45, 0
             "apex_max_continuous_m": ballistic_apex(h, clock["flight_s"]),
             "apex_max_ticks_m": ballistic_apex(h, clock["flight_max_s"]),
             "apex_band": list(apex_band), "flight_needed_s": need, "stance_left_s": PHASE_PERIOD - need}
+
+
+def hops_against_budget(hops: np.ndarray, budget: dict) -> dict:
+    """Measured hops (n, 2) = (flight time s, apex m) (``gait_metrics.flight_apexes``) read against
+    :func:`apex_budget`: how many, the median of how far each apex stays under the ballistic apex of
+    its flight time from full extension, and the share of flights longer than the clock allows
+    without losing a tick."""
+    hops = np.asarray(hops, dtype=float).reshape(-1, 2)
+    if not hops.size:
+        return {"hops": 0, "apex_below_bound_median_m": float("nan"), "flights_over_tick_limit": float("nan")}
+    h = budget["standing_height_max_m"]
+    under = [ballistic_apex(h, t) - a for t, a in hops]
+    return {"hops": int(hops.shape[0]), "apex_below_bound_median_m": float(np.median(under)),
+            "flights_over_tick_limit": float((hops[:, 0] > budget["clock"]["flight_max_s"]).mean())}
