@@ -109,7 +109,29 @@ def test_apex_budget_table_script(capsys):
     assert 0.35 < float(cells[2]) < 0.5 and 0.2 < float(cells[3]) < 0.35
     assert mod.main(["no-label"]) == 2
     assert mod.main(["x=/nonexistent/policy.pt", "--designs", "2"]) == 2
+    assert mod.main([f"shipped={SHIPPED}", "--designs", "0"]) == 2
     assert "apex_budget_table:" in capsys.readouterr().err
+
+
+def test_apex_budget_figure_draws_every_hop(tmp_path):
+    """--figure writes PNG, PDF and the hops it drew (both policies, the reference by name)."""
+    import importlib.util
+    from pathlib import Path
+
+    import pandas as pd
+
+    from objectives.mups.learned.checkpoint import SHIPPED
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
+    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    fig = tmp_path / "fig" / "budget.png"
+    assert mod.main(["ref=reference", f"learned={SHIPPED}", "--designs", "3", "--figure", str(fig)]) == 0
+    assert fig.stat().st_size > 10_000 and fig.with_suffix(".pdf").is_file()
+    hops = pd.read_csv(tmp_path / "fig" / "budget_hops.csv")
+    assert set(hops.policy) == {"ref", "learned"} and len(hops) >= 12
+    assert hops.flight_s.between(0, 1).all() and hops.apex_m.between(0.25, 0.7).all()
 
 
 def test_hops_against_budget():
