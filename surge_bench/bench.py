@@ -175,7 +175,10 @@ def profile_parts(simulator, design: np.ndarray, policy, n_steps: int = C.N_STEP
             for k in range(N):
                 clipped_action(lambda o, d: policy.act(o, d, k), obs, design)
         else:
-            for _ in range(N):
+            advance = ws.advance  # a compiled policy with memory (Policy.compiled_step)
+            for k in range(N):
+                if advance is not None:
+                    advance(k, ws.action)
                 control()
 
     return {"step": step, "physics": physics, "control": control_part, "reset": lambda: ws.reset(design)}

@@ -318,3 +318,29 @@ def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
         R.scales_with({"feet_force": -1.0})
     with pytest.raises(ConfigError, match=r"reward\.scales\.torques"):
         R.scales_with({"torques": float("nan")})
+
+
+def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
+    """The simulator compiles the learned policy's step (Policy.compiled_step: frame, latent and actor
+    traced) and the rollout is the per-step act's bit for bit, a diverging design (NaN spring) included."""
+    from objectives.mups.learned.policy import LearnedPolicy
+    from objectives.mups.objective import MupsObjective
+
+    class PerStep(LearnedPolicy):
+        def compiled_step(self):
+            return None
+
+    obj = MupsObjective(policy="learned", threads=1)
+    per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)
+    broken = [1.0, 1.0, 0.1, 1.0]  # l_r = 0.01 m: the spring's square root goes imaginary
+    design = obj.full_design(np.array([np.ones(4), [1.5, 0.9, 1.2, 1.5], broken, [2.0, 0.75, 1.3, 1.0]]))
+    ws = obj.simulator.stepper(4)
+    fast = obj.simulator.rollout(design, obj.policy, 60)
+    assert ws.advance is not None, "the learned policy is no longer compiled (see objectives/mups/numpy_program.py)"
+    fast2 = obj.simulator.rollout(design, obj.policy, 60)  # the cached program, state buffers reset
+    slow = obj.simulator.rollout(design, per_step, 60)
+    assert ws.advance is None
+    assert fast.diverged.tolist() == [False, False, True, False]
+    for field in ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim",
+                  "tau_spring_sim", "fell", "diverged", "fail_step"):
+        assert getattr(fast, field).tobytes() == getattr(slow, field).tobytes() == getattr(fast2, field).tobytes(), field

@@ -67,6 +67,8 @@ class Symbol:
     def __array_function__(self, func, types, args, kwargs):
         if func is np.stack:
             return self.tracer.stack(*args, **kwargs)
+        if func is np.concatenate:
+            return self.tracer.concatenate(*args, **kwargs)
         if func is np.where:
             return self.tracer.where(*args, **kwargs)
         raise _TraceError(f"np.{func.__name__}")
@@ -97,6 +99,7 @@ class Symbol:
     __lt__, __le__, __gt__, __ge__ = _op(np.less), _op(np.less_equal), _op(np.greater), _op(np.greater_equal)
     __eq__, __ne__ = _op(np.equal), _op(np.not_equal)
     __and__, __or__ = _op(np.bitwise_and), _op(np.bitwise_or)
+    __matmul__, __rmatmul__ = _op(np.matmul), _op(np.matmul, True)
     del _op
 
     def __neg__(self):
@@ -250,6 +253,16 @@ class _Tracer:
             return hit
         return self._new("stack", (args, axis), np.stack(vals, axis=axis), stage, key)
 
+    def concatenate(self, arrays, axis=0, out=None, **kwargs):
+        if out is not None or kwargs:
+            raise _TraceError("np.concatenate with out/dtype/casting")
+        args, key, vals, stage = self._operands(arrays)
+        key = ("concatenate", axis) + key
+        hit = self._cse.get(key)
+        if hit is not None:
+            return hit
+        return self._new("concatenate", (args, axis), np.concatenate(vals, axis=axis), stage, key)
+
     def where(self, cond, x=None, y=None):
         if x is None or y is None:
             raise _TraceError("np.where with one argument")
@@ -313,7 +326,7 @@ def _compile(tracer: _Tracer, result: Symbol, out: np.ndarray, signature) -> Pro
             return payload[1]
         if kind == "view":
             return [payload[0]]
-        if kind == "stack":
+        if kind in ("stack", "concatenate"):
             return payload[0]
         if kind == "where":
             return payload
@@ -345,6 +358,7 @@ def _compile(tracer: _Tracer, result: Symbol, out: np.ndarray, signature) -> Pro
 
     buffers: dict[int, np.ndarray] = {}
     owned: set[int] = set()  # nodes whose buffer holds their value at the end (checked below)
+    pinned: set[int] = set()  # stacks/concatenations with slots written once per rollout: never reused in place
     lines: dict[int, list[str]] = {1: [], 2: []}
 
     def arg(a) -> str:
@@ -373,7 +387,7 @@ def _compile(tracer: _Tracer, result: Symbol, out: np.ndarray, signature) -> Pro
         if kind == "where":
             cond, x, y = payload
             if buf is None and isinstance(y, Symbol) and uses[y.idx] == 1 and y.idx in owned \
-                    and y.shape == value.shape and y.dtype == value.dtype:
+                    and y.idx not in pinned and y.shape == value.shape and y.dtype == value.dtype:
                 buf = buffers[y.idx]  # y's only use: overwrite it in place
                 owned.discard(y.idx)
                 lines[stage].append(f"copyto({name(buf)}, {arg(x)}, where={arg(cond)})")
@@ -386,12 +400,23 @@ def _compile(tracer: _Tracer, result: Symbol, out: np.ndarray, signature) -> Pro
             if kind == "ufunc":
                 out_arg = f"out={name(buf)}" if ufunc in _KEYWORD_OUT else name(buf)
                 lines[stage].append(f"{name(ufunc)}({', '.join(arg(a) for a in args)}, {out_arg})")
-            else:  # stack
+            else:  # stack or concatenate: one copy per part, in prepare() for a part fixed per rollout
                 arrays, axis = payload
                 axis = axis % value.ndim
+                start = 0
                 for j, a in enumerate(arrays):
-                    slot = buf[(slice(None),) * axis + (j,)]
-                    lines[stage].append(f"copyto({name(slot)}, {arg(a)})")
+                    if kind == "stack":
+                        slot = buf[(slice(None),) * axis + (j,)]
+                    else:
+                        width = np.shape(a.value if isinstance(a, Symbol) else a)[axis]
+                        slot = buf[(slice(None),) * axis + (slice(start, start + width),)]
+                        start += width
+                    part_stage = a.stage if isinstance(a, Symbol) else 1
+                    if i == result.idx:  # the output buffer is the caller's: write every part every call
+                        part_stage = stage
+                    if part_stage < stage:
+                        pinned.add(i)
+                    lines[max(part_stage, 1)].append(f"copyto({name(slot)}, {arg(a)})")
         buffers[i] = buf
         owned.add(i)
     env["copyto"] = np.copyto

@@ -9,7 +9,8 @@ A :class:`Policy` gives the two views the paper's pipeline needs of one controll
   ``actions`` the recorded (clipped) actions, constants of the rollout (state alignment).
 
 ``traceable`` policies are pure functions of (obs, design), written against :mod:`arraymath`; the
-simulator compiles their numpy step into a replayed program (:mod:`numpy_program`). The simulator,
+simulator compiles their numpy step into a replayed program (:mod:`numpy_program`); a policy with
+per-step memory can still be compiled through :meth:`Policy.compiled_step`. The simulator,
 the surrogate and the optimizers know only this interface; :func:`make_policy` builds the one a
 config names: ``reference`` (the analytic controller of :mod:`policy`) or ``learned`` (the paper's
 design-conditioned PPO policy, :mod:`objectives.mups.learned`).
@@ -17,13 +18,26 @@ design-conditioned PPO policy, :mod:`objectives.mups.learned`).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from objectives.mups import policy as reference
 from objectives.mups.trajectory import Observation
 from objectives.space import ConfigError
+
+
+@dataclass(frozen=True)
+class CompiledStep:
+    """How the simulator may compile a policy that keeps per-step state (:meth:`Policy.compiled_step`):
+    ``formula(obs, design, *state)`` gives the actions (P, 2) from the live observation, the designs and
+    the ``state`` buffers; ``advance(k, applied)`` refills those buffers before control step k, from
+    the clipped action the simulator applied at step k − 1 (zeros at k = 0)."""
+
+    formula: Callable
+    state: tuple
+    advance: Callable
 
 
 class Policy(ABC):
@@ -43,6 +57,12 @@ class Policy(ABC):
     @abstractmethod
     def forward(self, obs: Observation, actions, design):
         """Actions (P, N, 2) for the N recorded steps (torch float64), differentiable in design (P, 1, 4)."""
+
+    def compiled_step(self) -> CompiledStep | None:
+        """For a policy with rollout memory (not ``traceable``): a :class:`CompiledStep` whose formula
+        gives exactly the actions of :meth:`act` (the simulator then compiles it, :mod:`numpy_program`),
+        or None (the default: the simulator calls :meth:`act`). Called after :meth:`reset`."""
+        return None
 
     def query(self, obs: Observation, design: np.ndarray, k: int, last_action: np.ndarray) -> np.ndarray:
         """Actions (P, 2) for observations at control step k whose previous applied action was

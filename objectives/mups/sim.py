@@ -212,13 +212,15 @@ class Simulator:
                "t": np.empty((N, P) + term.shape[1:]), "w": np.empty((N,) + warn.shape, warn.dtype),
                "w0": warn.sum(axis=1)}
         rec_q, rec_v, rec_x, rec_a, rec_s, rec_t, rec_w = (rec[k] for k in "qvxastw")
-        generic, control_step = control is None, ws.control_step
+        generic, control_step, advance = control is None, ws.control_step, ws.advance
         for k in range(-C.WARMUP_STEPS, N):
             if k >= 0:
                 np.copyto(rec_q[k], qpos)
                 np.copyto(rec_v[k], qvel)
                 np.copyto(rec_x[k], extras)
                 if not generic:
+                    if advance is not None:  # a compiled policy with memory: its state for step k
+                        advance(k, action)
                     control()
                 else:
                     obs = Observation(rec_q[k, :, 0:3], rec_v[k, :, 0:3], rec_q[k, :, 3:5], rec_v[k, :, 3:5],
@@ -285,6 +287,7 @@ class _Workspace:
             targets.prepare()  # no design-only inputs: nothing to hoist, but keep the Program protocol
         self._targets = targets.run if targets is not None else None
         self.policy = None
+        self.advance = None  # the compiled policy's state update before each control step (Policy.compiled_step)
         self._controls: dict = {}
 
     def reset(self, design: np.ndarray, start_height: np.ndarray | None = None) -> None:
@@ -307,12 +310,24 @@ class _Workspace:
         step). The policy is traced again for every rollout, so a changed policy (or changed
         parameters it reads) is never missed; only the code generation is cached."""
         self.policy = policy
-        if not (policy.traceable and self.sim.settings.compiled):
+        self.advance = None
+        if not self.sim.settings.compiled:
             return None
-        prog = compile_formula(lambda obs, d: clipped_action(lambda o, dd: policy.act(o, dd, None), obs, d),
-                                [(self.obs, 2), (self.design, 1)], self.action, cache=self._controls)
+        if policy.traceable:
+            prog = compile_formula(lambda obs, d: clipped_action(lambda o, dd: policy.act(o, dd, None), obs, d),
+                                   [(self.obs, 2), (self.design, 1)], self.action, cache=self._controls)
+            if prog is not None:
+                prog.prepare()
+            return prog
+        step = policy.compiled_step()
+        if step is None:
+            return None
+        prog = compile_formula(lambda obs, d, *state: clipped_action(lambda o, dd: step.formula(o, dd, *state), obs, d),
+                               [(self.obs, 2), (self.design, 1)] + [(s, 2) for s in step.state], self.action,
+                               cache=self._controls)
         if prog is not None:
             prog.prepare()
+            self.advance = step.advance
         return prog
 
     def control_step(self) -> None:

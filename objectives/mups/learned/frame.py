@@ -57,15 +57,19 @@ def base_frame(pitch, vx, vz, xp):
     return (s, -c), (vx * c - vz * s, vx * s + vz * c)
 
 
-def frame_columns(obs, last_action, step, commands=(0.0, 0.0, 0.0), xp=None) -> list:
+def frame_columns(obs, last_action, step, commands=(0.0, 0.0, 0.0), xp=None, clock_values=None) -> list:
     """The 21 frame entries before the clip, in order (facts §9.1): arrays (...,) or Python floats for
     the entries that are constant over the batch (the zeros, commands, and the clock when ``step`` is
-    a scalar). The one formula of the frame; :func:`frame` assembles it."""
+    a scalar). ``clock_values``: (sin 2πφ, cos 2πφ) given instead of computed from ``step`` (a compiled
+    policy reads them from a buffer). The one formula of the frame; :func:`frame` assembles it."""
     xp = xp or xp_for(obs.base, last_action)
     z, pitch = obs.base[..., 1], obs.base[..., 2]
     vx, vz, rate = obs.base_vel[..., 0], obs.base_vel[..., 1], obs.base_vel[..., 2]
     (gx, gz), (bvx, bvz) = base_frame(pitch, vx, vz, xp)
-    sin_p, cos_p = clock(int(step)) if np.ndim(step) == 0 else _clock(step)
+    if clock_values is not None:
+        sin_p, cos_p = clock_values
+    else:
+        sin_p, cos_p = clock(int(step)) if np.ndim(step) == 0 else _clock(step)
     q, qd = obs.q, obs.qd
     return [z, LIN_VEL_SCALE * bvx, 0.0, LIN_VEL_SCALE * bvz,
             0.0, ANG_VEL_SCALE * rate, 0.0,

@@ -26,8 +26,8 @@ import torch
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
-from objectives.mups.learned.frame import FRAME_SIZE, frame, privileged
-from objectives.mups.policy_api import Policy
+from objectives.mups.learned.frame import FRAME_SIZE, OBS_CLIP, clock, frame, frame_columns, privileged
+from objectives.mups.policy_api import CompiledStep, Policy
 from objectives.space import ConfigError
 
 
@@ -42,6 +42,12 @@ def _elu_inplace(x: np.ndarray, tmp: np.ndarray) -> np.ndarray:
     np.expm1(tmp, out=tmp)
     np.maximum(x, tmp, out=x)
     return x
+
+
+def _elu(x):
+    """:func:`_elu_inplace` as one expression (the same three ufunc calls, so the same values), for
+    the traced formula of :meth:`LearnedPolicy.compiled_step`."""
+    return np.maximum(x, np.expm1(np.minimum(x, 0.0)))
 
 
 class _NumpyActor:
@@ -85,6 +91,21 @@ class _NumpyActor:
         out += self.out[1]
         return out.copy()
 
+    def traced_latent(self, priv):
+        """:meth:`latent` as expressions (traceable: no buffers)."""
+        x = priv
+        for i, (w, b) in enumerate(self.encoder):
+            x = x @ w + b
+            if i < len(self.encoder) - 1:
+                x = _elu(x)
+        return x
+
+    def traced_action(self, x):
+        """:meth:`forward` of an input (P, 32) as expressions (traceable): the same calls in order."""
+        for w, b in self.body:
+            x = _elu(x @ w + b)
+        return x @ self.out[0] + self.out[1]
+
     def action(self, frame: np.ndarray, latent: np.ndarray) -> np.ndarray:
         """The action of frames (B, 21) with latents (B, 10), on buffers of their own."""
         bufs = self.buffers(latent)
@@ -104,6 +125,7 @@ class LearnedPolicy(Policy):
         self._np = _NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
         self._latent = np.zeros((0, 10))
+        self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
 
     @classmethod
     def from_settings(cls, params: Mapping, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
@@ -124,6 +146,33 @@ class LearnedPolicy(Policy):
         self._latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
         self._bufs = self._np.buffers(self._latent)
         self._fixed_written = False
+
+    def compiled_step(self) -> CompiledStep:
+        """The step of :meth:`act` as one formula of (live observation, design, last applied action,
+        clock) for the simulator to compile: the state buffers (P, 2) persist per batch size, so the
+        traced program is reused across rollouts; ``advance`` writes the clipped action applied at
+        step k − 1 and the clock of step counter k + 1 (facts §10.10) before step k."""
+        P = self._latent.shape[0]
+        if P not in self._state:
+            self._state[P] = (np.zeros((P, 2)), np.zeros((P, 2)))
+        last, clock_buf = self._state[P]
+        last.fill(0.0)
+
+        def advance(k: int, applied: np.ndarray) -> None:
+            np.copyto(last, applied)
+            clock_buf[...] = clock(k + 1)
+
+        return CompiledStep(self._step_formula, (last, clock_buf), advance)
+
+    def _step_formula(self, obs, design, last, clock_buf):
+        """:meth:`act` as an expression: [clipped frame | latent | 0] → actor, the same numpy calls on the
+        same values (the fixed frame entries as 0 + c, the latent from the design: both once per rollout)."""
+        zero = design[:, 0] * 0.0
+        cols = frame_columns(obs, last, None, clock_values=(clock_buf[:, 0], clock_buf[:, 1]))
+        cols = [zero + c if isinstance(c, float) else c for c in cols]
+        f = np.minimum(np.maximum(np.stack(cols, axis=-1), -OBS_CLIP), OBS_CLIP)
+        latent = self._np.traced_latent(privileged(design / C.DESIGN_NOMINAL))
+        return self._np.traced_action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
     def act(self, obs, design, k):
         frame(obs, self._last, k + 1, out=self._bufs[0][:, :FRAME_SIZE], fixed_written=self._fixed_written)
