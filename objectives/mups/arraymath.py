@@ -8,9 +8,10 @@ The numpy subset a formula keeps to, so that the simulator can compile it (:mod:
 anything else makes it fall back to a per-step call, with a warning): element-wise ufunc calls
 (arithmetic operators, the functions of this namespace, comparisons) on arrays of the inputs' batch
 shape and Python/numpy scalars; ``xp.stack`` of such arrays along the last axis; ``xp.where``;
-attribute access on dataclass inputs (``obs.q``) and basic slicing (``x[..., 0]``). Not allowed:
-Python control flow on array values (``if x > 0``), reductions (``sum``, ``max`` over an axis),
-fancy indexing, in-place writes, conversions (``float(x)``, ``np.asarray(x)``), matrix products.
+attribute access on dataclass inputs (``obs.q``) and basic slicing (``x[..., 0]``); and, for numpy
+only (the learned policy's compiled step), ``x @ W`` with a constant matrix and ``np.concatenate``.
+Not allowed: Python control flow on array values (``if x > 0``), reductions (``sum``, ``max`` over
+an axis), fancy indexing, in-place writes, conversions (``float(x)``, ``np.asarray(x)``).
 """
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ with the same operands in the same order into preallocated buffers (out=), readi
 live views directly. The results are therefore bit-identical to calling the formula (checked on
 every compile, by replaying and comparing every buffer with the traced values). Calls whose
 inputs depend on the design only (c = l1 + l4, l2², ...) run once per rollout (prepare()),
-repeated calls on the same operands run once, and calls that return an operand bit for bit are
+repeated calls on the same operands run once (as do the parts of an ``np.stack`` / ``np.concatenate``
+that depend on the design only: written into their slots in ``prepare()``), and calls that return an operand bit for bit are
 dropped (x·1.0, x/1.0, a clip of an already clipped value; a comparison times 1.0 becomes the
 comparison written into a float64 buffer). A formula that does something the tracer does not
 model (data-dependent Python control flow, reductions, fancy indexing, ...) makes tracing fail,
@@ -21,8 +22,9 @@ Public API: :func:`compile_formula` (trace + compile, None where it cannot), :cl
 ``objective.sim.compiled: false`` switches the tracer off (every formula called per step). The numpy
 subset a compiled formula must keep to is written down in :mod:`arraymath`. Measured gain (``python
 -m surge_bench.bench``, evaluate of 16 designs, 1 thread): see the README's speed section. Numbers on one evaluate of
-16 designs: the knee command is 33 numpy calls per physics step, the policy 124 per control
-step, ~0.3 µs each; the rollout's ~25 000 calls are most of what evaluate adds to mj_step.
+16 designs: the knee command is 33 numpy calls per physics step, the reference policy 124 per control
+step (the learned one 52 with its matmuls: ``Policy.compiled_step``), ~0.3 µs each; the rollout's
+~25 000 calls are most of what evaluate adds to mj_step.
 """
 from __future__ import annotations
 
