@@ -183,3 +183,30 @@ def test_ratio_timings_take_turns():
     best = bench._round_robin_min(fns, 3)
     assert calls == ["floor", 1, 2] * 3
     assert set(best) == {"floor", 1, 2} and all(0 <= v < 1 for v in best.values())
+
+
+def test_compiled_matmul_and_concatenate_with_parts_fixed_per_rollout():
+    """numpy_program replays x @ W and np.concatenate/np.stack; the design-only parts are written once
+    in prepare() and stay right over many run() calls on changing inputs, and a new design re-prepares."""
+    from objectives.mups.numpy_program import compile_formula
+
+    rng = np.random.default_rng(0)
+    W, b = rng.normal(size=(7, 3)), rng.normal(size=3)
+    state, design, out = rng.normal(size=(5, 4)), rng.normal(size=(5, 2)), np.empty((5, 3))
+
+    def formula(x, d):
+        zero = d[:, 0] * 0.0
+        fixed = np.stack([zero + 2.0, d[:, 1] * 3.0], axis=-1)  # design only: prepare()
+        h = np.concatenate([np.maximum(x, -1.0), fixed, zero[:, None]], axis=1) @ W + b
+        return np.maximum(h, np.expm1(np.minimum(h, 0.0)))
+
+    prog = compile_formula(formula, [(state, 2), (design, 1)], out)
+    assert prog is not None and prog.n_calls[0] >= 3
+    for trial in range(3):
+        if trial:
+            design[:] = rng.normal(size=(5, 2))
+        prog.prepare()
+        for _ in range(4):
+            state[:] = rng.normal(size=(5, 4))
+            prog.run()
+            assert out.tobytes() == formula(state, design).tobytes()
