@@ -15,11 +15,9 @@ from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned import rewards as R
 from objectives.mups.learned.env import HopperEnv
 from objectives.mups.learned.frame import (
-    FIXED_COLUMNS,
     FRAME_SIZE,
     History,
     frame,
-    frame_columns,
     phase,
     privileged,
     stance_wanted,
@@ -62,27 +60,27 @@ def test_frame_is_the_same_formula_in_torch():
     np.testing.assert_allclose(frame(t, torch.as_tensor(last), 3).numpy(), frame(o, last, 3), rtol=0, atol=1e-15)
 
 
-def test_fixed_columns_are_the_zeros_and_commands_and_a_rewrite_keeps_them():
-    """frame(..., fixed_written=True) skips exactly the entries that cannot change within a rollout."""
-    o = _obs(pitch=0.2, vx=0.3, vz=1.1, rate=-1.0, z=0.47, q=(0.8, -1.7), qd=(2.0, 3.0))
-    cols = frame_columns(o, np.array([[0.1, 0.2]]), np.array([3]))
-    assert tuple(i for i, c in enumerate(cols) if isinstance(c, float)) == FIXED_COLUMNS
-    buf = np.full((1, FRAME_SIZE), np.nan)
-    frame(o, np.array([[0.1, 0.2]]), 3, out=buf)
-    o2 = _obs(pitch=-0.1, vx=-0.4, vz=0.2, rate=0.5, z=0.33, q=(1.1, -1.4), qd=(-1.0, 6.0))
-    frame(o2, np.array([[-0.3, 0.4]]), 8, out=buf, fixed_written=True)
-    assert buf.tobytes() == frame(o2, np.array([[-0.3, 0.4]]), 8).tobytes()
+def test_frame_with_a_given_zero_and_clock_is_the_same_frame():
+    """The compiled policy's frame (constants as a design-derived zero + c, the clock from a buffer)
+    equals the plain frame of the step counter bit for bit."""
+    from objectives.mups.learned.frame import clock
+
+    o = _obs(pitch=-0.1, vx=-0.4, vz=0.2, rate=0.5, z=0.33, q=(1.1, -1.4), qd=(-1.0, 6.0))
+    last = np.array([[-0.3, 0.4]])
+    s, c = clock(8)
+    given = frame(o, last, None, clock_values=(np.array([s]), np.array([c])), zero=np.array([7.0]) * 0.0)
+    assert given.tobytes() == frame(o, last, 8).tobytes()
 
 
 def test_numpy_elu_is_torch_elu():
     """The actor's numpy ELU (three passes) equals max(x, 0) + expm1(min(x, 0)) bit for bit and
     torch's ELU to rounding, over many scales, subnormals, ±0, ±inf and NaN."""
-    from objectives.mups.learned.policy import _elu_inplace
+    from objectives.mups.learned.policy import _elu
 
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.normal(size=20000) * s for s in (1e-12, 1e-6, 1e-2, 1.0, 30.0)]
                        + [-np.logspace(-320, 2, 20000), [0.0, -0.0, -5e-324, np.inf, -np.inf, np.nan]])
-    y = _elu_inplace(x.copy(), np.empty_like(x))
+    y = _elu(x)
     ref = np.maximum(x, 0.0) + np.expm1(np.minimum(x, 0.0))
     assert y.tobytes() == ref.tobytes()
     np.testing.assert_allclose(y, torch.nn.functional.elu(torch.as_tensor(x)).numpy(), rtol=1e-15, atol=0)

@@ -246,24 +246,21 @@ class _Tracer:
         return self._new("view", (sym, key), sym.value[key], sym.stage, ckey)
 
     def stack(self, arrays, axis=0, out=None, **kwargs):
-        if out is not None or kwargs:
-            raise _TraceError("np.stack with out/dtype/casting")
-        args, key, vals, stage = self._operands(arrays)
-        key = ("stack", axis) + key
-        hit = self._cse.get(key)
-        if hit is not None:
-            return hit
-        return self._new("stack", (args, axis), np.stack(vals, axis=axis), stage, key)
+        return self._join("stack", np.stack, arrays, axis, out, kwargs)
 
     def concatenate(self, arrays, axis=0, out=None, **kwargs):
+        return self._join("concatenate", np.concatenate, arrays, axis, out, kwargs)
+
+    def _join(self, kind, func, arrays, axis, out, kwargs) -> Symbol:
+        """np.stack / np.concatenate of traced arrays (and constants): one node, its parts copied in."""
         if out is not None or kwargs:
-            raise _TraceError("np.concatenate with out/dtype/casting")
+            raise _TraceError(f"np.{kind} with out/dtype/casting")
         args, key, vals, stage = self._operands(arrays)
-        key = ("concatenate", axis) + key
+        key = (kind, axis) + key
         hit = self._cse.get(key)
         if hit is not None:
             return hit
-        return self._new("concatenate", (args, axis), np.concatenate(vals, axis=axis), stage, key)
+        return self._new(kind, (args, axis), func(vals, axis=axis), stage, key)
 
     def where(self, cond, x=None, y=None):
         if x is None or y is None:

@@ -37,7 +37,7 @@ class CompiledStep:
 
     formula: Callable
     state: tuple
-    advance: Callable
+    advance: Callable | None
 
 
 class Policy(ABC):
@@ -59,10 +59,13 @@ class Policy(ABC):
         """Actions (P, N, 2) for the N recorded steps (torch float64), differentiable in design (P, 1, 4)."""
 
     def compiled_step(self) -> CompiledStep | None:
-        """For a policy with rollout memory (not ``traceable``): a :class:`CompiledStep` whose formula
-        gives exactly the actions of :meth:`act` (the simulator then compiles it, :mod:`numpy_program`),
-        or None (the default: the simulator calls :meth:`act`). Called after :meth:`reset`."""
-        return None
+        """A :class:`CompiledStep` whose formula gives exactly the actions of :meth:`act`, for the
+        simulator to compile (:mod:`numpy_program`), or None (it then calls :meth:`act` per step).
+        Called after :meth:`reset`. The default: a ``traceable`` policy's ``act`` itself, without
+        state; a policy with rollout memory overrides it."""
+        if not self.traceable:
+            return None
+        return CompiledStep(lambda obs, design: self.act(obs, design, None), (), None)
 
     def query(self, obs: Observation, design: np.ndarray, k: int, last_action: np.ndarray) -> np.ndarray:
         """Actions (P, 2) for observations at control step k whose previous applied action was

@@ -305,21 +305,14 @@ class _Workspace:
             self.physics.prepare()
 
     def controller_program(self, policy: Policy):
-        """A traceable policy compiled against this workspace's live observation (None if it is not
-        traceable or cannot be compiled: the loop then calls ``policy.act`` with views of the recorded
-        step). The policy is traced again for every rollout, so a changed policy (or changed
-        parameters it reads) is never missed; only the code generation is cached."""
+        """The policy's step (:meth:`Policy.compiled_step`: a traceable policy's ``act``, or a formula
+        with state buffers and their ``advance``) compiled against this workspace's live observation;
+        None if it offers none or cannot be compiled: the loop then calls ``policy.act`` with views of
+        the recorded step. The policy is traced again for every rollout, so a changed policy (or
+        changed parameters it reads) is never missed; only the code generation is cached."""
         self.policy = policy
         self.advance = None
-        if not self.sim.settings.compiled:
-            return None
-        if policy.traceable:
-            prog = compile_formula(lambda obs, d: clipped_action(lambda o, dd: policy.act(o, dd, None), obs, d),
-                                   [(self.obs, 2), (self.design, 1)], self.action, cache=self._controls)
-            if prog is not None:
-                prog.prepare()
-            return prog
-        step = policy.compiled_step()
+        step = policy.compiled_step() if self.sim.settings.compiled else None
         if step is None:
             return None
         prog = compile_formula(lambda obs, d, *state: clipped_action(lambda o, dd: step.formula(o, dd, *state), obs, d),

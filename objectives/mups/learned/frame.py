@@ -79,32 +79,21 @@ def frame_columns(obs, last_action, step, commands=(0.0, 0.0, 0.0), xp=None, clo
             last_action[..., 0], last_action[..., 1], sin_p, cos_p]
 
 
-FIXED_COLUMNS = (2, 4, 6, 8, 10, 11, 12)  # the frame entries fixed for a rollout: the zeros and the commands
-
-
-def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), out=None, fixed_written=False):
+def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), clock_values=None, zero=None):
     """The 21-value frame (..., 21) of observations ``obs`` (trajectory.Observation, fields (..., k)),
-    the last applied clipped action (..., 2) and the step counter (scalar or (...,)), clipped to ±50.
-    numpy: written column by column into ``out`` (a (..., 21) view, e.g. the first columns of the
-    actor's input buffer) or a new array; ``fixed_written``: ``out`` already holds this frame's
-    :data:`FIXED_COLUMNS` (a buffer written by a previous call with the same commands), which are
-    then not written again; torch: stacked (differentiable)."""
+    the last applied clipped action (..., 2) and the step counter (scalar or (...,); or the clock
+    given as ``clock_values``, :func:`frame_columns`), clipped to ±50; stacked, so numpy, torch
+    (differentiable) and a compiled numpy program alike. The entries constant over the batch are
+    ``zero + c``, ``zero`` an array of zeros of the batch shape (default z · 0; a compiled policy passes
+    one that depends on the design only, so they are computed once per rollout)."""
     xp = xp_for(obs.base, last_action)
-    cols = frame_columns(obs, last_action, step, commands, xp)
+    cols = frame_columns(obs, last_action, step, commands, xp, clock_values)
     z = cols[0]
+    zero = z * 0.0 if zero is None else zero
     if xp is NUMPY:
-        if out is None:
-            out = np.empty(np.shape(z) + (FRAME_SIZE,))
-            fixed_written = False
-        for i, c in enumerate(cols):
-            if fixed_written and i in FIXED_COLUMNS:
-                continue
-            out[..., i] = c
-        np.maximum(out, -OBS_CLIP, out=out)
-        np.minimum(out, OBS_CLIP, out=out)
-        return out
-    zero = z * 0.0
-    cols = [c if isinstance(c, type(z)) else xp.asarray(np.asarray(c), like=z) + zero for c in cols]
+        cols = [zero + c if isinstance(c, float) else c for c in cols]
+    else:
+        cols = [c if isinstance(c, type(z)) else xp.asarray(np.asarray(c), like=z) + zero for c in cols]
     out = xp.stack(cols, axis=-1)
     return xp.minimum(xp.maximum(out, -OBS_CLIP), OBS_CLIP)
 

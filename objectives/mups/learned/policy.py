@@ -10,10 +10,11 @@ the privileged vector whose last 4 entries are the normalised design, so
 - ``forward`` (surrogate): all N recorded steps at once, the last actions and clock taken from the
   recording, differentiable in the design through the privileged encoder (the paper's ∂a/∂d).
 
-Both run the same float64 weights; the per-step numpy forward (:class:`_NumpyActor`) evaluates the
-design-only privileged encoder once per rollout and the actor body with numpy matmuls (per-call
-overhead of torch would otherwise dominate a 16-design control step), so the surrogate's torch
-forward recomputes the simulator's actions to rounding (``action_recompute_max_err``). The checkpoint (:mod:`learned.checkpoint`) is loaded with ``weights_only=True``.
+Both run the same float64 weights; the simulator's step is one numpy formula (:class:`_NumpyActor`,
+numpy matmuls: the per-call overhead of torch would dominate a 16-design control step) that it
+compiles (:meth:`LearnedPolicy.compiled_step`: the design-only privileged encoder and frame entries
+once per rollout), so the surrogate's torch forward recomputes the simulator's actions to rounding
+(``action_recompute_max_err``). The checkpoint (:mod:`learned.checkpoint`) is loaded with ``weights_only=True``.
 """
 from __future__ import annotations
 
@@ -26,36 +27,23 @@ import torch
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
-from objectives.mups.learned.frame import FRAME_SIZE, OBS_CLIP, clock, frame, frame_columns, privileged
+from objectives.mups.learned.frame import clock, frame, privileged
 from objectives.mups.policy_api import CompiledStep, Policy
 from objectives.space import ConfigError
 
 
-def _elu_inplace(x: np.ndarray, tmp: np.ndarray) -> np.ndarray:
-    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), written into x; ``tmp`` is scratch.
-
-    Computed as max(x, expm1(min(x, 0))) — three passes instead of four, and the same value bit for
-    bit: for x ≥ 0 the second argument is expm1(0) = 0; for x < 0 expm1(x) > x (e^x − 1 − x ≈ x²/2),
-    and rounding to nearest keeps fl(expm1(x)) ≥ x (tested over 10⁷ values from 1e−320 to 1e3,
-    subnormals, ±0, ±inf and NaN)."""
-    np.minimum(x, 0.0, out=tmp)
-    np.expm1(tmp, out=tmp)
-    np.maximum(x, tmp, out=x)
-    return x
-
-
 def _elu(x):
-    """:func:`_elu_inplace` as one expression (the same three ufunc calls, so the same values), for
-    the traced formula of :meth:`LearnedPolicy.compiled_step`."""
+    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), computed as max(x, expm1(min(x, 0))): three
+    ufunc calls instead of four and the same value bit for bit (for x ≥ 0 the second argument is
+    expm1(0) = 0; for x < 0 expm1(x) > x, e^x − 1 − x ≈ x²/2, and rounding to nearest keeps
+    fl(expm1(x)) ≥ x; tested over 10⁷ values from 1e−320 to 1e3, subnormals, ±0, ±inf and NaN)."""
     return np.maximum(x, np.expm1(np.minimum(x, 0.0)))
 
 
 class _NumpyActor:
-    """The actor of :class:`networks.PrivilegedActor` in numpy float64 (same weights).
-
-    The body's forward runs on preallocated buffers (:meth:`buffers`): the input [frame | latent |
-    estimate 0] whose latent part is written once (per rollout for ``act``), the frame written into
-    its first 21 columns, and one buffer per layer (no allocation per control step)."""
+    """The privileged encoder and the actor of :class:`networks.PrivilegedActor` in numpy float64 (same
+    weights), as expressions: plain arrays in, plain arrays out, and traceable by the simulator's
+    compiler (:meth:`LearnedPolicy.compiled_step`)."""
 
     def __init__(self, actor: torch.nn.Module):
         lin = lambda seq: [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
@@ -63,36 +51,8 @@ class _NumpyActor:
         self.encoder, self.body = lin(actor.encoder), lin(actor.body)
         self.out = (actor.output_layer.weight.detach().numpy().T.copy(), actor.output_layer.bias.detach().numpy().copy())
 
-    def latent(self, priv: np.ndarray) -> np.ndarray:
-        x = priv
-        for i, (w, b) in enumerate(self.encoder):
-            x = x @ w + b
-            if i < len(self.encoder) - 1:
-                x = _elu_inplace(x, np.empty_like(x))
-        return x
-
-    def buffers(self, latent: np.ndarray) -> tuple:
-        """(input, [(layer, scratch) ...], output) buffers for len(latent) rows, the latent written in;
-        the caller writes the frame into ``input[:, :FRAME_SIZE]``."""
-        B = latent.shape[0]
-        x = np.zeros((B, FRAME_SIZE + latent.shape[1] + 1))
-        x[:, FRAME_SIZE:FRAME_SIZE + latent.shape[1]] = latent
-        hidden = [(np.empty((B, w.shape[1])), np.empty((B, w.shape[1]))) for w, _ in self.body]
-        return x, hidden, np.empty((B, self.out[0].shape[1]))
-
-    def forward(self, bufs: tuple) -> np.ndarray:
-        """The action (a new array) of the input buffer of ``bufs``."""
-        x, hidden, out = bufs
-        for (w, b), (h, tmp) in zip(self.body, hidden):
-            np.matmul(x, w, out=h)
-            h += b
-            x = _elu_inplace(h, tmp)
-        np.matmul(x, self.out[0], out=out)
-        out += self.out[1]
-        return out.copy()
-
-    def traced_latent(self, priv):
-        """:meth:`latent` as expressions (traceable: no buffers)."""
+    def latent(self, priv):
+        """The privileged encoder's latent (..., 10) of privileged vectors (..., 13)."""
         x = priv
         for i, (w, b) in enumerate(self.encoder):
             x = x @ w + b
@@ -100,17 +60,11 @@ class _NumpyActor:
                 x = _elu(x)
         return x
 
-    def traced_action(self, x):
-        """:meth:`forward` of an input (P, 32) as expressions (traceable): the same calls in order."""
+    def action(self, x):
+        """The actor's mean action (P, 2) of inputs [frame | latent | estimate 0] (P, 32)."""
         for w, b in self.body:
             x = _elu(x @ w + b)
         return x @ self.out[0] + self.out[1]
-
-    def action(self, frame: np.ndarray, latent: np.ndarray) -> np.ndarray:
-        """The action of frames (B, 21) with latents (B, 10), on buffers of their own."""
-        bufs = self.buffers(latent)
-        bufs[0][:, :FRAME_SIZE] = frame
-        return self.forward(bufs)
 
 
 class LearnedPolicy(Policy):
@@ -124,7 +78,6 @@ class LearnedPolicy(Policy):
         self.source, self.meta = source, dict(meta or {})
         self._np = _NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
-        self._latent = np.zeros((0, 10))
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
 
     @classmethod
@@ -141,18 +94,14 @@ class LearnedPolicy(Policy):
                                                                    if k in self.meta}}
 
     def reset(self, design: np.ndarray) -> None:
-        design = np.asarray(design, dtype=float)
-        self._last = np.zeros((design.shape[0], 2))
-        self._latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
-        self._bufs = self._np.buffers(self._latent)
-        self._fixed_written = False
+        self._last = np.zeros((np.shape(design)[0], 2))
 
     def compiled_step(self) -> CompiledStep:
         """The step of :meth:`act` as one formula of (live observation, design, last applied action,
         clock) for the simulator to compile: the state buffers (P, 2) persist per batch size, so the
         traced program is reused across rollouts; ``advance`` writes the clipped action applied at
         step k − 1 and the clock of step counter k + 1 (facts §10.10) before step k."""
-        P = self._latent.shape[0]
+        P = self._last.shape[0]
         if P not in self._state:
             self._state[P] = (np.zeros((P, 2)), np.zeros((P, 2)))
         last, clock_buf = self._state[P]
@@ -162,28 +111,25 @@ class LearnedPolicy(Policy):
             np.copyto(last, applied)
             clock_buf[...] = clock(k + 1)
 
-        return CompiledStep(self._step_formula, (last, clock_buf), advance)
+        return CompiledStep(lambda obs, design, last, clk: self._actions(obs, design, last, (clk[:, 0], clk[:, 1])),
+                            (last, clock_buf), advance)
 
-    def _step_formula(self, obs, design, last, clock_buf):
-        """:meth:`act` as an expression: [clipped frame | latent | 0] → actor, the same numpy calls on the
-        same values (the fixed frame entries as 0 + c, the latent from the design: both once per rollout)."""
+    def _actions(self, obs, design, last, clock_values):
+        """The one numpy formula of the policy's step, for ``act``, ``query`` and the compiled step:
+        [clipped frame | latent | 0] → actor, with the frame's constant entries and the latent
+        depending on the design only (a compiled program computes them once per rollout)."""
         zero = design[:, 0] * 0.0
-        cols = frame_columns(obs, last, None, clock_values=(clock_buf[:, 0], clock_buf[:, 1]))
-        cols = [zero + c if isinstance(c, float) else c for c in cols]
-        f = np.minimum(np.maximum(np.stack(cols, axis=-1), -OBS_CLIP), OBS_CLIP)
-        latent = self._np.traced_latent(privileged(design / C.DESIGN_NOMINAL))
-        return self._np.traced_action(np.concatenate([f, latent, zero[:, None]], axis=1))
+        f = frame(obs, last, None, clock_values=clock_values, zero=zero)
+        latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+        return self._np.action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
     def act(self, obs, design, k):
-        frame(obs, self._last, k + 1, out=self._bufs[0][:, :FRAME_SIZE], fixed_written=self._fixed_written)
-        self._fixed_written = True  # zero commands: the fixed entries stay as the first step wrote them
-        a = self._np.forward(self._bufs)
+        a = self._actions(obs, np.asarray(design, dtype=float), self._last, clock(k + 1))
         self._last = clip_action(a)
         return a
 
     def query(self, obs, design, k, last_action):
-        latent = self._np.latent(privileged(np.asarray(design, dtype=float) / C.DESIGN_NOMINAL))
-        return self._np.action(frame(obs, np.asarray(last_action, dtype=float), k + 1), latent)
+        return self._actions(obs, np.asarray(design, dtype=float), np.asarray(last_action, dtype=float), clock(k + 1))
 
     def forward(self, obs, actions, design):
         P, N = actions.shape[:2]
