@@ -72,12 +72,7 @@ def bench_designs(space, n: int, seed: int) -> np.ndarray:
 
 
 def _min_time(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(max(1, repeats)):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+    return _round_robin_min({0: fn}, repeats)[0]
 
 
 def _round_robin_min(fns: dict, repeats: int) -> dict:

@@ -82,16 +82,17 @@ def _next_after(starts: list[float], ends: list[float]) -> list[tuple[float, flo
     return pairs
 
 
+def _design_crossings(tr: Trajectory) -> list[tuple[list[float], list[float]]]:
+    """Per design, its touchdown and lift-off times (:func:`_crossings`) over its real states."""
+    h = foot_clearance(tr)
+    return [_crossings(h[i, :tr.last_real[i] + 1]) for i in range(h.shape[0])]
+
+
 def _phases(tr: Trajectory, stance: bool) -> list[list[tuple[float, float]]]:
     """Per design, its completed stances (touchdown → lift-off; ``stance``) or flights (lift-off →
     touchdown) as (start, end) in control steps, between interpolated foot-clearance crossings of
     its real states."""
-    h = foot_clearance(tr)
-    out = []
-    for i in range(h.shape[0]):
-        down, up = _crossings(h[i, :tr.last_real[i] + 1])
-        out.append(_next_after(down, up) if stance else _next_after(up, down))
-    return out
+    return [_next_after(down, up) if stance else _next_after(up, down) for down, up in _design_crossings(tr)]
 
 
 def stance_times(tr: Trajectory) -> list[np.ndarray]:
@@ -116,10 +117,8 @@ def _lerp(v: np.ndarray, t: float) -> float:
 def liftoff_states(tr: Trajectory) -> list[np.ndarray]:
     """Per design, (n, 2) hip height (m) and knee angle (rad) at each lift-off (linearly interpolated
     between the control steps around the foot-clearance crossing)."""
-    h = foot_clearance(tr)
     out = []
-    for i in range(h.shape[0]):
-        _, up = _crossings(h[i, :tr.last_real[i] + 1])
+    for i, (_, up) in enumerate(_design_crossings(tr)):
         rows = [(_lerp(tr.base[i, :, 1], t), _lerp(tr.q[i, :, 1], t)) for t in up]
         out.append(np.array(rows).reshape(-1, 2))
     return out
