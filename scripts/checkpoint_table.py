@@ -36,6 +36,30 @@ def checkpoints(run: Path) -> list[tuple[int, Path]]:
     return sorted(found)
 
 
+def policy_report(checkpoint: str, out: Path, overrides: list[str]) -> dict | int:
+    """``out/report.json`` of one policy report (a learned checkpoint, or ``reference``), run unless it is
+    there already; the report's exit code (its last error line printed) when it fails."""
+    if not (out / "report.json").is_file():
+        policy = (["objective.policy=reference"] if checkpoint == "reference"
+                  else ["objective.policy=learned", f"objective.policy_checkpoint={checkpoint}"])
+        cmd = [sys.executable, "-m", "surge_bench.policy_report", *policy, *overrides, f"hydra.run.dir={out}",
+               "overwrite=true"]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            print(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}",
+                  file=sys.stderr)
+            return done.returncode
+    return json.loads((out / "report.json").read_text())
+
+
+def markdown(df: pd.DataFrame) -> str:
+    """A data frame as a Markdown table (floats to 3 decimals)."""
+    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
+    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
 def _num(v) -> float:
     return float("nan") if v is None else float(v)  # report.json writes NaN as null
 
@@ -67,25 +91,15 @@ def main(argv=None) -> int:
         return 2
     rows = []
     for it, path in found:
-        out = args.run / "checkpoint_reports" / str(it)
-        if not (out / "report.json").is_file():
-            cmd = [sys.executable, "-m", "surge_bench.policy_report", "objective.policy=learned",
-                   f"objective.policy_checkpoint={path.resolve()}", *QUICK, *overrides, f"hydra.run.dir={out}",
-                   "overwrite=true"]
-            done = subprocess.run(cmd, capture_output=True, text=True)
-            if done.returncode != 0:
-                print(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}",
-                      file=sys.stderr)
-                return done.returncode
-        rows.append(row(it, json.loads((out / "report.json").read_text())))
+        report = policy_report(str(path.resolve()), args.run / "checkpoint_reports" / str(it), [*QUICK, *overrides])
+        if isinstance(report, int):
+            return report
+        rows.append(row(it, report))
         print(" ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rows[-1].items()))
     df = pd.DataFrame(rows)
     df.to_csv(args.run / "checkpoint_table.csv", index=False)
     md = args.out or args.run / "checkpoint_table.md"
-    fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)
-    lines = ["| " + " | ".join(df.columns) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in df.itertuples(index=False)]
-    md.write_text("\n".join(lines) + "\n")
+    md.write_text(markdown(df))
     print(f"-> {md}")
     return 0
 

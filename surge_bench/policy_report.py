@@ -14,7 +14,8 @@ Writes ``report.json`` and ``report.md`` into its run directory:
   time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
   :func:`surge_bench.gradquality.gradquality` on the slice grid;
-- smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs.
+- smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs;
+- bars: every measurement above against the learned-policy issue's bars (:mod:`surge_bench.policy_bars`).
 Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
 signal, roughness, local noise) use the configured objective, ``objective.starts`` included.
 """
@@ -33,6 +34,7 @@ from objectives.mups import gait_metrics as G
 from objectives.mups.apex_budget import apex_budget, flight_for_apex, hops_against_budget
 from objectives.mups.starts import offsets_from
 from surge_bench.cli import run_tool
+from surge_bench.policy_bars import check, summary
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 from surge_bench.run import instantiate_plugin
@@ -118,6 +120,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
                                       if k in frame}
+    report["bars"] = check(report)
     report.update(versions=versions(), git_commit=git_commit(), end_time=now_iso(), kind="policy_report")
     write_json(run_dir / "report.json", report)
     (run_dir / "report.md").write_text(render(report))
@@ -161,6 +164,7 @@ def render(r: dict) -> str:
     for v in r["local_noise"]:
         lines.append(f"- local noise at {v['design']}: std {v['std']:.3f} (σ {v['sigma']:g}; f {v['f0']:.3f}, "
                      f"range [{v['min']:.3f}, {v['max']:.3f}])")
+    lines.append(f"- the learned-policy issue's bars (surge_bench/policy_bars.py): {summary(r)}")
     return "\n".join(lines) + "\n"
 
 

@@ -267,7 +267,9 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
 
 
 def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
-    """scripts/checkpoint_table.py: one policy report per checkpoint (warm start = −1), a CSV and a table."""
+    """scripts/checkpoint_table.py: one policy report per checkpoint (warm start = −1), a CSV and a table;
+    scripts/policy_table.py: full reports of named policies side by side, with the bars met."""
+    import json
     import subprocess
     import sys
 
@@ -297,6 +299,27 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(empty)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no checkpoints" in bad.stderr
+
+    # scripts/policy_table.py: the same reports side by side with the bars, the spread over learned policies
+    script = str(ROOT / "scripts" / "policy_table.py")
+    specs = [f"warm={tmp_path / 'policy_warm_start.pt'}", f"ppo 0={tmp_path / 'checkpoints' / 'policy_0.pt'}",
+             "ref=reference"]
+    done = subprocess.run([sys.executable, script, *specs, "--reports", str(tmp_path / "side"), *tiny],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    side = pd.read_csv(tmp_path / "side" / "policy_table.csv")
+    assert side.policy.tolist() == ["warm", "ppo 0", "ref"]
+    assert side.bars_met.str.fullmatch(r"\d+/10").all()
+    warm = json.loads((tmp_path / "checkpoint_reports" / "-1" / "report.json").read_text())
+    # the same report settings, the same numbers
+    assert side.roughness[0] == pytest.approx(warm["roughness"]["fraction"])
+    assert side.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
+    text = (tmp_path / "side" / "policy_table.md").read_text()
+    assert "Over the learned policies" in text and "| std |" in text
+    for spec in ["nolabel", "x=" + str(tmp_path / "missing.pt")]:
+        bad = subprocess.run([sys.executable, script, spec, "--reports", str(tmp_path / "bad")],
+                             capture_output=True, text=True)
+        assert bad.returncode == 2 and bad.stderr.startswith("policy_table: policies:") and "Traceback" not in bad.stderr
 
 
 def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
