@@ -17,53 +17,79 @@ A measurement the report lacks (no gradquality grid, no noise design) is ``None`
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-APEX_BAND = (0.45, 0.55)
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class Bar:
+    """A bar (or aim) as an interval of allowed values; ``lo_open``/``hi_open``: the end itself is not allowed."""
+
+    name: str
+    lo: float = -INF
+    hi: float = INF
+    lo_open: bool = False
+    hi_open: bool = False
+    kind: str = "bar"
+
+    def met(self, v: float | None) -> bool:
+        """Whether a measured value lies in the allowed interval (a missing one does not)."""
+        if v is None:
+            return False
+        return (v > self.lo if self.lo_open else v >= self.lo) and (v < self.hi if self.hi_open else v <= self.hi)
+
+    @property
+    def text(self) -> str:
+        """The bar as the issue writes it: ≥ 0.95, < 0.5, in [0.45, 0.55], = 0."""
+        if self.lo == self.hi:
+            return f"= {self.lo:g}"
+        if self.hi == INF:
+            return f"{'>' if self.lo_open else '≥'} {self.lo:g}"
+        if self.lo == -INF:
+            return f"{'<' if self.hi_open else '≤'} {self.hi:g}"
+        return f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
+
+
+BARS = (Bar("survival_4d", lo=0.95), Bar("survival_slice", lo=0.99), Bar("diverged", lo=0, hi=0),
+        Bar("touchdowns", lo=4), Bar("apex_m", lo=0.45, hi=0.55), Bar("final_abs_x_m", hi=0.5, hi_open=True),
+        Bar("leakage_min", lo=0.3), Bar("abs_rho_max", lo=0.5), Bar("norm_ratio_height", lo=0.1),
+        Bar("cos_height", lo=0, lo_open=True), Bar("roughness", hi=0.2, kind="aim"),
+        Bar("local_noise", hi=0.1, kind="aim"))
+BAR = {b.name: b for b in BARS}
 
 
 def _finite(v) -> float | None:
     return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
-def _min_leakage(report: dict) -> float | None:
-    vals = [_finite(v[k]) for v in report.get("leakage", {}).values() for k in ("vz", "knee_speed")]
-    vals = [v for v in vals if v is not None]
+def _least(values) -> float | None:
+    vals = [v for v in map(_finite, values) if v is not None]
     return min(vals) if vals else None
 
 
-def _max_abs_rho(report: dict) -> float | None:
-    vals = [_finite(v["rho"]) for v in report.get("spring_correlation", {}).values()]
-    vals = [abs(v) for v in vals if v is not None]
-    return max(vals) if vals else None
-
-
-def _height_signal(report: dict) -> tuple[float | None, float | None]:
-    sh = report.get("surrogate_height", {})
-    return _finite(sh.get("norm_ratio_height")), _finite(sh.get("cos_height"))
+def measured(report: dict) -> dict[str, float | None]:
+    """The value of every bar's measurement in one report (None where the report lacks it)."""
+    s, h, sh = report["survival"], report["hopping"], report.get("surrogate_height", {})
+    rho = [_finite(v["rho"]) for v in report.get("spring_correlation", {}).values()]
+    rho = [abs(v) for v in rho if v is not None]
+    noise = report.get("local_noise") or []
+    return {"survival_4d": _finite(s["random_4d"]), "survival_slice": _finite(s["slice_grid"]),
+            "diverged": float(s["diverged_4d"] + s["diverged_slice"]),
+            "touchdowns": _finite(h["touchdowns_median"]), "apex_m": _finite(h["apex_median"]),
+            "final_abs_x_m": _finite(h["final_abs_x_median"]),
+            "leakage_min": _least(v[k] for v in report.get("leakage", {}).values() for k in ("vz", "knee_speed")),
+            "abs_rho_max": max(rho) if rho else None,
+            "norm_ratio_height": _finite(sh.get("norm_ratio_height")), "cos_height": _finite(sh.get("cos_height")),
+            "roughness": _finite(report["roughness"]["fraction"]),
+            "local_noise": _finite(noise[0]["std"]) if noise else None}
 
 
 def check(report: dict) -> list[dict]:
     """One row per bar and aim: {name, value, bar, met, kind} (module doc)."""
-    s, h = report["survival"], report["hopping"]
-    ratio, cos = _height_signal(report)
-    noise = report.get("local_noise") or []
-    rows = [
-        ("survival_4d", _finite(s["random_4d"]), "≥ 0.95", lambda v: v >= 0.95, "bar"),
-        ("survival_slice", _finite(s["slice_grid"]), "≥ 0.99", lambda v: v >= 0.99, "bar"),
-        ("diverged", float(s["diverged_4d"] + s["diverged_slice"]), "= 0", lambda v: v == 0, "bar"),
-        ("touchdowns", _finite(h["touchdowns_median"]), "≥ 4", lambda v: v >= 4, "bar"),
-        ("apex_m", _finite(h["apex_median"]), f"in [{APEX_BAND[0]}, {APEX_BAND[1]}]",
-         lambda v: APEX_BAND[0] <= v <= APEX_BAND[1], "bar"),
-        ("final_abs_x_m", _finite(h["final_abs_x_median"]), "< 0.5", lambda v: v < 0.5, "bar"),
-        ("leakage_min", _min_leakage(report), "≥ 0.3", lambda v: v >= 0.3, "bar"),
-        ("abs_rho_max", _max_abs_rho(report), "≥ 0.5", lambda v: v >= 0.5, "bar"),
-        ("norm_ratio_height", ratio, "≥ 0.1", lambda v: v >= 0.1, "bar"),
-        ("cos_height", cos, "> 0", lambda v: v > 0, "bar"),
-        ("roughness", _finite(report["roughness"]["fraction"]), "≤ 0.2", lambda v: v <= 0.2, "aim"),
-        ("local_noise", _finite(noise[0]["std"]) if noise else None, "≤ 0.1", lambda v: v <= 0.1, "aim"),
-    ]
-    return [{"name": n, "value": v, "bar": text, "met": v is not None and bool(ok(v)), "kind": kind}
-            for n, v, text, ok, kind in rows]
+    values = measured(report)
+    return [{"name": b.name, "value": values[b.name], "bar": b.text, "met": b.met(values[b.name]), "kind": b.kind}
+            for b in BARS]
 
 
 def summary(report: dict) -> str:

@@ -316,6 +316,18 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert side.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     text = (tmp_path / "side" / "policy_table.md").read_text()
     assert "Over the learned policies" in text and "| std |" in text
+    # scripts/bar_frontier.py: the run's checkpoints on two bars, counted and drawn
+    frontier = str(ROOT / "scripts" / "bar_frontier.py")
+    done = subprocess.run([sys.executable, frontier, f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("checkpoints 2 apex_m ")
+    points = pd.read_csv(tmp_path / "f" / "fr.csv")
+    assert points.iteration.tolist() == [-1, 0] and points.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
+    assert (tmp_path / "f" / "fr.png").stat().st_size > 10_000 and (tmp_path / "f" / "fr.pdf").is_file()
+    for args, field in [([f"tiny={tmp_path}", "--x", "height"], "--x: unknown bar"), ([f"tiny={empty}"], "runs:")]:
+        bad = subprocess.run([sys.executable, frontier, *args], capture_output=True, text=True)
+        assert bad.returncode == 2 and bad.stderr.startswith(f"bar_frontier: {field}"), bad.stderr
     for spec in ["nolabel", "x=" + str(tmp_path / "missing.pt")]:
         bad = subprocess.run([sys.executable, script, spec, "--reports", str(tmp_path / "bad")],
                              capture_output=True, text=True)
