@@ -8,7 +8,9 @@ Reads the policy reports that ``scripts/checkpoint_table.py RUN_DIR`` wrote
 (:func:`surge_bench.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
 ``--y`` bar, both, both with every other bar, and every bar. ``--figure`` draws them in the (x, y) plane with
 the two bars' allowed region shaded, a filled marker where a checkpoint meets every *other* bar and a hollow
-one where it does not (PNG and PDF; the table of every checkpoint as CSV beside them). Only reads and draws:
+one where it does not (PNG and PDF; the table of every checkpoint as CSV beside them). One label may name
+several run directories (a seed rerun with a denser ``checkpoint_every``: training is deterministic), each
+iteration counted once. Only reads and draws:
 the measurements are the reports', the bars ``policy_bars``'.
 """
 from __future__ import annotations
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
                   f"(run scripts/checkpoint_table.py RUN_DIR first)", file=sys.stderr)
             return 2
         rows += found
-    df = pd.DataFrame(rows)
+    df = pd.DataFrame(rows).drop_duplicates(["run", "iteration"]).reset_index(drop=True)
     print(" ".join(f"{k} {v}" for k, v in counts(df, args.x, args.y).items()))
     for label, g in df.groupby("run", sort=False):
         print(f"{label}: " + " ".join(f"{k} {v}" for k, v in counts(g, args.x, args.y).items()))
