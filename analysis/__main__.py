@@ -57,6 +57,9 @@ def parser() -> argparse.ArgumentParser:
                    help="sigma of the robust scores to show, normalised units (default: %(default)s)")
     p.add_argument("--robust-seed", type=int, default=robust["seed"],
                    help="seed of the robust scores' perturbations (default: %(default)s)")
+    p.add_argument("--at-generations", metavar="G[,G...]", default="",
+                   help="also compare the BSF at these generations (comma-separated integers >= 0; a table per "
+                        "problem in table.md and bsf_at_generations.csv), e.g. 5,10,20")
     p.add_argument("--where", metavar="SQL", default=None,
                    help="select runs by a SQL condition on the runs table of python -m analysis.query, e.g. "
                         "\"optimizer.eta0 = 0.3 AND objective = 'mups'\" (config keys are columns)")
@@ -78,6 +81,12 @@ def main(argv=None) -> int:
         p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
     if args.bootstrap < 1:
         p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
+    try:
+        at_generations = tuple(int(g) for g in args.at_generations.split(",") if g.strip()) if args.at_generations else ()
+    except ValueError:
+        at_generations = (-1,)
+    if any(g < 0 for g in at_generations):
+        p.error(f"--at-generations: must be comma-separated integers >= 0 (e.g. 5,10,20), got {args.at_generations!r}")
     known = naming.packaged_methods()
     if args.baseline not in known:
         p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(known)}")
@@ -86,7 +95,7 @@ def main(argv=None) -> int:
     try:
         rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
                            n_boot=args.bootstrap, seed=args.seed, evals_logx=_SCALE[args.evals_axis],
-                           bsf_logy=_SCALE[args.bsf_yscale], where=args.where,
+                           bsf_logy=_SCALE[args.bsf_yscale], where=args.where, at_generations=at_generations,
                            robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
     except query.QueryError as exc:
         print(f"analysis: --where: {exc}", file=sys.stderr)

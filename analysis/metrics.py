@@ -263,6 +263,29 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     return out
 
 
+def bsf_at_generations(generations: pd.DataFrame, runs: pd.DataFrame, at, baseline: str = "cmaes") -> pd.DataFrame:
+    """Who leads when: per group and generation g in ``at`` the BSF recorded at generation g (mean,
+    std over the runs that reached it), the two-sided Mann–Whitney p against the baseline's runs on
+    the same problem at the same g, and those p Benjamini–Hochberg adjusted over the frame (one
+    family: every method, problem and generation asked for). The final-BSF statistics of
+    :func:`summarise` at chosen intermediate budgets."""
+    cols = GROUP + ["generation", "seeds", "bsf_mean", "bsf_std", "p_value", "p_bh"]
+    g = _with_groups(generations, runs)
+    g = g[g["generation"].isin(list(at))]
+    if g.empty:
+        return pd.DataFrame(columns=cols)
+    rows = []
+    for key, part in g.groupby(GROUP + ["generation"], sort=False):
+        k = dict(zip(GROUP + ["generation"], key))
+        base = g[(g["problem"] == k["problem"]) & (g["method"] == baseline) & (g["generation"] == k["generation"])]
+        rows.append({**k, "seeds": int(part["bsf"].notna().sum()), "bsf_mean": part["bsf"].mean(),
+                     "bsf_std": sample_std(part["bsf"]),
+                     "p_value": np.nan if k["method"] == baseline else rank_sum_p(part["bsf"], base["bsf"])})
+    out = pd.DataFrame(rows).sort_values(["problem", "generation"], kind="stable").reset_index(drop=True)
+    out["p_bh"] = bh_adjust(out["p_value"])
+    return out[cols]
+
+
 # ---------------------------------------------------------------- fixed-target view (ECDF)
 
 TARGET_EXPONENTS = (-0.5, -1.0, -1.5, -2.0, -2.5, -3.0)

@@ -58,6 +58,7 @@ class Report:
     skipped: list[tuple[str, str]] = field(default_factory=list)  # (figure, reason)
     failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
     baseline: str = style.DEFAULT_BASELINE  # optimizer config name of the rank test's baseline
+    at_generations: pd.DataFrame | None = None  # metrics.bsf_at_generations, when asked for
 
 
 def _try(report: Report, name: str, make) -> None:
@@ -89,13 +90,16 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.DEFAULT_BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
-          bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None) -> Report:
+          bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None,
+          at_generations=()) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
     ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
     ``robust``: {k, sigma, seed} of the robust scores to show (None: the defaults of
     conf/robustness.yaml);
     ``where``: a SQL condition on :mod:`analysis.query`'s ``runs`` table (e.g. ``optimizer.eta0 = 0.3``)
-    that selects the runs (raises :class:`analysis.query.QueryError` when DuckDB refuses it)."""
+    that selects the runs (raises :class:`analysis.query.QueryError` when DuckDB refuses it);
+    ``at_generations``: generations at which to compare the BSF as well (a table per problem in
+    table.md, ``bsf_at_generations.csv``; none by default)."""
     out_dir = Path(out_dir)
     selected = query.select_run_ids(where, paths) if where else None  # a bad condition fails before any work
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -110,6 +114,8 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     report = Report(out_dir=out_dir, records=records, summary=summary, terms=metrics.term_summary(best),
                     baseline=baseline)
     _add_robust(report, sel.runs, finals, baseline, robust)
+    report.at_generations = (metrics.bsf_at_generations(sel.generations, sel.runs, at_generations, baseline)
+                             if at_generations else None)
 
     problems = problems_in_order(sel.runs)
     curves = metrics.bsf_curves(sel.generations, sel.runs)
@@ -205,6 +211,10 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
             k, sigma = report.robust_settings["k"], report.robust_settings["sigma"]
             md.append(table.robust_to_markdown(robust, objective, variant, k, sigma))
             tex.append(table.robust_to_latex(robust, objective, variant, k, sigma))
+        if report.at_generations is not None:
+            at = style.select_problem(report.at_generations, problem) if not report.at_generations.empty else None
+            if at is not None and not at.empty:
+                md.append(table.at_generations_to_markdown(at, objective, variant, baseline=report.baseline))
     if not report.summary.empty and report.robust.empty:
         md.append(f"No robust scores ({report.robust_settings.get('key')}) yet: "
                   "`python -m surge_bench.robustness <these folders>` adds them.")
@@ -299,6 +309,8 @@ def _write_frames(report: Report, finals: pd.DataFrame, curves: pd.DataFrame, ec
     bias.to_csv(report.out_dir / "bias.csv", index=False)
     best.to_csv(report.out_dir / "terms.csv", index=False)
     report.robust.to_csv(report.out_dir / "robust.csv", index=False)
+    if report.at_generations is not None:
+        report.at_generations.to_csv(report.out_dir / "bsf_at_generations.csv", index=False)
     methods = sorted(set(report.records.runs["method"]), key=style.method_rank) if len(report.records.runs) else []
     colours = style.method_colours(methods)
     pd.DataFrame([dict(method=m, label=style.method_label(m), colour=colours[m], order=style.display(m).order)

@@ -75,14 +75,17 @@ def fmt_p(p) -> str:
     return "<0.001" if p < 0.001 else f"{p:.2g}"
 
 
+def fmt_bsf(mean, std) -> str:
+    """A BSF cell: the mean to 4 significant digits, ± the std to 2 (none when it is missing)."""
+    return fmt_num(mean) + (f" ± {fmt_num(std, STD_DIGITS)}" if _finite(std) else "")
+
+
 def cells(summary: pd.DataFrame) -> tuple[list[dict], list[dict]]:
     """(display strings, sort values) per row, rows in method order."""
     rows = sorted(summary.to_dict("records"), key=lambda r: style.sort_key(r["method"], r["variant"]))
     text, value = [], []
     for r in rows:
-        bsf = fmt_num(r["bsf_mean"])
-        if _finite(r["bsf_std"]):
-            bsf += f" ± {fmt_num(r['bsf_std'], STD_DIGITS)}"
+        bsf = fmt_bsf(r["bsf_mean"], r["bsf_std"])
         text.append(dict(
             method=r["label"],
             bsf=bsf,
@@ -283,6 +286,33 @@ def _robust_bold(value: list[dict]) -> list[dict]:
         for i, v in enumerate(vals):
             flags[i][key] = bool(finite) and _finite(v) and v == min(finite)
     return flags
+
+
+def at_generations_to_markdown(at: pd.DataFrame, objective: str, problem_variant: str = "",
+                               baseline: str = style.DEFAULT_BASELINE) -> str:
+    """BSF at chosen generations of one problem (:func:`analysis.metrics.bsf_at_generations`): a row per
+    method, a column per generation with mean ± std, the p against the baseline and its BH adjustment."""
+    gens = sorted(set(int(g) for g in at["generation"]))
+    rows = {}
+    for r in sorted(at.to_dict("records"), key=lambda r: style.sort_key(r["method"], r["variant"])):
+        rows.setdefault(r["label"], {})[int(r["generation"])] = r
+    head = ["Method"] + [f"generation {g}" for g in gens]
+    lines = [f"#### BSF at generations {', '.join(map(str, gens))}, {_title(objective, problem_variant)}", "",
+             f"Mean ± std over the runs that reached the generation; p: Mann–Whitney against "
+             f"{baseline_label(baseline)} at the same generation, then Benjamini–Hochberg adjusted over every "
+             f"generation, method and problem of this table (`--at-generations`).", "",
+             "| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":-:"] * len(gens)) + "|"]
+    for label, by_gen in rows.items():
+        cells_ = []
+        for g in gens:
+            r = by_gen.get(g)
+            if r is None:
+                cells_.append(DASH)
+                continue
+            p = "" if not _finite(r["p_value"]) else f" (p {fmt_p(r['p_value'])}, BH {fmt_p(r['p_bh'])})"
+            cells_.append(fmt_bsf(r["bsf_mean"], r["bsf_std"]) + p)
+        lines.append("| " + " | ".join([label] + cells_) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def robust_settings_text(k, sigma) -> str:

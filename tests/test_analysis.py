@@ -266,6 +266,24 @@ def test_summary_mean_std_gap_p_and_times():
     assert s.loc["gd", "bsf_ci_lo"] == 7.0 and s.loc["gd", "bsf_ci_hi"] == 9.0
 
 
+def test_bsf_at_generations_known_answer():
+    """Per generation asked for: mean/std over runs, Mann–Whitney against the baseline at that generation, BH."""
+    g, runs, _ = hand_generations()
+    at = metrics.bsf_at_generations(g, runs, [0, 2, 7]).set_index(["method", "generation"])
+    assert sorted(at.index) == [("cmaes", 0), ("cmaes", 2), ("gd", 0), ("gd", 2)]  # no run reached generation 7
+    assert at.loc[("cmaes", 0), "bsf_mean"] == 4.0 and at.loc[("gd", 2), "bsf_mean"] == 8.0
+    assert at.loc[("cmaes", 2), "bsf_std"] == pytest.approx(np.sqrt(2)) and at.loc[("gd", 0), "bsf_std"] == 0.0
+    assert np.isnan(at.loc[("cmaes", 2), "p_value"]) and at.loc[("gd", 2), "seeds"] == 2
+    p0 = stats.mannwhitneyu([9, 9], [3, 5], alternative="two-sided").pvalue
+    p2 = stats.mannwhitneyu([7, 9], [1, 3], alternative="two-sided").pvalue
+    assert at.loc[("gd", 0), "p_value"] == pytest.approx(p0) and at.loc[("gd", 2), "p_value"] == pytest.approx(p2)
+    np.testing.assert_allclose(at.loc[[("gd", 0), ("gd", 2)], "p_bh"],
+                               stats.false_discovery_control([p0, p2], method="bh"))
+    text = table.at_generations_to_markdown(at.reset_index(), "f")
+    assert "| Method | generation 0 | generation 2 |" in text
+    assert "| CMA-ES | 4.000 ± 1.4 | 2.000 ± 1.4 |" in text and f"(p {table.fmt_p(p2)}, BH " in text
+
+
 def test_p_value_compares_with_the_baseline_of_the_same_variant():
     runs = pd.DataFrame({"run_id": list("abcdefgh"), "objective": ["f"] * 8,
                          "method": ["cmaes"] * 4 + ["surge"] * 4,
@@ -753,9 +771,25 @@ def test_cli_end_to_end(sweep, tmp_path):
     assert "| SurGE w/o decay |" in table_md and "SurGE (eta0=0.3)" in table_md and "**" in table_md
     assert "#### Per-term cost of the best design, `mups`" in table_md and "| heat | height |" in table_md
     assert "bias (final BSF vs swept objective key): no objective" in figures_md  # no problem sweep here
+    assert "BSF at generations" not in table_md and not (out / "bsf_at_generations.csv").exists()  # only when asked
     runs_md = (out / "runs.md").read_text()
     assert "Landscape records" in runs_md
     assert "FloatingPointError: simulator diverged" in runs_md and "running" in runs_md and "no records" in runs_md
+
+
+def test_cli_compares_the_bsf_at_chosen_generations_and_rejects_bad_ones(sweep, tmp_path):
+    out = tmp_path / "report"
+    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "200",
+                           "--at-generations", "2,5"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    at = pd.read_csv(out / "bsf_at_generations.csv")
+    assert set(at["generation"]) == {2, 5} and at["bsf_mean"].notna().all()
+    assert "#### BSF at generations 2, 5, `mups`" in (out / "table.md").read_text()
+    for bad in ("5,x", "-1", "2.5"):
+        proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(tmp_path / "bad"),
+                               "--at-generations", bad], cwd=REPO, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and "--at-generations: must be comma-separated integers >= 0" in proc.stderr
+        assert "Traceback" not in proc.stderr and not (tmp_path / "bad").exists()
 
 
 def test_cli_help_documents_usage():
