@@ -151,11 +151,15 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
             continue
         row = style.select_problem(runs_used, problem)
         params = tuple(row.iloc[0]["params"]) if not row.empty else ()
-        body.append(f'<div class="scroll">{table.to_html(part, objective, params, variant)}</div>')
+        body.append(f'<div class="scroll">{table.to_html(part, objective, params, variant, report.baseline)}</div>')
         terms = style.select_problem(report.terms, problem) if not report.terms.empty else report.terms
         columns = metrics.term_columns(records.population, row["run_id"]) if not terms.empty else []
         if columns:
             body.append(table.terms_to_html(terms, columns, objective, variant))
+        at = report.at_generations
+        at = style.select_problem(at, problem) if at is not None and not at.empty else None
+        if at is not None and not at.empty:
+            body.append(f'<div class="scroll">{table.at_generations_to_html(at, objective, variant, report.baseline)}</div>')
     body.append('<h2 id="figures">Figures</h2>')
     body += [_figure(fig) for fig in report.figures] or ["<p>No figures.</p>"]
     if report.skipped or report.failed:

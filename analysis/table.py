@@ -288,30 +288,36 @@ def _robust_bold(value: list[dict]) -> list[dict]:
     return flags
 
 
+def at_generations_cells(at: pd.DataFrame) -> tuple[list[int], list[list[str]]]:
+    """(generations, rows of [label, cell per generation]) of :func:`analysis.metrics.bsf_at_generations`'s
+    frame for one problem, methods in display order; a cell is mean ± std (p, BH) or a dash."""
+    gens = sorted(set(int(g) for g in at["generation"]))
+    by_label = {}
+    for r in sorted(at.to_dict("records"), key=lambda r: style.sort_key(r["method"], r["variant"])):
+        by_label.setdefault(r["label"], {})[int(r["generation"])] = r
+    rows = []
+    for label, by_gen in by_label.items():
+        row = [label]
+        for g in gens:
+            r = by_gen.get(g)
+            p = "" if r is None or not _finite(r["p_value"]) else f" (p {fmt_p(r['p_value'])}, BH {fmt_p(r['p_bh'])})"
+            row.append(DASH if r is None else fmt_bsf(r["bsf_mean"], r["bsf_std"]) + p)
+        rows.append(row)
+    return gens, rows
+
+
 def at_generations_to_markdown(at: pd.DataFrame, objective: str, problem_variant: str = "",
                                baseline: str = style.DEFAULT_BASELINE) -> str:
     """BSF at chosen generations of one problem (:func:`analysis.metrics.bsf_at_generations`): a row per
     method, a column per generation with mean ± std, the p against the baseline and its BH adjustment."""
-    gens = sorted(set(int(g) for g in at["generation"]))
-    rows = {}
-    for r in sorted(at.to_dict("records"), key=lambda r: style.sort_key(r["method"], r["variant"])):
-        rows.setdefault(r["label"], {})[int(r["generation"])] = r
+    gens, rows = at_generations_cells(at)
     head = ["Method"] + [f"generation {g}" for g in gens]
     lines = [f"#### BSF at generations {', '.join(map(str, gens))}, {_title(objective, problem_variant)}", "",
              f"Mean ± std over the runs that reached the generation; p: Mann–Whitney against "
              f"{baseline_label(baseline)} at the same generation, then Benjamini–Hochberg adjusted over every "
              f"generation, method and problem of this table (`--at-generations`).", "",
              "| " + " | ".join(head) + " |", "|" + "|".join(["---"] + [":-:"] * len(gens)) + "|"]
-    for label, by_gen in rows.items():
-        cells_ = []
-        for g in gens:
-            r = by_gen.get(g)
-            if r is None:
-                cells_.append(DASH)
-                continue
-            p = "" if not _finite(r["p_value"]) else f" (p {fmt_p(r['p_value'])}, BH {fmt_p(r['p_bh'])})"
-            cells_.append(fmt_bsf(r["bsf_mean"], r["bsf_std"]) + p)
-        lines.append("| " + " | ".join([label] + cells_) + " |")
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -372,14 +378,26 @@ def _html_table(head: list[str], rows: list[list[tuple[str, bool]]], caption: st
     return "\n".join(out)
 
 
-def to_html(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "") -> str:
-    """Table II of one problem as an HTML table (the same cells and bold marks as :func:`to_markdown`)."""
+def to_html(summary: pd.DataFrame, objective: str, params=(), problem_variant: str = "",
+            baseline: str = style.DEFAULT_BASELINE) -> str:
+    """Table II of one problem as an HTML table (the same cells, head and bold marks as :func:`to_markdown`)."""
     text, value = cells(summary)
     flags = _best_flags(text, value)
     caption = f"Objective {objective}" + (f", {problem_variant}" if problem_variant else "") + (
         f" ({len(params)}-D: {', '.join(params)})" if params else "")
     rows = [[(t[k], bool(f.get(k))) for k, _, _, _ in COLUMNS] for t, f in zip(text, flags)]
-    return _html_table([h for _, h, _, _ in COLUMNS], rows, caption, "results")
+    return _html_table([h.replace("{baseline}", baseline_label(baseline)) for _, h, _, _ in COLUMNS], rows, caption,
+                       "results")
+
+
+def at_generations_to_html(at: pd.DataFrame, objective: str, problem_variant: str = "",
+                           baseline: str = style.DEFAULT_BASELINE) -> str:
+    """The BSF-at-generations table of one problem as HTML (the cells of :func:`at_generations_to_markdown`)."""
+    gens, rows = at_generations_cells(at)
+    caption = (f"BSF at generations {', '.join(map(str, gens))}, {objective}" + (f", {problem_variant}" if problem_variant
+               else "") + f" (p: Mann–Whitney against {baseline_label(baseline)} at the same generation, BH-adjusted)")
+    return _html_table(["Method"] + [f"generation {g}" for g in gens], [[(c, False) for c in r] for r in rows],
+                       caption, "results")
 
 
 def terms_to_html(terms: pd.DataFrame, columns, objective: str, problem_variant: str = "") -> str:

@@ -610,6 +610,11 @@ def test_table_names_the_actual_rank_test_baseline():
     assert "| p vs GD |" in md and "p vs CMA-ES" not in md
     assert r"$p$ vs GD" in tex and "CMA-ES" not in tex.split(r"\midrule")[0]
     assert "| p vs CMA-ES |" in table.to_markdown(metrics.summarise(runs, finals, n_boot=200), "f")
+    html = table.to_html(s, "f", baseline="gd")  # the HTML page names it too (it printed "{baseline}")
+    assert "<th>p vs GD</th>" in html and "{baseline}" not in html
+    at = metrics.bsf_at_generations(g, runs, [1], baseline="gd")
+    at_html = table.at_generations_to_html(at, "f", baseline="gd")
+    assert "<th>generation 1</th>" in at_html and "against GD" in at_html and "(p " in at_html
 
 
 def test_load_does_not_import_the_plotting_style():
