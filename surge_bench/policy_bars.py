@@ -12,7 +12,8 @@ this module only compares them with the issue's numbers:
 - aims (reported, not bars): roughness ≤ 0.2, local noise ≤ 0.1 at the first ``noise.at`` design (the
   report's convention: the benchmark's best 4-D design).
 
-A measurement the report lacks (no gradquality grid, no noise design) is ``None`` and not met.
+A measurement the report lacks (no gradquality grid, no noise design) is ``None`` and not met. The
+issue's speed bar is not a report's: ``python -m surge_bench.bench`` measures it.
 """
 from __future__ import annotations
 
