@@ -752,6 +752,8 @@ def test_report_skips_landscape_figures_without_landscape(tmp_path):
     figures_md = (tmp_path / "report" / "figures.md").read_text()
     assert "no landscape.csv" in figures_md and "spring (sphere)" in figures_md
     assert (tmp_path / "report" / "bsf_sphere.png").stat().st_size > 0
+    assert "BSF at generations" not in (tmp_path / "report" / "table.md").read_text()  # only when asked
+    assert not (tmp_path / "report" / "bsf_at_generations.csv").exists()
 
 
 # ---------------------------------------------------------------- end to end
@@ -759,8 +761,8 @@ def test_report_skips_landscape_figures_without_landscape(tmp_path):
 
 def test_cli_end_to_end(sweep, tmp_path):
     out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "500"],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "500",
+                           "--at-generations", "2,5"], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "left out [failed]" in proc.stdout and "left out [running]" in proc.stdout
     for name in ("table.md", "table.tex", "figures.md", "runs.md", "runs.csv", "summary.csv"):
@@ -776,25 +778,25 @@ def test_cli_end_to_end(sweep, tmp_path):
     assert "| SurGE w/o decay |" in table_md and "SurGE (eta0=0.3)" in table_md and "**" in table_md
     assert "#### Per-term cost of the best design, `mups`" in table_md and "| heat | height |" in table_md
     assert "bias (final BSF vs swept objective key): no objective" in figures_md  # no problem sweep here
-    assert "BSF at generations" not in table_md and not (out / "bsf_at_generations.csv").exists()  # only when asked
+    at = pd.read_csv(out / "bsf_at_generations.csv")  # --at-generations: the BSF at 2 and 5, compared
+    assert set(at["generation"]) == {2, 5} and at["bsf_mean"].notna().all()
+    assert "#### BSF at generations 2, 5, `mups`" in table_md
+    assert "BSF at generations 2, 5, mups" in (out / "index.html").read_text()
     runs_md = (out / "runs.md").read_text()
     assert "Landscape records" in runs_md
     assert "FloatingPointError: simulator diverged" in runs_md and "running" in runs_md and "no records" in runs_md
 
 
-def test_cli_compares_the_bsf_at_chosen_generations_and_rejects_bad_ones(sweep, tmp_path):
-    out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "200",
-                           "--at-generations", "2,5"], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    at = pd.read_csv(out / "bsf_at_generations.csv")
-    assert set(at["generation"]) == {2, 5} and at["bsf_mean"].notna().all()
-    assert "#### BSF at generations 2, 5, `mups`" in (out / "table.md").read_text()
+def test_cli_rejects_bad_generations_before_any_work(sweep, tmp_path, capsys):
+    from analysis.__main__ import main
+
     for bad in ("5,x", "-1", "2.5"):
-        proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(tmp_path / "bad"),
-                               "--at-generations", bad], cwd=REPO, capture_output=True, text=True, timeout=60)
-        assert proc.returncode == 2 and "--at-generations: must be comma-separated integers >= 0" in proc.stderr
-        assert "Traceback" not in proc.stderr and not (tmp_path / "bad").exists()
+        with pytest.raises(SystemExit) as exc:
+            main([str(sweep), "--out", str(tmp_path / "bad"), "--at-generations", bad])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "--at-generations: must be comma-separated integers >= 0" in err and "Traceback" not in err
+        assert not (tmp_path / "bad").exists()
 
 
 def test_cli_help_documents_usage():
