@@ -81,12 +81,10 @@ def main(argv=None) -> int:
         p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
     if args.bootstrap < 1:
         p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
-    try:
-        at_generations = tuple(int(g) for g in args.at_generations.split(",") if g.strip()) if args.at_generations else ()
-    except ValueError:
-        at_generations = (-1,)
-    if any(g < 0 for g in at_generations):
+    parts = [g.strip() for g in args.at_generations.split(",") if g.strip()]
+    if not all(g.isdigit() for g in parts):
         p.error(f"--at-generations: must be comma-separated integers >= 0 (e.g. 5,10,20), got {args.at_generations!r}")
+    at_generations = tuple(int(g) for g in parts)
     known = naming.packaged_methods()
     if args.baseline not in known:
         p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(known)}")

@@ -156,9 +156,8 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
         columns = metrics.term_columns(records.population, row["run_id"]) if not terms.empty else []
         if columns:
             body.append(table.terms_to_html(terms, columns, objective, variant))
-        at = report.at_generations
-        at = style.select_problem(at, problem) if at is not None and not at.empty else None
-        if at is not None and not at.empty:
+        at = report.at_generations_of(problem)
+        if at is not None:
             body.append(f'<div class="scroll">{table.at_generations_to_html(at, objective, variant, report.baseline)}</div>')
     body.append('<h2 id="figures">Figures</h2>')
     body += [_figure(fig) for fig in report.figures] or ["<p>No figures.</p>"]

@@ -60,6 +60,12 @@ class Report:
     baseline: str = style.DEFAULT_BASELINE  # optimizer config name of the rank test's baseline
     at_generations: pd.DataFrame | None = None  # metrics.bsf_at_generations, when asked for
 
+    def at_generations_of(self, problem: str) -> pd.DataFrame | None:
+        """The at-generations rows of one problem (None when not asked for or none reached)."""
+        at = self.at_generations
+        part = style.select_problem(at, problem) if at is not None and not at.empty else None
+        return part if part is not None and not part.empty else None
+
 
 def _try(report: Report, name: str, make) -> None:
     """Run one figure; absent inputs are a skip, anything else is reported and the report goes on."""
@@ -211,10 +217,9 @@ def _write_tables(report: Report, runs: pd.DataFrame, problems) -> None:
             k, sigma = report.robust_settings["k"], report.robust_settings["sigma"]
             md.append(table.robust_to_markdown(robust, objective, variant, k, sigma))
             tex.append(table.robust_to_latex(robust, objective, variant, k, sigma))
-        if report.at_generations is not None:
-            at = style.select_problem(report.at_generations, problem) if not report.at_generations.empty else None
-            if at is not None and not at.empty:
-                md.append(table.at_generations_to_markdown(at, objective, variant, baseline=report.baseline))
+        at = report.at_generations_of(problem)
+        if at is not None:
+            md.append(table.at_generations_to_markdown(at, objective, variant, baseline=report.baseline))
     if not report.summary.empty and report.robust.empty:
         md.append(f"No robust scores ({report.robust_settings.get('key')}) yet: "
                   "`python -m surge_bench.robustness <these folders>` adds them.")

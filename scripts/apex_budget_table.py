@@ -35,10 +35,9 @@ def measure(checkpoint: str, X: np.ndarray) -> tuple[dict, np.ndarray, dict]:
     obj = (MupsObjective(policy="reference", threads=1) if checkpoint == "reference"
            else MupsObjective(policy="learned", policy_checkpoint=checkpoint, threads=1))
     tr = obj.rollout(X)
-    m, ok = G.hop_metrics(tr), ~tr.failed
-    hops = [r for r, alive in zip(G.flight_apexes(tr), ok) if alive and r.size]
-    m["ok"] = ok
-    return m, (np.concatenate(hops) if hops else np.zeros((0, 2))), apex_budget(obj.simulator.model)
+    m = G.hop_metrics(tr)
+    m["ok"] = ~tr.failed
+    return m, G.survivor_hops(tr), apex_budget(obj.simulator.model)
 
 
 def budget_row(label: str, m: dict, hops: np.ndarray, budget: dict) -> str:

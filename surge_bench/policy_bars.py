@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from objectives.mups.apex_budget import APEX_BAND
+
 INF = math.inf
 
 
@@ -53,7 +55,7 @@ class Bar:
 
 
 BARS = (Bar("survival_4d", lo=0.95), Bar("survival_slice", lo=0.99), Bar("diverged", lo=0, hi=0),
-        Bar("touchdowns", lo=4), Bar("apex_m", lo=0.45, hi=0.55), Bar("final_abs_x_m", hi=0.5, hi_open=True),
+        Bar("touchdowns", lo=4), Bar("apex_m", lo=APEX_BAND[0], hi=APEX_BAND[1]), Bar("final_abs_x_m", hi=0.5, hi_open=True),
         Bar("leakage_min", lo=0.3), Bar("abs_rho_max", lo=0.5), Bar("norm_ratio_height", lo=0.1),
         Bar("cos_height", lo=0, lo_open=True), Bar("roughness", hi=0.2, kind="aim"),
         Bar("local_noise", hi=0.1, kind="aim"))

@@ -90,10 +90,9 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     }
     budget = apex_budget(obj.simulator.model)
     lift = report["hopping"]["liftoff_height_median"]
-    hops = [rows for rows, alive in zip(G.flight_apexes(tr), ok) if alive and rows.size]
     report["apex_budget"] = {**budget, "flight_needed_at_liftoff_s": flight_for_apex(budget["apex_band"][0], lift)
                              if np.isfinite(lift) else float("nan"),
-                             **hops_against_budget(np.concatenate(hops) if hops else np.zeros((0, 2)), budget)}
+                             **hops_against_budget(G.survivor_hops(tr), budget)}
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)

@@ -25,6 +25,8 @@ from objectives.mups import constants as C
 from objectives.mups.learned.frame import PHASE_PERIOD, STANCE_THRESHOLD, stance_wanted
 from objectives.mups.policy import leg_length
 
+APEX_BAND = (0.45, 0.55)  # m: the learned-policy issue's bar on the median apex over hops 2+
+
 
 def _longest_run(flags: np.ndarray, value: bool) -> int:
     """Longest cyclic run of ``value`` in ``flags``."""
@@ -70,7 +72,7 @@ def flight_for_apex(apex: float, height: float) -> float:
     return 2.0 * math.sqrt(2.0 * max(apex - height, 0.0) / C.GRAVITY)
 
 
-def apex_budget(model: mujoco.MjModel, apex_band: tuple[float, float] = (0.45, 0.55)) -> dict:
+def apex_budget(model: mujoco.MjModel, apex_band: tuple[float, float] = APEX_BAND) -> dict:
     """The bounds of the module docstring for ``model``: the highest lift-off, the apex the clock allows
     (continuous schedule and sampled ticks) and the flight (and stance left of the period) that the
     lower edge of ``apex_band`` needs."""

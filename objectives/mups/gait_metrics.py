@@ -138,6 +138,13 @@ def flight_apexes(tr: Trajectory) -> list[np.ndarray]:
     return out
 
 
+def survivor_hops(tr: Trajectory) -> np.ndarray:
+    """(n, 2) flight time (s) and apex (m) of every completed flight of the designs that did not fail
+    (:func:`flight_apexes`), all designs together: what ``apex_budget.hops_against_budget`` reads."""
+    hops = [rows for rows, failed in zip(flight_apexes(tr), tr.failed) if not failed and rows.size]
+    return np.concatenate(hops) if hops else np.zeros((0, 2))
+
+
 def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
     """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) over hops 2+, median
     stance time (s, interpolated foot-clearance crossings) over stances 2+, median flight time (s)
@@ -156,17 +163,21 @@ def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
         if apexes:
             out["apex"][i] = float(np.median(apexes))
         out["final_abs_x"][i] = abs(tr.base[i, last[i], 0])
-    for i, durations in enumerate(stance_times(tr)):
-        if durations.size > 1:
-            out["stance_time"][i] = float(np.median(durations[1:]))
-    for i, durations in enumerate(flight_times(tr)):
-        if durations.size > 1:
-            out["flight_time"][i] = float(np.median(durations[1:]))
-    for i, rows in enumerate(liftoff_states(tr)):
-        if rows.shape[0] > 1:
-            out["liftoff_height"][i], out["liftoff_knee"][i] = np.median(rows[1:], axis=0)
+    _median_after_first(stance_times(tr), out["stance_time"])
+    _median_after_first(flight_times(tr), out["flight_time"])
+    lift = np.full((P, 2), np.nan)
+    _median_after_first(liftoff_states(tr), lift)
+    out["liftoff_height"], out["liftoff_knee"] = lift[:, 0].copy(), lift[:, 1].copy()
     out["failed"] = tr.failed.copy()
     return out
+
+
+def _median_after_first(per_design: list[np.ndarray], out: np.ndarray) -> None:
+    """out[i] = the median over design i's phases 2+ (rows of its array; the first phase is the initial
+    settling), left as it is for a design with fewer than two."""
+    for i, values in enumerate(per_design):
+        if values.shape[0] > 1:
+            out[i] = np.median(values[1:], axis=0)
 
 
 def spring_probe(design_physical: np.ndarray) -> np.ndarray:
