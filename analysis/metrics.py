@@ -516,7 +516,8 @@ def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFram
                    baseline: str = "cmaes") -> pd.DataFrame:
     """Per group, over the runs that have a robust score (``analysis.load.load_robustness``):
     seeds; final BSF mean ± std (the raw score, of the same runs); robust mean ± std over runs
-    (each run's perturbation mean, eq. 1 of :mod:`surge_bench.robustness`); the median over runs
+    (each run's perturbation mean, eq. 1 of :mod:`surge_bench.robustness`; both stds are
+    :func:`sample_std`, exactly 0 for identical values as in the main table); the median over runs
     of the perturbation std; the mean worst value; the two-sided Mann–Whitney p of the robust
     means against the baseline on the same problem; and the rank of each group on the raw and on
     the robust mean within its problem (1 = lowest)."""
@@ -531,8 +532,8 @@ def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFram
         base = f[(f["problem"] == g["problem"]) & (f["method"] == baseline)]
         rows.append(dict(
             g, seeds=int(part["robust_mean"].notna().sum()),
-            bsf_mean=part["final_bsf"].mean(), bsf_std=part["final_bsf"].std(ddof=1),
-            robust_mean=part["robust_mean"].mean(), robust_std=part["robust_mean"].std(ddof=1),
+            bsf_mean=part["final_bsf"].mean(), bsf_std=sample_std(part["final_bsf"]),
+            robust_mean=part["robust_mean"].mean(), robust_std=sample_std(part["robust_mean"]),
             perturbation_std=part["robust_std"].median(), worst_mean=part["robust_worst"].mean(),
             excess_mean=(part["robust_mean"] - part["robust_raw"]).mean(),
             p_robust=np.nan if (g["method"] == baseline or base.empty) else rank_sum_p(part["robust_mean"],
