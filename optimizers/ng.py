@@ -8,8 +8,12 @@ are counted by the base class exactly as for every other method.
 
 - Space: ``ng.p.Array(init=x0, lower, upper)`` on the objective's normalised box (nevergrad's
   default bouncing bounds), mutation scale ``sigma0`` (0.2, the harness's σ0; ``null`` keeps
-  nevergrad's 1.0). Candidates are evaluated as nevergrad gives them, projected onto the box
-  (a no-op up to rounding).
+  nevergrad's own default, which for a bounded ``Array`` is (upper − lower) / 6 per axis, e.g.
+  0.33 / 0.083 / 0.10 / 0.17 on the MUPS box). Candidates are evaluated as nevergrad gives them,
+  projected onto the box (a no-op up to rounding). Differential evolution (``ng_de``) starts from
+  a cloud of this scale around x0, not from points drawn uniformly over the box (nevergrad's DE
+  initialises through the parametrization's mutation); a re-check that started it uniformly found
+  no measurable difference (Mann–Whitney p 0.85 / 0.47).
 - Records: the sampling mean is the optimizer's current recommendation (``recommend()``, taken
   before the generation is asked); ``sigma`` is the spread of the asked population, the RMS over
   axes of the per-axis standard deviation (normalised units) — nevergrad has no common step size.
@@ -156,7 +160,7 @@ class Nevergrad(Optimizer):
         if isinstance(generations, bool) or not isinstance(generations, (int, np.integer)) or generations < 1:
             raise ConfigError(f"optimizer.generations: must be an integer >= 1, got {generations!r}")
         if sigma0 is not None:
-            require_positive("optimizer.sigma0", sigma0, "> 0 (or null for nevergrad's default 1.0)")
+            require_positive("optimizer.sigma0", sigma0, "> 0 (or null for nevergrad's default, (upper - lower) / 6 per axis)")
         registry = ng.optimizers.registry
         if not isinstance(method, str) or method not in registry:
             near = close_matches(str(method), registry) if isinstance(method, str) else []

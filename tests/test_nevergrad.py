@@ -147,6 +147,10 @@ def test_settings_are_checked():
         make("ng_de", extra=["optimizer.popsize=1"])
     opt, _ = steps("ng_de", generations=1, extra=["optimizer.sigma0=null"])  # nevergrad's own scale
     assert opt.sigma0 is None
+    space = opt.space  # nevergrad's default for a bounded Array: (upper - lower) / 6 per axis, not 1.0
+    np.testing.assert_allclose(opt.opt.parametrization.sigma.value, (space.upper - space.lower) / 6)
+    opt, _ = steps("ng_de", generations=1)
+    assert opt.opt.parametrization.sigma.value == 0.2
 
 
 def test_a_metamodel_failing_mid_run_becomes_the_clear_error():

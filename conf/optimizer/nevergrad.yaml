@@ -6,6 +6,6 @@ _target_: optimizers.ng.Nevergrad
 name: nevergrad
 method: TwoPointsDE        # any name of nevergrad.optimizers.registry
 popsize: 16                # num_workers: candidates per generation
-sigma0: 0.2                # nevergrad's mutation scale in normalised units; null = nevergrad's 1.0
+sigma0: 0.2                # nevergrad's mutation scale in normalised units; null = nevergrad's default, (upper - lower)/6 per axis
 generations: ${generations}
 display: {label: "Nevergrad", colour: "#7f7f7f", order: 60}
