@@ -11,7 +11,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit, hydra_cli
+from surge_bench.cli import config_error_exit, filesystem_error_exit, hydra_cli
 from surge_bench.resources import parallel_jobs
 from surge_bench.run import run
 
@@ -20,8 +20,8 @@ log = logging.getLogger("surge_bench")
 
 @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="config")
 def main(cfg: DictConfig) -> float:
-    """One job. A config error ends a single run with one line (exit 2); in a multirun the job is
-    recorded as failed and the sweep goes on (RunDirGuard prints one summary line at the end)."""
+    """One job. A config error or a filesystem fault ends a single run with one line (exit 2); in a
+    multirun the job is recorded as failed and the sweep goes on (RunDirGuard prints one summary line at the end)."""
     hc = HydraConfig.get()
     single = hc.mode == RunMode.RUN
     try:
@@ -32,6 +32,11 @@ def main(cfg: DictConfig) -> float:
         if single:
             config_error_exit(exc)
         log.error("config error: %s", exc)
+        return float("nan")
+    except OSError as exc:  # disk full, read-only: the records end at their last whole row
+        if single:
+            filesystem_error_exit(exc)
+        log.error("filesystem error: %s", exc)
         return float("nan")
     if summary.get("skipped"):
         return summary.get("final_bsf")

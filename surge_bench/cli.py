@@ -1,4 +1,4 @@
-"""What every command-line entry does with a bad setting: one line naming the field, exit code 2."""
+"""What every command-line entry does with a bad setting or a filesystem fault: one line, exit code 2."""
 from __future__ import annotations
 
 import sys
@@ -20,6 +20,20 @@ def config_error_exit(exc: ConfigError) -> NoReturn:
     sys.exit(CONFIG_ERROR_EXIT)
 
 
+def filesystem_error_exit(exc: OSError) -> NoReturn:
+    """A filesystem fault (disk full, read-only, a path through a file) as one line on stderr, exit 2;
+    the records it interrupted end at their last whole row (surge_bench.records)."""
+    where = f" {exc.filename}" if exc.filename else ""
+    print(f"surge-bench: filesystem error: cannot write{where}: {exc.strerror or exc} (errno {exc.errno})",
+          file=sys.stderr)
+    sys.exit(CONFIG_ERROR_EXIT)
+
+
+#: Hydra's override lexer rejects unquoted non-ASCII; its message says nothing about quoting
+LEXER_HINT = ("; quote a value that holds non-ASCII or special characters, e.g. "
+              "\"hydra.run.dir='outputs/my run é'\"")
+
+
 def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> None:
     """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd).
 
@@ -31,6 +45,8 @@ def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> Non
         tool(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ConfigError as exc:
         config_error_exit(exc)
+    except OSError as exc:
+        filesystem_error_exit(exc)
 
 
 def hydra_cli(entry: Callable[[], object]) -> None:
@@ -46,5 +62,9 @@ def hydra_cli(entry: Callable[[], object]) -> None:
         entry()
     except CompactHydraException as exc:
         message = " ".join(str(exc).split()).split(" Config search path:")[0]
+        if "token recognition error" in message:
+            message += LEXER_HINT
         print(f"surge-bench: config error: {message}", file=sys.stderr)
         sys.exit(2)
+    except OSError as exc:  # Hydra's own writes (.hydra/, the job log) on a full or read-only disk
+        filesystem_error_exit(exc)

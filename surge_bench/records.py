@@ -6,10 +6,17 @@ with status ``running`` (plus a heartbeat that tells readers the writer is gone,
 :mod:`surge_bench.heartbeat`), ``failed`` or ``interrupted``, never ``complete``. Timing
 columns are the trailing ``time_*`` columns of generations.csv, so records of the same config
 and seed compare byte for byte once :func:`strip_timing` cuts them off.
+
+A filesystem fault (disk full, a folder gone read-only) never leaves a torn row: a generation's
+rows go into both CSVs in one ``write`` each, and when either fails both files are cut back to
+where the generation began (:meth:`Recorder.write`). The final status is then recorded if the
+disk takes it — as a new file, or failing that rewritten in the blocks summary.json already
+holds (:func:`write_json_in_place`); if neither can be written, the last whole row is the end.
 """
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -70,6 +77,18 @@ def write_json(path: Path, obj: dict) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_json_in_place(path: Path, obj: dict) -> None:
+    """Rewrite an existing JSON file over its own bytes, then cut it to length: needs no new space when
+    the text is not longer than the blocks the file already holds (the fallback of a full disk)."""
+    data = (json.dumps(_json_safe(obj), indent=2) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY)
+    try:
+        os.pwrite(fd, data, 0)
+        os.ftruncate(fd, len(data))
+    finally:
+        os.close(fd)
 
 
 def flat_config(cfg) -> dict:
@@ -146,10 +165,34 @@ class Recorder:
         row.update({"time_s": time_s, "time_grad_s": gen.timings.get("grad_s", math.nan),
                     "time_eval_s": gen.timings.get("eval_s", math.nan),
                     "time_update_s": gen.timings.get("update_s", math.nan)})
-        self._gen_header = self._append(self.generations_path, self._gen_header, [row])
-        self._pop_header = self._append(self.population_path, self._pop_header, self._population_rows(generation, gen))
+        sizes = [self._size(self.generations_path), self._size(self.population_path)]
+        try:
+            gen_header = self._append(self.generations_path, self._gen_header, [row])
+            pop_header = self._append(self.population_path, self._pop_header, self._population_rows(generation, gen))
+        except OSError:  # disk full, read-only: cut both back to the last whole generation
+            for path, size in zip((self.generations_path, self.population_path), sizes):
+                self._truncate(path, size)
+            raise
+        self._gen_header, self._pop_header = gen_header, pop_header
         self._update_summary(generation)
         return row
+
+    @staticmethod
+    def _size(path: Path) -> int | None:
+        try:
+            return path.stat().st_size
+        except FileNotFoundError:
+            return None
+
+    @staticmethod
+    def _truncate(path: Path, size: int | None) -> None:
+        try:
+            if size is None:
+                path.unlink(missing_ok=True)
+            else:
+                os.truncate(path, size)
+        except OSError:
+            pass  # nothing more can be done; readers drop a torn last row (analysis.load)
 
     def _population_rows(self, generation: int, gen: Generation) -> list[dict]:
         ev, X = gen.evaluation, gen.candidates
@@ -167,16 +210,24 @@ class Recorder:
 
     @staticmethod
     def _append(path: Path, header: list[str] | None, rows: list[dict]) -> list[str]:
+        """Append rows (and the header first when new) in one unbuffered write; returns the header."""
         new = header is None
         if new:
             header = list(rows[0].keys())
-        with open(path, "w" if new else "a", newline="") as fh:
-            writer = csv.writer(fh, lineterminator="\n")
-            if new:
-                writer.writerow(header)
-            for row in rows:
-                writer.writerow([fmt(row.get(col, math.nan)) for col in header])
-            fh.flush()
+        text = io.StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        if new:
+            writer.writerow(header)
+        for row in rows:
+            writer.writerow([fmt(row.get(col, math.nan)) for col in header])
+        data = text.getvalue().encode()
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if new else os.O_APPEND), 0o644)
+        try:
+            view = memoryview(data)
+            while view:  # os.write may write less than asked
+                view = view[os.write(fd, view):]
+        finally:
+            os.close(fd)
         return header
 
     # -- summary ------------------------------------------------------------------------------
@@ -193,8 +244,19 @@ class Recorder:
         self._write_summary()
 
     def finish(self, status: str, error: str | None = None, **extra) -> None:
+        """Record the final status. When the run ends on a filesystem fault, the status is written
+        if the disk allows it at all (in place as a last resort) and never raises over that fault."""
         self.summary.update({"status": status, "error": error, "end_time": now_iso(), **extra})
-        self._write_summary()
+        if status == "complete":
+            self._write_summary()
+            return
+        try:
+            self._write_summary()
+        except OSError:
+            try:
+                write_json_in_place(self.summary_path, self.summary)
+            except OSError:
+                pass  # the records end at the last whole row; the summary says running, readers see interrupted
 
     def _write_summary(self) -> None:
         self.summary["heartbeat"] = heartbeat()

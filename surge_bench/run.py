@@ -24,6 +24,7 @@ from surge_bench.records import Recorder, flat_config, now_iso, write_json
 from surge_bench.resources import simulator_threads
 from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
+from surge_bench.signals import Interrupted, deferred, exit_interrupted, job_signals
 
 log = logging.getLogger("surge_bench")
 
@@ -216,16 +217,20 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
-        with _Progress(cfg.generations, meta, progress) as bar:
+        with job_signals(), _Progress(cfg.generations, meta, progress) as bar:
             for g in range(cfg.generations):
                 gen = optimizer.step(objective, g)
                 if check_step:
                     gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
-                row = recorder.write(g, gen)
+                with deferred():  # SIGTERM / SIGHUP wait for whole rows (surge_bench.signals)
+                    row = recorder.write(g, gen)
                 _report_generation(bar, g, row)
     except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
         status = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
         recorder.finish(status, f"{type(exc).__name__}: {exc}")
+        if isinstance(exc, Interrupted):  # a pool worker would catch the SystemExit and start the next job
+            exit_interrupted(exc, f"{run_dir}: {exc}; recorded interrupted after {recorder.summary['generations_done']} "
+                                  f"generations")
         raise
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
     recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None)

@@ -4,14 +4,22 @@
   ``${now:}``) is a random 6-hex token appended to the default folder names, so two runs started
   in the same second with the same names get two folders.
 - **Claims.** Before Hydra writes anything, :class:`RunDirGuard` (a Hydra callback, so it works
-  with every launcher) claims the run folder (single run) or the sweep folder (multirun) by
-  creating ``claim.json`` with ``O_EXCL``: of two processes aimed at one folder only one proceeds.
+  with every launcher) claims the run folder (single run) or the sweep folder (multirun) through
+  :mod:`surge_bench.claims`: ``claim.json`` created with ``O_EXCL`` and locked for the owner's
+  lifetime, so of two processes aimed at one folder only one proceeds, and a folder whose owner is
+  alive is never taken over, even before it holds a record.
+- **Where.** The working directory, any folder above it, and the empty name are refused as run or
+  sweep folders (records would mix with the user's files); a folder that is a file, or that
+  cannot be created or written, is one line naming the field, never a traceback.
 - **Reuse.** A folder that already holds something is refused with one line naming it and the two
   switches, unless ``resume=true`` (keep it; each job then skips itself when its ``summary.json``
   is ``complete`` with the same :func:`config_hash`, and reruns incomplete, failed and interrupted
-  jobs; ``multirun.yaml`` of the earlier sweep is kept as ``multirun.<time>.yaml``) or
-  ``overwrite=true`` (the folder is removed first). A folder whose writer is still alive
-  (:mod:`surge_bench.heartbeat`) is refused under both switches.
+  jobs; ``multirun.yaml`` of the earlier sweep is kept as ``multirun.<time>.yaml``; a sweep whose
+  complete jobs hold another config is refused up front, nothing renamed) or ``overwrite=true``,
+  which deletes only what the harness wrote, and only from a folder the harness claimed
+  (``claim.json``) and that holds no file of anyone else (:func:`surge_bench.claims.foreign_files`);
+  anything else is refused and no byte changes. A folder whose writer is still alive (its claim's
+  lock, :mod:`surge_bench.heartbeat`) is refused under both switches.
 - **End of a sweep.** One summary line (jobs complete / skipped / failed / missing against the
   plan); exit code 2 when a job failed on a config error.
 
@@ -23,9 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import secrets
-import shutil
 import sys
 import time
 from datetime import datetime, timezone
@@ -33,14 +39,16 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.space import ConfigError
-from surge_bench.heartbeat import heartbeat, live_status
+from surge_bench import claims
+from surge_bench.claims import CLAIM
+from surge_bench.heartbeat import live_status
+from surge_bench.signals import stop_workers_on_signal
 
 log = logging.getLogger("surge_bench")
 
-CLAIM = "claim.json"
 RECORD_FILES = ("summary.json", "generations.csv", "population.csv")
 #: keys left out of the config hash: the switches themselves and settings that do not change records
 HASH_EXCLUDED = ("resume", "overwrite", "objective.threads")
@@ -58,6 +66,10 @@ def register_resolvers() -> None:
 def config_hash(cfg: DictConfig | dict) -> str:
     """sha256 (16 hex) of the resolved task config without :data:`HASH_EXCLUDED` keys."""
     if isinstance(cfg, DictConfig):
+        if "hydra" in cfg:  # a launcher's job config: the hydra node is not part of the task (and may not resolve)
+            cfg = cfg.copy()
+            with open_dict(cfg):
+                del cfg["hydra"]
         try:
             data = OmegaConf.to_container(cfg, resolve=True)
         except Exception:  # noqa: BLE001 - an unresolvable interpolation: hash its text
@@ -117,49 +129,104 @@ def live_jobs(root: Path) -> list[str]:
     return out
 
 
-def claim(folder: Path, exclusive: bool = True) -> None:
-    """Create folder and claim.json (O_EXCL when exclusive: fails if another process claimed it)."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC)
-    fd = os.open(folder / CLAIM, flags, 0o644)
-    with os.fdopen(fd, "w") as fh:
-        json.dump({**heartbeat(), "argv": sys.argv}, fh, indent=2)
-
-
 def refusal(field: str, folder: Path, what: str, can_resume: bool = True) -> str:
     """The one-line refusal to write into a folder that already holds records, with the options."""
     resume = "resume=true (skip jobs complete with the same config, rerun the rest) or " if can_resume else ""
     return f"{field}: {folder} already holds {what}; pass {resume}overwrite=true (replace it), or choose another {field}"
 
 
+def _fs_error(field: str, folder: Path, exc: OSError) -> ConfigError:
+    """A filesystem fault on folder as the one-line error of its field."""
+    return ConfigError(f"{field}: cannot write {folder}: {exc.strerror or exc} (errno {exc.errno})")
+
+
+def check_target(field: str, folder: Path) -> None:
+    """Refuse (ConfigError) a run or sweep folder that is empty, the working directory or a folder
+    above it, or an existing file (records must go into a folder of their own)."""
+    if str(folder).strip() in ("", "."):
+        raise ConfigError(f"{field}: {str(folder)!r} is the working directory; give the records a folder of "
+                          f"their own (e.g. {field}=outputs/my_run)")
+    resolved, cwd = Path(folder).resolve(), Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents:
+        raise ConfigError(f"{field}: {folder} is the working directory or a folder above it; give the records "
+                          f"a folder of their own (e.g. {field}=outputs/my_run)")
+    if Path(folder).exists() and not Path(folder).is_dir():
+        raise ConfigError(f"{field}: {folder} is a file, not a folder; choose another {field}")
+    for parent in Path(folder).parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(f"{field}: {parent} (above {folder}) is a file, not a folder; choose another {field}")
+            break
+
+
+def _claim(field: str, folder: Path, exclusive: bool, can_resume: bool) -> None:
+    try:
+        claims.claim(folder, exclusive=exclusive)
+    except FileExistsError:  # another process claimed it a moment ago
+        raise ConfigError(refusal(field, folder, "a run that another process started just now", can_resume)) from None
+    except BlockingIOError:  # its owner took the lock between the check and now
+        raise ConfigError(f"{field}: {folder} is being written by a live process "
+                          f"({claims.claim_owner_alive(folder) or 'its claim is locked'}); wait for it or stop it") from None
+    except OSError as exc:
+        raise _fs_error(field, folder, exc) from None
+
+
+def _status_word(folder: Path) -> str:
+    summary = read_summary(folder)
+    return f"a run (status {live_status(summary)[0]})" if summary else "records"
+
+
 def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup: str | None = None,
-                 can_resume: bool = True) -> None:
-    """Claim folder for a new run or sweep, or refuse (ConfigError) — before anything is written."""
+                 can_resume: bool = True, before_backup=None) -> None:
+    """Claim folder for a new run or sweep, or refuse (ConfigError) — before anything is written.
+
+    before_backup: called (may raise ConfigError) under resume after the folder's checks and before
+    ``backup`` is renamed, so a refused resume leaves the folder as it was."""
     folder = Path(folder)
-    occupied = folder.exists() and any(folder.iterdir())
+    check_target(field, folder)
+    try:
+        occupied = folder.exists() and any(folder.iterdir())
+    except OSError as exc:
+        raise _fs_error(field, folder, exc) from None
     if not occupied:
-        try:
-            claim(folder)
-            return
-        except FileExistsError:  # another process claimed it a moment ago
-            raise ConfigError(refusal(field, folder, "a run that another process started just now", can_resume)) from None
+        _claim(field, folder, True, can_resume)
+        return
+    owner = claims.claim_owner_alive(folder)
+    if owner:
+        raise ConfigError(f"{field}: {folder} is being written by a live process ({owner}); "
+                          f"wait for it or stop it before reusing the folder")
     if not (resume or overwrite):
-        summary = read_summary(folder)
-        what = f"a run (status {summary.get('status')})" if summary else "records"
-        raise ConfigError(refusal(field, folder, what, can_resume))
+        raise ConfigError(refusal(field, folder, _status_word(folder), can_resume))
     live = live_jobs(folder)
     if live:
         raise ConfigError(f"{field}: {folder} is still being written by a live run ({live[0]}); "
                           f"wait for it or stop it before resume / overwrite")
     if overwrite:
-        shutil.rmtree(folder)
-        claim(folder)
+        if not (folder / CLAIM).is_file():
+            raise ConfigError(f"overwrite: {folder} was not written by surge-bench (no {CLAIM}); overwrite=true "
+                              f"deletes only the harness's own folders: empty it yourself or choose another {field}")
+        foreign = claims.foreign_files(folder)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise ConfigError(f"overwrite: {folder} holds files surge-bench did not write ({shown}); nothing was "
+                              f"deleted: move them away or choose another {field}")
+        try:
+            claims.remove_harness_files(folder)
+        except OSError as exc:
+            raise _fs_error(field, folder, exc) from None
+        _claim(field, folder, True, can_resume)
         return
-    if backup and (folder / backup).exists():
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
-        (folder / backup).rename(folder / f"{Path(backup).stem}.{stamp}{Path(backup).suffix}")
-    claim(folder, exclusive=False)
+    if not ((folder / CLAIM).is_file() or any(folder.rglob("summary.json"))):
+        raise ConfigError(f"resume: {folder} holds no surge-bench run; choose the folder of the run or sweep to resume")
+    if before_backup is not None:
+        before_backup()
+    try:
+        if backup and (folder / backup).exists():
+            stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+            (folder / backup).rename(folder / f"{Path(backup).stem}.{stamp}{Path(backup).suffix}")
+    except OSError as exc:
+        raise _fs_error(field, folder, exc) from None
+    _claim(field, folder, False, can_resume)
 
 
 def prepare_job(run_dir: Path, cfg_hash: str, resume: bool, overwrite: bool) -> str:
@@ -220,8 +287,50 @@ def _saved_hash(run_dir: Path) -> str | None:
         return None
 
 
+def check_launcher(config: DictConfig) -> None:
+    """The launcher's worker count, checked before anything is claimed: joblib takes an integer >= 1
+    or a negative one (-1 = every core, -2 = all but one, ...); 0 would fail only after the claim."""
+    n_jobs = OmegaConf.select(config, "hydra.launcher.n_jobs", default=None)
+    if n_jobs is None:
+        return
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0:
+        raise ConfigError(f"hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got {n_jobs!r}")
+
+
+def resume_conflicts(config: DictConfig, sweep: Path) -> list[str]:
+    """Jobs of the planned sweep whose folder under sweep already holds a complete run of another
+    config (``name: old hash vs new``), so a resume can be refused before anything is renamed.
+
+    Each planned job's config and folder are composed as the launcher will compose them (Hydra's
+    config loader with the job's overrides, ``hydra.job.num`` set, then ``hydra.sweep.subdir``)."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+
+    from surge_bench.sweep_plan import planned_jobs
+
+    if not GlobalHydra.instance().is_initialized() or not any(Path(sweep).glob("*/summary.json")):
+        return []
+    loader = GlobalHydra.instance().config_loader()
+    out = []
+    try:
+        for num, job in enumerate(planned_jobs(config)):
+            job_cfg = loader.load_sweep_config(config, list(job))
+            with open_dict(job_cfg):
+                job_cfg.hydra.job.id, job_cfg.hydra.job.num = str(num), num
+            HydraConfig.instance().set_config(job_cfg)  # the job's ${hydra:...} values, as run_job sets them
+            folder = Path(sweep) / str(OmegaConf.select(job_cfg, "hydra.sweep.subdir"))
+            summary = read_summary(folder) or {}
+            new = config_hash(job_cfg)
+            if summary.get("status") == "complete" and summary.get("config_hash") != new:
+                out.append(f"{folder.name}: config_hash {summary.get('config_hash')} vs {new}")
+    finally:
+        HydraConfig.instance().set_config(config)
+    return out
+
+
 class RunDirGuard(Callback):
-    """Claims the run / sweep folder before Hydra writes into it; summarises a sweep at its end."""
+    """Claims the run / sweep folder before Hydra writes into it (released at its end), stops a
+    sweep's workers on SIGTERM / SIGHUP (:mod:`surge_bench.signals`), summarises a sweep at its end."""
 
     def __init__(self) -> None:
         self.started = time.time()
@@ -234,14 +343,27 @@ class RunDirGuard(Callback):
         except ConfigError as exc:
             _exit(exc)
 
+    def on_run_end(self, config: DictConfig, **kwargs: Any) -> None:
+        claims.release(Path(_select(config, "hydra.run.dir")))
+
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         self.started = time.time()
+        sweep = Path(_select(config, "hydra.sweep.dir"))
         try:
             resume, overwrite = switches(config)
-            guard_folder("hydra.sweep.dir", Path(_select(config, "hydra.sweep.dir")), resume, overwrite,
-                         backup="multirun.yaml")
+            check_launcher(config)
+
+            def refuse_changed_jobs() -> None:
+                changed = resume_conflicts(config, sweep)
+                if changed:
+                    raise ConfigError(f"resume: {sweep} holds {len(changed)} complete job(s) of a different config "
+                                      f"({changed[0]}); nothing was changed: use overwrite=true or another hydra.sweep.dir")
+
+            guard_folder("hydra.sweep.dir", sweep, resume, overwrite, backup="multirun.yaml",
+                         before_backup=refuse_changed_jobs)
         except ConfigError as exc:
             _exit(exc)
+        stop_workers_on_signal(f"sweep {sweep}")
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from surge_bench.sweep_plan import planned_jobs
@@ -272,5 +394,6 @@ class RunDirGuard(Callback):
             first, s = next(iter(failed.items()))
             line += f"; first failure {first.name}: {s.get('error') or s.get('status')}"
         print(line, file=sys.stderr)
+        claims.release(sweep)
         if config_failed or failed:
             sys.exit(2 if config_failed else 1)

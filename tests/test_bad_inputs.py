@@ -17,6 +17,7 @@ from objectives.space import ConfigError
 # (entry, overrides, expected fragment of the message); "run" cases get generations=1 first, so a
 # case that is wrongly accepted costs one generation, not fifty.
 RUN, LANDSCAPE, GRADQUALITY, RENDER = "run", "landscape", "gradquality", "render"
+FOLDER, LAUNCHER = "folder", "launcher"  # the run-dir guard (a named folder set-up) and the launcher check
 CASES = [
     (RUN, ["generations=0"], "generations: must be an integer >= 1"),
     (RUN, ["generations=abc"], "generations: must be an integer >= 1"),
@@ -76,11 +77,85 @@ CASES = [
     (RENDER, ["width=4"], "width: must be an integer >= 16"),
     (RENDER, ["design=[1,2]"], "design: expected"),
     (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+    # issue 21 part A: folders the harness must not write into or delete, and the launcher
+    (FOLDER, ["dot", "overwrite"], "hydra.run.dir: '.' is the working directory"),
+    (FOLDER, ["empty", "overwrite"], "hydra.run.dir: '.' is the working directory"),
+    (FOLDER, ["cwd_absolute", "overwrite"], "is the working directory or a folder above it"),
+    (FOLDER, ["parent_of_cwd", "overwrite"], "is the working directory or a folder above it"),
+    (FOLDER, ["a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
+    (FOLDER, ["under_a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
+    (FOLDER, ["user_folder", "overwrite"], "was not written by surge-bench (no claim.json)"),
+    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex, precious.txt)"),
+    (FOLDER, ["run_with_user_link", "overwrite"], "holds files surge-bench did not write (link)"),
+    (FOLDER, ["owner_alive", "overwrite"], "is being written by a live process (pid"),
+    (FOLDER, ["owner_alive", "resume"], "is being written by a live process (pid"),
+    (FOLDER, ["owner_alive", "none"], "is being written by a live process (pid"),
+    (FOLDER, ["dead_run", "none"], "already holds a run (status interrupted)"),
+    (FOLDER, ["user_folder", "resume"], "resume: "),
+    (LAUNCHER, ["n_jobs=0"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 0"),
+    (LAUNCHER, ["n_jobs=abc"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 'abc'"),
+    (LAUNCHER, ["n_jobs=1.5"], "hydra.launcher.n_jobs: must be an integer >= 1"),
+    (LAUNCHER, ["n_jobs=true"], "hydra.launcher.n_jobs: must be an integer >= 1"),
 ]
 
 
+def _folder_case(name: str, tmp_path):
+    """A named folder set-up for the run-dir guard; returns the hydra.run.dir value to guard."""
+    from surge_bench import claims
+    from surge_bench.records import write_json
+
+    run = tmp_path / "run"
+    if name in ("dot", "empty"):
+        return {"dot": ".", "empty": ""}[name]
+    if name == "cwd_absolute":
+        return str(tmp_path)
+    if name == "parent_of_cwd":
+        return str(tmp_path.parent)
+    if name in ("a_file", "under_a_file"):
+        run.write_text("a file")
+        return str(run / "sub") if name == "under_a_file" else str(run)
+    run.mkdir()
+    (run / "summary.json").write_text('{"status": "complete"}')
+    if name == "user_folder":
+        (run / "summary.json").unlink()
+        (run / "notes").mkdir()
+        (run / "notes" / "thesis.tex").write_text("\\chapter{}")
+        return str(run)
+    claims.claim(run)
+    if name != "owner_alive":
+        claims.release(run)
+    if name == "run_with_user_file":
+        (run / "precious.txt").write_text("mine")
+        (run / "notes").mkdir()
+        (run / "notes" / "thesis.tex").write_text("\\chapter{}")
+    if name == "run_with_user_link":
+        (run / "link").symlink_to(tmp_path)
+    if name == "dead_run":
+        write_json(run / "summary.json", {"status": "running", "heartbeat": {"unix": 0.0, "pid": 2**22 + 7,
+                                                                             "host": "elsewhere", "time": "then"}})
+    return str(run)
+
+
 def _raise_for(entry: str, overrides: list[str], tmp_path):
-    if entry == RUN:
+    if entry == FOLDER:
+        from surge_bench import claims
+        from surge_bench.run_dir import guard_folder
+        folder = _folder_case(overrides[0], tmp_path)
+        before = _tree(tmp_path)
+        try:
+            guard_folder("hydra.run.dir", folder, overrides[1] == "resume", overrides[1] == "overwrite")
+        except ConfigError:
+            assert _tree(tmp_path) == before  # a refused folder: not one byte changed
+            raise
+        finally:
+            claims.release(tmp_path / "run")
+    elif entry == LAUNCHER:
+        from omegaconf import OmegaConf
+
+        from surge_bench.run_dir import check_launcher
+        key, value = overrides[0].split("=")
+        check_launcher(OmegaConf.create({"hydra": {"launcher": {key: OmegaConf.create(f"v: {value}").v}}}))
+    elif entry == RUN:
         from surge_bench.run import run
         run(compose_cfg(["generations=1", *overrides]), tmp_path / "run")
     elif entry == LANDSCAPE:
@@ -95,12 +170,28 @@ def _raise_for(entry: str, overrides: list[str], tmp_path):
 
 
 @pytest.mark.parametrize(("entry", "overrides", "fragment"), CASES, ids=[f"{e}:{' '.join(o)}" for e, o, _ in CASES])
-def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, fragment, tmp_path):
+def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, fragment, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as info:
         _raise_for(entry, overrides, tmp_path)
     message = str(info.value)
     assert fragment in message
     assert "\n" not in message
+
+
+def _tree(root):
+    """Every path under root with a checksum of its bytes (links by their target)."""
+    import hashlib
+    import os
+    out = {}
+    for path in sorted(root.rglob("*")):
+        if path.is_symlink():
+            out[str(path)] = "->" + os.readlink(path)
+        elif path.is_file():
+            out[str(path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+        else:
+            out[str(path)] = "dir"
+    return out
 
 
 ANALYSIS_CASES = [

@@ -167,10 +167,11 @@ def test_resumed_sweep_keeps_the_earlier_plan_and_refuses_without_a_switch(tmp_p
     res = run_cli([*args, "resume=true"], cwd=tmp_path)
     assert res.returncode == 0 and "2 jobs: 2 complete (2 skipped as already complete)" in res.stderr
     assert len(list(sweep.glob("multirun.*.yaml"))) == 1  # the earlier multirun.yaml, kept
-    kept = {d.name: records(d) for d in sweep.iterdir() if d.is_dir()}
+    before = snapshot(sweep)
     res = run_cli([*args, "optimizer.sigma0=0.3", "resume=true"], cwd=tmp_path)
-    assert res.returncode == 2 and "2 refused (complete with a different config; kept)" in res.stderr
-    assert "Traceback" not in res.stderr and {d: records(sweep / d) for d in kept} == kept
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "resume: " in res.stderr and "holds 2 complete job(s) of a different config" in res.stderr
+    assert snapshot(sweep) == before  # refused up front: the plan (multirun.yaml) and the records untouched
 
 
 # ---------------------------------------------------------------- NaN never reaches an optimizer
