@@ -62,7 +62,7 @@ def hydra_cli(entry: Callable[[], object]) -> None:
         entry()
     except CompactHydraException as exc:
         message = " ".join(str(exc).split()).split(" Config search path:")[0]
-        if "token recognition error" in message:
+        if "token recognition error" in message or "LexerNoViableAltException" in message:
             message += LEXER_HINT
         print(f"surge-bench: config error: {message}", file=sys.stderr)
         sys.exit(2)
