@@ -105,8 +105,8 @@ def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     assert bad.returncode == 2 and "--variant" in bad.stderr and "soft_limits" in bad.stderr
 
 
-# --------------------------------------------------------------------------- README "Deviations from the original"
-README = Path(__file__).resolve().parents[1] / "README.md"
+# --------------------------------------------------------------------------- docs/deviations.md, "The table"
+DEVIATIONS = Path(__file__).resolve().parents[1] / "docs" / "deviations.md"
 MUPS_YAML = Path(__file__).resolve().parents[1] / "conf" / "objective" / "mups.yaml"
 # the rows the issue asks for, by a word of their first cell
 DEVIATION_ROWS = ("joint limits", "foot penetration", "restitution", "velocity", "gains", "fall", "gantry", "srb",
@@ -115,10 +115,10 @@ SETTING = re.compile(r"`(objective\.[A-Za-z_.]+)(?:=([^`]+))?`")
 
 
 def _deviations_section() -> str:
-    text = README.read_text()
-    start = text.index("\n## Deviations from the original\n")
-    end = text.index("\n## Design notes\n")
-    assert start < end, "the deviations section sits directly before the design notes"
+    text = DEVIATIONS.read_text()
+    start = text.index("\n## The table\n")
+    end = text.index("\n## Why, item by item\n")
+    assert start < end, "the table comes before the item-by-item reasons"
     return text[start:end]
 
 
