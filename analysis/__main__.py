@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 from analysis import load, naming, query, report, style
 from surge_bench import robustness
+from surge_bench.committed_results import dirty_results_refusal
 
 
 def parser() -> argparse.ArgumentParser:
@@ -63,7 +65,30 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--where", metavar="SQL", default=None,
                    help="select runs by a SQL condition on the runs table of python -m analysis.query, e.g. "
                         "\"optimizer.eta0 = 0.3 AND objective = 'mups'\" (config keys are columns)")
+    p.add_argument("--allow-dirty", action="store_true",
+                   help="write into docs/results/ even when this checkout or a run it reads records a -dirty git "
+                        "commit (refused by default: committed results come from committed code)")
     return p
+
+
+def recorded_commits(dirs) -> set[str]:
+    """Every ``git_commit`` the records under ``dirs`` carry (summary.json of runs and landscapes,
+    robustness.json of each setting), for the committed-results rule."""
+    def walk(node):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "git_commit" and isinstance(v, str):
+                    yield v
+                else:
+                    yield from walk(v)
+    out = set()
+    for d in dirs:
+        for f in (*Path(d).rglob("summary.json"), *Path(d).rglob("robustness.json")):
+            try:
+                out.update(walk(json.loads(f.read_text())))
+            except (OSError, ValueError):
+                continue  # a corrupt record: the report lists it
+    return out
 
 
 _SCALE = {"auto": None, "log": True, "linear": False}
@@ -85,6 +110,10 @@ def main(argv=None) -> int:
     if not all(g.isdigit() for g in parts):
         p.error(f"--at-generations: must be comma-separated integers >= 0 (e.g. 5,10,20), got {args.at_generations!r}")
     at_generations = tuple(int(g) for g in parts)
+    refusal = dirty_results_refusal(args.out, recorded_commits(args.dirs), args.allow_dirty)
+    if refusal:
+        print(f"analysis: --out {refusal}", file=sys.stderr)
+        return 2
     known = naming.packaged_methods()
     if args.baseline not in known:
         p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(known)}")

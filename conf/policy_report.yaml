@@ -20,9 +20,12 @@ noise:
   at: []                  # physical 4-D designs [[k_s, l_0, l_r, l_c], ...] (e.g. an optimum); [] skips it
 
 overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+allow_dirty: false # true: write under docs/results/ from a dirty checkout (default: refuse; surge_bench/committed_results.py)
 
 hydra:
   callbacks:
+    committed_results:   # a run folder under docs/results/ needs a clean checkout (allow_dirty above)
+      _target_: surge_bench.committed_results.CommittedResultsGuard
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard
   run:
