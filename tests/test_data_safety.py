@@ -42,7 +42,7 @@ def test_overwrite_of_the_working_directory_or_a_user_folder_changes_no_byte(tmp
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "thesis.tex").write_text("\\chapter{One}")
     before = tree(tmp_path)
-    for target in (".", "", "notes"):
+    for target in (".", "notes"):  # the empty name is a table case (tests/test_bad_inputs.py)
         res = run_cli([*FAST, f"hydra.run.dir={target}", "overwrite=true"], cwd=tmp_path)
         assert res.returncode == 2
         assert "config error: hydra.run.dir" in one_line(res) or "config error: overwrite" in one_line(res)
