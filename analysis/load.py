@@ -180,24 +180,33 @@ def read_summary(run_dir: Path) -> tuple[dict, str | None]:
     return data, None
 
 
-def read_csv(path: Path, notes: list[str] | None = None) -> pd.DataFrame:
+def read_csv(path: Path, notes: list[str] | None = None, key: str | None = None) -> pd.DataFrame:
     """A record CSV: rows with the header's field count, every column numeric but ``reason``.
 
     A last line without its newline or with too few / too many fields (a run killed mid-write) is
-    dropped and noted in ``notes``; a bad row elsewhere or a non-numeric cell raises CorruptRecord."""
+    dropped and noted in ``notes``; a bad row elsewhere, a non-numeric cell, a header cut before its
+    newline, a header without the ``key`` column (``generation`` for run records) or with empty or
+    repeated names, or bytes the csv module cannot parse raise CorruptRecord. A header with no rows
+    is a run that wrote no generation yet: an empty frame with the header's (numeric) columns."""
     path = Path(path)
     if not path.is_file() or path.stat().st_size == 0:
         return pd.DataFrame()
     text = path.read_text(errors="replace")
     lines = text.split("\n")
     torn = not text.endswith("\n")
+    if torn and len(lines) == 1:
+        raise CorruptRecord(f"{path.name}: header cut (no newline after it, no rows)")
     lines = [line for line in lines if line != ""] if not torn else lines
     if torn and len(lines) > 1:
         lines = lines[:-1]
         if notes is not None:
             notes.append(f"{path.name}: torn last row dropped (no newline)")
-    header = next(csv.reader([lines[0]])) if lines else []
-    rows = list(csv.reader(lines[1:]))
+    try:
+        header = next(csv.reader([lines[0]])) if lines else []
+        rows = list(csv.reader(lines[1:]))
+    except csv.Error as exc:
+        raise CorruptRecord(f"{path.name}: not a CSV ({exc})") from None
+    _check_header(path.name, header, key)
     bad = [i for i, row in enumerate(rows) if len(row) != len(header)]
     if bad and bad[-1] == len(rows) - 1:
         rows.pop()
@@ -212,14 +221,30 @@ def read_csv(path: Path, notes: list[str] | None = None) -> pd.DataFrame:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerows([header, *rows])
     buf.seek(0)
-    frame = pd.read_csv(buf)
+    try:
+        frame = pd.read_csv(buf)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise CorruptRecord(f"{path.name}: unreadable ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
     for col in frame.columns:
         if col in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(frame[col]):
             continue
         values = pd.to_numeric(frame[col], errors="coerce")
-        i = int(np.flatnonzero(values.isna() & frame[col].notna())[0])
-        raise CorruptRecord(f"{path.name}: non-numeric value {frame[col].iloc[i]!r} in column {col!r} (row {i + 2})")
+        bad_cells = np.flatnonzero(values.isna() & frame[col].notna())
+        if bad_cells.size:
+            i = int(bad_cells[0])
+            raise CorruptRecord(f"{path.name}: non-numeric value {frame[col].iloc[i]!r} in column {col!r} (row {i + 2})")
+        frame[col] = values.astype(float)  # a header-only file: no rows, numeric columns
     return frame
+
+
+def _check_header(name: str, header: list[str], key: str | None) -> None:
+    """CorruptRecord unless the header names distinct, non-empty columns (``key`` among them)."""
+    if not header:
+        return
+    if any(not col.strip() for col in header) or len(set(header)) != len(header):
+        raise CorruptRecord(f"{name}: damaged header (empty or repeated column names)")
+    if key is not None and key not in header:
+        raise CorruptRecord(f"{name}: no {key!r} column in the header (garbage or not a surge-bench record)")
 
 
 def _cfg_get(cfg: dict, dotted: str):
@@ -248,8 +273,8 @@ def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.Da
     ``notes`` collects what was repaired on the way (dropped torn rows)."""
     summary, problem = read_summary(run_dir)
     cfg = read_config(run_dir)
-    gens = read_csv(run_dir / GENERATIONS, notes)
-    pop = read_csv(run_dir / POPULATION, notes)
+    gens = read_csv(run_dir / GENERATIONS, notes, key="generation")
+    pop = read_csv(run_dir / POPULATION, notes, key="generation")
     if not gens.empty and "generation" in gens and list(gens["generation"]) != list(range(len(gens))):
         raise CorruptRecord(f"{GENERATIONS}: generation column is not 0, 1, 2, ... "
                             f"({len(gens)} rows; two runs writing into one folder?)")
@@ -474,7 +499,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             row, g, p, cfg = corrupt_row(run_dir, str(exc)), pd.DataFrame(), pd.DataFrame(), {}
             notes = [str(exc)]
         record_issues += [(str(run_dir), note) for note in notes]
-        if row["status"] in ("interrupted", "over-long"):
+        if row["status"] in ("interrupted", "over-long", "unreadable"):
             record_issues.append((str(run_dir), f"{row['status']}: {row['error']}"))
         kind = row.pop("kind")
         if kind == "landscape":  # a landscape job that has not written landscape.csv

@@ -318,6 +318,27 @@ def test_analysis_report_goes_on_past_corrupt_folders(tmp_path):
     assert "Record issues" in (tmp_path / "report" / "runs.md").read_text()
 
 
+@pytest.mark.parametrize("damage", ["header only", "cut in the header", "garbage"])
+def test_analysis_lists_a_run_with_a_damaged_csv_header_and_writes_the_report(tmp_path, damage, capsys):
+    from analysis.__main__ import main
+    _good_run(tmp_path, "a", 0)
+    _good_run(tmp_path, "b", 1)
+    bad = _good_run(tmp_path, "bad", 2)
+    header = (bad / "generations.csv").read_text().splitlines()[0]
+    text = {"header only": header + "\n", "cut in the header": header[:25],
+            "garbage": "\x00\x01garbage\xff\n\n,,,\n\"unterminated\n"}[damage]
+    (bad / "generations.csv").write_text(text)
+    recs = load.load([tmp_path])
+    runs = recs.runs.set_index("path")
+    assert runs.loc[str(bad), "status"] == ("unreadable" if damage == "header only" else "corrupt")
+    assert str(bad) in {where for where, _ in recs.record_issues}
+    assert set(runs["status"]) - {"unreadable", "corrupt"} == {"complete"}
+    assert main([str(tmp_path), "--out", str(tmp_path / "report"), "--bootstrap", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "2 used" in out and any(str(bad) in line and "generations.csv" in line for line in out.splitlines())
+    assert (tmp_path / "report" / "table.md").is_file() and str(bad) in (tmp_path / "report" / "runs.md").read_text()
+
+
 def test_analysis_flags_runs_with_more_generations_than_planned(tmp_path):
     d = _good_run(tmp_path, "long", 0)
     summary = json.loads((d / "summary.json").read_text())
