@@ -3,14 +3,25 @@
 DuckDB (no server, no database file, no cache) sees three tables built from the record folders
 under DIRS (default ``outputs/``; folders are found by their files, as :mod:`analysis.load` does):
 
-- ``runs``: one row per run folder: ``run_id`` (the folder), ``status``, ``error``, ``optimizer`` /
+- ``runs``: one row per run folder: ``run_id`` (the folder), ``status`` and ``error`` (as
+  ``python -m analysis`` gives them: a dead ``running`` run is ``interrupted``), ``optimizer`` /
   ``objective`` (config names), ``seed``, ``generations`` (planned), ``generations_done``,
   ``final_bsf``, ``final_gap`` (L̄ − L*), ``time_s`` (median per generation), ``evaluations``,
   ``git_commit``, ``start_time``, ``end_time`` and every key of the run's flattened config as its
   own column (``optimizer.eta0``, ``objective.surrogate.angle_deg``, ...; from summary.json's
   ``config``, or ``.hydra/config.yaml`` for records written before summary.json carried it);
-- ``generations``: ``run_id`` + every generations.csv column (DuckDB's ``read_csv`` on the files);
+- ``generations``: ``run_id`` + every generations.csv column;
 - ``population``: ``run_id`` + every population.csv column.
+
+Damaged records never take the database down. Every run's CSVs are read and checked by the
+analysis's own reader (:func:`analysis.load.read_run`: torn last rows dropped; a cut or garbage
+header, a non-numeric cell, a wrong field count or generations out of order make the run corrupt),
+so the query and ``python -m analysis`` see the same rows. A corrupt run keeps one row in ``runs``
+(``status`` ``corrupt``, ``error`` naming the file and the reason, no other values), has no rows in
+``generations`` / ``population``, and is listed on stderr, one line each. The column types are
+therefore explicit and per column, not per file: every CSV column is a number (BIGINT / DOUBLE,
+``nan`` is NULL) except ``reason`` (VARCHAR); one bad cell drops its run, never turns a column into
+text for every run.
 
 Dotted config keys may be written bare (``WHERE optimizer.eta0 = 0.3``, also ``r.optimizer.eta0``
 after an alias): they are quoted for DuckDB before the query runs (DuckDB would read the bare
@@ -24,12 +35,15 @@ alone. The same tables are one Python call away for pandas users::
 Why not DuckDB's ``read_json`` for ``runs``: summary.json holds nested, per-optimizer config
 dicts whose keys differ between runs (``optimizer.eta0`` exists for SurGE only), and lists (``x0``)
 beside scalars; flattening them here gives one stable column per key, with ``NULL`` where a run
-lacks it. The CSVs are read by DuckDB directly.
+lacks it. The CSVs are checked by load's reader and handed to DuckDB as the frames it returns
+(one reader, one set of damage rules; DuckDB's own ``read_csv`` would sniff types per file and
+abort the whole view on one garbage file).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -81,60 +95,79 @@ def _uniform(column: pd.Series) -> pd.Series:
     return column
 
 
-def runs_frame(run_dirs) -> pd.DataFrame:
-    """One row per run folder (see the module docstring); landscape and other tools' records excluded."""
-    rows = []
+def _run_row(run_dir: Path, summary: dict, problem: str | None) -> dict:
+    row = {"run_id": str(run_dir)}
+    row.update({col: summary.get(key) for key, col in SUMMARY_COLUMNS.items()})
+    if not summary:
+        row["status"] = "unknown" if (Path(run_dir) / load.GENERATIONS).is_file() else "no records"
+        row["error"] = problem
+    for key, value in _config_of(Path(run_dir), summary).items():
+        if key in SUMMARY_COLUMNS.values() and row.get(key) is not None:
+            continue  # seed, generations: the summary's value is the same one
+        row[key] = _cell(value)
+    if row.get("optimizer") is None:
+        row["optimizer"] = row.get("optimizer.name")
+    if row.get("objective") is None:
+        row["objective"] = row.get("objective.name")
+    return row
+
+
+def read_records(run_dirs) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
+    """(runs, generations, population, damaged) of the run folders (see the module docstring).
+
+    Landscape and other tools' records are left out; ``damaged`` is [(run folder, reason)] of the
+    corrupt runs, which keep one ``runs`` row with status ``corrupt`` and no CSV rows."""
+    rows, gens, pops, damaged = [], [], [], []
     for run_dir in run_dirs:
-        summary, problem = load.read_summary(run_dir)
-        if str(summary.get("kind") or "run") != "run":
+        try:
+            summary, problem = load.read_summary(run_dir)
+            if str(summary.get("kind") or "run") != "run":
+                continue
+            checked, g, p, _ = load.read_run(Path(run_dir))
+            row = _run_row(Path(run_dir), summary, problem)
+            row.update(status=checked["status"], error=checked["error"])  # the analysis's word for it
+        except load.CorruptRecord as exc:
+            damaged.append((str(run_dir), str(exc)))
+            rows.append({"run_id": str(run_dir), "status": "corrupt", "error": str(exc)})
             continue
-        row = {"run_id": str(run_dir)}
-        row.update({col: summary.get(key) for key, col in SUMMARY_COLUMNS.items()})
-        if not summary:
-            row["status"] = "unknown" if (Path(run_dir) / load.GENERATIONS).is_file() else "no records"
-            row["error"] = problem
-        for key, value in _config_of(Path(run_dir), summary).items():
-            if key in SUMMARY_COLUMNS.values() and row.get(key) is not None:
-                continue  # seed, generations: the summary's value is the same one
-            row[key] = _cell(value)
-        if row.get("optimizer") is None:
-            row["optimizer"] = row.get("optimizer.name")
-        if row.get("objective") is None:
-            row["objective"] = row.get("objective.name")
         rows.append(row)
+        gens += [g.assign(run_id=row["run_id"])] if not g.empty else []
+        pops += [p.assign(run_id=row["run_id"])] if not p.empty else []
     frame = pd.DataFrame(rows, columns=["run_id", *SUMMARY_COLUMNS.values()] if not rows else None)
     for col in frame.columns:
         if frame[col].dtype == object:
             frame[col] = _uniform(frame[col])
-    return frame
+    return frame, _csv_frame(gens), _csv_frame(pops), damaged
+
+
+def runs_frame(run_dirs) -> pd.DataFrame:
+    """One row per run folder (see the module docstring); landscape and other tools' records excluded."""
+    return read_records(run_dirs)[0]
+
+
+def _csv_frame(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    """The checked CSV frames of every run as one, ``run_id`` first (an empty frame keeps the key columns)."""
+    if not frames:
+        return pd.DataFrame({"run_id": pd.Series(dtype=str), "generation": pd.Series(dtype="int64")})
+    frame = pd.concat(frames, ignore_index=True)
+    return frame[["run_id", *[c for c in frame.columns if c != "run_id"]]]
 
 
 # ---------------------------------------------------------------- connection
 
 
-def _csv_view(con, name: str, files: list[str]) -> None:
-    if not files:
-        con.execute(f"CREATE VIEW {name} AS SELECT NULL::VARCHAR AS run_id, NULL::BIGINT AS generation WHERE false")
-        return
-    listing = "[" + ", ".join("'" + f.replace("'", "''") + "'" for f in files) + "]"
-    # ignore_errors: a run killed mid-write leaves a torn last line, which is skipped (as load.read_csv does)
-    con.execute(
-        f"CREATE VIEW {name} AS SELECT regexp_replace(filename, '/[^/]+$', '') AS run_id, * EXCLUDE (filename) "
-        f"FROM read_csv({listing}, union_by_name = true, filename = true, ignore_errors = true, "
-        f"nullstr = ['nan', 'NaN', ''])")
+def connect(dirs=DEFAULT_DIRS, damaged: list | None = None) -> tuple[duckdb.DuckDBPyConnection, pd.DataFrame]:
+    """An in-memory DuckDB connection with ``runs``, ``generations`` and ``population``; the runs frame.
 
-
-def connect(dirs=DEFAULT_DIRS) -> tuple[duckdb.DuckDBPyConnection, pd.DataFrame]:
-    """An in-memory DuckDB connection with ``runs``, ``generations`` and ``population``; the runs frame."""
+    ``damaged``, when given, receives (run folder, reason) for every corrupt run left out of the CSV views."""
     run_dirs, _ = load.find_record_dirs(dirs)
-    runs = runs_frame(run_dirs)
-    ids = set(runs["run_id"]) if not runs.empty else set()
+    runs, generations, population, bad = read_records(run_dirs)
+    if damaged is not None:
+        damaged.extend(bad)
     con = duckdb.connect(":memory:")
     con.register("runs", runs)
-    for name, file in (("generations", load.GENERATIONS), ("population", load.POPULATION)):
-        files = [str(Path(rid) / file) for rid in sorted(ids) if (Path(rid) / file).is_file()
-                 and (Path(rid) / file).stat().st_size > 0]
-        _csv_view(con, name, files)
+    con.register("generations", generations)
+    con.register("population", population)
     return con, runs
 
 
@@ -167,20 +200,31 @@ def quote_keys(text: str, keys) -> str:
 # ---------------------------------------------------------------- public calls
 
 
-def sql(query: str, dirs=DEFAULT_DIRS) -> pd.DataFrame:
-    """Run ``query`` over the records under ``dirs``; a pandas frame. Raises :class:`QueryError`."""
-    con, runs = connect(dirs)
+EXAMPLE = "SELECT optimizer, count(*) FROM runs GROUP BY 1"
+
+
+def sql(query: str, dirs=DEFAULT_DIRS, damaged: list | None = None) -> pd.DataFrame:
+    """Run ``query`` over the records under ``dirs``; a pandas frame. Raises :class:`QueryError`.
+
+    ``damaged``, when given, receives (run folder, reason) of the corrupt runs left out."""
+    if not isinstance(query, str) or not query.strip():
+        raise QueryError(f"the SQL is empty; give one statement that returns rows, e.g. {EXAMPLE!r}")
+    con, runs = connect(dirs, damaged)
     try:
-        return con.execute(quote_keys(query, runs.columns)).df()
+        result = con.execute(quote_keys(query, runs.columns))
+        if result is None or result.description is None:
+            raise QueryError(f"the SQL returns no rows (only comments, or not a query); give one statement "
+                             f"that returns rows, e.g. {EXAMPLE!r}")
+        return result.df()
     except duckdb.Error as exc:
         raise QueryError(str(exc).splitlines()[0]) from None
     finally:
         con.close()
 
 
-def tables(dirs=DEFAULT_DIRS) -> dict[str, pd.DataFrame]:
-    """The three tables as pandas frames: {"runs", "generations", "population"}."""
-    con, runs = connect(dirs)
+def tables(dirs=DEFAULT_DIRS, damaged: list | None = None) -> dict[str, pd.DataFrame]:
+    """The three tables as pandas frames: {"runs", "generations", "population"} (``damaged``: as :func:`sql`)."""
+    con, runs = connect(dirs, damaged)
     try:
         return {"runs": runs, "generations": con.execute("SELECT * FROM generations").df(),
                 "population": con.execute("SELECT * FROM population").df()}
@@ -200,28 +244,64 @@ def restrict(records: load.Records, run_ids: set[str]) -> load.Records:
         runs=records.runs[keep].reset_index(drop=True),
         generations=records.generations[records.generations["run_id"].isin(run_ids)].reset_index(drop=True),
         population=records.population[records.population["run_id"].isin(run_ids)].reset_index(drop=True),
-        landscapes=records.landscapes, statuses=records.statuses, landscape_issues=records.landscape_issues)
+        landscapes=records.landscapes, statuses=records.statuses, landscape_issues=records.landscape_issues,
+        record_issues=records.record_issues)
 
 
 # ---------------------------------------------------------------- command line
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (no usage block), exit 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"analysis.query: {message}\n")
+
+
+def _max_rows(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line of ``python -m analysis.query`` (SQL, folders, --csv, --max-rows)."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="python -m analysis.query",
         description="Run SQL (DuckDB) over the records of every run under the given folders. Tables: runs "
                     "(one row per run: status, config keys as columns such as optimizer.eta0, final_bsf, "
                     "final_gap, time_s, evaluations, git_commit, ...), generations and population (the CSVs, "
-                    "with run_id). Dotted config keys may be written bare.",
+                    "with run_id). Dotted config keys may be written bare. Corrupt runs (a damaged CSV or "
+                    "summary.json) are listed on stderr, have status 'corrupt' in runs and no CSV rows.",
         epilog='Example: python -m analysis.query "SELECT optimizer, optimizer.eta0, count(*) AS n, '
                'avg(final_bsf) FROM runs WHERE objective = \'mups\' GROUP BY ALL ORDER BY 4"')
     p.add_argument("sql", help="the query")
     p.add_argument("dirs", nargs="*", type=Path, default=list(DEFAULT_DIRS), metavar="DIRS",
                    help="folders to search for run records (default: outputs)")
     p.add_argument("--csv", type=Path, metavar="FILE", help="also write the result to FILE as CSV")
-    p.add_argument("--max-rows", type=int, default=200, help="rows to print (default: %(default)s; the CSV has all)")
+    p.add_argument("--max-rows", type=_max_rows, default=200,
+                   help="rows to print, an integer >= 0 (default: %(default)s; the CSV has all)")
     return p
+
+
+def csv_target_problem(path: Path) -> str | None:
+    """Why ``path`` cannot take the CSV (a folder, under a file, not writable), or None."""
+    path = Path(path)
+    if path.is_dir():
+        return f"{path} is a folder; give a file name"
+    above = path.parent
+    while not above.exists() and above != above.parent:
+        above = above.parent
+    if not above.is_dir():
+        return f"{above} is a file, not a folder"
+    target = path if path.exists() else above
+    if not os.access(target, os.W_OK):
+        return f"{target} is not writable"
+    return None
 
 
 def main(argv=None) -> int:
@@ -231,18 +311,30 @@ def main(argv=None) -> int:
     if missing:
         print(f"analysis.query: not a folder: {', '.join(missing)}", file=sys.stderr)
         return 2
+    problem = csv_target_problem(args.csv) if args.csv else None
+    if problem:
+        print(f"analysis.query: --csv: cannot write {args.csv}: {problem}", file=sys.stderr)
+        return 2
+    damaged: list[tuple[str, str]] = []
     try:
-        result = sql(args.sql, args.dirs)
+        result = sql(args.sql, args.dirs, damaged)
     except QueryError as exc:
         print(f"analysis.query: SQL error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        for where, why in damaged:
+            print(f"analysis.query: left out corrupt run {where}: {why}", file=sys.stderr)
     with pd.option_context("display.max_columns", None, "display.width", 200, "display.max_colwidth", 60):
         print(result.head(args.max_rows).to_string(index=False) if not result.empty else "(no rows)")
     if len(result) > args.max_rows:
         print(f"... {len(result) - args.max_rows} more rows (use --csv)")
     if args.csv:
-        args.csv.parent.mkdir(parents=True, exist_ok=True)
-        result.to_csv(args.csv, index=False)
+        try:
+            args.csv.parent.mkdir(parents=True, exist_ok=True)
+            result.to_csv(args.csv, index=False)
+        except OSError as exc:
+            print(f"analysis.query: --csv: cannot write {args.csv}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
         print(f"analysis.query: {len(result)} rows -> {args.csv}")
     return 0
 

@@ -339,6 +339,33 @@ def test_analysis_lists_a_run_with_a_damaged_csv_header_and_writes_the_report(tm
     assert (tmp_path / "report" / "table.md").is_file() and str(bad) in (tmp_path / "report" / "runs.md").read_text()
 
 
+def test_query_leaves_damaged_runs_out_of_the_views_and_lists_them(tmp_path, capsys):
+    from analysis import query
+    good = [_good_run(tmp_path, name, i) for i, name in enumerate("ab")]
+    garbage, text_cell, header_only = (_good_run(tmp_path, name, 2 + i) for i, name in enumerate("cde"))
+    (garbage / "generations.csv").write_text("\x00garbage\xff\n,,,\n")
+    lines = (text_cell / "generations.csv").read_text().splitlines()
+    bsf = lines[0].split(",").index("bsf")
+    lines[2] = ",".join("oops" if i == bsf else v for i, v in enumerate(lines[2].split(",")))
+    (text_cell / "generations.csv").write_text("\n".join(lines) + "\n")
+    (header_only / "generations.csv").write_text(lines[0] + "\n")
+    damaged = []
+    g = query.sql("SELECT run_id, count(*) AS n, typeof(min(bsf)) AS t FROM generations GROUP BY ALL ORDER BY 1",
+                  [tmp_path], damaged)
+    assert g["run_id"].tolist() == [str(d) for d in good] and set(g["n"]) == {3} and set(g["t"]) == {"DOUBLE"}
+    assert [where for where, _ in damaged] == [str(garbage), str(text_cell)]
+    status = query.sql("SELECT run_id, status, error FROM runs", [tmp_path]).set_index("run_id")
+    assert status.loc[str(garbage), "status"] == "corrupt" and "no 'generation' column" in status.loc[str(garbage), "error"]
+    assert "non-numeric value 'oops' in column 'bsf'" in status.loc[str(text_cell), "error"]
+    assert status.loc[str(header_only), "status"] == "unreadable"  # the analysis's word, not summary.json's
+    pop = query.sql("SELECT DISTINCT run_id FROM population ORDER BY 1", [tmp_path])["run_id"].tolist()
+    assert pop == [str(d) for d in [*good, header_only]]
+    assert query.main(["SELECT count(*) AS n FROM generations", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [line.split(":")[1].strip() for line in err] == [f"left out corrupt run {garbage}",
+                                                           f"left out corrupt run {text_cell}"]
+
+
 def test_analysis_flags_runs_with_more_generations_than_planned(tmp_path):
     d = _good_run(tmp_path, "long", 0)
     summary = json.loads((d / "summary.json").read_text())
