@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -69,6 +70,21 @@ def parser() -> argparse.ArgumentParser:
 _SCALE = {"auto": None, "log": True, "linear": False}
 
 
+def out_problem(out: Path) -> str | None:
+    """Why the report cannot be written into ``out`` (parent is a file, read-only, no permission), or None.
+
+    Checked on the nearest existing folder, so a bad run leaves no empty report folder behind."""
+    above = Path(out)
+    while not above.exists() and above != above.parent:
+        above = above.parent
+    if not above.is_dir():
+        return f"{above} is a file, not a folder"
+    if os.access(above, os.W_OK | os.X_OK):
+        return None
+    read_only = bool(os.statvfs(above).f_flag & os.ST_RDONLY)
+    return f"{above} is on a read-only filesystem" if read_only else f"{above} is not writable (permission denied)"
+
+
 def main(argv=None) -> int:
     """Entry of ``python -m analysis``: check the arguments (exit 2 on bad ones), write the report."""
     p = parser()
@@ -79,6 +95,11 @@ def main(argv=None) -> int:
         return 2
     if args.out.exists() and not args.out.is_dir():
         p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
+    unwritable = out_problem(args.out)
+    if unwritable:
+        print(f"analysis: --out: cannot write the report into {args.out}: {unwritable}; "
+              "give a writable folder (existing or new)", file=sys.stderr)
+        return 2
     if args.bootstrap < 1:
         p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
     parts = [g.strip() for g in args.at_generations.split(",") if g.strip()]
@@ -97,6 +118,9 @@ def main(argv=None) -> int:
                            robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
     except query.QueryError as exc:
         print(f"analysis: --where: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. the disk filled up while writing: one line, not a traceback
+        print(f"analysis: cannot write {exc.filename or args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
