@@ -27,7 +27,7 @@ class DesignSpace:
     def __post_init__(self):
         n = len(self.names)
         for name in ("nominal", "lower", "upper", "x0"):
-            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            arr = as_floats(f"objective.{name}", getattr(self, name)).reshape(-1)
             if arr.shape != (n,):
                 raise ConfigError(
                     f"objective.{name}: expected {n} values (one per parameter {list(self.names)}), got {arr.size}"
@@ -95,5 +95,19 @@ def box_space(dim: int, lower: float | list, upper: float | list, x0: float | li
     if not isinstance(dim, int) or dim < 1:
         raise ConfigError(f"objective.dim: must be an integer >= 1, got {dim!r}")
     names = tuple(names) if names else tuple(f"x{i}" for i in range(dim))
-    as_vec = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (dim,)).copy() if np.ndim(v) == 0 else np.asarray(v, dtype=float)
-    return DesignSpace(names=names, nominal=np.ones(dim), lower=as_vec(lower), upper=as_vec(upper), x0=as_vec(x0))
+    def as_vec(name, v):
+        arr = as_floats(f"objective.{name}", v)
+        return np.broadcast_to(arr, (dim,)).copy() if arr.ndim == 0 else arr
+    return DesignSpace(names=names, nominal=np.ones(dim), lower=as_vec("lower", lower), upper=as_vec("upper", upper),
+                       x0=as_vec("x0", x0))
+
+
+def as_floats(field: str, value) -> np.ndarray:
+    """``value`` (a number or a list of numbers) as a float array; ConfigError naming ``field`` otherwise
+    (``objective.x0=[0,0,0,abc]`` is one line, not numpy's ValueError)."""
+    if isinstance(value, bool) or (isinstance(value, (list, tuple)) and any(isinstance(v, bool) for v in value)):
+        raise ConfigError(f"{field}: expected a number or a list of numbers, got {value!r}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field}: expected a number or a list of numbers, got {value!r}") from None

@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 
 from objectives.base import Evaluation, Objective, SurrogateResult
-from objectives.space import ConfigError, box_space
+from objectives.space import ConfigError, as_floats, box_space
 from objectives.surrogate_bias import build_surrogate, to_plain
 from objectives.synthetic import make_landscape
 from objectives.vectors import cosine
@@ -20,10 +20,7 @@ from objectives.vectors import cosine
 def _vector(field: str, value, dim: int) -> np.ndarray:
     """A scalar broadcast to (dim,) or a list of dim finite values."""
     value = to_plain(value)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"objective.{field}: expected a number or {dim} numbers, got {value!r}") from None
+    arr = as_floats(f"objective.{field}", value)
     arr = np.full(dim, float(arr)) if arr.ndim == 0 else arr
     if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
         raise ConfigError(f"objective.{field}: expected a finite scalar or {dim} values, got {arr.tolist()}")

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
+from surge_bench.config_check import check_run_config
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, flat_config, now_iso, write_json
@@ -106,6 +107,7 @@ def build(cfg: DictConfig, parallel_jobs: int = 1):
 
     ``parallel_jobs``: jobs running beside this one on the same cores; an unset
     ``objective.threads`` becomes cores // parallel_jobs (surge_bench.resources)."""
+    check_run_config(cfg)
     display_meta(cfg.get("optimizer"), "optimizer")
     generations = cfg.get("generations")
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:

@@ -29,7 +29,7 @@ from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
 from objectives.mups.trajectory import Trajectory
-from objectives.space import ConfigError, DesignSpace
+from objectives.space import ConfigError, DesignSpace, as_floats
 
 PHYSICAL_LOWER = C.BOUNDS_LOWER * C.DESIGN_NOMINAL
 PHYSICAL_UPPER = C.BOUNDS_UPPER * C.DESIGN_NOMINAL
@@ -55,7 +55,7 @@ class MupsObjective(Objective):
             raise ConfigError(f"objective.active: expected distinct names from {list(C.PARAM_NAMES)}, got {list(active)}")
         idx = tuple(C.PARAM_NAMES.index(p) for p in self.active)
         base_design = _fixed_design(fixed)
-        x0 = base_design[list(idx)] if x0_physical is None else np.asarray(x0_physical, dtype=float)
+        x0 = base_design[list(idx)] if x0_physical is None else as_floats("objective.x0_physical", x0_physical)
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
         nominal = C.DESIGN_NOMINAL[list(idx)]
