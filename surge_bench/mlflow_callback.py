@@ -17,6 +17,12 @@ on MLflow's schema migrations and lose runs. Workers then log at the end of thei
 records on disk (so MLflow holds exactly what the records hold); sqlite writers still contend for
 the database lock, so every store call is retried with backoff.
 
+Under ``resume=true`` a job already complete is skipped and writes nothing: its summary.json is
+the same file (inode, mtime, size) at the job's end as at its start. Such a job is not logged
+again when the experiment already holds a run of its folder (tag ``run_dir``); it is logged once
+when it does not (a sweep first run without MLflow). A job that resume reruns wrote a new record
+and is logged as a new MLflow run.
+
 Written here rather than taken from a library: Hydra's callback API is the hook, MLflow's client is
 the store; the glue (which records become which params and metrics) is this project's.
 """
@@ -123,6 +129,37 @@ def log_run_folder(run_dir: Path, tracking_uri: str, experiment: str, artifact_r
     return rid
 
 
+def fingerprint(path: Path) -> tuple[int, int, int] | None:
+    """(inode, mtime_ns, size) of a file, None when absent: summary.json is rewritten atomically
+    (a new inode), so an equal fingerprint means the job did not write it."""
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return None
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
+def logged_run(run_dir: Path, tracking_uri: str, experiment: str) -> str | None:
+    """The id of an MLflow run of the experiment logged from ``run_dir`` (tag ``run_dir``), or None."""
+    client = _client(tracking_uri)
+    found = _retry(client.get_experiment_by_name, experiment)
+    if found is None:
+        return None
+    target = str(Path(run_dir).resolve())
+    name = Path(run_dir).name
+    where = f"attributes.run_name = '{name}'" if "'" not in name and "\\" not in name else ""
+    token = None
+    while True:
+        page = _retry(client.search_runs, [found.experiment_id], filter_string=where, max_results=1000,
+                      page_token=token)
+        for run in page:
+            if run.data.tags.get("run_dir") == target:
+                return run.info.run_id
+        token = page.token
+        if not token:
+            return None
+
+
 class MLflowCallback(Callback):
     def __init__(self, tracking_uri: str = "sqlite:///outputs/mlflow.db", experiment: str = "surge-bench",
                  artifact_root: str = "outputs/mlartifacts") -> None:
@@ -135,10 +172,22 @@ class MLflowCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         ensure_store(self.tracking_uri, self.experiment, self.artifact_root)
 
-    # every job, in its own process: log its records
+    # every job, in its own process: note its summary.json, then log its records
+    def on_job_start(self, config: DictConfig, **kwargs) -> None:
+        run_dir = Path(HydraConfig.get().runtime.output_dir)
+        self._at_start = (str(run_dir), fingerprint(run_dir / "summary.json"))
+
     def on_job_end(self, config: DictConfig, job_return, **kwargs) -> None:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
+        before = getattr(self, "_at_start", None)
+        untouched = before is not None and before[1] is not None and before == (
+            str(run_dir), fingerprint(run_dir / "summary.json"))
         try:
+            if untouched:  # resume skipped it: log it only if the store does not hold it yet
+                rid = logged_run(run_dir, self.tracking_uri, self.experiment)
+                if rid is not None:
+                    log.info("mlflow: %s skipped by resume, already logged as run %s", run_dir.name, rid)
+                    return
             rid = log_run_folder(run_dir, self.tracking_uri, self.experiment, self.artifact_root)
             log.info("mlflow: logged %s as run %s (%s)", run_dir.name, rid, self.tracking_uri)
         except Exception as exc:  # noqa: BLE001 - tracking must never cost the run its records

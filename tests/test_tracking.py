@@ -173,6 +173,28 @@ def test_mlflow_callback_logs_every_run_from_two_parallel_workers(tmp_path):
     assert "eta0" in " ".join(by_name["2_surge_sphere_s0"].data.params)
 
 
+def test_mlflow_resume_logs_only_the_jobs_it_reruns(tmp_path):
+    mlflow = pytest.importorskip("mlflow")
+    store = tmp_path / "mlflow.db"
+    args = ["-m", "hydra/callbacks=mlflow", "optimizer=cmaes", "objective=sphere", "generations=2", "seed=0,1",
+            f"hydra.sweep.dir={tmp_path / 'sw'}", f"hydra.callbacks.mlflow.tracking_uri=sqlite:///{store}",
+            f"hydra.callbacks.mlflow.artifact_root={tmp_path / 'art'}"]
+    res = run_cli([*args, "hydra/launcher=basic"], cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    skipped, rerun = sorted(p for p in (tmp_path / "sw").iterdir() if p.is_dir())
+    summary = json.loads((rerun / "summary.json").read_text())
+    (rerun / "summary.json").write_text(json.dumps({**summary, "status": "failed", "error": "RuntimeError: boom"}))
+    res = run_cli([*args, "resume=true", "hydra.launcher.n_jobs=2"], cwd=tmp_path)  # loky workers
+    assert res.returncode == 0, res.stderr
+    assert "1 skipped as already complete" in res.stderr
+    client = mlflow.tracking.MlflowClient(tracking_uri=f"sqlite:///{store}")
+    found = client.search_runs([client.get_experiment_by_name("surge-bench").experiment_id])
+    per_folder = {}
+    for r in found:
+        per_folder.setdefault(r.data.tags["run_dir"], []).append(r.data.tags["status"])
+    assert per_folder == {str(skipped): ["complete"], str(rerun): ["complete", "complete"]}  # not 4 runs
+
+
 # ---------------------------------------------------------------- HTML report in headless Chromium
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
