@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-from analysis import load, naming, query, report, style
+from analysis import load, naming, paths, query, report, style
 from surge_bench import robustness
 
 
@@ -70,21 +69,6 @@ def parser() -> argparse.ArgumentParser:
 _SCALE = {"auto": None, "log": True, "linear": False}
 
 
-def out_problem(out: Path) -> str | None:
-    """Why the report cannot be written into ``out`` (parent is a file, read-only, no permission), or None.
-
-    Checked on the nearest existing folder, so a bad run leaves no empty report folder behind."""
-    above = Path(out)
-    while not above.exists() and above != above.parent:
-        above = above.parent
-    if not above.is_dir():
-        return f"{above} is a file, not a folder"
-    if os.access(above, os.W_OK | os.X_OK):
-        return None
-    read_only = bool(os.statvfs(above).f_flag & os.ST_RDONLY)
-    return f"{above} is on a read-only filesystem" if read_only else f"{above} is not writable (permission denied)"
-
-
 def main(argv=None) -> int:
     """Entry of ``python -m analysis``: check the arguments (exit 2 on bad ones), write the report."""
     p = parser()
@@ -95,7 +79,7 @@ def main(argv=None) -> int:
         return 2
     if args.out.exists() and not args.out.is_dir():
         p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
-    unwritable = out_problem(args.out)
+    unwritable = paths.write_problem(args.out, folder=True)
     if unwritable:
         print(f"analysis: --out: cannot write the report into {args.out}: {unwritable}; "
               "give a writable folder (existing or new)", file=sys.stderr)

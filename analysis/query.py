@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -51,7 +50,7 @@ from pathlib import Path
 import duckdb
 import pandas as pd
 
-from analysis import load
+from analysis import load, paths
 
 DEFAULT_DIRS = (Path("outputs"),)
 
@@ -288,22 +287,6 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def csv_target_problem(path: Path) -> str | None:
-    """Why ``path`` cannot take the CSV (a folder, under a file, not writable), or None."""
-    path = Path(path)
-    if path.is_dir():
-        return f"{path} is a folder; give a file name"
-    above = path.parent
-    while not above.exists() and above != above.parent:
-        above = above.parent
-    if not above.is_dir():
-        return f"{above} is a file, not a folder"
-    target = path if path.exists() else above
-    if not os.access(target, os.W_OK):
-        return f"{target} is not writable"
-    return None
-
-
 def main(argv=None) -> int:
     """Entry of ``python -m analysis.query``: run the SQL and print (and optionally save) the result."""
     args = parser().parse_args(argv)
@@ -311,7 +294,7 @@ def main(argv=None) -> int:
     if missing:
         print(f"analysis.query: not a folder: {', '.join(missing)}", file=sys.stderr)
         return 2
-    problem = csv_target_problem(args.csv) if args.csv else None
+    problem = paths.write_problem(args.csv, folder=False) if args.csv else None
     if problem:
         print(f"analysis.query: --csv: cannot write {args.csv}: {problem}", file=sys.stderr)
         return 2

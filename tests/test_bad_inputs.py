@@ -7,7 +7,10 @@ every bad job recorded as ``failed`` with one summary line at the end.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import subprocess
 
 import pytest
 from conftest import compose_cfg, run_cli
@@ -17,6 +20,7 @@ from objectives.space import ConfigError
 # (entry, overrides, expected fragment of the message); "run" cases get generations=1 first, so a
 # case that is wrongly accepted costs one generation, not fifty.
 RUN, LANDSCAPE, GRADQUALITY, RENDER = "run", "landscape", "gradquality", "render"
+ANALYSIS, QUERY = "analysis", "analysis.query"  # command lines: argv, with TMP / FILE / RO placeholders
 CASES = [
     (RUN, ["generations=0"], "generations: must be an integer >= 1"),
     (RUN, ["generations=abc"], "generations: must be an integer >= 1"),
@@ -76,11 +80,80 @@ CASES = [
     (RENDER, ["width=4"], "width: must be an integer >= 16"),
     (RENDER, ["design=[1,2]"], "design: expected"),
     (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+    # issue 21 part B: the run config's own keys, vector settings, analysis --out, analysis.query
+    (RUN, ["+generation=3"], "generation: unknown key (did you mean 'generations'?); allowed: optimizer, objective, "
+                             "seed, generations, resume, overwrite, record, hydra"),
+    (RUN, ["+foo=1"], "foo: unknown key; allowed: optimizer, objective, seed"),
+    (RUN, ["+record.gradient_chek=true"], "record.gradient_chek: unknown key (did you mean 'gradient_check'?); "
+                                          "allowed: gradient_check, gradient_check_step"),
+    (RUN, ["record.gradient_check=maybe"], "record.gradient_check: must be true or false, got 'maybe'"),
+    (RUN, ["record.gradient_check=1"], "record.gradient_check: must be true or false, got 1"),
+    (RUN, ["record.gradient_check_step=0"], "record.gradient_check_step: must be a finite number > 0, got 0"),
+    (RUN, ["record.gradient_check_step=nan"], "record.gradient_check_step: must be a finite number > 0, got nan"),
+    (RUN, ["record.gradient_check_step=-0.1"], "record.gradient_check_step: must be a finite number > 0"),
+    (RUN, ["objective=rosenbrock", "objective.x0=[0,0,0,abc]"],
+     "objective.x0: expected a number or a list of numbers, got [0, 0, 0, 'abc']"),
+    (RUN, ["objective=bbob", "optimizer=cmaes", "objective.x0=abc"], "objective.x0: expected a number or a list"),
+    (RUN, ["objective=sphere", "objective.upper=[1,2,3,x]"], "objective.upper: expected a number or a list"),
+    (RUN, ["objective=sphere", "objective.center=[0,0,0,abc]"], "objective.center: expected a number or a list"),
+    (RUN, ["objective.x0_physical=[8000,0.11,0.1,abc]"], "objective.x0_physical: expected a number or a list"),
+    (ANALYSIS, ["TMP", "--out", "RO"], "analysis: --out: cannot write the report into"),
+    (ANALYSIS, ["TMP", "--out", "RO/new/report"], "is on a read-only filesystem"),
+    (ANALYSIS, ["TMP", "--out", "FILE/report"], "FILE is a file, not a folder"),
+    (QUERY, ["", "TMP"], "analysis.query: SQL error: the SQL is empty; give one statement"),
+    (QUERY, ["   ", "TMP"], "analysis.query: SQL error: the SQL is empty"),
+    (QUERY, ["-- only a comment", "TMP"], "the SQL returns no rows (only comments, or not a query)"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "FILE/q.csv"], "--csv: cannot write"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "TMP"], "is a folder; give a file name"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "RO/q.csv"], "is on a read-only filesystem"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "-1"], "--max-rows: must be an integer >= 0, got '-1'"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "-5"], "--max-rows: must be an integer >= 0"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "1.5"], "--max-rows: must be an integer >= 0, got '1.5'"),
 ]
 
 
+@contextlib.contextmanager
+def _read_only_folder(tmp_path):
+    """A bind mount of an empty folder, read-only (root ignores permission bits, not a ro mount)."""
+    src, dst = tmp_path / "ro_src", tmp_path / "RO"
+    src.mkdir()
+    dst.mkdir()
+    res = subprocess.run(["mount", "--bind", "-o", "ro", str(src), str(dst)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot bind-mount a read-only folder here: {res.stderr.strip()}")
+    try:
+        yield dst
+    finally:
+        subprocess.run(["umount", str(dst)], check=True)
+
+
+def _cli_exit_2(entry: str, argv: list[str], tmp_path):
+    """Run the command line's main in process; its one stderr line as a ConfigError when it exits 2
+    (the command-line form of a config error), a test failure otherwise."""
+    from analysis.__main__ import main as analysis_main
+    from analysis.query import main as query_main
+
+    (tmp_path / "FILE").write_text("not a folder")
+    with contextlib.ExitStack() as stack:
+        if any(a.startswith("RO") for a in argv):
+            stack.enter_context(_read_only_folder(tmp_path))
+        argv = [str(tmp_path / a) if a.split("/")[0] in ("TMP", "FILE", "RO") else a for a in argv]
+        argv = [a.replace(str(tmp_path / "TMP"), str(tmp_path)) for a in argv]
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            try:
+                code = (analysis_main if entry == ANALYSIS else query_main)(argv)
+            except SystemExit as exc:
+                code = exc.code
+    lines = [line for line in err.getvalue().splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err.getvalue(), (code, err.getvalue())
+    raise ConfigError(lines[0])
+
+
 def _raise_for(entry: str, overrides: list[str], tmp_path):
-    if entry == RUN:
+    if entry in (ANALYSIS, QUERY):
+        _cli_exit_2(entry, overrides, tmp_path)
+    elif entry == RUN:
         from surge_bench.run import run
         run(compose_cfg(["generations=1", *overrides]), tmp_path / "run")
     elif entry == LANDSCAPE:
@@ -193,3 +266,23 @@ def test_every_tool_entry_turns_hydra_errors_into_one_line(tmp_path, module):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and "objective" in lines[0]
     assert "Traceback" not in res.stderr
+
+
+# ---------------------------------------------------------------- issue 21 part B
+
+
+def test_allowed_top_level_keys_are_the_packaged_config_s():
+    from surge_bench.config_check import RECORD_KEYS, TOP_LEVEL_KEYS
+    cfg = compose_cfg()
+    assert set(TOP_LEVEL_KEYS) == {*cfg.keys(), "hydra"}
+    assert set(RECORD_KEYS) == set(cfg.record.keys())
+    for experiment in ("paper_table", "paper_slice", "synthetic_bias", "ablation_eta0", "ablation_schedule"):
+        assert set(compose_cfg([f"+experiment={experiment}"]).keys()) <= set(TOP_LEVEL_KEYS)
+
+
+def test_bad_cli_case_leaves_nothing_behind(tmp_path):
+    with pytest.raises(ConfigError):
+        _raise_for(ANALYSIS, ["TMP", "--out", "FILE/report"], tmp_path)
+    with pytest.raises(ConfigError):
+        _raise_for(QUERY, ["SELECT 1", "TMP", "--csv", "TMP/new/q.csv", "--max-rows", "-1"], tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
