@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from analysis import load, naming, query, report, style
+from analysis import load, naming, paths, query, report, style
 from surge_bench import robustness
 from surge_bench.committed_results import dirty_results_refusal
 
@@ -104,6 +104,11 @@ def main(argv=None) -> int:
         return 2
     if args.out.exists() and not args.out.is_dir():
         p.error(f"--out: must be a folder (existing or new), {args.out} is a file")
+    unwritable = paths.write_problem(args.out, folder=True)
+    if unwritable:
+        print(f"analysis: --out: cannot write the report into {args.out}: {unwritable}; "
+              "give a writable folder (existing or new)", file=sys.stderr)
+        return 2
     if args.bootstrap < 1:
         p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
     parts = [g.strip() for g in args.at_generations.split(",") if g.strip()]
@@ -126,6 +131,9 @@ def main(argv=None) -> int:
                            robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
     except query.QueryError as exc:
         print(f"analysis: --where: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. the disk filled up while writing: one line, not a traceback
+        print(f"analysis: cannot write {exc.filename or args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     runs, left = rep.records.runs, rep.records.not_selected()
     print(f"analysis: {len(runs)} runs ({len(runs) - len(left)} used), "
