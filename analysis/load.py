@@ -46,15 +46,18 @@ from tqdm import tqdm
 
 from analysis import naming
 from surge_bench.heartbeat import live_status
-from surge_bench.sweep_plan import load_plan
+from surge_bench.run_dir import HASH_EXCLUDED
+from surge_bench.sweep_plan import job_key, load_plan
 
 SUMMARY, GENERATIONS, POPULATION, LANDSCAPE = "summary.json", "generations.csv", "population.csv", "landscape.csv"
 HYDRA_CONFIG = Path(".hydra") / "config.yaml"
 
-# Config keys that never make a variant: the seed (it is what varies across repetitions) and
-# anything Hydra adds. A key matches when it equals an entry or its last dotted part does.
+# Config keys that never make a variant: the seed (it is what varies across repetitions),
+# anything Hydra adds, and the keys that do not change records (run_dir.HASH_EXCLUDED: the
+# resume / overwrite switches, objective.threads; a job skipped under resume=true keeps the
+# config of the sweep that ran it). A key matches when it equals an entry or its last dotted part does.
 IGNORED_KEYS = ("seed",)
-IGNORED_PREFIXES = ("hydra", "optimizer.display")  # display metadata is presentation, never a variant
+IGNORED_PREFIXES = ("hydra", "optimizer.display", *HASH_EXCLUDED)  # display metadata is presentation
 
 STATUS_COMPLETE = "complete"
 TEXT_COLUMNS = ("reason",)  # the only non-numeric record column
@@ -316,10 +319,10 @@ def plan_issues(run_dirs: list[Path]) -> list[tuple[str, str]]:
             overrides = d / ".hydra" / "overrides.yaml"
             if d.parent == sweep and overrides.is_file() and any((d / f).is_file() for f in (SUMMARY, GENERATIONS)):
                 try:
-                    found.add(tuple(str(o) for o in OmegaConf.to_container(OmegaConf.load(overrides))))
+                    found.add(job_key(OmegaConf.to_container(OmegaConf.load(overrides))))
                 except Exception as exc:  # noqa: BLE001 - the job then counts as missing, with the reason
                     issues.append((str(d), f".hydra/overrides.yaml unreadable ({type(exc).__name__})"))
-        missing = [job for job in plan if tuple(job) not in found]
+        missing = [job for job in plan if job_key(job) not in found]
         for num, job in enumerate(plan):
             if job in missing:
                 issues.append((str(sweep), f"planned job {num} ({' '.join(job)}) has no records"))

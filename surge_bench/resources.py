@@ -42,7 +42,30 @@ def simulator_threads(jobs: int = 1) -> int:
     return max(1, cores() // max(1, int(jobs)))
 
 
+#: CPUs per SLURM job when objective.threads is unset (or the objective has no simulator threads)
+DEFAULT_JOB_CPUS = 2
+
+
+def job_cpus(threads=None) -> int:
+    """CPUs to ask SLURM for per job: ``objective.threads`` when set, else :data:`DEFAULT_JOB_CPUS`
+    (the job then runs ``SLURM_CPUS_PER_TASK`` = that many simulator threads, :func:`cores`)."""
+    ok = isinstance(threads, int) and not isinstance(threads, bool) and threads >= 1
+    return threads if ok else DEFAULT_JOB_CPUS  # a bad value is objective.threads' own error, in the job
+
+
+def slurm_job() -> dict | None:
+    """The SLURM job this process runs in (job id, array job and task, node), or None outside SLURM."""
+    env = os.environ
+    if not env.get("SLURM_JOB_ID"):
+        return None
+    array, task = env.get("SLURM_ARRAY_JOB_ID"), env.get("SLURM_ARRAY_TASK_ID")
+    return {"job_id": f"{array}_{task}" if array and task else env["SLURM_JOB_ID"], "node": env.get("SLURMD_NODENAME"),
+            "cpus_per_task": env.get("SLURM_CPUS_PER_TASK")}
+
+
 def register_resolvers() -> None:
-    """Register the ``surge_bench.cores`` resolver with OmegaConf (once)."""
+    """Register the ``surge_bench.cores`` and ``surge_bench.job_cpus`` resolvers with OmegaConf (once)."""
     if not OmegaConf.has_resolver("surge_bench.cores"):
         OmegaConf.register_new_resolver("surge_bench.cores", cores)
+    if not OmegaConf.has_resolver("surge_bench.job_cpus"):
+        OmegaConf.register_new_resolver("surge_bench.job_cpus", job_cpus)

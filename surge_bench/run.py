@@ -21,7 +21,7 @@ from objectives.space import ConfigError
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, flat_config, now_iso, write_json
-from surge_bench.resources import simulator_threads
+from surge_bench.resources import simulator_threads, slurm_job
 from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
 
@@ -137,6 +137,7 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
         "generations": cfg.get("generations"),
         "versions": versions(),
         "git_commit": git_commit(),
+        "slurm": slurm_job(),
         "config": _flat_config_or_none(cfg),
     }
 

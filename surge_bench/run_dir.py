@@ -162,6 +162,12 @@ def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup
     claim(folder, exclusive=False)
 
 
+def complete_with(run_dir: Path, cfg_hash: str) -> bool:
+    """Whether run_dir holds a complete run of this config hash: what ``resume`` skips."""
+    summary = read_summary(run_dir) or {}
+    return summary.get("status") == "complete" and summary.get("config_hash") == cfg_hash
+
+
 def prepare_job(run_dir: Path, cfg_hash: str, resume: bool, overwrite: bool) -> str:
     """What a job does with its folder: ``"run"`` (records cleared if any) or ``"skip"`` (complete, same config).
 
@@ -178,7 +184,7 @@ def prepare_job(run_dir: Path, cfg_hash: str, resume: bool, overwrite: bool) -> 
     if not (resume or overwrite):
         raise ConfigError(refusal("run dir", run_dir, f"a run (status {status})"))
     if resume and status == "complete":
-        if summary.get("config_hash") == cfg_hash:
+        if complete_with(run_dir, cfg_hash):
             return "skip"
         raise ConfigError(f"resume: {run_dir} holds a complete run of a different config (config_hash "
                           f"{summary.get('config_hash')} vs {cfg_hash}); use overwrite=true or another folder")
@@ -206,8 +212,10 @@ def _exit(exc: ConfigError) -> None:
 
 
 def _saved_overrides(run_dir: Path) -> tuple[str, ...] | None:
+    from surge_bench.sweep_plan import job_key
+
     try:
-        return tuple(str(o) for o in OmegaConf.to_container(OmegaConf.load(Path(run_dir) / ".hydra" / "overrides.yaml")))
+        return job_key(OmegaConf.to_container(OmegaConf.load(Path(run_dir) / ".hydra" / "overrides.yaml")))
     except Exception:  # noqa: BLE001
         return None
 
@@ -244,11 +252,11 @@ class RunDirGuard(Callback):
             _exit(exc)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from surge_bench.sweep_plan import planned_jobs
+        from surge_bench.sweep_plan import job_key, planned_jobs
 
         sweep = Path(_select(config, "hydra.sweep.dir"))
         try:
-            planned = {tuple(job) for job in planned_jobs(config)}
+            planned = {job_key(job) for job in planned_jobs(config)}
         except Exception:  # noqa: BLE001 - the line then reports what is on disk
             planned = None
         summaries = {}
@@ -272,5 +280,5 @@ class RunDirGuard(Callback):
             first, s = next(iter(failed.items()))
             line += f"; first failure {first.name}: {s.get('error') or s.get('status')}"
         print(line, file=sys.stderr)
-        if config_failed or failed:
+        if config_failed or failed or missing:
             sys.exit(2 if config_failed else 1)

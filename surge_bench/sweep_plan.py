@@ -2,7 +2,10 @@
 
 Uses Hydra's own override parser and BasicSweeper's expansion (the sweeper this project uses),
 so the plan is exactly the list of jobs Hydra launches: ``hydra.sweeper.params`` (experiment
-presets) followed by the command-line task overrides.
+presets) followed by the command-line task overrides. Jobs are matched to their folders'
+``.hydra/overrides.yaml`` by :func:`job_key`, which leaves out the ``resume`` / ``overwrite``
+switches: a job skipped under ``resume=true`` without being launched (the SLURM launcher does not
+submit it) keeps the overrides of the sweep that ran it and is still the same job.
 """
 from __future__ import annotations
 
@@ -11,6 +14,14 @@ from pathlib import Path
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf
+
+#: harness switches, not part of a job's identity (as in surge_bench.run_dir.HASH_EXCLUDED)
+SWITCHES = ("resume", "overwrite")
+
+
+def job_key(overrides) -> tuple[str, ...]:
+    """A job's overrides without the :data:`SWITCHES`: what identifies the job within its sweep."""
+    return tuple(o for o in map(str, overrides) if o.split("=", 1)[0].lstrip("+~") not in SWITCHES)
 
 
 def planned_jobs(config: DictConfig | dict) -> list[tuple[str, ...]]:
