@@ -1,0 +1,163 @@
+"""Sweeps through a real SLURM (hydra/launcher=slurm): the single-node test cluster that
+``.ci/slurm_cluster.sh start`` brings up (``.ci/run`` does). Skipped, with the reason, where that
+cluster is not running: the tests submit jobs and wait for them, which on a real cluster's queue
+could take hours, so they run only against a cluster whose SLURM_CONF that script wrote."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import run_cli
+
+from surge_bench.records import strip_timing
+
+SCRIPT = ".ci/slurm_cluster.sh"
+#: one sweep for every test: 4 jobs of ~600 generations (a few seconds each, long enough to cancel one mid-run)
+SWEEP = ["-m", "objective=sphere", "generations=600", "optimizer=cmaes,surge", "seed=0,1"]
+#: the test cluster has 2 CPUs: 1 per job runs two at once; short polls so a lost job is reported in seconds
+SLURM = ["hydra/launcher=slurm", "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
+         "hydra.launcher.queue_poll_s=1", "hydra.launcher.result_grace_s=2"]
+TIMEOUT = 240
+
+
+def _no_cluster() -> str | None:
+    """Why the tests cannot run here (None: the test cluster is up)."""
+    if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
+        return "hydra-submitit-launcher is not installed (pip install -e '.[cluster]')"
+    conf = os.environ.get("SLURM_CONF", "")
+    if not conf or "written by .ci/slurm_cluster.sh" not in (Path(conf).read_text() if Path(conf).is_file() else ""):
+        return f"no test SLURM cluster: run `{SCRIPT} start` (root) and export the SLURM_CONF it prints"
+    if shutil.which("sinfo") is None:
+        return "sinfo is not on PATH"
+    out = subprocess.run(["sinfo", "-h", "-o", "%T"], capture_output=True, text=True, timeout=30)
+    if out.returncode != 0 or not re.search(r"^(idle|mixed|allocated)", out.stdout, re.M):
+        return f"the test SLURM cluster has no node up ({(out.stdout + out.stderr).strip()[:120]})"
+    return None
+
+
+pytestmark = pytest.mark.skipif(_no_cluster() is not None, reason=str(_no_cluster()))
+
+
+def records(run_dir: Path) -> tuple[bytes, bytes]:
+    return strip_timing(run_dir / "generations.csv"), (run_dir / "population.csv").read_bytes()
+
+
+def jobs(sweep: Path) -> list[str]:
+    return sorted(p.name for p in sweep.iterdir() if (p / "summary.json").is_file())
+
+
+def summary(run_dir: Path) -> dict:
+    return json.loads((run_dir / "summary.json").read_text())
+
+
+def start_sweep(sweep: Path, cwd: Path, args: list[str] = SWEEP) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONHASHSEED="0")
+    return subprocess.Popen([sys.executable, "-m", "surge_bench", *args, *SLURM, f"hydra.sweep.dir={sweep}"],
+                            cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def running_job(run_dir: Path, deadline: float) -> dict:
+    """summary.json of run_dir once the job is running (has written a generation)."""
+    while time.time() < deadline:
+        try:
+            s = summary(run_dir)
+            if s.get("status") == "running" and s.get("generations_done", 0) >= 1:
+                return s
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.02)
+    raise AssertionError(f"{run_dir} never ran")
+
+
+@pytest.fixture(scope="module")
+def joblib_sweep(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("joblib")
+    res = run_cli([*SWEEP, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
+    assert res.returncode == 0, res.stderr
+    return root / "s"
+
+
+@pytest.fixture(scope="module")
+def slurm_sweep(tmp_path_factory) -> tuple[Path, str]:
+    root = tmp_path_factory.mktemp("slurm")
+    res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
+    assert res.returncode == 0, res.stderr
+    return root / "s", res.stderr
+
+
+def test_slurm_sweep_is_one_array_with_records_identical_to_joblib(joblib_sweep, slurm_sweep):
+    sweep, stderr = slurm_sweep
+    assert "4 jobs: 4 complete (0 skipped as already complete), 0 failed, 0 without records" in stderr
+    scripts = list((sweep / ".submitit").glob("*/*_submission.sh"))
+    assert len(scripts) == 1 and "#SBATCH --array=0-3%4" in scripts[0].read_text()  # one submission
+    assert "#SBATCH --cpus-per-task=1" in scripts[0].read_text()
+    assert jobs(sweep) == jobs(joblib_sweep)
+    for job in jobs(sweep):
+        assert records(sweep / job) == records(joblib_sweep / job), job
+        slurm = summary(sweep / job)["slurm"]
+        assert slurm["cpus_per_task"] == "1" and summary(joblib_sweep / job)["slurm"] is None
+        # folder -> SLURM job id -> its log folder .submitit/<array>_<task>/, which names the folder
+        assert slurm["job_id"].endswith(f"_{job.split('_')[0]}")
+        assert str(sweep / job) in (sweep / ".submitit" / slurm["job_id"] / f"{slurm['job_id']}_0_log.out").read_text()
+
+
+def _table(sweep: Path, out: Path) -> list[list[str]]:
+    """table.md of `python -m analysis sweep` as cells, timing columns (wall time: never equal) cut."""
+    from analysis.__main__ import main
+
+    assert main([str(sweep), "--out", str(out)]) in (0, None)
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in (out / "table.md").read_text().splitlines() if line.startswith("|")]
+    keep = [i for i, head in enumerate(rows[0]) if "[s]" not in head and not head.startswith(("t_grad", "t_eval"))]
+    assert len(keep) < len(rows[0])  # the timing columns were found and cut
+    return [[row[i] for i in keep] for row in rows]
+
+
+def test_analysis_of_the_slurm_sweep_gives_the_joblib_table(joblib_sweep, slurm_sweep, tmp_path):
+    table = _table(slurm_sweep[0], tmp_path / "slurm")
+    assert len(table) == 4 and table == _table(joblib_sweep, tmp_path / "joblib")  # header, rule, CMA-ES, SurGE
+
+
+def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_reruns_only_them(joblib_sweep, tmp_path):
+    sweep = tmp_path / "s"
+    proc = start_sweep(sweep, tmp_path)
+    killed, cancelled = sweep / "0_cmaes_sphere_s0", sweep / "1_cmaes_sphere_s1"  # the first two array tasks
+    os.kill(running_job(killed, time.time() + TIMEOUT)["heartbeat"]["pid"], signal.SIGKILL)  # on the node
+    kill_time = time.time()
+    job_id = running_job(cancelled, time.time() + TIMEOUT)["slurm"]["job_id"]
+    subprocess.run(["scancel", job_id], check=True)
+    while summary(killed)["status"] == "running" and time.time() < kill_time + 60:
+        time.sleep(0.1)
+    assert time.time() - kill_time < 60  # bounded: not submitit's wait for a result that never comes
+    _, stderr = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 1, stderr
+    assert "4 jobs: 2 complete (0 skipped as already complete), 2 failed, 0 without records" in stderr
+    assert f"first failure {killed.name}: SLURM job" in stderr and "ended FAILED" in stderr
+    s = summary(killed)
+    assert s["status"] == "failed" and "ended FAILED" in s["error"] and s["slurm_state"].startswith("FAILED")
+    s = summary(cancelled)
+    assert s["status"] == "interrupted" and f"SLURM job {job_id} ended CANCELLED" in s["error"], s.get("error")
+    assert s["generations_done"] < 600
+
+    done = {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in jobs(sweep)
+            if job not in (killed.name, cancelled.name)}
+    res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={sweep}", "resume=true"], cwd=tmp_path, timeout=TIMEOUT)
+    assert res.returncode == 0, res.stderr
+    assert "4 jobs: 4 complete (2 skipped as already complete), 0 failed, 0 without records" in res.stderr
+    assert re.search(r"SLURM array \d+: 2 tasks", res.stdout)  # only the two lost jobs were submitted
+    assert {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in done} == done  # the others untouched
+    for job in jobs(joblib_sweep):
+        assert summary(sweep / job)["status"] == "complete"
+        assert records(sweep / job) == records(joblib_sweep / job), job
+    from analysis import load
+
+    assert not load.load([sweep]).record_issues  # every planned job found, resumed or not
