@@ -21,8 +21,8 @@ from conftest import run_cli
 from surge_bench.records import strip_timing
 
 SCRIPT = ".ci/slurm_cluster.sh"
-#: one sweep for every test: 4 jobs of ~600 generations (a few seconds each, long enough to cancel one mid-run)
-SWEEP = ["-m", "objective=sphere", "generations=600", "optimizer=cmaes,surge", "seed=0,1"]
+#: one sweep for every test: 4 jobs of 100 generations (under a second each, after ~5 s of imports)
+SWEEP = ["-m", "objective=sphere", "generations=100", "optimizer=cmaes,surge", "seed=0,1"]
 #: the test cluster has 2 CPUs: 1 per job runs two at once; short polls so a lost job is reported in seconds
 SLURM = ["hydra/launcher=slurm", "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
          "hydra.launcher.queue_poll_s=1", "hydra.launcher.result_grace_s=2"]
@@ -130,26 +130,25 @@ def test_analysis_of_the_slurm_sweep_gives_the_joblib_table(joblib_sweep, slurm_
 def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_reruns_only_them(joblib_sweep, tmp_path):
     sweep = tmp_path / "s"
     proc = start_sweep(sweep, tmp_path)
-    killed, cancelled = sweep / "0_cmaes_sphere_s0", sweep / "1_cmaes_sphere_s1"  # the first two array tasks
-    os.kill(running_job(killed, time.time() + TIMEOUT)["heartbeat"]["pid"], signal.SIGKILL)  # on the node
+    killed = sweep / "0_cmaes_sphere_s0"  # tasks 0 and 1 run first (2 CPUs); 2 and 3 wait for a free CPU
+    beat = running_job(killed, time.time() + TIMEOUT)["heartbeat"]
+    array = running_job(sweep / "1_cmaes_sphere_s1", time.time() + TIMEOUT)["slurm"]["job_id"].split("_")[0]
+    subprocess.run(["scancel", f"{array}_3"], check=True)  # still pending: cancelled before it starts
+    os.kill(beat["pid"], signal.SIGKILL)  # the job's python process, on the (only) node
     kill_time = time.time()
-    job_id = running_job(cancelled, time.time() + TIMEOUT)["slurm"]["job_id"]
-    subprocess.run(["scancel", job_id], check=True)
     while summary(killed)["status"] == "running" and time.time() < kill_time + 60:
         time.sleep(0.1)
     assert time.time() - kill_time < 60  # bounded: not submitit's wait for a result that never comes
-    _, stderr = proc.communicate(timeout=TIMEOUT)
+    out, stderr = proc.communicate(timeout=TIMEOUT)
     assert proc.returncode == 1, stderr
-    assert "4 jobs: 2 complete (0 skipped as already complete), 2 failed, 0 without records" in stderr
-    assert f"first failure {killed.name}: SLURM job" in stderr and "ended FAILED" in stderr
+    assert "4 jobs: 2 complete (0 skipped as already complete), 1 failed, 1 without records" in stderr
+    assert f"first failure {killed.name}: SLURM job {array}_0 ended FAILED" in stderr
     s = summary(killed)
-    assert s["status"] == "failed" and "ended FAILED" in s["error"] and s["slurm_state"].startswith("FAILED")
-    s = summary(cancelled)
-    assert s["status"] == "interrupted" and f"SLURM job {job_id} ended CANCELLED" in s["error"], s.get("error")
-    assert s["generations_done"] < 600
+    assert s["status"] == "failed" and s["slurm_state"].startswith("FAILED") and 1 <= s["generations_done"] < 100
+    lost = [line for line in out.splitlines() if f"3_surge_sphere_s1: SLURM job {array}_3 ended" in line]
+    assert len(lost) == 1 and "while PENDING" in lost[0] and "never started" in lost[0], out[-800:]
 
-    done = {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in jobs(sweep)
-            if job not in (killed.name, cancelled.name)}
+    done = {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in ("1_cmaes_sphere_s1", "2_surge_sphere_s0")}
     res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={sweep}", "resume=true"], cwd=tmp_path, timeout=TIMEOUT)
     assert res.returncode == 0, res.stderr
     assert "4 jobs: 4 complete (2 skipped as already complete), 0 failed, 0 without records" in res.stderr

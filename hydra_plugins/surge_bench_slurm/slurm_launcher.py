@@ -133,6 +133,7 @@ class SlurmLauncher(_SubmititSlurmLauncher):
         """Each job's JobReturn once it has a result, or has left the queue and the grace is over."""
         pending = {idx: (overrides, folder, job) for (idx, overrides, folder), job in zip(todo, jobs)}
         left_at: dict[int, float] = {}
+        seen: dict[str, str] = {}  # the last squeue state of each job
         returns: dict[int, JobReturn] = {}
         next_queue_check = 0.0
         while pending:
@@ -142,7 +143,7 @@ class SlurmLauncher(_SubmititSlurmLauncher):
                         returns[idx] = job.results()[0]
                     except Exception as exc:  # noqa: BLE001 - submitit's own failure (the job's is in its JobReturn)
                         log.debug(f"{job.job_id}: {exc}")
-                        returns[idx] = self._lost(overrides, folder, job, f"with submitit's {type(exc).__name__}")
+                        returns[idx] = self._lost(overrides, folder, job, why=f"with submitit's {type(exc).__name__}")
                     del pending[idx]
             if not pending:
                 break
@@ -151,22 +152,24 @@ class SlurmLauncher(_SubmititSlurmLauncher):
                 queued = queued_jobs({job.job_id.split("_")[0] for *_, job in pending.values()})
                 next_queue_check = now + self.queue_poll_s
                 if queued is not None:
+                    seen.update(queued)
                     for idx, (*_, job) in pending.items():
                         if job.job_id not in queued:
                             left_at.setdefault(idx, now)
             for idx in [i for i in pending if i in left_at and now - left_at[i] >= self.result_grace_s]:
                 overrides, folder, job = pending.pop(idx)
-                returns[idx] = self._lost(overrides, folder, job)
+                returns[idx] = self._lost(overrides, folder, job, last_seen=seen.get(job.job_id))
             time.sleep(0.5)
         return returns
 
-    def _lost(self, overrides, folder: Path, job, why: str | None = None) -> JobReturn:
+    def _lost(self, overrides, folder: Path, job, why: str | None = None, last_seen: str | None = None) -> JobReturn:
         """A job that left the queue without a result (or with submitit's error ``why``): record
-        SLURM's verdict in its summary.json."""
+        SLURM's verdict in its summary.json (``last_seen``: its last state in squeue, for a job
+        that SLURM no longer knows, such as a pending array task that was cancelled)."""
         from surge_bench.records import now_iso, write_json
         from surge_bench.run_dir import read_summary
 
-        state = end_state(job.job_id)
+        state = end_state(job.job_id, last_seen)
         status = "interrupted" if state.split()[0] in INTERRUPTED_STATES else "failed"
         error = f"SLURM job {job.job_id} ended {state} " + (why or "without a result") + f"; log: {job.paths.stderr}"
         summary = read_summary(folder)
@@ -178,25 +181,26 @@ class SlurmLauncher(_SubmititSlurmLauncher):
                          working_dir=str(folder))
 
 
-def queued_jobs(array_ids: set[str]) -> set[str] | None:
-    """Ids (``<array>_<task>``) of these arrays' tasks still pending or running; None if squeue failed."""
+def queued_jobs(array_ids: set[str]) -> dict[str, str] | None:
+    """{id (``<array>_<task>``): state} of these arrays' tasks still in the queue; None if squeue failed."""
     try:
-        out = subprocess.run(["squeue", "-h", "-r", "-o", "%i", "-j", ",".join(sorted(array_ids))],
+        out = subprocess.run(["squeue", "-h", "-r", "-o", "%i %T", "-j", ",".join(sorted(array_ids))],
                              capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.SubprocessError) as exc:
         log.warning(f"squeue failed ({exc}); will ask again")
         return None
     if out.returncode != 0:
         if "Invalid job id" in out.stderr:  # every listed array has left the controller's memory
-            return set()
+            return {}
         log.warning(f"squeue failed ({out.stderr.strip()}); will ask again")
         return None
-    return {line.strip() for line in out.stdout.splitlines() if line.strip()}
+    return dict((line.split() + ["?"])[:2] for line in out.stdout.splitlines() if line.strip())
 
 
-def end_state(job_id: str) -> str:
-    """SLURM's end state of a finished job, e.g. ``CANCELLED`` or ``FAILED (exit 0:9)``: from the
-    controller (``scontrol``, while it remembers the job: MinJobAge), else accounting (``sacct``)."""
+def end_state(job_id: str, last_seen: str | None = None) -> str:
+    """SLURM's end state of a finished job, e.g. ``CANCELLED (exit 0:15)``: from the controller
+    (``scontrol``, while it remembers the job: MinJobAge), else accounting (``sacct``), else
+    ``UNKNOWN`` with the last state squeue showed."""
     try:
         out = subprocess.run(["scontrol", "show", "job", "-o", job_id], capture_output=True, text=True, timeout=60)
         fields = dict(f.split("=", 1) for f in out.stdout.split() if "=" in f) if out.returncode == 0 else {}
@@ -209,4 +213,4 @@ def end_state(job_id: str) -> str:
             return f"{state.split()[0]} (exit {code or '?'})"
     except (OSError, subprocess.SubprocessError):
         pass
-    return "UNKNOWN (left the queue)"
+    return f"UNKNOWN (left the queue while {last_seen or 'unseen'})"
