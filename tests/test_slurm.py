@@ -21,8 +21,8 @@ from conftest import run_cli
 from surge_bench.records import strip_timing
 
 SCRIPT = ".ci/slurm_cluster.sh"
-#: one sweep for every test: 4 jobs of 100 generations (under a second each, after ~5 s of imports)
-SWEEP = ["-m", "objective=sphere", "generations=100", "optimizer=cmaes,surge", "seed=0,1"]
+#: one sweep for every test: 4 jobs of 200 generations (about a second each, after ~5 s of imports)
+SWEEP = ["-m", "objective=sphere", "generations=200", "optimizer=cmaes,surge", "seed=0,1"]
 #: the test cluster has 2 CPUs: 1 per job runs two at once; short polls so a lost job is reported in seconds
 SLURM = ["hydra/launcher=slurm", "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
          "hydra.launcher.queue_poll_s=1", "hydra.launcher.result_grace_s=2"]
@@ -66,15 +66,16 @@ def start_sweep(sweep: Path, cwd: Path, args: list[str] = SWEEP) -> subprocess.P
 
 
 def running_job(run_dir: Path, deadline: float) -> dict:
-    """summary.json of run_dir once the job is running (has written a generation)."""
+    """summary.json of run_dir as soon as the job has started its run (status running)."""
     while time.time() < deadline:
         try:
             s = summary(run_dir)
-            if s.get("status") == "running" and s.get("generations_done", 0) >= 1:
-                return s
         except (OSError, ValueError):
-            pass
-        time.sleep(0.02)
+            s = {}
+        if s.get("status") == "running":
+            return s
+        assert s.get("status") in (None, "running"), f"{run_dir} ended ({s.get('status')}) before it was seen running"
+        time.sleep(0.01)
     raise AssertionError(f"{run_dir} never ran")
 
 
@@ -130,12 +131,17 @@ def test_analysis_of_the_slurm_sweep_gives_the_joblib_table(joblib_sweep, slurm_
 def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_reruns_only_them(joblib_sweep, tmp_path):
     sweep = tmp_path / "s"
     proc = start_sweep(sweep, tmp_path)
-    killed = sweep / "0_cmaes_sphere_s0"  # tasks 0 and 1 run first (2 CPUs); 2 and 3 wait for a free CPU
-    beat = running_job(killed, time.time() + TIMEOUT)["heartbeat"]
-    array = running_job(sweep / "1_cmaes_sphere_s1", time.time() + TIMEOUT)["slurm"]["job_id"].split("_")[0]
+    # tasks 0 and 1 run first (2 CPUs) and are paused (SIGSTOP) as soon as they run, so 2 and 3 must wait
+    killed, paused = sweep / "0_cmaes_sphere_s0", sweep / "1_cmaes_sphere_s1"
+    pid = running_job(killed, time.time() + TIMEOUT)["heartbeat"]["pid"]
+    os.kill(pid, signal.SIGSTOP)
+    other = running_job(paused, time.time() + TIMEOUT)
+    os.kill(other["heartbeat"]["pid"], signal.SIGSTOP)
+    array = other["slurm"]["job_id"].split("_")[0]
     subprocess.run(["scancel", f"{array}_3"], check=True)  # still pending: cancelled before it starts
-    os.kill(beat["pid"], signal.SIGKILL)  # the job's python process, on the (only) node
+    os.kill(pid, signal.SIGKILL)  # the job's python process, on the (only) node
     kill_time = time.time()
+    os.kill(other["heartbeat"]["pid"], signal.SIGCONT)
     while summary(killed)["status"] == "running" and time.time() < kill_time + 60:
         time.sleep(0.1)
     assert time.time() - kill_time < 60  # bounded: not submitit's wait for a result that never comes
@@ -144,11 +150,11 @@ def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_rerun
     assert "4 jobs: 2 complete (0 skipped as already complete), 1 failed, 1 without records" in stderr
     assert f"first failure {killed.name}: SLURM job {array}_0 ended FAILED" in stderr
     s = summary(killed)
-    assert s["status"] == "failed" and s["slurm_state"].startswith("FAILED") and 1 <= s["generations_done"] < 100
+    assert s["status"] == "failed" and s["slurm_state"].startswith("FAILED") and s["generations_done"] < 200
     lost = [line for line in out.splitlines() if f"3_surge_sphere_s1: SLURM job {array}_3 ended" in line]
     assert len(lost) == 1 and "while PENDING" in lost[0] and "never started" in lost[0], out[-800:]
 
-    done = {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in ("1_cmaes_sphere_s1", "2_surge_sphere_s0")}
+    done = {job: (sweep / job / "summary.json").stat().st_mtime_ns for job in (paused.name, "2_surge_sphere_s0")}
     res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={sweep}", "resume=true"], cwd=tmp_path, timeout=TIMEOUT)
     assert res.returncode == 0, res.stderr
     assert "4 jobs: 4 complete (2 skipped as already complete), 0 failed, 0 without records" in res.stderr
