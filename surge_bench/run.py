@@ -22,7 +22,7 @@ from surge_bench.config_check import check_run_config
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, flat_config, now_iso, write_json
-from surge_bench.resources import simulator_threads
+from surge_bench.resources import simulator_threads, slurm_job
 from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
 from surge_bench.signals import Interrupted, deferred, exit_interrupted, job_signals
@@ -140,6 +140,7 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
         "generations": cfg.get("generations"),
         "versions": versions(),
         "git_commit": git_commit(),
+        "slurm": slurm_job(),
         "config": _flat_config_or_none(cfg),
     }
 
