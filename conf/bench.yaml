@@ -18,6 +18,8 @@ policies: true      # also time floor and 1-thread evaluate with both policies (
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:
+  job:
+    name: bench   # log file name (the entry is surge_bench.cli.hydra_entry)
   run:
     dir: outputs/bench/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
   help:

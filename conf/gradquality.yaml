@@ -15,6 +15,8 @@ batch: 1024         # designs per batched surrogate pass
 overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
 
 hydra:
+  job:
+    name: gradquality   # log file name (the entry is surge_bench.cli.hydra_entry)
   callbacks:
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard

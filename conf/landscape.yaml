@@ -16,6 +16,8 @@ batch: 1024         # designs per evaluate call (memory bound for large grids)
 overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
 
 hydra:
+  job:
+    name: landscape   # log file name (the entry is surge_bench.cli.hydra_entry)
   callbacks:
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard

@@ -26,6 +26,8 @@ gl: egl             # MUJOCO_GL backend: egl | osmesa | glfw; the environment's 
 overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
 
 hydra:
+  job:
+    name: render   # log file name (the entry is surge_bench.cli.hydra_entry)
   callbacks:
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard

@@ -13,6 +13,8 @@ repeats: 5          # timed calls of the evaluate / floor timing (the minimum is
 timing: true        # time evaluate of 16 designs against the mj_step floor (1 and 2 threads)
 
 hydra:
+  job:
+    name: survey   # log file name (the entry is surge_bench.cli.hydra_entry)
   run:
     dir: outputs/survey/${now:%Y-%m-%d_%H-%M-%S}
   help:

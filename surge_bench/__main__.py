@@ -5,27 +5,25 @@ import logging
 import sys
 from pathlib import Path
 
-import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit, hydra_cli
+from surge_bench.cli import config_error_exit, hydra_entry
 from surge_bench.resources import parallel_jobs
 from surge_bench.run import run
 
 log = logging.getLogger("surge_bench")
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="config")
-def main(cfg: DictConfig) -> float:
+def job(cfg: DictConfig, run_dir: Path) -> float:
     """One job. A config error ends a single run with one line (exit 2); in a multirun the job is
     recorded as failed and the sweep goes on (RunDirGuard prints one summary line at the end)."""
     hc = HydraConfig.get()
     single = hc.mode == RunMode.RUN
     try:
-        summary = run(cfg, Path(hc.runtime.output_dir), progress=single and sys.stderr.isatty(),
+        summary = run(cfg, run_dir, progress=single and sys.stderr.isatty(),
                       choices=dict(hc.runtime.choices),
                       parallel_jobs=1 if single else parallel_jobs(hc.launcher))
     except ConfigError as exc:
@@ -36,13 +34,11 @@ def main(cfg: DictConfig) -> float:
     if summary.get("skipped"):
         return summary.get("final_bsf")
     log.info("done: bsf %.6g after %d evaluations -> %s", summary["final_bsf"], summary["evaluations"],
-             hc.runtime.output_dir)
+             run_dir)
     return summary["final_bsf"]
 
 
-def cli() -> None:
-    """The command line (``surge-bench``): Hydra's own composition errors are one line, exit 2."""
-    hydra_cli(main)
+cli = hydra_entry("config", job, allocation_threads=False)  # run() sets objective.threads (cores // jobs)
 
 
 if __name__ == "__main__":

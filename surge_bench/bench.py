@@ -40,7 +40,6 @@ import sys
 import time
 from pathlib import Path
 
-import hydra
 import mujoco
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
@@ -50,7 +49,7 @@ from objectives.mups import constants as C
 from objectives.mups.actuation import pd_target
 from objectives.mups.sim import NO_STAGE, VEL_STAGE, clipped_action
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import write_json
 from surge_bench.run import instantiate_plugin
@@ -410,21 +409,12 @@ def bench(cfg: DictConfig, run_dir: Path, choices: dict | None = None) -> dict:
     return result
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="bench")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.bench`` (Hydra); exit 2 on a config error."""
-    hc = HydraConfig.get()
-    try:
-        bench(cfg, Path(hc.runtime.output_dir), dict(hc.runtime.choices))
-    except ConfigError as exc:
-        config_error_exit(exc)
+def bench_tool(cfg: DictConfig, run_dir: Path) -> dict:
+    """:func:`bench` with the group choices of the running Hydra app (the optimizers' names)."""
+    return bench(cfg, run_dir, dict(HydraConfig.get().runtime.choices))
 
 
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("bench", bench_tool, allocation_threads=False)  # the bench sets its own threads
 
 
 if __name__ == "__main__":

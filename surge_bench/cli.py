@@ -20,7 +20,7 @@ def config_error_exit(exc: ConfigError) -> NoReturn:
     sys.exit(CONFIG_ERROR_EXIT)
 
 
-def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> None:
+def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> object:
     """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd).
 
     An unset ``objective.threads`` becomes the allocation's cores (surge_bench.resources), so a
@@ -28,7 +28,7 @@ def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> Non
     if "objective" in cfg and "threads" in cfg.objective and cfg.objective.threads is None:
         cfg.objective.threads = simulator_threads(1)
     try:
-        tool(cfg, Path(HydraConfig.get().runtime.output_dir))
+        return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ConfigError as exc:
         config_error_exit(exc)
 
@@ -48,3 +48,29 @@ def hydra_cli(entry: Callable[[], object]) -> None:
         message = " ".join(str(exc).split()).split(" Config search path:")[0]
         print(f"surge-bench: config error: {message}", file=sys.stderr)
         sys.exit(2)
+
+
+def hydra_entry(config_name: str, tool: Callable[[DictConfig, Path], object], *,
+                allocation_threads: bool = True) -> Callable[[], None]:
+    """The command line of a Hydra tool, the one block every entry shares: compose
+    ``conf/<config_name>.yaml``, run ``tool(cfg, run_dir)`` in the run directory (:func:`run_tool`:
+    a config error is one line, exit 2; with ``allocation_threads`` an unset ``objective.threads``
+    becomes the allocation's cores) and make Hydra's own composition errors one line
+    (:func:`hydra_cli`). Returns the console script's function; ``python -m`` calls it too.
+    The job (log file) name is the config's ``hydra.job.name``."""
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name=config_name)
+    def main(cfg: DictConfig):
+        if allocation_threads:
+            return run_tool(tool, cfg)
+        try:
+            return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
+        except ConfigError as exc:
+            config_error_exit(exc)
+
+    def cli() -> None:
+        hydra_cli(main)
+
+    cli.__doc__ = f"The console script of conf/{config_name}.yaml (``{tool.__module__}.{tool.__name__}``)."
+    return cli

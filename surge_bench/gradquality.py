@@ -32,7 +32,6 @@ import logging
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
@@ -40,7 +39,7 @@ from omegaconf import DictConfig
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.space import ConfigError
-from surge_bench.cli import run_tool
+from surge_bench.cli import hydra_entry
 from surge_bench.gradcheck import cosine, fd_true_gradients, gradient_check, norm_ratio
 from surge_bench.landscape import grid_points
 from surge_bench.provenance import git_commit, versions
@@ -187,17 +186,7 @@ def gradquality(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     return frame
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="gradquality")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.gradquality`` (Hydra)."""
-    run_tool(gradquality, cfg)
-
-
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("gradquality", gradquality)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ import logging
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
@@ -21,7 +20,7 @@ from omegaconf import DictConfig
 from objectives import validate
 from objectives.base import Evaluation, NoSurrogateError, Objective
 from objectives.space import ConfigError
-from surge_bench.cli import run_tool
+from surge_bench.cli import hydra_entry
 from surge_bench.gradcheck import fd_true_gradients
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
@@ -114,17 +113,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     return frame
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="landscape")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.landscape`` (Hydra)."""
-    run_tool(landscape, cfg)
-
-
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("landscape", landscape)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,6 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import hydra
 import numpy as np
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf, open_dict
@@ -33,7 +32,7 @@ from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
 from objectives.mups.apex_budget import apex_budget, flight_for_apex, hops_against_budget
 from objectives.mups.starts import offsets_from
-from surge_bench.cli import run_tool
+from surge_bench.cli import hydra_entry
 from surge_bench.policy_bars import check, summary
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
@@ -167,17 +166,7 @@ def render(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="policy_report")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.policy_report`` (Hydra)."""
-    run_tool(policy_report, cfg)
-
-
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("policy_report", policy_report)
 
 
 if __name__ == "__main__":

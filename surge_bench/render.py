@@ -26,14 +26,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 
@@ -362,15 +361,11 @@ def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
     return subprocess.run(cmd, env=env).returncode
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="render")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.render`` (Hydra); retries with OSMesa when EGL fails."""
+def render_tool(cfg: DictConfig, run_dir: Path) -> None:
+    """:func:`render`, retried with OSMesa when EGL fails (a config error: one line, exit 2, by the entry)."""
     hc = HydraConfig.get()
-    run_dir = Path(hc.runtime.output_dir)
     try:
         render(cfg, run_dir)
-    except ConfigError as exc:
-        config_error_exit(exc)
     except RenderError as exc:
         msg = str(exc)
         first = os.environ.get(EGL_ERROR_ENV)
@@ -383,11 +378,7 @@ def main(cfg: DictConfig) -> None:
         sys.exit(3)
 
 
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("render", render_tool, allocation_threads=False)
 
 
 if __name__ == "__main__":

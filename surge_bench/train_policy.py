@@ -25,14 +25,11 @@ from __future__ import annotations
 
 import csv
 import logging
-import sys
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
@@ -44,7 +41,7 @@ from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import SimSettings
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 
 _LOG = logging.getLogger("surge_bench.train_policy")
@@ -333,20 +330,8 @@ def train(cfg: DictConfig, out: Path) -> Path:
     return path
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="train_policy")
-def _hydra_main(cfg: DictConfig) -> None:
-    try:
-        train(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as exc:
-        config_error_exit(exc)
-
-
-def main() -> None:
-    """The command line: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(_hydra_main)
+cli = hydra_entry("train_policy", train, allocation_threads=False)  # threads: conf/train_policy.yaml
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

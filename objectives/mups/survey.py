@@ -17,9 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
@@ -162,22 +160,11 @@ def survey(cfg: DictConfig, run_dir: Path | None = None) -> str:
     return text
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="survey")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m objectives.mups.survey`` (Hydra); exit 2 on a config error."""
-    from surge_bench.cli import config_error_exit
-
-    try:
-        survey(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as exc:
-        config_error_exit(exc)
-
-
 def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
+    """The console script (conf/survey.yaml; the one entry factory, :func:`surge_bench.cli.hydra_entry`)."""
+    from surge_bench.cli import hydra_entry
 
-    hydra_cli(main)
+    hydra_entry("survey", survey, allocation_threads=False)()
 
 
 if __name__ == "__main__":
