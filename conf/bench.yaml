@@ -14,7 +14,10 @@ designs: 16         # designs of one generation
 large: 256          # designs of the throughput batch
 generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
 breakdown: true     # time the parts of one single-thread evaluate
-policies: true      # also time floor and 1-thread evaluate with both policies (reference, learned), side by side
+policies: true      # also time floor and 1-thread evaluate with every policy of conf/objective/policy/, side by side
+policy_targets:     # single-thread evaluate / floor target of a policy (a policy not listed: 1.25)
+  reference: 1.25
+  learned: 1.5      # the learned-policy issue's bar
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:

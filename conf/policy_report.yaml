@@ -1,4 +1,4 @@
-# python -m surge_bench.policy_report [objective.policy=learned] [overrides]
+# python -m surge_bench.policy_report [objective/policy=learned] [overrides]
 # How a MUPS policy hops and how much the design shapes its gait (objectives/mups/gait_metrics.py,
 # shared/reference/design_dependence.md): survival, hopping, one-step leakage, gait vs spring,
 # surrogate height signal, roughness and local noise -> report.json + report.md in the run dir.
@@ -26,7 +26,7 @@ hydra:
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard
   run:
-    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}_${surge_bench.uid:}
+    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective/policy}_${surge_bench.uid:}
   job:
     name: policy_report
   help:
@@ -35,7 +35,7 @@ hydra:
       surge-bench-policy-report (python -m surge_bench.policy_report): how a MUPS policy hops and how much the
       design shapes its gait (survival, hopping, one-step leakage, gait vs spring, surrogate height signal,
       roughness, local noise) -> report.json and report.md in outputs/policy_report/<time>_<policy>/.
-      Usage: surge-bench-policy-report [objective.policy=learned] [objective.policy_checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]
+      Usage: surge-bench-policy-report [objective/policy=learned] [objective.policy.checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
       shared bases of objective configs, not a choice.

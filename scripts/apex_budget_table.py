@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,9 @@ import numpy as np
 from objectives.mups import constants as C
 from objectives.mups import gait_metrics as G
 from objectives.mups.apex_budget import apex_budget, ballistic_apex, hops_against_budget
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import ReferencePolicy
 from objectives.space import ConfigError
 
 HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) | lift-off knee (rad) | "
@@ -32,8 +35,8 @@ HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) |
 
 def measure(checkpoint: str, X: np.ndarray) -> tuple[dict, np.ndarray, dict]:
     """Hop metrics, every surviving design's hops (n, 2) and the budget of one policy."""
-    obj = (MupsObjective(policy="reference", threads=1) if checkpoint == "reference"
-           else MupsObjective(policy="learned", policy_checkpoint=checkpoint, threads=1))
+    obj = MupsObjective(policy=(ReferencePolicy.from_task if checkpoint == "reference"
+                                else partial(LearnedPolicy.from_task, checkpoint=checkpoint)), threads=1)
     tr = obj.rollout(X)
     m = G.hop_metrics(tr)
     m["ok"] = ~tr.failed

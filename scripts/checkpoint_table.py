@@ -4,7 +4,7 @@
 
 For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
 ``python -m surge_bench.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
-``python -m surge_bench.policy_report objective.policy=learned objective.policy_checkpoint=<it>`` into
+``python -m surge_bench.policy_report objective/policy=learned objective.policy.checkpoint=<it>`` into
 ``RUN_DIR/checkpoint_reports/<it>/`` (kept: a rerun only reports new checkpoints), then writes one
 row per checkpoint — survival, apex, touchdowns, the smaller stance/flight leakage, Spearman ρ,
 the surrogate's height signal, roughness, and (reports since the apex budget) the median flight time,
@@ -40,8 +40,8 @@ def policy_report(checkpoint: str, out: Path, overrides: list[str]) -> dict | in
     """``out/report.json`` of one policy report (a learned checkpoint, or ``reference``), run unless it is
     there already; the report's exit code (its last error line printed) when it fails."""
     if not (out / "report.json").is_file():
-        policy = (["objective.policy=reference"] if checkpoint == "reference"
-                  else ["objective.policy=learned", f"objective.policy_checkpoint={checkpoint}"])
+        policy = (["objective/policy=reference"] if checkpoint == "reference"
+                  else ["objective/policy=learned", f"objective.policy.checkpoint={checkpoint}"])
         cmd = [sys.executable, "-m", "surge_bench.policy_report", *policy, *overrides, f"hydra.run.dir={out}",
                "overwrite=true"]
         done = subprocess.run(cmd, capture_output=True, text=True)

@@ -33,6 +33,8 @@ Speed targets are checked here, never by timed tests (tests/test_bench.py only c
 """
 from __future__ import annotations
 
+import copy
+import importlib.resources
 import logging
 import os
 import platform
@@ -43,7 +45,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.mups import constants as C
 from objectives.mups.actuation import pd_target
@@ -57,9 +59,7 @@ from surge_bench.seeding import generators
 
 log = logging.getLogger("surge_bench.bench")
 
-TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread (reference policy)
-TARGET_RATIO_1_POLICY = {"reference": TARGET_RATIO_1, "learned": 1.5}  # the learned-policy issue's bar
-POLICIES = ("reference", "learned")
+TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread (a policy without its own target in conf/bench.yaml)
 TARGET_RATIO_N = 0.9  # evaluate / floor, all cores (the issue's 2-thread target)
 TARGET_RATIO_METHOD = 1.3  # method / baseline per generation
 PAPER_GPU_S = 0.58  # the paper's GPU time per generation
@@ -282,29 +282,37 @@ def optimizer_factory(cfg: DictConfig, choices: dict | None = None):
     return make
 
 
-def target_1(objective) -> float:
-    """The single-thread evaluate / floor target of the objective's policy."""
-    return TARGET_RATIO_1_POLICY.get(objective.policy.name, TARGET_RATIO_1)
+def target_1(cfg: DictConfig, policy: str) -> float:
+    """The single-thread evaluate / floor target of a policy (conf/bench.yaml ``policy_targets``)."""
+    return float((cfg.get("policy_targets") or {}).get(policy, TARGET_RATIO_1))
 
 
-def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tuple) -> dict:
-    """Floor and single-thread evaluate of the same designs with each policy of :data:`POLICIES`, so
-    one bench run reports both side by side. ``current`` = (objective, floor, evaluate time) already
-    measured for the configured policy; any other policy is timed on the same objective config with
-    its default settings."""
+def policy_configs() -> dict:
+    """{name: config} of the project's policy group, conf/objective/policy/<name>.yaml."""
+    folder = importlib.resources.files("surge_bench.conf") / "objective" / "policy"
+    return {f.name.removesuffix(".yaml"): OmegaConf.create(f.read_text())
+            for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".yaml")}
+
+
+def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tuple, policy: str) -> dict:
+    """Floor and single-thread evaluate of the same designs with each policy of the objective/policy
+    group (:func:`policy_configs`), so one bench run reports them side by side. ``current`` =
+    (objective, floor, evaluate time) already measured for the configured ``policy``; any other
+    policy is timed on the same objective config with its default settings."""
     probe, floor0, t0 = current
     out = {}
-    for name in POLICIES:
-        if name == probe.policy.name:
-            obj, floor, t1 = probe, floor0, t0
+    for name, node in policy_configs().items():
+        if name == policy:
+            floor, t1 = floor0, t0
         else:
-            node = OmegaConf.merge(cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None})
-            make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
-            obj = make(1)
-            t = floor_and_evaluate(obj, make, X, repeats)
+            variant = copy.deepcopy(cfg)
+            with open_dict(variant):
+                variant.objective.policy = node
+            make = objective_factory(variant)
+            t = floor_and_evaluate(make(1), make, X, repeats)
             floor, t1 = t["floor"], t[1]
-        out[name] = {"floor_s": floor, "evaluate_s": t1, "ratio": t1 / floor, "target": target_1(obj),
-                     "met": t1 / floor <= target_1(obj)}
+        out[name] = {"floor_s": floor, "evaluate_s": t1, "ratio": t1 / floor, "target": target_1(cfg, name),
+                     "met": t1 / floor <= target_1(cfg, name)}
     return out
 
 
@@ -331,7 +339,8 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     t1_large = evaluate_time(make_objective, X_large, 1, large_repeats)
     tn_large = evaluate_time(make_objective, X_large, threads, large_repeats)
     parts = breakdown(make_objective, X, repeats) if cfg.get("breakdown", True) else None
-    policies = compare_policies(cfg, X, repeats, (probe, floor, t1)) if cfg.get("policies", True) else None
+    policy = (choices or {}).get("objective/policy") or probe.policy.name
+    policies = compare_policies(cfg, X, repeats, (probe, floor, t1), policy) if cfg.get("policies", True) else None
     optimizers = bench_optimizers(make_objective, make_optimizers, threads, generations)
     facts["load_average_end"] = list(os.getloadavg())
     return {
@@ -346,8 +355,8 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
         "mj_step_us": 1e6 * floor / (designs * n_steps * C.DECIMATION),
         "evaluate_s": {"1": t1, str(threads): tn},
         "ratio_to_floor": {"1": t1 / floor, str(threads): tn / floor},
-        "targets": {"ratio_1": target_1(probe), "ratio_multi": TARGET_RATIO_N, "paper_gpu_generation_s": PAPER_GPU_S},
-        "met": {"ratio_1": t1 / floor <= target_1(probe), "ratio_multi": tn / floor <= TARGET_RATIO_N},
+        "targets": {"ratio_1": target_1(cfg, policy), "ratio_multi": TARGET_RATIO_N, "paper_gpu_generation_s": PAPER_GPU_S},
+        "met": {"ratio_1": t1 / floor <= target_1(cfg, policy), "ratio_multi": tn / floor <= TARGET_RATIO_N},
         "large_evaluate_s": {"1": t1_large, str(threads): tn_large},
         "designs_per_s": {"1": large / t1_large, str(threads): large / tn_large},
         "breakdown_s": parts,

@@ -12,6 +12,9 @@ from objectives.space import ConfigError
 from surge_bench.resources import simulator_threads
 
 CONFIG_ERROR_EXIT = 2
+# Override keys that moved (issue 22: the policy's settings went into the objective/policy group):
+# old key component -> its new spelling.
+RENAMED_KEYS = {"policy_checkpoint": "policy.checkpoint", "policy_params": "policy"}
 
 
 def config_error_exit(exc: ConfigError) -> NoReturn:
@@ -50,6 +53,22 @@ def hydra_cli(entry: Callable[[], object]) -> None:
         sys.exit(2)
 
 
+def renamed_override_exit(args: list[str]) -> None:
+    """Exit 2 with one line naming the new spelling when an override uses a key of :data:`RENAMED_KEYS`
+    (e.g. ``objective.policy_checkpoint=x`` -> ``objective.policy.checkpoint=x``)."""
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if not sep or key.startswith("-"):
+            continue
+        prefix = key[:len(key) - len(key.lstrip("+~"))]
+        parts = key[len(prefix):].split(".")
+        if any(p in RENAMED_KEYS for p in parts):
+            new = prefix + ".".join(RENAMED_KEYS.get(p, p) for p in parts)
+            print(f"surge-bench: config error: {key}: renamed, now {new}={value} "
+                  f"(the policy is the config group objective/policy, conf/objective/policy/)", file=sys.stderr)
+            sys.exit(CONFIG_ERROR_EXIT)
+
+
 def hydra_entry(config_name: str, tool: Callable[[DictConfig, Path], object], *,
                 allocation_threads: bool = True) -> Callable[[], None]:
     """The command line of a Hydra tool, the one block every entry shares: compose
@@ -70,6 +89,7 @@ def hydra_entry(config_name: str, tool: Callable[[DictConfig, Path], object], *,
             config_error_exit(exc)
 
     def cli() -> None:
+        renamed_override_exit(sys.argv[1:])
         hydra_cli(main)
 
     cli.__doc__ = f"The console script of conf/{config_name}.yaml (``{tool.__module__}.{tool.__name__}``)."

@@ -1,4 +1,4 @@
-"""``python -m surge_bench.policy_report [objective.policy=learned]``: the learned-policy issue's
+"""``python -m surge_bench.policy_report [objective/policy=learned]``: the learned-policy issue's
 measurements for one policy, so both policies are measured the same way (metrics:
 :mod:`objectives.mups.gait_metrics`; definitions: ``shared/reference/design_dependence.md``).
 
@@ -110,9 +110,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         gq = compose("gradquality", overrides=[f"grid={int(cfg.gradquality_grid)}", "objective=mups_slice"])
         with open_dict(gq):
             gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
-                                             "policy": cfg.objective.policy,
-                                             "policy_params": OmegaConf.to_container(cfg.objective.policy_params),
-                                             "policy_checkpoint": cfg.objective.get("policy_checkpoint"),
+                                             "policy": OmegaConf.to_container(cfg.objective.policy),
                                              "starts": OmegaConf.to_container(cfg.objective.starts)})
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")

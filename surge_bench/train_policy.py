@@ -263,9 +263,12 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
 
 def evaluate_policy(path: Path, n: int, seed: int) -> dict:
     """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy."""
+    from functools import partial
+
+    from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1)
     X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
     tr = obj.rollout(X)
     touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)

@@ -35,7 +35,8 @@ CASES = [
     (RUN, ["objective.cost.kp=-40"], "objective.cost.kp: must be a finite number >= 0"),
     (RUN, ["objective.cost.torque=foo"], "objective.cost.torque: expected one of ['surrogate_pd', 'sim_motor']"),
     (RUN, ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings; allowed: w_heat"),
-    (RUN, ["+objective.policy_params.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
+    (RUN, ["+objective.policy.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
+    (RUN, ["objective.policy=learned"], "the policy is a config group now: objective/policy=learned"),
     (RUN, ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
     (RUN, ["objective.n_steps=1.5"], "objective.n_steps: must be an integer >= 1, got 1.5"),
     (RUN, ["objective.n_steps=0"], "objective.n_steps: must be an integer >= 1, got 0"),
@@ -101,6 +102,22 @@ def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, frag
     message = str(info.value)
     assert fragment in message
     assert "\n" not in message
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("objective.policy_checkpoint=/p.pt", "now objective.policy.checkpoint=/p.pt"),
+    ("+objective.policy_params.pitch_kp=8", "now +objective.policy.pitch_kp=8"),
+    ("full.policy_checkpoint=x", "now full.policy.checkpoint=x"),
+])
+def test_the_old_policy_keys_fail_with_one_line_naming_the_new_spelling(old, new, capsys):
+    from surge_bench.cli import renamed_override_exit
+
+    renamed_override_exit(["objective=mups", "objective.policy.checkpoint=/p.pt", "-m"])  # the new spellings pass
+    with pytest.raises(SystemExit) as info:
+        renamed_override_exit(["objective=mups", old])
+    assert info.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and new in lines[0]
 
 
 ANALYSIS_CASES = [

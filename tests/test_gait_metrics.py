@@ -16,7 +16,9 @@ from objectives.mups.apex_budget import (
     flight_for_apex,
     standing_height_max,
 )
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import load_model
 
 
@@ -63,11 +65,14 @@ def test_apex_budget_of_the_model():
     assert b["flight_needed_s"] + b["stance_left_s"] == pytest.approx(0.4)
 
 
+POLICIES = {"reference": ReferencePolicy.from_task, "learned": LearnedPolicy.from_task}
+
+
 @pytest.mark.parametrize("policy", ["reference", "learned"])
 def test_hop_timing_of_real_rollouts(policy):
     """Lift-offs never happen above the leg's reach; stance + flight tile the time between touchdowns;
     no hop rises above the ballistic apex of its flight time from that reach (apex_budget's bound)."""
-    obj = MupsObjective(policy=policy, threads=1)
+    obj = MupsObjective(policy=POLICIES[policy], threads=1)
     X = np.random.default_rng(3).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
     tr = obj.rollout(X)
     m = G.hop_metrics(tr)

@@ -4,6 +4,7 @@ objective (state alignment, AD vs FD through the policy)."""
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from objectives.mups.learned.frame import (
     stance_wanted,
 )
 from objectives.mups.learned.networks import PrivilegedActor
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.trajectory import Observation
 from objectives.space import ConfigError
 
@@ -187,7 +189,7 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
     assert ppo.value_loss.notna().all() and progress.bc_loss.iloc[:1].notna().all()  # both phases' columns kept
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1, n_steps=10)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1, n_steps=10)
     assert np.isfinite(obj.evaluate(np.ones((2, 4)))).all()
     final = ckpt.load_actor(tmp_path / "checkpoints" / "policy_1.pt")[0]  # each checkpoint's co-design file
     assert all(torch.equal(a, b) for a, b in zip(final.state_dict().values(), ckpt.load_actor(path)[0].state_dict().values()))
@@ -208,15 +210,15 @@ def test_missing_and_wrong_checkpoints_are_config_errors(tmp_path):
     from objectives.mups.objective import MupsObjective
 
     with pytest.raises(ConfigError, match="no such file"):
-        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "none.pt"))
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(tmp_path / "none.pt")))
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     with pytest.raises(ConfigError, match="not a policy checkpoint"):
-        MupsObjective(policy="learned", policy_checkpoint=str(bad))
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(bad)))
     torch.save({"format": ckpt.FORMAT, "actor": {"w": torch.zeros(2)}}, tmp_path / "shape.pt")
     with pytest.raises(ConfigError, match="does not fit"):
-        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "shape.pt"))
-    with pytest.raises(ConfigError, match="objective.policy: unknown policy"):
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(tmp_path / "shape.pt")))
+    with pytest.raises(ConfigError, match="objective/policy=ppo"):  # the old flat key's spelling
         MupsObjective(policy="ppo")
 
 
@@ -235,7 +237,7 @@ def test_state_alignment_and_ad_vs_fd_through_the_learned_policy(random_checkpoi
     from objectives.mups.objective import MupsObjective
     from objectives.mups.surrogate import surrogate_pass
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(random_checkpoint), threads=1, n_steps=30)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(random_checkpoint)), threads=1, n_steps=30)
     X = np.array([[1.5, 0.9, 1.1, 1.2], [0.8, 1.0, 1.2, 1.6]])
     res, ev = obj.surrogate_batch_detailed(X)
     np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
@@ -259,7 +261,7 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
     from objectives.mups.gait_metrics import hop_metrics
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", threads=1)
+    obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     X = np.random.default_rng(7).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
     m = hop_metrics(obj.rollout(X))
     assert not m["failed"].any() and (m["touchdowns"] >= 4).all()
@@ -363,7 +365,7 @@ def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
         def compiled_step(self):
             return None
 
-    obj = MupsObjective(policy="learned", threads=1)
+    obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)
     broken = [1.0, 1.0, 0.1, 1.0]  # l_r = 0.01 m: the spring's square root goes imaginary
     design = obj.full_design(np.array([np.ones(4), [1.5, 0.9, 1.2, 1.5], broken, [2.0, 0.75, 1.3, 1.0]]))

@@ -1,5 +1,8 @@
 # MUPS v2 4-D co-design (facts §4, §5): k_s, l_0, l_r (= l2), l_c (= l4) in the original's
 # normalised box; the start (8000, 0.11, 0.13, 0.02) puts l_c on its lower bound, as the code does.
+defaults:
+  - policy: reference  # objective/policy=reference (the analytic controller) | learned (the trained policy): conf/objective/policy/
+  - _self_
 _target_: objectives.mups.objective.MupsObjective
 _convert_: all
 name: mups
@@ -30,9 +33,6 @@ sim:
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
   contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
   compiled: true  # replay the spring/PD and a traceable policy as compiled numpy programs (false: plain calls)
-policy: reference  # reference: the analytic controller (objectives/mups/policy.py) | learned: the trained policy
-policy_params: {}  # settings of the reference policy (objectives.mups.policy.PolicyParams fields)
-policy_checkpoint: null  # policy=learned: its checkpoint (null: the shipped objectives/mups/learned/policy.pt)
 surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
   srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
   contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule

@@ -15,7 +15,7 @@ Settings under `surrogate:` (srb: model | original, contact: sim | srb, detail: 
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups.cost import CostSettings, step_costs
 from objectives.mups.model import MupsModel
-from objectives.mups.policy_api import make_policy
+from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
@@ -44,8 +44,8 @@ class MupsObjective(Objective):
 
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
-                 cost: Mapping | None = None, sim: Mapping | None = None, policy: str = "reference",
-                 policy_params: Mapping | None = None, policy_checkpoint: str | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
+                 cost: Mapping | None = None, sim: Mapping | None = None,
+                 policy: Callable[[Mapping], Policy] = ReferencePolicy.from_task, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
                  surrogate: Mapping | None = None, starts: Mapping | None = None):
         self.name = name
@@ -69,7 +69,7 @@ class MupsObjective(Objective):
         self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
-            sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task, policy_checkpoint),
+            sim=sim_settings, cost=cost_settings, policy=_policy(policy, task),
             srb=srb_params_for(surrogate_settings.srb, self.simulator.model, sim_settings.spring),
             surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
@@ -150,6 +150,22 @@ class MupsObjective(Objective):
                 "gains": self.sim_settings.gains, "threads": self.simulator.threads,
                 "surrogate": {"srb": self.surrogate_settings.srb, "contact": self.surrogate_settings.contact,
                               "mass": self.srb_params.mass, "pitch_inertia": self.srb_params.pitch_inertia}}
+
+
+def _policy(factory, task: dict) -> Policy:
+    """The policy ``factory(task)`` builds (``objective/policy=<name>``, conf/objective/policy/: a
+    ``_partial_`` factory; policy_api's module doc)."""
+    if isinstance(factory, str):  # `objective.policy=learned` replaced the group's node by a string
+        raise ConfigError(f"objective.policy: the policy is a config group now: objective/policy={factory} "
+                          f"(conf/objective/policy/)")
+    if not callable(factory):
+        raise ConfigError(f"objective.policy: expected a policy factory (choose one with objective/policy=<name>, "
+                          f"conf/objective/policy/), got {factory!r}")
+    policy = factory(task)
+    if not isinstance(policy, Policy):
+        raise ConfigError(f"objective.policy: the factory gave a {type(policy).__name__}, not a "
+                          f"objectives.mups.policy_api.Policy")
+    return policy
 
 
 def _fixed_design(fixed) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The policy seam of the MUPS objective: π(observation, design), pluggable by ``objective.policy``.
+"""The policy seam of the MUPS objective: π(observation, design), a Hydra group ``objective/policy``.
 
 A :class:`Policy` gives the two views the paper's pipeline needs of one controller (Sec. III):
 - ``act(obs, design, k)``: numpy actions (P, 2) at control step k, called by the simulator once per
@@ -11,9 +11,14 @@ A :class:`Policy` gives the two views the paper's pipeline needs of one controll
 ``traceable`` policies are pure functions of (obs, design), written against :mod:`arraymath`; the
 simulator compiles their numpy step into a replayed program (:mod:`numpy_program`); a policy with
 per-step memory can still be compiled through :meth:`Policy.compiled_step`. The simulator,
-the surrogate and the optimizers know only this interface; :func:`make_policy` builds the one a
-config names: ``reference`` (the analytic controller of :mod:`policy`) or ``learned`` (the paper's
-design-conditioned PPO policy, :mod:`objectives.mups.learned`).
+the surrogate and the optimizers know only this interface.
+
+A policy is one class and one YAML, ``conf/objective/policy/<name>.yaml``: its ``_target_`` is a
+factory ``factory(task, **settings) -> Policy`` with ``_partial_: true``; the objective calls it with
+the task settings (apex height, commanded speed and the simulator's PD gains). The project's two:
+``reference`` (:meth:`ReferencePolicy.from_task`, the analytic controller of :mod:`policy`, the
+default) and ``learned`` (:meth:`objectives.mups.learned.policy.LearnedPolicy.from_task`, the
+paper's design-conditioned PPO policy).
 """
 from __future__ import annotations
 
@@ -25,7 +30,6 @@ import numpy as np
 
 from objectives.mups import policy as reference
 from objectives.mups.trajectory import Observation
-from objectives.space import ConfigError
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,12 @@ class ReferencePolicy(Policy):
     def __init__(self, params: reference.PolicyParams):
         self.params = params
 
+    @classmethod
+    def from_task(cls, task: Mapping, **settings) -> "ReferencePolicy":
+        """``objective/policy=reference``: the PolicyParams fields in ``settings`` over the task settings
+        (an unknown key: the harness's TypeError rule names it and the allowed ones)."""
+        return cls(reference.PolicyParams(**{**task, **settings}))
+
     def act(self, obs, design, k=None):
         return reference.action(obs, design, self.params)
 
@@ -106,22 +116,3 @@ class FunctionPolicy(Policy):
     def forward(self, obs, actions, design):
         return self.fn(obs, design)
 
-
-POLICY_CHOICES = ("reference", "learned")
-
-
-def make_policy(name: str, params: Mapping | None, task: Mapping, checkpoint: str | None = None) -> Policy:
-    """The policy ``objective.policy`` names, with ``objective.policy_params`` over the task settings
-    (apex height, commanded speed and the simulator's PD gains, from the objective);
-    ``objective.policy_checkpoint`` is the learned policy's file (None: the shipped one)."""
-    params = dict(params or {})
-    if checkpoint is not None and name != "learned":
-        raise ConfigError(f"objective.policy_checkpoint: only policy 'learned' loads a checkpoint, "
-                          f"got policy {name!r} with {checkpoint!r}")
-    if name == "reference":
-        return ReferencePolicy(reference.PolicyParams(**{**task, **params}))  # unknown keys: the harness's TypeError rule
-    if name == "learned":
-        from objectives.mups.learned.policy import LearnedPolicy
-
-        return LearnedPolicy.from_settings(params, task, checkpoint)
-    raise ConfigError(f"objective.policy: unknown policy {name!r}; allowed: {', '.join(POLICY_CHOICES)}")

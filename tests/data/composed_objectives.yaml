@@ -2,7 +2,8 @@
 # before the objective configs were made to compose (mups_slice from mups, the synthetic
 # landscapes from conf/objective_base/synthetic.yaml). tests/test_conf.py checks that the
 # composed configs still equal these (key order aside).
-# Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null`, `policy_checkpoint` (issues 8, 9, 12).
+# Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null`, `policy_checkpoint` (issues 8, 9, 12);
+# issue 22 made `policy`, `policy_params`, `policy_checkpoint` the group objective/policy (default: reference).
 sphere:
   _target_: objectives.synthetic_objective.SyntheticObjective
   name: sphere
@@ -126,9 +127,9 @@ mups:
     pitch_limit: 1.0
     contact_solref: null
     compiled: true
-  policy: reference
-  policy_params: {}
-  policy_checkpoint: null
+  policy:
+    _target_: objectives.mups.policy_api.ReferencePolicy.from_task
+    _partial_: true
   surrogate:
     srb: model
     contact: sim
@@ -168,9 +169,9 @@ mups_slice:
     pitch_limit: 1.0
     contact_solref: null
     compiled: true
-  policy: reference
-  policy_params: {}
-  policy_checkpoint: null
+  policy:
+    _target_: objectives.mups.policy_api.ReferencePolicy.from_task
+    _partial_: true
   surrogate:
     srb: model
     contact: sim

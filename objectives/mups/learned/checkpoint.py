@@ -27,18 +27,18 @@ def save(path: Path, actor: torch.nn.Module, meta: dict, extra: dict | None = No
 
 
 def load_blob(path: Path) -> dict:
-    """Load a policy checkpoint's dict; ConfigError naming objective.policy_checkpoint when it is not one."""
+    """Load a policy checkpoint's dict; ConfigError naming objective.policy.checkpoint when it is not one."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"objective.policy_checkpoint: no such file {str(path)!r} "
+        raise ConfigError(f"objective.policy.checkpoint: no such file {str(path)!r} "
                           f"(train one with `python -m surge_bench.train_policy`, or leave it unset for the shipped one)")
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle / zip errors of a wrong file
-        raise ConfigError(f"objective.policy_checkpoint: {str(path)!r} is not a policy checkpoint "
+        raise ConfigError(f"objective.policy.checkpoint: {str(path)!r} is not a policy checkpoint "
                           f"({type(exc).__name__}: {exc})") from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT or "actor" not in blob:
-        raise ConfigError(f"objective.policy_checkpoint: {str(path)!r} is not a {FORMAT} checkpoint")
+        raise ConfigError(f"objective.policy.checkpoint: {str(path)!r} is not a {FORMAT} checkpoint")
     return blob
 
 
@@ -49,7 +49,7 @@ def load_actor(path: Path) -> tuple[PrivilegedActor, dict]:
     try:
         actor.load_state_dict(blob["actor"])
     except RuntimeError as exc:
-        raise ConfigError(f"objective.policy_checkpoint: {str(path)!r} does not fit the actor of facts §9.3 "
+        raise ConfigError(f"objective.policy.checkpoint: {str(path)!r} does not fit the actor of facts §9.3 "
                           f"({exc})") from None
     meta = dict(blob.get("meta", {}))
     meta["sha256"] = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]

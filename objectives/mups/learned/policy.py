@@ -1,4 +1,4 @@
-"""`objective.policy=learned`: the trained design-conditioned policy as a :class:`policy_api.Policy`.
+"""`objective/policy=learned`: the trained design-conditioned policy as a :class:`policy_api.Policy`.
 
 Co-design inference as the original (facts §9.3, §9.5): the mean action of the actor with the
 *privileged* encoder, zero commands, no noise, no randomisation. The actor observes the current
@@ -29,7 +29,6 @@ from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.frame import clock, frame, privileged
 from objectives.mups.policy_api import CompiledStep, Policy
-from objectives.space import ConfigError
 
 
 def _elu(x):
@@ -81,10 +80,9 @@ class LearnedPolicy(Policy):
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
 
     @classmethod
-    def from_settings(cls, params: Mapping, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
-        if params:
-            raise ConfigError(f"objective.policy_params: policy 'learned' takes no settings (its checkpoint is "
-                              f"objective.policy_checkpoint), got {sorted(params)}")
+    def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
+        """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one); the task
+        settings are the ones it was trained for (apex height 0.5 m, zero speed), so none is read."""
         path = checkpoint or ckpt.SHIPPED
         actor, meta = ckpt.load_actor(Path(path))
         return cls(actor, str(path), meta)
