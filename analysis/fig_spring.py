@@ -1,6 +1,6 @@
 """Paper Fig. 1c: spring torque vs knee angle of the initial design and each method's best design.
 
-The curve comes from the objective's documented API (``objectives.mups.curves``: the simulator's
+The curve comes from the objective's documented API (``objectives.mups.diagnostics.curves``: the simulator's
 own spring formula, nominal values and knee range), so the figure shows exactly the spring the
 simulator applies. Only objectives whose parameters are a subset of
 the UPS parameters qualify; parameters a run does not optimise stay at their nominal values.
@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
-from objectives.mups import curves
+from objectives.mups.diagnostics import curves
 
 SPRING_PARAMS = curves.PARAM_NAMES
 

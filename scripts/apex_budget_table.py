@@ -1,4 +1,4 @@
-"""Hop timing of policies against the clock's apex budget (objectives/mups/apex_budget.py).
+"""Hop timing of policies against the clock's apex budget (objectives/mups/diagnostics/apex_budget.py).
 
     python scripts/apex_budget_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] [--designs 64] [--seed 0]
                                         [--figure FILE.png]
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import apex_budget, ballistic_apex, hops_against_budget
+from objectives.mups.diagnostics import gait_metrics as G
+from objectives.mups.diagnostics.apex_budget import apex_budget, ballistic_apex, hops_against_budget
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy

@@ -3,15 +3,15 @@
     python scripts/checkpoint_table.py RUN_DIR [--out FILE.md] [policy_report overrides ...]
 
 For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
-``python -m surge_bench.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
-``python -m surge_bench.policy_report objective/policy=learned objective.policy.checkpoint=<it>`` into
+``python -m surge_bench.mups_tools.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
+``python -m surge_bench.mups_tools.policy_report objective/policy=learned objective.policy.checkpoint=<it>`` into
 ``RUN_DIR/checkpoint_reports/<it>/`` (kept: a rerun only reports new checkpoints), then writes one
 row per checkpoint — survival, apex, touchdowns, the smaller stance/flight leakage, Spearman ρ,
 the surrogate's height signal, roughness, and (reports since the apex budget) the median flight time,
 lift-off height and the share of flights longer than the clock allows — to ``RUN_DIR/checkpoint_table.csv`` and a Markdown table
 (``--out``, default ``RUN_DIR/checkpoint_table.md``). Default overrides make one report ≈ 12 s:
 ``random_designs=128 slice_grid=8 gradquality_grid=8`` (later overrides win). The reports are the
-measurements themselves (surge_bench/policy_report.py); this script only loops and tabulates.
+measurements themselves (surge_bench/mups_tools/policy_report.py); this script only loops and tabulates.
 """
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def policy_report(checkpoint: str, out: Path, overrides: list[str]) -> dict | in
     if not (out / "report.json").is_file():
         policy = (["objective/policy=reference"] if checkpoint == "reference"
                   else ["objective/policy=learned", f"objective.policy.checkpoint={checkpoint}"])
-        cmd = [sys.executable, "-m", "surge_bench.policy_report", *policy, *overrides, f"hydra.run.dir={out}",
+        cmd = [sys.executable, "-m", "surge_bench.mups_tools.policy_report", *policy, *overrides, f"hydra.run.dir={out}",
                "overwrite=true"]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     found = checkpoints(args.run)
     if not found:
         print(f"checkpoint_table: no checkpoints/policy_<it>.pt in {args.run} (train with "
-              f"`python -m surge_bench.train_policy`)", file=sys.stderr)
+              f"`python -m surge_bench.mups_tools.train_policy`)", file=sys.stderr)
         return 2
     rows = []
     for it, path in found:

@@ -3,12 +3,12 @@
     python scripts/policy_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
                                    [--out FILE.md] [policy_report overrides ...]
 
-For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m surge_bench.train_policy``, or
-``reference`` for the analytic controller) runs ``python -m surge_bench.policy_report`` at its full
+For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m surge_bench.mups_tools.train_policy``, or
+``reference`` for the analytic controller) runs ``python -m surge_bench.mups_tools.policy_report`` at its full
 settings (256 random designs, 16² survival and gradquality slices, 48 Latin-hypercube designs, the 32²
 roughness slice; later overrides win) into ``DIR/<n>/`` (kept: a rerun only reports what is missing),
 then writes one row per policy — the checkpoint table's columns and the bars met
-(:mod:`surge_bench.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
+(:mod:`surge_bench.mups_tools.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
 column: how far a recipe's numbers move with its training seed. Markdown to ``--out`` (default
 ``DIR/policy_table.md``), CSV beside it. Only loops and tabulates: the measurements are the reports'.
 """
@@ -23,7 +23,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from checkpoint_table import markdown, policy_report, row  # noqa: E402  (the sibling script)
 
-from surge_bench.policy_bars import check  # noqa: E402
+from surge_bench.mups_tools.policy_bars import check  # noqa: E402
 
 
 def table(items: list[tuple[str, str]], reports: Path, overrides: list[str]) -> pd.DataFrame | int:

@@ -1,4 +1,4 @@
-"""Hop timing metrics and the clock's apex budget (objectives.mups.gait_metrics, .apex_budget)."""
+"""Hop timing metrics and the clock's apex budget (objectives.mups.diagnostics.gait_metrics, .apex_budget)."""
 from __future__ import annotations
 
 import math
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from objectives.mups import constants as C
-from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import (
+from objectives.mups.diagnostics import gait_metrics as G
+from objectives.mups.diagnostics.apex_budget import (
     apex_budget,
     ballistic_apex,
     clock_schedule,
@@ -140,7 +140,7 @@ def test_apex_budget_figure_draws_every_hop(tmp_path):
 
 
 def test_hops_against_budget():
-    from objectives.mups.apex_budget import hops_against_budget
+    from objectives.mups.diagnostics.apex_budget import hops_against_budget
 
     b = apex_budget(load_model())
     h = b["standing_height_max_m"]

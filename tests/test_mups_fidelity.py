@@ -10,13 +10,14 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
-from conftest import run_cli
+from conftest import compose_cfg, run_cli
 from omegaconf import OmegaConf
 
 from objectives.mups import constants as C
-from objectives.mups import fidelity as F
+from objectives.mups.diagnostics import fidelity as F
 from objectives.mups.objective import MupsObjective
 from objectives.mups.sim import SimSettings, load_model
+from surge_bench.cli import RENAMED_KEYS
 
 # Of the survey's 256 designs (seed 0), the worst under MuJoCo's default soft limits: knee overshoot
 # 0.156 / 0.140 rad (207, 238), hip 0.058 / 0.038 rad (51, 177), foot penetration 13.9 / 13.6 mm (34, 178).
@@ -94,14 +95,14 @@ def test_overshoot_is_the_distance_beyond_the_range():
 
 def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     out = tmp_path / "fidelity.json"
-    proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.fidelity")
+    proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.diagnostics.fidelity")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(out.read_text())
     assert rep["n_designs"] == 3 and rep["replay_max_dq"] == 0.0 and "knee_overshoot_rad" in rep["physics_steps"]
     assert "foot_penetration_mm" in proc.stdout
-    bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.fidelity")
+    bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.diagnostics.fidelity")
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
-    bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.fidelity")
+    bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.diagnostics.fidelity")
     assert bad.returncode == 2 and "--variant" in bad.stderr and "soft_limits" in bad.stderr
 
 
@@ -148,10 +149,10 @@ def test_readme_deviations_settings_are_in_the_table_and_exist_in_the_mups_confi
     named = SETTING.findall(section)
     keys = {k for k, _ in named if k.split(".")[1] in ("sim", "surrogate")}
     assert {"objective.sim.gains", "objective.surrogate.srb", "objective.sim.contact_solref"} <= keys
-    conf = OmegaConf.load(MUPS_YAML)
+    conf = compose_cfg(["objective=mups"]).objective  # with the objective/policy group
     for key, value in named:
         assert f"`{key}" in table, f"{key} is named in the section but not in the table"
-        path = key.split(".", 1)[1]
+        path = ".".join(RENAMED_KEYS.get(p, p) for p in key.split(".")[1:])  # policy_params: the policy group's (issue 22)
         assert OmegaConf.select(conf, path, default="<missing>") != "<missing>", f"{key} not in conf/objective/mups.yaml"
         if value and path != "policy":  # a named value is one the objective accepts (the learned policy: its tests)
             *parents, leaf = path.split(".")
@@ -182,7 +183,7 @@ def test_deviation_measurements():
 def test_cli_deviations_writes_json(tmp_path):
     out = tmp_path / "dev.json"
     proc = run_cli(["--deviations", "--random", "2", "--threads", "1", "--json", str(out)], tmp_path,
-                   module="objectives.mups.fidelity")
+                   module="objectives.mups.diagnostics.fidelity")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(out.read_text())
     assert {"standing", "gains", "fixed", "srb", "gait_period_s"} <= set(rep) and rep["variant"] == "model"

@@ -1,13 +1,13 @@
 """Regenerates the numbers of NOTES.md: hop success of the reference policy over the design box,
 the coarse 2-D landscape of the true objective, and the evaluate time against the mj_step floor.
 
-    python -m objectives.mups.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
+    python -m objectives.mups.diagnostics.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
 
 Composes ``conf/survey.yaml`` like every other entry: the two objectives it surveys are objective
 configs (``slice``: a 2-D one, gridded; ``full``: any, sampled uniformly in its box), so the
 survey describes the problems runs solve, with every override a run takes
 (e.g. ``full.cost.w_speed=1``). Prints the report and writes it to ``<run dir>/survey.md``.
-The mj_step floor is :func:`surge_bench.bench.floor_time` (one home).
+The mj_step floor is :func:`surge_bench.mups_tools.bench.floor_time` (one home).
 """
 from __future__ import annotations
 
@@ -80,7 +80,7 @@ def landscape(obj, n: int) -> None:
 
 def timing(make_objective, repeats: int, seed: int = 1) -> None:
     """evaluate of 16 designs (uniform in the objective's box, seed 1) vs the mj_step floor, 1 and 2 threads."""
-    from surge_bench.bench import bench_designs, floor_time
+    from surge_bench.mups_tools.bench import bench_designs, floor_time
 
     rows = []
     for threads in (1, 2):

@@ -1,6 +1,6 @@
 """Physics-fidelity survey of the MuJoCo MUPS v2 model (issue #12; facts §1.2 ranges, §1.6 sim, §6 "ⓘMJ").
 
-    python -m objectives.mups.fidelity [--random 256] [--seed 0] [--json PATH] [--variant soft_limits]
+    python -m objectives.mups.diagnostics.fidelity [--random 256] [--seed 0] [--json PATH] [--variant soft_limits]
 
 Over the survey's uniform random 4-D designs (`survey.py`: ``default_rng(seed).uniform`` on the
 normalised box) under the reference policy it reports how far the simulation strays from what the
@@ -45,10 +45,10 @@ import numpy as np
 from objectives.mups import constants as C
 from objectives.mups.actuation import pd_target
 from objectives.mups.cost import step_costs
+from objectives.mups.diagnostics.survey import hop_stats
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import clipped_action, knee_command
-from objectives.mups.survey import hop_stats
 from objectives.mups.trajectory import Observation
 
 JOINTS = ("Hip", "Knee")
@@ -368,7 +368,7 @@ def deviations_report(X: np.ndarray, threads: int, grid: int = 16, variant: str 
 
 
 def main(argv=None) -> int:
-    """Entry of ``python -m objectives.mups.fidelity``: measure, print the table, optionally write JSON."""
+    """Entry of ``python -m objectives.mups.diagnostics.fidelity``: measure, print the table, optionally write JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--random", type=int, default=256, help="number of uniform random 4-D designs (survey's draw)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the draw (survey's default 0)")

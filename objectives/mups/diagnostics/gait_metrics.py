@@ -3,7 +3,7 @@ policy (definitions: ``shared/reference/design_dependence.md``; the bars: issue 
 
 - :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance and flight time and the
   lift-off height and knee angle over hops 2+, final |x| (read the apex against
-  :mod:`objectives.mups.apex_budget`);
+  :mod:`objectives.mups.diagnostics.apex_budget`);
 - :func:`one_step_leakage`: from the same state, the spread over designs of the next-step v_z and knee
   speed, relative to a counterfactual in which the policy is fed one fixed (nominal) design while the
   physical spring still varies — 0: the policy cancels the design's effect; ≈ 1: it does not adapt;
