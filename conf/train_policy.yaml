@@ -65,7 +65,7 @@ hydra:
       surge-bench-train-policy (python -m surge_bench.mups_tools.train_policy): train the paper's design-conditioned policy
       (facts §9) on the objective's simulator: DAgger warm start from the reference controller, then PPO
       (rsl-rl-lib, pip install -e '.[train]'). Writes progress.csv, tb/ (TensorBoard), checkpoints/ (model_<it>.pt
-      to resume, policy_<it>.pt to evaluate: scripts/checkpoint_table.py), policy_warm_start.pt and policy.pt
+      to resume, policy_<it>.pt to evaluate: surge-bench-study checkpoints), policy_warm_start.pt and policy.pt
       into outputs/train_policy/<time>_s<seed>/. The defaults reproduce the shipped policy (≈ 3 min on 2 cores).
       Usage: surge-bench-train-policy [envs=256] [ppo.iterations=200] [init_policy=<policy.pt>] [resume=<checkpoint>] [key=value ...]
     footer: |-

@@ -97,16 +97,9 @@ def test_hop_timing_of_real_rollouts(policy):
 
 
 def test_apex_budget_table_script(capsys):
-    """scripts/apex_budget_table.py: one row per checkpoint; bad arguments are one line, exit 2."""
-    import importlib.util
-    from pathlib import Path
-
+    """surge-bench-study apex-budget: one row per checkpoint; bad arguments are one line, exit 2."""
     from objectives.mups.learned.checkpoint import SHIPPED
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
-    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    from surge_bench.mups_tools.study import apex_budget as mod
     assert mod.main([f"shipped={SHIPPED}", "--designs", "4"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == mod.HEADER and len(lines) == 3 and lines[2].startswith("| shipped | ")
@@ -120,17 +113,10 @@ def test_apex_budget_table_script(capsys):
 
 def test_apex_budget_figure_draws_every_hop(tmp_path):
     """--figure writes PNG, PDF and the hops it drew (both policies, the reference by name)."""
-    import importlib.util
-    from pathlib import Path
-
     import pandas as pd
 
     from objectives.mups.learned.checkpoint import SHIPPED
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
-    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    from surge_bench.mups_tools.study import apex_budget as mod
     fig = tmp_path / "fig" / "budget.png"
     assert mod.main(["ref=reference", f"learned={SHIPPED}", "--designs", "3", "--figure", str(fig)]) == 0
     assert fig.stat().st_size > 10_000 and fig.with_suffix(".pdf").is_file()

@@ -269,8 +269,8 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
 
 
 def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
-    """scripts/checkpoint_table.py: one policy report per checkpoint (warm start = −1), a CSV and a table;
-    scripts/policy_table.py: full reports of named policies side by side, with the bars met."""
+    """surge-bench-study checkpoints: one policy report per checkpoint (warm start = −1), a CSV and a table;
+    surge-bench-study policies: full reports of named policies side by side, with the bars met."""
     import json
     import subprocess
     import sys
@@ -287,7 +287,7 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     train(cfg, tmp_path)
     tiny = ["random_designs=4", "slice_grid=2", "lhs_designs=6", "leakage_states=2", "roughness_grid=3",
             "gradquality_grid=0", "objective.n_steps=20"]
-    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(tmp_path), *tiny],
+    done = subprocess.run([sys.executable, "-m", "surge_bench.mups_tools.study", "checkpoints", str(tmp_path), *tiny],
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     table = pd.read_csv(tmp_path / "checkpoint_table.csv")
@@ -298,15 +298,15 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert (tmp_path / "checkpoint_table.md").read_text().startswith("| iteration |")
     empty = tmp_path / "empty"
     empty.mkdir()
-    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(empty)],
+    bad = subprocess.run([sys.executable, "-m", "surge_bench.mups_tools.study", "checkpoints", str(empty)],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no checkpoints" in bad.stderr
 
-    # scripts/policy_table.py: the same reports side by side with the bars, the spread over learned policies
-    script = str(ROOT / "scripts" / "policy_table.py")
+    # surge-bench-study policies: the same reports side by side with the bars, the spread over learned policies
+    script = ["-m", "surge_bench.mups_tools.study", "policies"]
     specs = [f"warm={tmp_path / 'policy_warm_start.pt'}", f"ppo 0={tmp_path / 'checkpoints' / 'policy_0.pt'}",
              "ref=reference"]
-    done = subprocess.run([sys.executable, script, *specs, "--reports", str(tmp_path / "side"), *tiny],
+    done = subprocess.run([sys.executable, *script, *specs, "--reports", str(tmp_path / "side"), *tiny],
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     side = pd.read_csv(tmp_path / "side" / "policy_table.csv")
@@ -318,9 +318,9 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert side.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     text = (tmp_path / "side" / "policy_table.md").read_text()
     assert "Over the learned policies" in text and "| std |" in text
-    # scripts/bar_frontier.py: the run's checkpoints on two bars, counted and drawn
-    frontier = str(ROOT / "scripts" / "bar_frontier.py")
-    done = subprocess.run([sys.executable, frontier, f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")],
+    # surge-bench-study frontier: the run's checkpoints on two bars, counted and drawn
+    frontier = ["-m", "surge_bench.mups_tools.study", "frontier"]
+    done = subprocess.run([sys.executable, *frontier, f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("checkpoints 2 apex_m ")
@@ -328,10 +328,10 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert points.iteration.tolist() == [-1, 0] and points.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     assert (tmp_path / "f" / "fr.png").stat().st_size > 10_000 and (tmp_path / "f" / "fr.pdf").is_file()
     for args, field in [([f"tiny={tmp_path}", "--x", "height"], "--x: unknown bar"), ([f"tiny={empty}"], "runs:")]:
-        bad = subprocess.run([sys.executable, frontier, *args], capture_output=True, text=True)
+        bad = subprocess.run([sys.executable, *frontier, *args], capture_output=True, text=True)
         assert bad.returncode == 2 and bad.stderr.startswith(f"bar_frontier: {field}"), bad.stderr
     for spec in ["nolabel", "x=" + str(tmp_path / "missing.pt")]:
-        bad = subprocess.run([sys.executable, script, spec, "--reports", str(tmp_path / "bad")],
+        bad = subprocess.run([sys.executable, *script, spec, "--reports", str(tmp_path / "bad")],
                              capture_output=True, text=True)
         assert bad.returncode == 2 and bad.stderr.startswith("policy_table: policies:") and "Traceback" not in bad.stderr
 

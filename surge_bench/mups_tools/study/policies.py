@@ -1,6 +1,6 @@
 """Policies side by side against the learned-policy issue's bars: one full policy report each.
 
-    python scripts/policy_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
+    surge-bench-study policies LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
                                    [--out FILE.md] [policy_report overrides ...]
 
 For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m surge_bench.mups_tools.train_policy``, or
@@ -20,10 +20,8 @@ from pathlib import Path
 
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from checkpoint_table import markdown, policy_report, row  # noqa: E402  (the sibling script)
-
-from surge_bench.mups_tools.policy_bars import check  # noqa: E402
+from surge_bench.mups_tools.policy_bars import check
+from surge_bench.mups_tools.study.checkpoints import markdown, policy_report, row
 
 
 def table(items: list[tuple[str, str]], reports: Path, overrides: list[str]) -> pd.DataFrame | int:

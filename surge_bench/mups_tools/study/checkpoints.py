@@ -1,6 +1,6 @@
 """How a training run's policy changes over its checkpoints: one policy report per checkpoint.
 
-    python scripts/checkpoint_table.py RUN_DIR [--out FILE.md] [policy_report overrides ...]
+    surge-bench-study checkpoints RUN_DIR [--out FILE.md] [policy_report overrides ...]
 
 For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
 ``python -m surge_bench.mups_tools.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs

@@ -1,9 +1,9 @@
 """Every checkpoint of training runs on two of the learned-policy issue's bars: where the frontier lies.
 
-    python scripts/bar_frontier.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] [--x apex_m] [--y norm_ratio_height]
+    surge-bench-study frontier LABEL=RUN_DIR [LABEL=RUN_DIR ...] [--x apex_m] [--y norm_ratio_height]
                                    [--figure FILE.png]
 
-Reads the policy reports that ``scripts/checkpoint_table.py RUN_DIR`` wrote
+Reads the policy reports that ``surge-bench-study checkpoints RUN_DIR`` wrote
 (``RUN_DIR/checkpoint_reports/<iteration>/report.json``), takes every bar's measurement of each
 (:func:`surge_bench.mups_tools.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
 ``--y`` bar, both, both with every other bar, and every bar. ``--figure`` draws them in the (x, y) plane with
@@ -107,7 +107,7 @@ def main(argv=None) -> int:
         found = checkpoints(label, Path(run)) if sep and label else []
         if not found:
             print(f"bar_frontier: runs: {spec!r} is not LABEL=RUN_DIR with checkpoint_reports/<it>/report.json "
-                  f"(run scripts/checkpoint_table.py RUN_DIR first)", file=sys.stderr)
+                  f"(run surge-bench-study checkpoints RUN_DIR first)", file=sys.stderr)
             return 2
         rows += found
     df = pd.DataFrame(rows).drop_duplicates(["run", "iteration"]).reset_index(drop=True)

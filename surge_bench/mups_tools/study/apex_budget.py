@@ -1,6 +1,6 @@
 """Hop timing of policies against the clock's apex budget (objectives/mups/diagnostics/apex_budget.py).
 
-    python scripts/apex_budget_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] [--designs 64] [--seed 0]
+    surge-bench-study apex-budget LABEL=CHECKPOINT.pt [LABEL=reference ...] [--designs 64] [--seed 0]
                                         [--figure FILE.png]
 
 One 100-step rollout of ``--designs`` uniform 4-D designs per policy (a learned checkpoint, or
