@@ -108,7 +108,7 @@ def test_apex_budget_table_script(capsys):
     assert mod.main(["no-label"]) == 2
     assert mod.main(["x=/nonexistent/policy.pt", "--designs", "2"]) == 2
     assert mod.main([f"shipped={SHIPPED}", "--designs", "0"]) == 2
-    assert "apex_budget_table:" in capsys.readouterr().err
+    assert "surge-bench-study apex-budget:" in capsys.readouterr().err
 
 
 def test_apex_budget_figure_draws_every_hop(tmp_path):

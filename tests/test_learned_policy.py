@@ -268,16 +268,16 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
     assert np.all((m["apex"] > 0.35) & (m["apex"] < 0.65))
 
 
-def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
-    """surge-bench-study checkpoints: one policy report per checkpoint (warm start = −1), a CSV and a table;
-    surge-bench-study policies: full reports of named policies side by side, with the bars met."""
+def test_study_tables_report_every_checkpoint_of_a_training_run(tmp_path, capsys):
+    """surge-bench-study, in process: ``checkpoints`` (one policy report per checkpoint, warm start = −1,
+    a CSV and a table), ``policies`` (full reports of named policies side by side, with the bars met)
+    and ``frontier`` (the checkpoints on two bars, counted and drawn); bad arguments: one line, exit 2."""
     import json
-    import subprocess
-    import sys
 
     import pandas as pd
     from hydra import compose, initialize_config_module
 
+    from surge_bench.mups_tools.study.__main__ import main as study
     from surge_bench.mups_tools.train_policy import train
 
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
@@ -287,9 +287,15 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     train(cfg, tmp_path)
     tiny = ["random_designs=4", "slice_grid=2", "lhs_designs=6", "leakage_states=2", "roughness_grid=3",
             "gradquality_grid=0", "objective.n_steps=20"]
-    done = subprocess.run([sys.executable, "-m", "surge_bench.mups_tools.study", "checkpoints", str(tmp_path), *tiny],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+
+    def err(args) -> str:
+        capsys.readouterr()
+        assert study(args) == 2
+        text = capsys.readouterr().err.strip()
+        assert len(text.splitlines()) == 1 and "Traceback" not in text
+        return text
+
+    assert study(["checkpoints", str(tmp_path), *tiny]) == 0
     table = pd.read_csv(tmp_path / "checkpoint_table.csv")
     assert table.iteration.tolist() == [-1, 0]
     assert table.survival_4d.between(0, 1).all() and table.roughness.between(0, 1).all()
@@ -298,17 +304,12 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert (tmp_path / "checkpoint_table.md").read_text().startswith("| iteration |")
     empty = tmp_path / "empty"
     empty.mkdir()
-    bad = subprocess.run([sys.executable, "-m", "surge_bench.mups_tools.study", "checkpoints", str(empty)],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2 and "no checkpoints" in bad.stderr
+    assert "no checkpoints" in err(["checkpoints", str(empty)])
 
-    # surge-bench-study policies: the same reports side by side with the bars, the spread over learned policies
-    script = ["-m", "surge_bench.mups_tools.study", "policies"]
+    # the same reports side by side with the bars, the spread over learned policies
     specs = [f"warm={tmp_path / 'policy_warm_start.pt'}", f"ppo 0={tmp_path / 'checkpoints' / 'policy_0.pt'}",
              "ref=reference"]
-    done = subprocess.run([sys.executable, *script, *specs, "--reports", str(tmp_path / "side"), *tiny],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+    assert study(["policies", *specs, "--reports", str(tmp_path / "side"), *tiny]) == 0
     side = pd.read_csv(tmp_path / "side" / "policy_table.csv")
     assert side.policy.tolist() == ["warm", "ppo 0", "ref"]
     assert side.bars_met.str.fullmatch(r"\d+/10").all()
@@ -318,22 +319,19 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert side.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     text = (tmp_path / "side" / "policy_table.md").read_text()
     assert "Over the learned policies" in text and "| std |" in text
-    # surge-bench-study frontier: the run's checkpoints on two bars, counted and drawn
-    frontier = ["-m", "surge_bench.mups_tools.study", "frontier"]
-    done = subprocess.run([sys.executable, *frontier, f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")],
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("checkpoints 2 apex_m ")
+    # the run's checkpoints on two bars, counted and drawn
+    capsys.readouterr()
+    assert study(["frontier", f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")]) == 0
+    assert capsys.readouterr().out.startswith("checkpoints 2 apex_m ")
     points = pd.read_csv(tmp_path / "f" / "fr.csv")
     assert points.iteration.tolist() == [-1, 0] and points.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     assert (tmp_path / "f" / "fr.png").stat().st_size > 10_000 and (tmp_path / "f" / "fr.pdf").is_file()
     for args, field in [([f"tiny={tmp_path}", "--x", "height"], "--x: unknown bar"), ([f"tiny={empty}"], "runs:")]:
-        bad = subprocess.run([sys.executable, *frontier, *args], capture_output=True, text=True)
-        assert bad.returncode == 2 and bad.stderr.startswith(f"bar_frontier: {field}"), bad.stderr
+        assert err(["frontier", *args]).startswith(f"surge-bench-study frontier: {field}")
     for spec in ["nolabel", "x=" + str(tmp_path / "missing.pt")]:
-        bad = subprocess.run([sys.executable, *script, spec, "--reports", str(tmp_path / "bad")],
-                             capture_output=True, text=True)
-        assert bad.returncode == 2 and bad.stderr.startswith("policy_table: policies:") and "Traceback" not in bad.stderr
+        assert err(["policies", spec, "--reports", str(tmp_path / "bad")]).startswith("surge-bench-study policies: policies:")
+    assert "nokey" in err(["policies", "ref=reference", "--reports", str(tmp_path / "bad"), "nokey=1"])
+    assert err(["nope"]).startswith("surge-bench-study: unknown subcommand 'nope'; allowed: checkpoints")
 
 
 def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():

@@ -28,6 +28,7 @@ from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.space import ConfigError
+from surge_bench.mups_tools.study import REFERENCE
 
 HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) | lift-off knee (rad) | "
           "apex under the bound of its flight (m) | flights over the tick limit |")
@@ -35,7 +36,7 @@ HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) |
 
 def measure(checkpoint: str, X: np.ndarray) -> tuple[dict, np.ndarray, dict]:
     """Hop metrics, every surviving design's hops (n, 2) and the budget of one policy."""
-    obj = MupsObjective(policy=(ReferencePolicy.from_task if checkpoint == "reference"
+    obj = MupsObjective(policy=(ReferencePolicy.from_task if checkpoint == REFERENCE
                                 else partial(LearnedPolicy.from_task, checkpoint=checkpoint)), threads=1)
     tr = obj.rollout(X)
     m = G.hop_metrics(tr)
@@ -85,7 +86,7 @@ def draw(series: list[tuple[str, np.ndarray]], budget: dict, path: Path) -> None
 
 def main(argv=None) -> int:
     """Tabulate (and draw) the policies given as LABEL=path or LABEL=reference (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="surge-bench-study apex-budget", description=__doc__.split("\n\n")[0])
     ap.add_argument("policies", nargs="+", help="LABEL=path/to/policy.pt or LABEL=reference")
     ap.add_argument("--designs", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
@@ -93,10 +94,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pairs = [c.split("=", 1) for c in args.policies]
     if any(len(p) != 2 for p in pairs):
-        print("apex_budget_table: policies: expected LABEL=path/to/policy.pt or LABEL=reference", file=sys.stderr)
+        print("surge-bench-study apex-budget: policies: expected LABEL=path/to/policy.pt or LABEL=reference", file=sys.stderr)
         return 2
     if args.designs < 1:
-        print(f"apex_budget_table: --designs: must be >= 1, got {args.designs}", file=sys.stderr)
+        print(f"surge-bench-study apex-budget: --designs: must be >= 1, got {args.designs}", file=sys.stderr)
         return 2
     X = np.random.default_rng(args.seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (args.designs, 4))
     print(HEADER)
@@ -106,7 +107,7 @@ def main(argv=None) -> int:
         try:
             m, hops, budget = measure(path, X)
         except ConfigError as e:
-            print(f"apex_budget_table: {e}", file=sys.stderr)
+            print(f"surge-bench-study apex-budget: {e}", file=sys.stderr)
             return 2
         print(budget_row(label, m, hops, budget))
         series.append((label, hops))

@@ -18,11 +18,17 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
+from hydra import compose, initialize_config_module
+from hydra.errors import HydraException
+
+from objectives.space import ConfigError
+from surge_bench.mups_tools.policy_report import policy_report as run_report
+from surge_bench.mups_tools.study import REFERENCE
+from surge_bench.resources import simulator_threads
 
 QUICK = ["random_designs=128", "slice_grid=8", "gradquality_grid=8"]
 
@@ -37,18 +43,22 @@ def checkpoints(run: Path) -> list[tuple[int, Path]]:
 
 
 def policy_report(checkpoint: str, out: Path, overrides: list[str]) -> dict | int:
-    """``out/report.json`` of one policy report (a learned checkpoint, or ``reference``), run unless it is
-    there already; the report's exit code (its last error line printed) when it fails."""
+    """``out/report.json`` of one policy report (a learned checkpoint, or ``reference``), run in this
+    process (conf/policy_report.yaml with ``overrides``) unless it is there already; exit code 2 (one
+    line printed) when its config is bad."""
     if not (out / "report.json").is_file():
-        policy = (["objective/policy=reference"] if checkpoint == "reference"
+        policy = ([f"objective/policy={REFERENCE}"] if checkpoint == REFERENCE
                   else ["objective/policy=learned", f"objective.policy.checkpoint={checkpoint}"])
-        cmd = [sys.executable, "-m", "surge_bench.mups_tools.policy_report", *policy, *overrides, f"hydra.run.dir={out}",
-               "overwrite=true"]
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0:
-            print(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}",
-                  file=sys.stderr)
-            return done.returncode
+        try:
+            with initialize_config_module("surge_bench.conf", version_base="1.3"):  # the report composes gradquality
+                cfg = compose("policy_report", overrides=[*policy, *overrides])
+                if cfg.objective.threads is None:  # as the command line (surge_bench.cli.run_tool)
+                    cfg.objective.threads = simulator_threads(1)
+                out.mkdir(parents=True, exist_ok=True)
+                run_report(cfg, out)
+        except (ConfigError, HydraException) as exc:
+            print(f"surge-bench-study: policy report of {checkpoint}: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
     return json.loads((out / "report.json").read_text())
 
 
@@ -80,13 +90,13 @@ def row(it: int, report: dict) -> dict:
 
 def main(argv=None) -> int:
     """Report every checkpoint of a training run and tabulate (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="surge-bench-study checkpoints", description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a train_policy run directory (with checkpoints/policy_<it>.pt)")
     ap.add_argument("--out", type=Path, default=None, help="Markdown table (default RUN/checkpoint_table.md)")
     args, overrides = ap.parse_known_args(argv)
     found = checkpoints(args.run)
     if not found:
-        print(f"checkpoint_table: no checkpoints/policy_<it>.pt in {args.run} (train with "
+        print(f"surge-bench-study checkpoints: no checkpoints/policy_<it>.pt in {args.run} (train with "
               f"`python -m surge_bench.mups_tools.train_policy`)", file=sys.stderr)
         return 2
     rows = []

@@ -89,8 +89,8 @@ def draw(df: pd.DataFrame, x: str, y: str, path: Path) -> None:
 
 def main(argv=None) -> int:
     """Read, count and draw (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="LABEL=RUN_DIR (a train_policy run reported by checkpoint_table.py)")
+    ap = argparse.ArgumentParser(prog="surge-bench-study frontier", description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="LABEL=RUN_DIR (a train_policy run reported by surge-bench-study checkpoints)")
     ap.add_argument("--x", default="apex_m", help="the bar on the x axis (default apex_m)")
     ap.add_argument("--y", default="norm_ratio_height", help="the bar on the y axis (default norm_ratio_height)")
     ap.add_argument("--figure", type=Path, default=None, help="PNG to draw (PDF and CSV beside it)")
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     names = [b.name for b in BARS if b.kind == "bar"]
     for axis in ("x", "y"):
         if getattr(args, axis) not in names:
-            print(f"bar_frontier: --{axis}: unknown bar {getattr(args, axis)!r}; allowed: {', '.join(names)}",
+            print(f"surge-bench-study frontier: --{axis}: unknown bar {getattr(args, axis)!r}; allowed: {', '.join(names)}",
                   file=sys.stderr)
             return 2
     rows = []
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
         label, sep, run = spec.partition("=")
         found = checkpoints(label, Path(run)) if sep and label else []
         if not found:
-            print(f"bar_frontier: runs: {spec!r} is not LABEL=RUN_DIR with checkpoint_reports/<it>/report.json "
+            print(f"surge-bench-study frontier: runs: {spec!r} is not LABEL=RUN_DIR with checkpoint_reports/<it>/report.json "
                   f"(run surge-bench-study checkpoints RUN_DIR first)", file=sys.stderr)
             return 2
         rows += found

@@ -21,6 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from surge_bench.mups_tools.policy_bars import check
+from surge_bench.mups_tools.study import REFERENCE
 from surge_bench.mups_tools.study.checkpoints import markdown, policy_report, row
 
 
@@ -28,7 +29,7 @@ def table(items: list[tuple[str, str]], reports: Path, overrides: list[str]) -> 
     """One row per policy (module doc); a report's exit code when it fails."""
     rows = []
     for n, (label, checkpoint) in enumerate(items):
-        ckpt = checkpoint if checkpoint == "reference" else str(Path(checkpoint).resolve())
+        ckpt = checkpoint if checkpoint == REFERENCE else str(Path(checkpoint).resolve())
         report = policy_report(ckpt, reports / str(n), overrides)
         if isinstance(report, int):
             return report
@@ -50,7 +51,7 @@ def spread(df: pd.DataFrame, learned: list[bool]) -> pd.DataFrame:
 
 def main(argv=None) -> int:
     """Report every policy and tabulate (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="surge-bench-study policies", description=__doc__.split("\n\n")[0])
     ap.add_argument("policies", nargs="+", help="LABEL=CHECKPOINT.pt or LABEL=reference")
     ap.add_argument("--reports", type=Path, required=True, help="folder for the policy reports (kept between runs)")
     ap.add_argument("--out", type=Path, default=None, help="Markdown table (default REPORTS/policy_table.md)")
@@ -59,18 +60,18 @@ def main(argv=None) -> int:
     for spec in args.policies:
         label, sep, checkpoint = spec.partition("=")
         if not sep or not label or not checkpoint:
-            print(f"policy_table: policies: expected LABEL=CHECKPOINT.pt or LABEL=reference, got {spec!r}",
+            print(f"surge-bench-study policies: policies: expected LABEL=CHECKPOINT.pt or LABEL=reference, got {spec!r}",
                   file=sys.stderr)
             return 2
-        if checkpoint != "reference" and not Path(checkpoint).is_file():
-            print(f"policy_table: policies: no checkpoint file {checkpoint!r} (LABEL=CHECKPOINT.pt or LABEL=reference)",
+        if checkpoint != REFERENCE and not Path(checkpoint).is_file():
+            print(f"surge-bench-study policies: policies: no checkpoint file {checkpoint!r} (LABEL=CHECKPOINT.pt or LABEL=reference)",
                   file=sys.stderr)
             return 2
         items.append((label, checkpoint))
     df = table(items, args.reports, overrides)
     if isinstance(df, int):
         return df
-    learned = [c != "reference" for _, c in items]
+    learned = [c != REFERENCE for _, c in items]
     md = args.out or args.reports / "policy_table.md"
     md.parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(md.with_suffix(".csv"), index=False)
