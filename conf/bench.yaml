@@ -1,4 +1,4 @@
-# python -m surge_bench.mups_tools.bench [objective=mups] [repeats=9] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
+# python -m mups_tools.bench [objective=mups] [repeats=9] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
 # Times the problem a run solves: the objective config below (any override of a run works here,
 # e.g. objective=mups_slice or objective.n_steps=50) and, for the optimizers, its x0.
 defaults:
@@ -28,7 +28,7 @@ hydra:
   help:
     app_name: surge-bench-bench
     header: |
-      surge-bench-bench (python -m surge_bench.mups_tools.bench): time of the MUPS objective's evaluate against the
+      surge-bench-bench (python -m mups_tools.bench): time of the MUPS objective's evaluate against the
       single-thread mj_step floor (1 thread and all cores), throughput on a large batch, a breakdown of one
       evaluate, and a method against a baseline per generation from the objective's x0. Prints a table and
       writes <run dir>/bench.json (run dir: outputs/bench/<time>_<objective>).

@@ -1,4 +1,4 @@
-# python -m surge_bench.mups_tools.policy_report [objective/policy=learned] [overrides]
+# python -m mups_tools.policy_report [objective/policy=learned] [overrides]
 # How a MUPS policy hops and how much the design shapes its gait (objectives/mups/diagnostics/gait_metrics.py,
 # shared/reference/design_dependence.md): survival, hopping, one-step leakage, gait vs spring,
 # surrogate height signal, roughness and local noise -> report.json + report.md in the run dir.
@@ -32,7 +32,7 @@ hydra:
   help:
     app_name: surge-bench-policy-report
     header: |
-      surge-bench-policy-report (python -m surge_bench.mups_tools.policy_report): how a MUPS policy hops and how much the
+      surge-bench-policy-report (python -m mups_tools.policy_report): how a MUPS policy hops and how much the
       design shapes its gait (survival, hopping, one-step leakage, gait vs spring, surrogate height signal,
       roughness, local noise) -> report.json and report.md in outputs/policy_report/<time>_<policy>/.
       Usage: surge-bench-policy-report [objective/policy=learned] [objective.policy.checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]

@@ -1,4 +1,4 @@
-# python -m surge_bench.mups_tools.render [objective=mups] [design=[9040,0.1196,0.1115,0.0236]]
+# python -m mups_tools.render [objective=mups] [design=[9040,0.1196,0.1115,0.0236]]
 # One design's rollout on the objective's own simulator -> rollout.gif (offscreen MuJoCo render),
 # timeseries.png (hip height, pitch, knee, spring torque, motor torques, contact), summary.json.
 defaults:
@@ -36,7 +36,7 @@ hydra:
   help:
     app_name: surge-bench-render
     header: |
-      surge-bench-render (python -m surge_bench.mups_tools.render): one design's rollout on the objective's own simulator ->
+      surge-bench-render (python -m mups_tools.render): one design's rollout on the objective's own simulator ->
       rollout.gif (offscreen MuJoCo render), timeseries.png and summary.json in outputs/render/<time>_<objective>/.
       Usage: surge-bench-render [objective=mups] ['design=[9040,0.1196,0.1115,0.0236]'] [width=480] [height=360] [key=value ...]
     footer: |-

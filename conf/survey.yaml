@@ -1,4 +1,4 @@
-# python -m objectives.mups.diagnostics.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
+# python -m mups_tools.survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [repeats=5]
 # The numbers of objectives/mups/NOTES.md for the objective configs runs use (any override works,
 # e.g. full.cost.w_speed=1 or slice.fixed=centre).
 defaults:
@@ -20,7 +20,7 @@ hydra:
   help:
     app_name: surge-bench-survey
     header: |
-      surge-bench-survey (python -m objectives.mups.diagnostics.survey): hop success of the reference policy over a grid of the
+      surge-bench-survey (python -m mups_tools.survey): hop success of the reference policy over a grid of the
       2-D `slice` objective and uniform random designs of the `full` one, the slice's coarse landscape and
       optimum, and the evaluate time against the mj_step floor. Prints the report and writes <run dir>/survey.md.
       Usage: surge-bench-survey [objective@slice=mups_slice] [objective@full=mups] [grid=16] [random=256] [seed=0] [timing=false] [key=value ...]

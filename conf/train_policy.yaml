@@ -1,4 +1,4 @@
-# python -m surge_bench.mups_tools.train_policy [overrides]   (docs: README "Learned policy")
+# python -m mups_tools.train_policy [overrides]   (docs: README "Learned policy")
 # Trains the paper's design-conditioned policy (facts §9) on the objective's simulator: a DAgger warm
 # start from the reference controller, then PPO fine-tuning (rsl-rl-lib). Writes progress.csv,
 # TensorBoard events, checkpoints/ and policy.pt into the run directory.
@@ -62,7 +62,7 @@ hydra:
   help:
     app_name: surge-bench-train-policy
     header: |
-      surge-bench-train-policy (python -m surge_bench.mups_tools.train_policy): train the paper's design-conditioned policy
+      surge-bench-train-policy (python -m mups_tools.train_policy): train the paper's design-conditioned policy
       (facts §9) on the objective's simulator: DAgger warm start from the reference controller, then PPO
       (rsl-rl-lib, pip install -e '.[train]'). Writes progress.csv, tb/ (TensorBoard), checkpoints/ (model_<it>.pt
       to resume, policy_<it>.pt to evaluate: surge-bench-study checkpoints), policy_warm_start.pt and policy.pt

@@ -91,7 +91,7 @@ def _raise_for(entry: str, overrides: list[str], tmp_path):
         from surge_bench.gradquality import gradquality
         gradquality(compose_cfg(["grid=2", *overrides], config_name="gradquality"), tmp_path / "gq")
     elif entry == RENDER:
-        from surge_bench.mups_tools.render import render
+        from mups_tools.render import render
         render(compose_cfg(overrides, config_name="render"), tmp_path / "render")
 
 
@@ -201,9 +201,9 @@ def test_hydra_composition_errors_are_one_line_and_exit_2(tmp_path, args, fragme
     assert "Traceback" not in res.stderr and not (tmp_path / "outputs").exists()
 
 
-@pytest.mark.parametrize("module", ["surge_bench.landscape", "surge_bench.gradquality", "surge_bench.mups_tools.render",
-                                    "surge_bench.mups_tools.bench", "objectives.mups.diagnostics.survey", "surge_bench.mups_tools.train_policy",
-                                    "surge_bench.mups_tools.policy_report"])
+@pytest.mark.parametrize("module", ["surge_bench.landscape", "surge_bench.gradquality", "mups_tools.render",
+                                    "mups_tools.bench", "mups_tools.survey", "mups_tools.train_policy",
+                                    "mups_tools.policy_report"])
 def test_every_tool_entry_turns_hydra_errors_into_one_line(tmp_path, module):
     res = run_cli(["objective=nope"], cwd=tmp_path, module=module)
     assert res.returncode == 2, res.stderr

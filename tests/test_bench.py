@@ -1,6 +1,6 @@
-"""The evaluate benchmark (surge_bench.mups_tools.bench) and the fast evaluate path it measures.
+"""The evaluate benchmark (mups_tools.bench) and the fast evaluate path it measures.
 
-No timing assertions here: speed targets are checked by `python -m surge_bench.mups_tools.bench`, never by
+No timing assertions here: speed targets are checked by `python -m mups_tools.bench`, never by
 tests. What is tested: the bench writes every field; the compiled numpy programs of the simulator
 give exactly the numbers of the formulas they are traced from (spring.spring_torque inside
 sim.knee_command, policy.action); the compiled and the per-step loop give identical trajectories;
@@ -18,6 +18,7 @@ import pytest
 from conftest import compose_cfg, run_cli
 from omegaconf import OmegaConf
 
+from mups_tools import bench
 from objectives.mups import constants as C
 from objectives.mups import sim
 from objectives.mups.actuation import pd_target
@@ -25,7 +26,6 @@ from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import clipped_action, knee_command
 from objectives.mups.trajectory import Observation
-from surge_bench.mups_tools import bench
 
 TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2"]
 BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
@@ -80,12 +80,12 @@ def test_bench_times_the_problem_a_run_solves(tmp_path):
 
 
 def test_bench_cli_writes_under_outputs_bench_and_rejects_other_objectives(tmp_path):
-    res = run_cli([*TINY, "breakdown=false"], cwd=tmp_path, module="surge_bench.mups_tools.bench")
+    res = run_cli([*TINY, "breakdown=false"], cwd=tmp_path, module="mups_tools.bench")
     assert res.returncode == 0, res.stderr
     assert os.listdir(tmp_path) == ["outputs"]  # nothing written into the cwd itself
     files = list((tmp_path / "outputs" / "bench").glob("*/bench.json"))
     assert len(files) == 1 and json.loads(files[0].read_text())["breakdown_s"] is None
-    res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="surge_bench.mups_tools.bench")
+    res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="mups_tools.bench")
     assert res.returncode == 2 and "config error: objective: the bench times MuJoCo rollouts" in res.stderr
     assert "Traceback" not in res.stderr
 

@@ -98,8 +98,8 @@ def test_hop_timing_of_real_rollouts(policy):
 
 def test_apex_budget_table_script(capsys):
     """surge-bench-study apex-budget: one row per checkpoint; bad arguments are one line, exit 2."""
+    from mups_tools.study import apex_budget as mod
     from objectives.mups.learned.checkpoint import SHIPPED
-    from surge_bench.mups_tools.study import apex_budget as mod
     assert mod.main([f"shipped={SHIPPED}", "--designs", "4"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == mod.HEADER and len(lines) == 3 and lines[2].startswith("| shipped | ")
@@ -115,8 +115,8 @@ def test_apex_budget_figure_draws_every_hop(tmp_path):
     """--figure writes PNG, PDF and the hops it drew (both policies, the reference by name)."""
     import pandas as pd
 
+    from mups_tools.study import apex_budget as mod
     from objectives.mups.learned.checkpoint import SHIPPED
-    from surge_bench.mups_tools.study import apex_budget as mod
     fig = tmp_path / "fig" / "budget.png"
     assert mod.main(["ref=reference", f"learned={SHIPPED}", "--designs", "3", "--figure", str(fig)]) == 0
     assert fig.stat().st_size > 10_000 and fig.with_suffix(".pdf").is_file()

@@ -170,7 +170,7 @@ def test_environment_steps_resets_partially_and_rewards_are_finite():
 def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_path):
     from hydra import compose, initialize_config_module
 
-    from surge_bench.mups_tools.train_policy import train
+    from mups_tools.train_policy import train
 
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
         cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
@@ -198,7 +198,7 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
 def test_the_pull_towards_the_teacher_decays_linearly():
     from omegaconf import OmegaConf
 
-    from surge_bench.mups_tools.train_policy import bc_coefficient
+    from mups_tools.train_policy import bc_coefficient
 
     bc = OmegaConf.create({"coef": 1.0, "final_coef": 0.2, "decay_iterations": 4})
     assert [bc_coefficient(bc, it) for it in range(6)] == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2, 0.2])
@@ -277,8 +277,8 @@ def test_study_tables_report_every_checkpoint_of_a_training_run(tmp_path, capsys
     import pandas as pd
     from hydra import compose, initialize_config_module
 
-    from surge_bench.mups_tools.study.__main__ import main as study
-    from surge_bench.mups_tools.train_policy import train
+    from mups_tools.study.__main__ import main as study
+    from mups_tools.train_policy import train
 
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
         cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",

@@ -1,4 +1,4 @@
-"""The learned-policy issue's bars read off policy reports (surge_bench/mups_tools/policy_bars.py)."""
+"""The learned-policy issue's bars read off policy reports (mups_tools/policy_bars.py)."""
 from __future__ import annotations
 
 import copy
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from surge_bench.mups_tools.policy_bars import check, summary
+from mups_tools.policy_bars import check, summary
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 

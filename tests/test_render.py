@@ -13,7 +13,7 @@ SMALL = ["width=96", "height=72", "fps=25"]
 
 def render_cli(args, tmp_path, name="r", env=None):
     out = tmp_path / name
-    res = run_cli([*args, f"hydra.run.dir={out}"], cwd=tmp_path, module="surge_bench.mups_tools.render", env=env)
+    res = run_cli([*args, f"hydra.run.dir={out}"], cwd=tmp_path, module="mups_tools.render", env=env)
     return res, out
 
 

@@ -3,7 +3,7 @@ cost of K rollouts of each design from K fixed initial hip heights z₀ + δ_j, 
 [−height, +height] (K = 1: δ = 0, exactly the facts' single start, §1.6).
 
 Why: with one start the cost jumps where a small design change moves a foot-contact onset across a
-physics step (the roughness and local noise of ``python -m surge_bench.mups_tools.policy_report``); K starts put
+physics step (the roughness and local noise of ``python -m mups_tools.policy_report``); K starts put
 those jumps at K different designs, so each is K times smaller, and the surrogate gradient is the
 mean of the K rows' gradients (the gradient of the mean). The offsets are the same for every design
 and every call, so runs stay deterministic. Cost: K rollouts per design, in the same batch.

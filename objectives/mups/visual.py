@@ -1,5 +1,5 @@
 """The visual model of MUPS v2: the objective's MJCF (``mups_v2.xml``) plus visual-only additions,
-for rendering a recorded rollout (``surge_bench.mups_tools.render``). It lives beside the MJCF because it
+for rendering a recorded rollout (``mups_tools.render``). It lives beside the MJCF because it
 knows the model's geoms, bodies and qpos layout; the harness only calls it.
 
 Made with MuJoCo's own MjSpec (no XML string editing): a checker floor, a sky, colours per link,

@@ -12,7 +12,7 @@ down higher than the leg reaches with the knee at its extension limit (:func:`st
 
 and a hop to ``apex`` needs t_flight ≥ 2 √(2 (apex − h) / g) (:func:`flight_for_apex`). Nothing here
 simulates: it bounds what any clock-following policy can do in this model, to read the measured apex
-against (``surge_bench.mups_tools.policy_report``).
+against (``mups_tools.policy_report``).
 """
 from __future__ import annotations
 

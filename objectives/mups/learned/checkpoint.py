@@ -31,7 +31,7 @@ def load_blob(path: Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"objective.policy.checkpoint: no such file {str(path)!r} "
-                          f"(train one with `python -m surge_bench.mups_tools.train_policy`, or leave it unset for the shipped one)")
+                          f"(train one with `python -m mups_tools.train_policy`, or leave it unset for the shipped one)")
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle / zip errors of a wrong file

@@ -14,7 +14,7 @@ Per env and episode (facts §9.5–9.7, deviations in the README):
 - reward: :mod:`learned.rewards`; time-outs are reported in ``extras["time_outs"]`` for bootstrapping.
 
 ``expert_action()`` gives the reference controller's action for the current state (the warm start's
-teacher, :mod:`surge_bench.mups_tools.train_policy`).
+teacher, :mod:`mups_tools.train_policy`).
 """
 from __future__ import annotations
 

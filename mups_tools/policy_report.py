@@ -1,4 +1,4 @@
-"""``python -m surge_bench.mups_tools.policy_report [objective/policy=learned]``: the learned-policy issue's
+"""``python -m mups_tools.policy_report [objective/policy=learned]``: the learned-policy issue's
 measurements for one policy, so both policies are measured the same way (metrics:
 :mod:`objectives.mups.diagnostics.gait_metrics`; definitions: ``shared/reference/design_dependence.md``).
 
@@ -15,7 +15,7 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
   :func:`surge_bench.gradquality.gradquality` on the slice grid;
 - smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs;
-- bars: every measurement above against the learned-policy issue's bars (:mod:`surge_bench.mups_tools.policy_bars`).
+- bars: every measurement above against the learned-policy issue's bars (:mod:`mups_tools.policy_bars`).
 Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
 signal, roughness, local noise) use the configured objective, ``objective.starts`` included.
 """
@@ -28,17 +28,17 @@ import numpy as np
 from hydra import compose
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from mups_tools.policy_bars import check, summary
 from objectives.mups import constants as C
 from objectives.mups.diagnostics import gait_metrics as G
 from objectives.mups.diagnostics.apex_budget import apex_budget, flight_for_apex, hops_against_budget
 from objectives.mups.starts import offsets_from
 from surge_bench.cli import hydra_entry
-from surge_bench.mups_tools.policy_bars import check, summary
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 from surge_bench.run import instantiate_plugin
 
-log = logging.getLogger("surge_bench.mups_tools.policy_report")
+log = logging.getLogger("mups_tools.policy_report")
 
 
 def _objective(cfg: DictConfig, name: str, **over):
@@ -160,7 +160,7 @@ def render(r: dict) -> str:
     for v in r["local_noise"]:
         lines.append(f"- local noise at {v['design']}: std {v['std']:.3f} (σ {v['sigma']:g}; f {v['f0']:.3f}, "
                      f"range [{v['min']:.3f}, {v['max']:.3f}])")
-    lines.append(f"- the learned-policy issue's bars (surge_bench/mups_tools/policy_bars.py): {summary(r)}")
+    lines.append(f"- the learned-policy issue's bars (mups_tools/policy_bars.py): {summary(r)}")
     return "\n".join(lines) + "\n"
 
 

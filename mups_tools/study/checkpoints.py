@@ -3,15 +3,15 @@
     surge-bench-study checkpoints RUN_DIR [--out FILE.md] [policy_report overrides ...]
 
 For every co-design checkpoint ``RUN_DIR/checkpoints/policy_<it>.pt`` that
-``python -m surge_bench.mups_tools.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
-``python -m surge_bench.mups_tools.policy_report objective/policy=learned objective.policy.checkpoint=<it>`` into
+``python -m mups_tools.train_policy`` wrote (and ``policy_warm_start.pt`` as iteration −1), runs
+``python -m mups_tools.policy_report objective/policy=learned objective.policy.checkpoint=<it>`` into
 ``RUN_DIR/checkpoint_reports/<it>/`` (kept: a rerun only reports new checkpoints), then writes one
 row per checkpoint — survival, apex, touchdowns, the smaller stance/flight leakage, Spearman ρ,
 the surrogate's height signal, roughness, and (reports since the apex budget) the median flight time,
 lift-off height and the share of flights longer than the clock allows — to ``RUN_DIR/checkpoint_table.csv`` and a Markdown table
 (``--out``, default ``RUN_DIR/checkpoint_table.md``). Default overrides make one report ≈ 12 s:
 ``random_designs=128 slice_grid=8 gradquality_grid=8`` (later overrides win). The reports are the
-measurements themselves (surge_bench/mups_tools/policy_report.py); this script only loops and tabulates.
+measurements themselves (mups_tools/policy_report.py); this script only loops and tabulates.
 """
 from __future__ import annotations
 
@@ -25,9 +25,9 @@ import pandas as pd
 from hydra import compose, initialize_config_module
 from hydra.errors import HydraException
 
+from mups_tools.policy_report import policy_report as run_report
+from mups_tools.study import REFERENCE
 from objectives.space import ConfigError
-from surge_bench.mups_tools.policy_report import policy_report as run_report
-from surge_bench.mups_tools.study import REFERENCE
 from surge_bench.resources import simulator_threads
 
 QUICK = ["random_designs=128", "slice_grid=8", "gradquality_grid=8"]
@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     found = checkpoints(args.run)
     if not found:
         print(f"surge-bench-study checkpoints: no checkpoints/policy_<it>.pt in {args.run} (train with "
-              f"`python -m surge_bench.mups_tools.train_policy`)", file=sys.stderr)
+              f"`python -m mups_tools.train_policy`)", file=sys.stderr)
         return 2
     rows = []
     for it, path in found:

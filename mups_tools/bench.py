@@ -1,4 +1,4 @@
-"""``python -m surge_bench.mups_tools.bench [objective=mups] [repeats=9] [threads=N]``: time of the MUPS
+"""``python -m mups_tools.bench [objective=mups] [repeats=9] [threads=N]``: time of the MUPS
 objective's `evaluate` against the mj_step floor, and a method against a baseline per generation.
 
 The bench composes ``conf/`` like every other entry (``conf/bench.yaml``: the ``objective`` group,
@@ -57,7 +57,7 @@ from surge_bench.records import write_json
 from surge_bench.run import instantiate_plugin
 from surge_bench.seeding import generators
 
-log = logging.getLogger("surge_bench.mups_tools.bench")
+log = logging.getLogger("mups_tools.bench")
 
 TARGET_RATIO_1 = 1.25  # evaluate / floor, one thread (a policy without its own target in conf/bench.yaml)
 TARGET_RATIO_N = 0.9  # evaluate / floor, all cores (the issue's 2-thread target)
@@ -113,7 +113,7 @@ def floor_runner(obj, X: np.ndarray):
 
 def floor_time(obj, X: np.ndarray, repeats: int = 1) -> float:
     """The minimum over ``repeats`` of :func:`floor_runner` (the one home of the floor:
-    ``objectives.mups.diagnostics.survey`` calls this too)."""
+    ``mups_tools.survey`` calls this too)."""
     return _min_time(floor_runner(obj, X), repeats)
 
 

@@ -1,4 +1,4 @@
-"""`python -m surge_bench.mups_tools.train_policy [overrides]`: train the paper's design-conditioned policy.
+"""`python -m mups_tools.train_policy [overrides]`: train the paper's design-conditioned policy.
 
 Recipe (facts §9; every deviation is listed in the README's "Learned policy" section):
 1. **Warm start by DAgger** from the reference controller (:mod:`objectives.mups.policy`) as the
@@ -44,7 +44,7 @@ from objectives.space import ConfigError
 from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 
-_LOG = logging.getLogger("surge_bench.mups_tools.train_policy")
+_LOG = logging.getLogger("mups_tools.train_policy")
 ACTOR_NET = "objectives.mups.learned.networks:PrivilegedActor"
 CRITIC_NET = "objectives.mups.learned.networks:Critic"
 

@@ -5,7 +5,7 @@
 
 Reads the policy reports that ``surge-bench-study checkpoints RUN_DIR`` wrote
 (``RUN_DIR/checkpoint_reports/<iteration>/report.json``), takes every bar's measurement of each
-(:func:`surge_bench.mups_tools.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
+(:func:`mups_tools.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
 ``--y`` bar, both, both with every other bar, and every bar. ``--figure`` draws them in the (x, y) plane with
 the two bars' allowed region shaded, a filled marker where a checkpoint meets every *other* bar and a hollow
 one where it does not (PNG and PDF; the table of every checkpoint as CSV beside them). One label may name
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from surge_bench.mups_tools.policy_bars import BAR, BARS, measured
+from mups_tools.policy_bars import BAR, BARS, measured
 
 
 def checkpoints(label: str, run: Path) -> list[dict]:

@@ -3,12 +3,12 @@
     surge-bench-study policies LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
                                    [--out FILE.md] [policy_report overrides ...]
 
-For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m surge_bench.mups_tools.train_policy``, or
-``reference`` for the analytic controller) runs ``python -m surge_bench.mups_tools.policy_report`` at its full
+For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m mups_tools.train_policy``, or
+``reference`` for the analytic controller) runs ``python -m mups_tools.policy_report`` at its full
 settings (256 random designs, 16² survival and gradquality slices, 48 Latin-hypercube designs, the 32²
 roughness slice; later overrides win) into ``DIR/<n>/`` (kept: a rerun only reports what is missing),
 then writes one row per policy — the checkpoint table's columns and the bars met
-(:mod:`surge_bench.mups_tools.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
+(:mod:`mups_tools.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
 column: how far a recipe's numbers move with its training seed. Markdown to ``--out`` (default
 ``DIR/policy_table.md``), CSV beside it. Only loops and tabulates: the measurements are the reports'.
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from surge_bench.mups_tools.policy_bars import check
-from surge_bench.mups_tools.study import REFERENCE
-from surge_bench.mups_tools.study.checkpoints import markdown, policy_report, row
+from mups_tools.policy_bars import check
+from mups_tools.study import REFERENCE
+from mups_tools.study.checkpoints import markdown, policy_report, row
 
 
 def table(items: list[tuple[str, str]], reports: Path, overrides: list[str]) -> pd.DataFrame | int:

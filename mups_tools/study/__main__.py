@@ -1,10 +1,10 @@
-"""``surge-bench-study SUB [args]`` (``python -m surge_bench.mups_tools.study``): the study's subcommands
+"""``surge-bench-study SUB [args]`` (``python -m mups_tools.study``): the study's subcommands
 (package doc); each is its module's ``main(argv)``, run in this process."""
 from __future__ import annotations
 
 import sys
 
-from surge_bench.mups_tools.study import apex_budget, checkpoints, frontier, policies
+from mups_tools.study import apex_budget, checkpoints, frontier, policies
 
 COMMANDS = {"checkpoints": checkpoints, "policies": policies, "apex-budget": apex_budget, "frontier": frontier}
 

@@ -1,4 +1,4 @@
-"""``python -m surge_bench.mups_tools.render objective=mups design=[9040,0.1196,0.1115,0.0236]``: look at a rollout.
+"""``python -m mups_tools.render objective=mups design=[9040,0.1196,0.1115,0.0236]``: look at a rollout.
 
 Rolls one design out on the objective's own simulator (``MupsObjective.rollout``, so fitness and
 flags are exactly the optimizer's) and writes into its run directory (``conf/render.yaml``):
@@ -36,7 +36,7 @@ from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 
-log = logging.getLogger("surge_bench.mups_tools.render")
+log = logging.getLogger("mups_tools.render")
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
 EGL_ERROR_ENV = "SURGE_RENDER_EGL_ERROR"  # set on the OSMesa retry: the EGL failure, for the final message
@@ -356,7 +356,7 @@ def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
     args = [a for a in sys.argv[1:] if not a.startswith(drop)]
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", **{EGL_ERROR_ENV: egl_error})
     print(f"surge-bench: EGL rendering failed ({egl_error}); retrying with OSMesa", file=sys.stderr, flush=True)
-    cmd = [sys.executable, "-m", "surge_bench.mups_tools.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
+    cmd = [sys.executable, "-m", "mups_tools.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
            "overwrite=true"]  # the folder of this failed attempt
     return subprocess.run(cmd, env=env).returncode
 

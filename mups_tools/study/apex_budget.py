@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mups_tools.study import REFERENCE
 from objectives.mups import constants as C
 from objectives.mups.diagnostics import gait_metrics as G
 from objectives.mups.diagnostics.apex_budget import apex_budget, ballistic_apex, hops_against_budget
@@ -28,7 +29,6 @@ from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.space import ConfigError
-from surge_bench.mups_tools.study import REFERENCE
 
 HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) | lift-off knee (rad) | "
           "apex under the bound of its flight (m) | flights over the tick limit |")

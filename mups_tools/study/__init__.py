@@ -1,5 +1,5 @@
 """The learned-policy study's tables and figures, one command with subcommands
-(``surge-bench-study SUB`` = ``python -m surge_bench.mups_tools.study SUB``; :mod:`.__main__`):
+(``surge-bench-study SUB`` = ``python -m mups_tools.study SUB``; :mod:`.__main__`):
 
 - ``checkpoints RUN_DIR``: one policy report per checkpoint of a training run (:mod:`.checkpoints`);
 - ``policies LABEL=CHECKPOINT.pt|reference ...``: full policy reports side by side (:mod:`.policies`);

@@ -1,4 +1,4 @@
-"""The learned-policy issue's bars, read off one policy report (``surge_bench.mups_tools.policy_report``'s JSON).
+"""The learned-policy issue's bars, read off one policy report (``mups_tools.policy_report``'s JSON).
 
 ``check(report)`` gives one row per bar — its name, the measured value, the bar as text, whether it is
 met and whether it is a bar or only an aim — so every report, table and note reads the bars the same
@@ -13,7 +13,7 @@ this module only compares them with the issue's numbers:
   report's convention: the benchmark's best 4-D design).
 
 A measurement the report lacks (no gradquality grid, no noise design) is ``None`` and not met. The
-issue's speed bar is not a report's: ``python -m surge_bench.mups_tools.bench`` measures it.
+issue's speed bar is not a report's: ``python -m mups_tools.bench`` measures it.
 """
 from __future__ import annotations
 
