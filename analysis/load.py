@@ -268,7 +268,10 @@ def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.Da
         status, error = "over-long", f"{len(gens)} generations recorded, {int(planned)} planned"
     seed = _first(summary.get("seed"), cfg.get("seed"))
     params = summary.get("params") or _params_from_columns(gens.columns)
-    units = summary.get("units") or [naming.PARAM_UNITS.get(p, "") for p in params]
+    info = summary.get("objective_info") or {}  # units, labels, cost terms: objectives.base.Objective.describe
+    units = summary.get("units") or info.get("units") or [""] * len(params)
+    naming.register_params(params, units, info.get("labels") or ())
+    naming.register_terms(info.get("cost_terms") or ())
     row = {
         "run_id": str(run_dir),
         "path": str(run_dir),
@@ -345,6 +348,8 @@ def read_landscape(land_dir: Path) -> Landscape:
     if len(params) != 2:
         raise ValueError(f"{land_dir / LANDSCAPE}: expected 2 parameters with x_<p> columns, found {params}")
     objective = str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "")
+    names = summary.get("params") or params
+    naming.register_params(names, summary.get("units") or (), summary.get("labels") or ())
     return Landscape(path=land_dir, objective=objective, params=(params[0], params[1]), frame=frame,
                      config=flatten(cfg))
 
@@ -465,6 +470,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
     rows, gens, pops, configs, issues, record_issues = [], [], [], {}, [], []
+    naming.clear_registered()  # displays, parameter units and labels, cost terms: from these records
     # progress on a terminal only (disable=None): loading a few hundred runs takes seconds
     for run_dir in tqdm(run_dirs, desc="analysis: loading runs", unit="run", disable=None, leave=False):
         notes: list[str] = []
@@ -489,7 +495,6 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             gens.append(g.assign(run_id=row["run_id"]))
         if not p.empty:
             pops.append(p.assign(run_id=row["run_id"]))
-    naming.clear_registered()
     for row in sorted(rows, key=lambda r: r["path"]):
         register_display(row)
     naming.disambiguate(r["method"] for r in rows)

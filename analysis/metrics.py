@@ -29,11 +29,11 @@ frames without a ``problem`` column (hand-made ones) use the objective as the pr
 """
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pandas as pd
 from scipy import stats
+
+from analysis import naming
 
 GROUP = ["objective", "problem", "method", "variant", "label"]
 
@@ -448,16 +448,15 @@ def bias_points(finals: pd.DataFrame, runs: pd.DataFrame, sweeps: dict[str, str]
 
 TERM_PREFIX = "term_"
 # Terms shown first where present (MUPS: heat and height tracking are the trade-off of interest),
-# then the objective's other cost terms (objectives.mups.cost.COST_TERMS), then its fall penalty.
+# then the other cost terms as the records' objectives name them (summary.json), the fall penalty last.
 TERM_FIRST = ("heat", "height")
+TERM_LAST = ("fall_penalty",)
 
 
-@functools.lru_cache(maxsize=1)
 def term_order() -> tuple[str, ...]:
-    """heat, height, the other MUPS cost terms in their order, fall_penalty (imported lazily: torch)."""
-    from objectives.mups.cost import COST_TERMS
-
-    return TERM_FIRST + tuple(t for t in COST_TERMS if t not in TERM_FIRST) + ("fall_penalty",)
+    """heat, height, the other cost terms the loaded records named (naming.registered_terms), fall_penalty."""
+    named = tuple(t for t in naming.registered_terms() if t not in TERM_FIRST + TERM_LAST)
+    return TERM_FIRST + named + TERM_LAST
 
 
 def _term_rank(column: str) -> tuple:

@@ -24,8 +24,6 @@ from functools import lru_cache
 from importlib import resources
 from typing import Mapping
 
-from objectives.mups import constants as mups_constants
-
 DEFAULT_BASELINE = "cmaes"  # the rank test's baseline unless `python -m analysis --baseline` says otherwise
 BASELINE = DEFAULT_BASELINE  # kept for callers of the old name
 
@@ -75,6 +73,9 @@ def register(method: str, display: Display) -> None:
 def clear_registered() -> None:
     """Forget what records registered (each :func:`analysis.load.load` starts afresh)."""
     _REGISTERED.clear()
+    PARAM_UNITS.clear()
+    PARAM_LABELS.clear()
+    _TERMS.clear()
 
 
 def disambiguate(methods) -> None:
@@ -168,10 +169,33 @@ def problem_sort_key(objective: str, problem_variant: str = "") -> tuple:
     return (objective, _variant_key(problem_variant))
 
 
-# Design parameters: MUPS names and units from the objective's constants (facts §4); synthetic
-# objectives fall back to the raw name and no unit.
-PARAM_UNITS = dict(zip(mups_constants.PARAM_NAMES, mups_constants.PARAM_UNITS))
-PARAM_LABELS = {p: "${}_{}$".format(*p.split("_", 1)) for p in mups_constants.PARAM_NAMES}
+# Design parameters and cost terms as the records name them: each run's summary.json carries its
+# parameters' units and axis labels and its objective's cost terms (objectives.base.Objective.describe;
+# a landscape's summary the units and labels); :func:`analysis.load.load` registers them. Records
+# written before they were carried fall back to the raw name, no unit, and terms in column order.
+PARAM_UNITS: dict[str, str] = {}
+PARAM_LABELS: dict[str, str] = {}
+_TERMS: dict[str, None] = {}  # cost terms in the order records named them
+
+
+def register_params(names, units=(), labels=()) -> None:
+    """Units and labels of design parameters from a record (the first record naming one wins; an
+    empty unit or a missing label names nothing)."""
+    for i, name in enumerate(names):
+        if i < len(units) and units[i]:
+            PARAM_UNITS.setdefault(name, units[i])
+        if i < len(labels) and labels[i]:
+            PARAM_LABELS.setdefault(name, labels[i])
+
+
+def register_terms(terms) -> None:
+    """A record's cost terms, in its objective's order (after the ones already registered)."""
+    _TERMS.update(dict.fromkeys(terms))
+
+
+def registered_terms() -> tuple[str, ...]:
+    """The cost terms the loaded records named, in order of first appearance."""
+    return tuple(_TERMS)
 
 
 def param_label(name: str, unit: str | None = None) -> str:

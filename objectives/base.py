@@ -79,6 +79,7 @@ class Objective(ABC):
     space: DesignSpace
     name: str = "objective"
     has_surrogate: bool = False
+    cost_terms: tuple[str, ...] = ()  # names of Evaluation.terms, in the objective's order
     #: fitness given to a candidate whose evaluation diverged (documented per objective)
     penalty: float = 1e6
 
@@ -106,5 +107,8 @@ class Objective(ABC):
         return np.array([r.value for r in results]), np.stack([np.asarray(r.grad, dtype=float) for r in results])
 
     def describe(self) -> dict:
-        """Static facts for summary.json (override to add more)."""
-        return {"name": self.name, "params": list(self.space.names), "dim": self.space.dim}
+        """Static facts for summary.json (override to add more): the parameters with their units and
+        axis labels and the cost terms, so the analysis names them without importing the objective."""
+        return {"name": self.name, "params": list(self.space.names), "dim": self.space.dim,
+                "units": list(self.space.units), "labels": list(self.space.labels),
+                "cost_terms": list(self.cost_terms)}

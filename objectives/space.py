@@ -23,6 +23,7 @@ class DesignSpace:
     upper: np.ndarray  # normalised upper bounds, shape (n,)
     x0: np.ndarray  # normalised initial design, shape (n,)
     units: tuple[str, ...] = field(default=())
+    labels: tuple[str, ...] = field(default=())  # axis labels (matplotlib math text); default: the names
 
     def __post_init__(self):
         n = len(self.names)
@@ -39,6 +40,10 @@ class DesignSpace:
         if len(units) != n:
             raise ConfigError(f"objective.units: expected {n} entries, got {len(units)}")
         object.__setattr__(self, "units", units)
+        labels = tuple(self.labels) if self.labels else tuple(self.names)
+        if len(labels) != n:
+            raise ConfigError(f"objective.labels: expected {n} entries, got {len(labels)}")
+        object.__setattr__(self, "labels", labels)
         object.__setattr__(self, "names", tuple(self.names))
         if np.any(self.nominal == 0):
             raise ConfigError(f"objective.nominal: must be non-zero (it scales x = d / nominal), got {self.nominal.tolist()}")

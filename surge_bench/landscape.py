@@ -104,6 +104,7 @@ def landscape(cfg: DictConfig, run_dir: Path) -> pd.DataFrame:
     frame.to_csv(run_dir / "landscape.csv", index=False, float_format="%.17g")
     timings["total_s"] = sum(timings.values())
     summary = {"kind": "landscape", "status": "complete", "objective": objective.name, "params": list(names),
+               "units": list(objective.space.units), "labels": list(objective.space.labels),
                "grid": n, "fd": {"method": cfg.fd.method, "step": float(cfg.fd.step)}, "timings": timings,
                "n_flagged": int(ev.flagged.sum()), "versions": versions(), "git_commit": git_commit(),
                "end_time": now_iso()}

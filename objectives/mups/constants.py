@@ -33,6 +33,7 @@ MOTOR_KT = 0.945  # N·m/A
 # Design (facts §4): physical = normalised × nominal.
 PARAM_NAMES = ("k_s", "l_0", "l_r", "l_c")
 PARAM_UNITS = ("N/m", "m", "m", "m")
+PARAM_LABELS = ("$k_s$", "$l_0$", "$l_r$", "$l_c$")  # axis labels (matplotlib math text)
 DESIGN_NOMINAL = np.array([4115.0, 0.138, 0.10, 0.02])
 BOUNDS_LOWER = np.array([0.2, 0.7, 0.8, 1.0])
 BOUNDS_UPPER = np.array([2.2, 1.2, 1.4, 2.0])

@@ -22,7 +22,7 @@ import numpy as np
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
-from objectives.mups.cost import CostSettings, step_costs
+from objectives.mups.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.model import MupsModel
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
@@ -41,6 +41,7 @@ FIXED_PRESETS = {
 
 class MupsObjective(Objective):
     has_surrogate = True
+    cost_terms = (*COST_TERMS, "fall_penalty")  # Evaluation.terms of evaluation_from
 
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
@@ -61,7 +62,8 @@ class MupsObjective(Objective):
         nominal = C.DESIGN_NOMINAL[list(idx)]
         self.space = DesignSpace(names=self.active, nominal=nominal, lower=C.BOUNDS_LOWER[list(idx)],
                                  upper=C.BOUNDS_UPPER[list(idx)], x0=x0 / nominal,
-                                 units=tuple(C.PARAM_UNITS[i] for i in idx))
+                                 units=tuple(C.PARAM_UNITS[i] for i in idx),
+                                 labels=tuple(C.PARAM_LABELS[i] for i in idx))
         cost_settings = CostSettings(**dict(cost or {}))
         sim_settings = SimSettings(**_tuples(dict(sim or {})))
         kp, kd = sim_settings.kp_kd
