@@ -5,7 +5,7 @@
   process on the same host learns that the owner is alive from a failed non-blocking lock, even
   while the owner has written nothing else yet (a sweep's launcher, a run still building its
   objective). The lock goes with the process (crash, SIGKILL), so a dead owner never blocks.
-  Across hosts (a shared filesystem) a claim younger than :data:`surge_bench.heartbeat.MIN_STALE_S`
+  Across hosts (a shared filesystem) a claim younger than :data:`surge_bench.records.heartbeat.MIN_STALE_S`
   counts as alive; the per-job heartbeats of ``summary.json`` cover the rest.
 - **Ownership.** A folder is the harness's when it holds a ``claim.json`` and every file under it
   is one the harness or a tool of this project writes (:data:`HARNESS_FILES`): records, Hydra's
@@ -27,7 +27,7 @@ import time
 from fnmatch import fnmatch
 from pathlib import Path
 
-from surge_bench.heartbeat import MIN_STALE_S, heartbeat
+from surge_bench.records.heartbeat import MIN_STALE_S, heartbeat
 
 CLAIM = "claim.json"
 

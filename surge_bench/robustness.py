@@ -38,10 +38,19 @@ from omegaconf import OmegaConf
 
 from objectives.space import ConfigError, DesignSpace
 from surge_bench.provenance import git_commit, versions
-from surge_bench.records import now_iso, write_json
+from surge_bench.records import (
+    ROBUSTNESS,
+    find_record_dirs,
+    now_iso,
+    read_config,
+    read_scores,
+    read_summary,
+    settings_key,
+    write_json,
+)
 from surge_bench.seeding import generators
 
-FILENAME = "robustness.json"
+FILENAME = ROBUSTNESS  # the record format's name for it (surge_bench.records)
 RAW_TOLERANCE = 1e-9  # relative: re-evaluated f(x*) vs the recorded final BSF
 
 
@@ -49,11 +58,6 @@ def defaults() -> dict:
     """k, sigma, seed, batch from conf/robustness.yaml (the one place the defaults live)."""
     text = resources.files("surge_bench.conf").joinpath("robustness.yaml").read_text()
     return dict(OmegaConf.to_container(OmegaConf.create(text)))
-
-
-def settings_key(k: int, sigma: float, seed: int) -> str:
-    """The key of one setting in robustness.json, e.g. ``k=32,sigma=0.0001,seed=0``."""
-    return f"k={int(k)},sigma={float(sigma)!r},seed={int(seed)}"
 
 
 def check_settings(k, sigma, seed, batch=1) -> None:
@@ -104,12 +108,6 @@ class Target:
 def find_targets(paths) -> tuple[list[Target], list[tuple[str, str]]]:
     """(runs to score, [(folder, why skipped)]) under ``paths``: complete optimisation runs with a
     best design and a recorded objective config; other tools' records and unfinished runs are skipped."""
-    from analysis.load import (  # the analysis finds runs the same way
-        find_record_dirs,
-        read_config,
-        read_summary,
-    )
-
     run_dirs, _ = find_record_dirs(paths)
     targets, skipped = [], []
     for run_dir in run_dirs:
@@ -131,14 +129,6 @@ def find_targets(paths) -> tuple[list[Target], list[tuple[str, str]]]:
         targets.append(Target(path=Path(run_dir), best_x=np.asarray(summary["best_x"], dtype=float),
                               recorded_bsf=summary.get("final_bsf"), objective_cfg=cfg["objective"], label=label))
     return targets, skipped
-
-
-def read_scores(run_dir: Path) -> dict:
-    """robustness.json of a run as {settings key: entry} ({} when there is none)."""
-    path = Path(run_dir) / FILENAME
-    if not path.is_file():
-        return {}
-    return dict(json.loads(path.read_text()).get("scores", {}))
 
 
 def _write_score(run_dir: Path, key: str, entry: dict) -> None:

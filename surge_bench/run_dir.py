@@ -19,7 +19,7 @@
   which deletes only what the harness wrote, and only from a folder the harness claimed
   (``claim.json``) and that holds no file of anyone else (:func:`surge_bench.claims.foreign_files`);
   anything else is refused and no byte changes. A folder whose writer is still alive (its claim's
-  lock, :mod:`surge_bench.heartbeat`) is refused under both switches.
+  lock, :mod:`surge_bench.records.heartbeat`) is refused under both switches.
 - **End of a sweep.** One summary line (jobs complete / skipped / failed / missing against the
   plan); exit code 2 when a job failed on a config error.
 
@@ -44,7 +44,8 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from objectives.space import ConfigError
 from surge_bench import claims
 from surge_bench.claims import CLAIM
-from surge_bench.heartbeat import live_status
+from surge_bench.records import live_status
+from surge_bench.records import summary_or_none as read_summary  # a summary.json as a dict, None if unusable
 from surge_bench.signals import stop_workers_on_signal
 
 log = logging.getLogger("surge_bench")
@@ -102,16 +103,6 @@ def switches(cfg) -> tuple[bool, bool]:
 
 
 # ---------------------------------------------------------------- folders
-
-
-def read_summary(run_dir: Path) -> dict | None:
-    """A run folder's summary.json as a dict; None when missing or unreadable."""
-    path = Path(run_dir) / "summary.json"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
 
 
 def has_records(run_dir: Path) -> bool:
@@ -306,7 +297,7 @@ def resume_conflicts(config: DictConfig, sweep: Path) -> list[str]:
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
 
-    from surge_bench.sweep_plan import planned_jobs
+    from surge_bench.records.sweep_plan import planned_jobs
 
     if not GlobalHydra.instance().is_initialized() or not any(Path(sweep).glob("*/summary.json")):
         return []
@@ -366,7 +357,7 @@ class RunDirGuard(Callback):
         stop_workers_on_signal(f"sweep {sweep}")
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from surge_bench.sweep_plan import planned_jobs
+        from surge_bench.records.sweep_plan import planned_jobs
 
         sweep = Path(_select(config, "hydra.sweep.dir"))
         try:

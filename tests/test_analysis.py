@@ -36,7 +36,7 @@ from analysis import (
     style,
     table,
 )
-from surge_bench.heartbeat import heartbeat
+from surge_bench.records.heartbeat import heartbeat
 
 REPO = Path(__file__).resolve().parents[1]
 

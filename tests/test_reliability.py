@@ -19,8 +19,8 @@ from analysis import load
 from objectives.base import Evaluation, rank_flagged_last
 from objectives.space import ConfigError, box_space
 from optimizers.base import CountingObjective
-from surge_bench import heartbeat, resources
-from surge_bench.records import strip_timing, write_json
+from surge_bench import resources
+from surge_bench.records import heartbeat, strip_timing, write_json
 from surge_bench.run import instantiate_plugin, run
 from surge_bench.seeding import generators
 

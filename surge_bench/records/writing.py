@@ -3,7 +3,7 @@
 Rows are appended and flushed every generation and summary.json is rewritten atomically (a
 temp file unique to the writer, then a rename), so a run that dies leaves everything it had,
 with status ``running`` (plus a heartbeat that tells readers the writer is gone, see
-:mod:`surge_bench.heartbeat`), ``failed`` or ``interrupted``, never ``complete``. Timing
+:mod:`surge_bench.records.heartbeat`), ``failed`` or ``interrupted``, never ``complete``. Timing
 columns are the trailing ``time_*`` columns of generations.csv, so records of the same config
 and seed compare byte for byte once :func:`strip_timing` cuts them off.
 
@@ -28,7 +28,7 @@ import numpy as np
 
 from objectives.space import DesignSpace
 from optimizers.base import EXTRA_NAMES, RECORD_EXTRAS, Generation
-from surge_bench.heartbeat import heartbeat
+from surge_bench.records.heartbeat import heartbeat
 
 EXTRA_COLUMNS = EXTRA_NAMES  # the optimizer record-extras schema lives in optimizers/base.py
 TIME_COLUMNS = ("time_s", "time_grad_s", "time_eval_s", "time_update_s")
