@@ -1,4 +1,4 @@
-# python -m surge_bench.bench [objective=mups] [repeats=9] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
+# python -m mups_tools.bench [objective=mups] [repeats=9] [threads=N] [optimizer@method=surge] [optimizer@baseline=cmaes]
 # Times the problem a run solves: the objective config below (any override of a run works here,
 # e.g. objective=mups_slice or objective.n_steps=50) and, for the optimizers, its x0.
 defaults:
@@ -14,16 +14,21 @@ designs: 16         # designs of one generation
 large: 256          # designs of the throughput batch
 generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
 breakdown: true     # time the parts of one single-thread evaluate
-policies: true      # also time floor and 1-thread evaluate with both policies (reference, learned), side by side
+policies: true      # also time floor and 1-thread evaluate with every policy of conf/objective/policy/, side by side
+policy_targets:     # single-thread evaluate / floor target of a policy (a policy not listed: 1.25)
+  reference: 1.25
+  learned: 1.5      # the learned-policy issue's bar
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:
+  job:
+    name: bench   # log file name (the entry is surge_bench.cli.hydra_entry)
   run:
     dir: outputs/bench/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective}
   help:
     app_name: surge-bench-bench
     header: |
-      surge-bench-bench (python -m surge_bench.bench): time of the MUPS objective's evaluate against the
+      surge-bench-bench (python -m mups_tools.bench): time of the MUPS objective's evaluate against the
       single-thread mj_step floor (1 thread and all cores), throughput on a large batch, a breakdown of one
       evaluate, and a method against a baseline per generation from the objective's x0. Prints a table and
       writes <run dir>/bench.json (run dir: outputs/bench/<time>_<objective>).

@@ -12,6 +12,9 @@ from objectives.space import ConfigError
 from surge_bench.resources import simulator_threads
 
 CONFIG_ERROR_EXIT = 2
+# Override keys that moved (issue 22: the policy's settings went into the objective/policy group):
+# old key component -> its new spelling.
+RENAMED_KEYS = {"policy_checkpoint": "policy.checkpoint", "policy_params": "policy"}
 
 
 def config_error_exit(exc: ConfigError) -> NoReturn:
@@ -34,7 +37,7 @@ LEXER_HINT = ("; quote a value that holds non-ASCII or special characters, e.g. 
               "\"hydra.run.dir='outputs/my run é'\"")
 
 
-def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> None:
+def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> object:
     """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd).
 
     An unset ``objective.threads`` becomes the allocation's cores (surge_bench.resources), so a
@@ -42,7 +45,7 @@ def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> Non
     if "objective" in cfg and "threads" in cfg.objective and cfg.objective.threads is None:
         cfg.objective.threads = simulator_threads(1)
     try:
-        tool(cfg, Path(HydraConfig.get().runtime.output_dir))
+        return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ConfigError as exc:
         config_error_exit(exc)
     except OSError as exc:
@@ -68,3 +71,48 @@ def hydra_cli(entry: Callable[[], object]) -> None:
         sys.exit(2)
     except OSError as exc:  # Hydra's own writes (.hydra/, the job log) on a full or read-only disk
         filesystem_error_exit(exc)
+
+
+def renamed_override_exit(args: list[str]) -> None:
+    """Exit 2 with one line naming the new spelling when an override uses a key of :data:`RENAMED_KEYS`
+    (e.g. ``objective.policy_checkpoint=x`` -> ``objective.policy.checkpoint=x``)."""
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        if not sep or key.startswith("-"):
+            continue
+        prefix = key[:len(key) - len(key.lstrip("+~"))]
+        parts = key[len(prefix):].split(".")
+        if any(p in RENAMED_KEYS for p in parts):
+            new = prefix + ".".join(RENAMED_KEYS.get(p, p) for p in parts)
+            print(f"surge-bench: config error: {key}: renamed, now {new}={value} "
+                  f"(the policy is the config group objective/policy, conf/objective/policy/)", file=sys.stderr)
+            sys.exit(CONFIG_ERROR_EXIT)
+
+
+def hydra_entry(config_name: str, tool: Callable[[DictConfig, Path], object], *,
+                allocation_threads: bool = True) -> Callable[[], None]:
+    """The command line of a Hydra tool, the one block every entry shares: compose
+    ``conf/<config_name>.yaml``, run ``tool(cfg, run_dir)`` in the run directory (:func:`run_tool`:
+    a config error is one line, exit 2; with ``allocation_threads`` an unset ``objective.threads``
+    becomes the allocation's cores) and make Hydra's own composition errors one line
+    (:func:`hydra_cli`). Returns the console script's function; ``python -m`` calls it too.
+    The job (log file) name is the config's ``hydra.job.name``."""
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name=config_name)
+    def main(cfg: DictConfig):
+        if allocation_threads:
+            return run_tool(tool, cfg)
+        try:
+            return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
+        except ConfigError as exc:
+            config_error_exit(exc)
+        except OSError as exc:
+            filesystem_error_exit(exc)
+
+    def cli() -> None:
+        renamed_override_exit(sys.argv[1:])
+        hydra_cli(main)
+
+    cli.__doc__ = f"The console script of conf/{config_name}.yaml (``{tool.__module__}.{tool.__name__}``)."
+    return cli

@@ -1,5 +1,5 @@
 """Committed results come from committed code: what is written into ``docs/results/`` (``python -m
-analysis --out``, ``python -m surge_bench.policy_report`` with its run folder there) is refused with one
+analysis --out``, ``python -m mups_tools.policy_report`` with its run folder there) is refused with one
 line (exit 2) when this checkout or a record it reads carries a ``-dirty`` ``git_commit``
 (:func:`surge_bench.provenance.git_commit`), unless explicitly allowed (``--allow-dirty`` /
 ``allow_dirty=true``). Written here: a path check and a string test, nothing a library offers."""

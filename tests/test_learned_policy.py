@@ -4,6 +4,7 @@ objective (state alignment, AD vs FD through the policy)."""
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from objectives.mups.learned.frame import (
     stance_wanted,
 )
 from objectives.mups.learned.networks import PrivilegedActor
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.trajectory import Observation
 from objectives.space import ConfigError
 
@@ -168,7 +170,7 @@ def test_environment_steps_resets_partially_and_rewards_are_finite():
 def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_path):
     from hydra import compose, initialize_config_module
 
-    from surge_bench.train_policy import train
+    from mups_tools.train_policy import train
 
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
         cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
@@ -187,7 +189,7 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
     assert ppo.value_loss.notna().all() and progress.bc_loss.iloc[:1].notna().all()  # both phases' columns kept
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1, n_steps=10)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1, n_steps=10)
     assert np.isfinite(obj.evaluate(np.ones((2, 4)))).all()
     final = ckpt.load_actor(tmp_path / "checkpoints" / "policy_1.pt")[0]  # each checkpoint's co-design file
     assert all(torch.equal(a, b) for a, b in zip(final.state_dict().values(), ckpt.load_actor(path)[0].state_dict().values()))
@@ -196,7 +198,7 @@ def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_
 def test_the_pull_towards_the_teacher_decays_linearly():
     from omegaconf import OmegaConf
 
-    from surge_bench.train_policy import bc_coefficient
+    from mups_tools.train_policy import bc_coefficient
 
     bc = OmegaConf.create({"coef": 1.0, "final_coef": 0.2, "decay_iterations": 4})
     assert [bc_coefficient(bc, it) for it in range(6)] == pytest.approx([1.0, 0.8, 0.6, 0.4, 0.2, 0.2])
@@ -208,15 +210,15 @@ def test_missing_and_wrong_checkpoints_are_config_errors(tmp_path):
     from objectives.mups.objective import MupsObjective
 
     with pytest.raises(ConfigError, match="no such file"):
-        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "none.pt"))
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(tmp_path / "none.pt")))
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     with pytest.raises(ConfigError, match="not a policy checkpoint"):
-        MupsObjective(policy="learned", policy_checkpoint=str(bad))
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(bad)))
     torch.save({"format": ckpt.FORMAT, "actor": {"w": torch.zeros(2)}}, tmp_path / "shape.pt")
     with pytest.raises(ConfigError, match="does not fit"):
-        MupsObjective(policy="learned", policy_checkpoint=str(tmp_path / "shape.pt"))
-    with pytest.raises(ConfigError, match="objective.policy: unknown policy"):
+        MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(tmp_path / "shape.pt")))
+    with pytest.raises(ConfigError, match="objective/policy=ppo"):  # the old flat key's spelling
         MupsObjective(policy="ppo")
 
 
@@ -235,7 +237,7 @@ def test_state_alignment_and_ad_vs_fd_through_the_learned_policy(random_checkpoi
     from objectives.mups.objective import MupsObjective
     from objectives.mups.surrogate import surrogate_pass
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(random_checkpoint), threads=1, n_steps=30)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(random_checkpoint)), threads=1, n_steps=30)
     X = np.array([[1.5, 0.9, 1.1, 1.2], [0.8, 1.0, 1.2, 1.6]])
     res, ev = obj.surrogate_batch_detailed(X)
     np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
@@ -256,27 +258,27 @@ def test_shipped_checkpoint_loads_weights_only_and_hops():
     blob = torch.load(ckpt.SHIPPED, map_location="cpu", weights_only=True)  # plain tensors and metadata
     assert blob["format"] == ckpt.FORMAT and blob["meta"]["commit"] and "config" in blob["meta"]
     assert ckpt.SHIPPED.stat().st_size < 5 * 2 ** 20
-    from objectives.mups.gait_metrics import hop_metrics
+    from objectives.mups.diagnostics.gait_metrics import hop_metrics
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", threads=1)
+    obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     X = np.random.default_rng(7).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
     m = hop_metrics(obj.rollout(X))
     assert not m["failed"].any() and (m["touchdowns"] >= 4).all()
     assert np.all((m["apex"] > 0.35) & (m["apex"] < 0.65))
 
 
-def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
-    """scripts/checkpoint_table.py: one policy report per checkpoint (warm start = −1), a CSV and a table;
-    scripts/policy_table.py: full reports of named policies side by side, with the bars met."""
+def test_study_tables_report_every_checkpoint_of_a_training_run(tmp_path, capsys):
+    """surge-bench-study, in process: ``checkpoints`` (one policy report per checkpoint, warm start = −1,
+    a CSV and a table), ``policies`` (full reports of named policies side by side, with the bars met)
+    and ``frontier`` (the checkpoints on two bars, counted and drawn); bad arguments: one line, exit 2."""
     import json
-    import subprocess
-    import sys
 
     import pandas as pd
     from hydra import compose, initialize_config_module
 
-    from surge_bench.train_policy import train
+    from mups_tools.study.__main__ import main as study
+    from mups_tools.train_policy import train
 
     with initialize_config_module("surge_bench.conf", version_base="1.3"):
         cfg = compose("train_policy", overrides=["envs=8", "episode_length=30", "dagger.iterations=1",
@@ -285,9 +287,15 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     train(cfg, tmp_path)
     tiny = ["random_designs=4", "slice_grid=2", "lhs_designs=6", "leakage_states=2", "roughness_grid=3",
             "gradquality_grid=0", "objective.n_steps=20"]
-    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(tmp_path), *tiny],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+
+    def err(args) -> str:
+        capsys.readouterr()
+        assert study(args) == 2
+        text = capsys.readouterr().err.strip()
+        assert len(text.splitlines()) == 1 and "Traceback" not in text
+        return text
+
+    assert study(["checkpoints", str(tmp_path), *tiny]) == 0
     table = pd.read_csv(tmp_path / "checkpoint_table.csv")
     assert table.iteration.tolist() == [-1, 0]
     assert table.survival_4d.between(0, 1).all() and table.roughness.between(0, 1).all()
@@ -296,17 +304,12 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert (tmp_path / "checkpoint_table.md").read_text().startswith("| iteration |")
     empty = tmp_path / "empty"
     empty.mkdir()
-    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "checkpoint_table.py"), str(empty)],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2 and "no checkpoints" in bad.stderr
+    assert "no checkpoints" in err(["checkpoints", str(empty)])
 
-    # scripts/policy_table.py: the same reports side by side with the bars, the spread over learned policies
-    script = str(ROOT / "scripts" / "policy_table.py")
+    # the same reports side by side with the bars, the spread over learned policies
     specs = [f"warm={tmp_path / 'policy_warm_start.pt'}", f"ppo 0={tmp_path / 'checkpoints' / 'policy_0.pt'}",
              "ref=reference"]
-    done = subprocess.run([sys.executable, script, *specs, "--reports", str(tmp_path / "side"), *tiny],
-                          capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+    assert study(["policies", *specs, "--reports", str(tmp_path / "side"), *tiny]) == 0
     side = pd.read_csv(tmp_path / "side" / "policy_table.csv")
     assert side.policy.tolist() == ["warm", "ppo 0", "ref"]
     assert side.bars_met.str.fullmatch(r"\d+/10").all()
@@ -316,22 +319,19 @@ def test_checkpoint_table_reports_every_checkpoint_of_a_training_run(tmp_path):
     assert side.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     text = (tmp_path / "side" / "policy_table.md").read_text()
     assert "Over the learned policies" in text and "| std |" in text
-    # scripts/bar_frontier.py: the run's checkpoints on two bars, counted and drawn
-    frontier = str(ROOT / "scripts" / "bar_frontier.py")
-    done = subprocess.run([sys.executable, frontier, f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")],
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.startswith("checkpoints 2 apex_m ")
+    # the run's checkpoints on two bars, counted and drawn
+    capsys.readouterr()
+    assert study(["frontier", f"tiny={tmp_path}", "--figure", str(tmp_path / "f" / "fr.png")]) == 0
+    assert capsys.readouterr().out.startswith("checkpoints 2 apex_m ")
     points = pd.read_csv(tmp_path / "f" / "fr.csv")
     assert points.iteration.tolist() == [-1, 0] and points.survival_4d[0] == pytest.approx(warm["survival"]["random_4d"])
     assert (tmp_path / "f" / "fr.png").stat().st_size > 10_000 and (tmp_path / "f" / "fr.pdf").is_file()
     for args, field in [([f"tiny={tmp_path}", "--x", "height"], "--x: unknown bar"), ([f"tiny={empty}"], "runs:")]:
-        bad = subprocess.run([sys.executable, frontier, *args], capture_output=True, text=True)
-        assert bad.returncode == 2 and bad.stderr.startswith(f"bar_frontier: {field}"), bad.stderr
+        assert err(["frontier", *args]).startswith(f"surge-bench-study frontier: {field}")
     for spec in ["nolabel", "x=" + str(tmp_path / "missing.pt")]:
-        bad = subprocess.run([sys.executable, script, spec, "--reports", str(tmp_path / "bad")],
-                             capture_output=True, text=True)
-        assert bad.returncode == 2 and bad.stderr.startswith("policy_table: policies:") and "Traceback" not in bad.stderr
+        assert err(["policies", spec, "--reports", str(tmp_path / "bad")]).startswith("surge-bench-study policies: policies:")
+    assert "nokey" in err(["policies", "ref=reference", "--reports", str(tmp_path / "bad"), "nokey=1"])
+    assert err(["nope"]).startswith("surge-bench-study: unknown subcommand 'nope'; allowed: checkpoints")
 
 
 def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
@@ -363,7 +363,7 @@ def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
         def compiled_step(self):
             return None
 
-    obj = MupsObjective(policy="learned", threads=1)
+    obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)
     broken = [1.0, 1.0, 0.1, 1.0]  # l_r = 0.01 m: the spring's square root goes imaginary
     design = obj.full_design(np.array([np.ones(4), [1.5, 0.9, 1.2, 1.5], broken, [2.0, 0.75, 1.3, 1.0]]))

@@ -1,4 +1,4 @@
-"""`python -m surge_bench.train_policy [overrides]`: train the paper's design-conditioned policy.
+"""`python -m mups_tools.train_policy [overrides]`: train the paper's design-conditioned policy.
 
 Recipe (facts §9; every deviation is listed in the README's "Learned policy" section):
 1. **Warm start by DAgger** from the reference controller (:mod:`objectives.mups.policy`) as the
@@ -25,14 +25,11 @@ from __future__ import annotations
 
 import csv
 import logging
-import sys
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 import torch
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import constants as C
@@ -44,10 +41,10 @@ from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import SimSettings
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 
-_LOG = logging.getLogger("surge_bench.train_policy")
+_LOG = logging.getLogger("mups_tools.train_policy")
 ACTOR_NET = "objectives.mups.learned.networks:PrivilegedActor"
 CRITIC_NET = "objectives.mups.learned.networks:Critic"
 
@@ -266,9 +263,12 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
 
 def evaluate_policy(path: Path, n: int, seed: int) -> dict:
     """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy."""
+    from functools import partial
+
+    from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy="learned", policy_checkpoint=str(path), threads=1)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1)
     X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
     tr = obj.rollout(X)
     touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)
@@ -333,20 +333,8 @@ def train(cfg: DictConfig, out: Path) -> Path:
     return path
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="train_policy")
-def _hydra_main(cfg: DictConfig) -> None:
-    try:
-        train(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as exc:
-        config_error_exit(exc)
-
-
-def main() -> None:
-    """The command line: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(_hydra_main)
+cli = hydra_entry("train_policy", train, allocation_threads=False)  # threads: conf/train_policy.yaml
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

@@ -1,11 +1,11 @@
 """Every checkpoint of training runs on two of the learned-policy issue's bars: where the frontier lies.
 
-    python scripts/bar_frontier.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] [--x apex_m] [--y norm_ratio_height]
+    surge-bench-study frontier LABEL=RUN_DIR [LABEL=RUN_DIR ...] [--x apex_m] [--y norm_ratio_height]
                                    [--figure FILE.png]
 
-Reads the policy reports that ``scripts/checkpoint_table.py RUN_DIR`` wrote
+Reads the policy reports that ``surge-bench-study checkpoints RUN_DIR`` wrote
 (``RUN_DIR/checkpoint_reports/<iteration>/report.json``), takes every bar's measurement of each
-(:func:`surge_bench.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
+(:func:`mups_tools.policy_bars.measured`) and prints how many checkpoints meet the ``--x`` bar, the
 ``--y`` bar, both, both with every other bar, and every bar. ``--figure`` draws them in the (x, y) plane with
 the two bars' allowed region shaded, a filled marker where a checkpoint meets every *other* bar and a hollow
 one where it does not (PNG and PDF; the table of every checkpoint as CSV beside them). One label may name
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from surge_bench.policy_bars import BAR, BARS, measured
+from mups_tools.policy_bars import BAR, BARS, measured
 
 
 def checkpoints(label: str, run: Path) -> list[dict]:
@@ -89,8 +89,8 @@ def draw(df: pd.DataFrame, x: str, y: str, path: Path) -> None:
 
 def main(argv=None) -> int:
     """Read, count and draw (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="LABEL=RUN_DIR (a train_policy run reported by checkpoint_table.py)")
+    ap = argparse.ArgumentParser(prog="surge-bench-study frontier", description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="LABEL=RUN_DIR (a train_policy run reported by surge-bench-study checkpoints)")
     ap.add_argument("--x", default="apex_m", help="the bar on the x axis (default apex_m)")
     ap.add_argument("--y", default="norm_ratio_height", help="the bar on the y axis (default norm_ratio_height)")
     ap.add_argument("--figure", type=Path, default=None, help="PNG to draw (PDF and CSV beside it)")
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     names = [b.name for b in BARS if b.kind == "bar"]
     for axis in ("x", "y"):
         if getattr(args, axis) not in names:
-            print(f"bar_frontier: --{axis}: unknown bar {getattr(args, axis)!r}; allowed: {', '.join(names)}",
+            print(f"surge-bench-study frontier: --{axis}: unknown bar {getattr(args, axis)!r}; allowed: {', '.join(names)}",
                   file=sys.stderr)
             return 2
     rows = []
@@ -106,8 +106,8 @@ def main(argv=None) -> int:
         label, sep, run = spec.partition("=")
         found = checkpoints(label, Path(run)) if sep and label else []
         if not found:
-            print(f"bar_frontier: runs: {spec!r} is not LABEL=RUN_DIR with checkpoint_reports/<it>/report.json "
-                  f"(run scripts/checkpoint_table.py RUN_DIR first)", file=sys.stderr)
+            print(f"surge-bench-study frontier: runs: {spec!r} is not LABEL=RUN_DIR with checkpoint_reports/<it>/report.json "
+                  f"(run surge-bench-study checkpoints RUN_DIR first)", file=sys.stderr)
             return 2
         rows += found
     df = pd.DataFrame(rows).drop_duplicates(["run", "iteration"]).reset_index(drop=True)

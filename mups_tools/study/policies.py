@@ -1,14 +1,14 @@
 """Policies side by side against the learned-policy issue's bars: one full policy report each.
 
-    python scripts/policy_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
+    surge-bench-study policies LABEL=CHECKPOINT.pt [LABEL=reference ...] --reports DIR
                                    [--out FILE.md] [policy_report overrides ...]
 
-For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m surge_bench.train_policy``, or
-``reference`` for the analytic controller) runs ``python -m surge_bench.policy_report`` at its full
+For every ``LABEL=CHECKPOINT`` (a co-design checkpoint of ``python -m mups_tools.train_policy``, or
+``reference`` for the analytic controller) runs ``python -m mups_tools.policy_report`` at its full
 settings (256 random designs, 16² survival and gradquality slices, 48 Latin-hypercube designs, the 32²
 roughness slice; later overrides win) into ``DIR/<n>/`` (kept: a rerun only reports what is missing),
 then writes one row per policy — the checkpoint table's columns and the bars met
-(:mod:`surge_bench.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
+(:mod:`mups_tools.policy_bars`) — and, over the learned policies, the mean, std, min and max of every
 column: how far a recipe's numbers move with its training seed. Markdown to ``--out`` (default
 ``DIR/policy_table.md``), CSV beside it. Only loops and tabulates: the measurements are the reports'.
 """
@@ -20,17 +20,16 @@ from pathlib import Path
 
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from checkpoint_table import markdown, policy_report, row  # noqa: E402  (the sibling script)
-
-from surge_bench.policy_bars import check  # noqa: E402
+from mups_tools.policy_bars import check
+from mups_tools.study import REFERENCE
+from mups_tools.study.checkpoints import markdown, policy_report, row
 
 
 def table(items: list[tuple[str, str]], reports: Path, overrides: list[str]) -> pd.DataFrame | int:
     """One row per policy (module doc); a report's exit code when it fails."""
     rows = []
     for n, (label, checkpoint) in enumerate(items):
-        ckpt = checkpoint if checkpoint == "reference" else str(Path(checkpoint).resolve())
+        ckpt = checkpoint if checkpoint == REFERENCE else str(Path(checkpoint).resolve())
         report = policy_report(ckpt, reports / str(n), overrides)
         if isinstance(report, int):
             return report
@@ -52,7 +51,7 @@ def spread(df: pd.DataFrame, learned: list[bool]) -> pd.DataFrame:
 
 def main(argv=None) -> int:
     """Report every policy and tabulate (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="surge-bench-study policies", description=__doc__.split("\n\n")[0])
     ap.add_argument("policies", nargs="+", help="LABEL=CHECKPOINT.pt or LABEL=reference")
     ap.add_argument("--reports", type=Path, required=True, help="folder for the policy reports (kept between runs)")
     ap.add_argument("--out", type=Path, default=None, help="Markdown table (default REPORTS/policy_table.md)")
@@ -61,18 +60,18 @@ def main(argv=None) -> int:
     for spec in args.policies:
         label, sep, checkpoint = spec.partition("=")
         if not sep or not label or not checkpoint:
-            print(f"policy_table: policies: expected LABEL=CHECKPOINT.pt or LABEL=reference, got {spec!r}",
+            print(f"surge-bench-study policies: policies: expected LABEL=CHECKPOINT.pt or LABEL=reference, got {spec!r}",
                   file=sys.stderr)
             return 2
-        if checkpoint != "reference" and not Path(checkpoint).is_file():
-            print(f"policy_table: policies: no checkpoint file {checkpoint!r} (LABEL=CHECKPOINT.pt or LABEL=reference)",
+        if checkpoint != REFERENCE and not Path(checkpoint).is_file():
+            print(f"surge-bench-study policies: policies: no checkpoint file {checkpoint!r} (LABEL=CHECKPOINT.pt or LABEL=reference)",
                   file=sys.stderr)
             return 2
         items.append((label, checkpoint))
     df = table(items, args.reports, overrides)
     if isinstance(df, int):
         return df
-    learned = [c != "reference" for _, c in items]
+    learned = [c != REFERENCE for _, c in items]
     md = args.out or args.reports / "policy_table.md"
     md.parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(md.with_suffix(".csv"), index=False)

@@ -1,4 +1,4 @@
-"""``python -m surge_bench.render objective=mups design=[9040,0.1196,0.1115,0.0236]``: look at a rollout.
+"""``python -m mups_tools.render objective=mups design=[9040,0.1196,0.1115,0.0236]``: look at a rollout.
 
 Rolls one design out on the objective's own simulator (``MupsObjective.rollout``, so fitness and
 flags are exactly the optimizer's) and writes into its run directory (``conf/render.yaml``):
@@ -26,18 +26,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from objectives.space import ConfigError
-from surge_bench.cli import config_error_exit
+from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
 
-log = logging.getLogger("surge_bench.render")
+log = logging.getLogger("mups_tools.render")
 
 GL_BACKENDS = ("egl", "osmesa", "glfw")
 EGL_ERROR_ENV = "SURGE_RENDER_EGL_ERROR"  # set on the OSMesa retry: the EGL failure, for the final message
@@ -357,20 +356,16 @@ def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
     args = [a for a in sys.argv[1:] if not a.startswith(drop)]
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", **{EGL_ERROR_ENV: egl_error})
     print(f"surge-bench: EGL rendering failed ({egl_error}); retrying with OSMesa", file=sys.stderr, flush=True)
-    cmd = [sys.executable, "-m", "surge_bench.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
+    cmd = [sys.executable, "-m", "mups_tools.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
            "overwrite=true"]  # the folder of this failed attempt
     return subprocess.run(cmd, env=env).returncode
 
 
-@hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name="render")
-def main(cfg: DictConfig) -> None:
-    """Entry of ``python -m surge_bench.render`` (Hydra); retries with OSMesa when EGL fails."""
+def render_tool(cfg: DictConfig, run_dir: Path) -> None:
+    """:func:`render`, retried with OSMesa when EGL fails (a config error: one line, exit 2, by the entry)."""
     hc = HydraConfig.get()
-    run_dir = Path(hc.runtime.output_dir)
     try:
         render(cfg, run_dir)
-    except ConfigError as exc:
-        config_error_exit(exc)
     except RenderError as exc:
         msg = str(exc)
         first = os.environ.get(EGL_ERROR_ENV)
@@ -383,11 +378,7 @@ def main(cfg: DictConfig) -> None:
         sys.exit(3)
 
 
-def cli() -> None:
-    """The console script: Hydra's own composition errors are one config-error line, exit 2."""
-    from surge_bench.cli import hydra_cli
-
-    hydra_cli(main)
+cli = hydra_entry("render", render_tool, allocation_threads=False)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""Hop timing of policies against the clock's apex budget (objectives/mups/apex_budget.py).
+"""Hop timing of policies against the clock's apex budget (objectives/mups/diagnostics/apex_budget.py).
 
-    python scripts/apex_budget_table.py LABEL=CHECKPOINT.pt [LABEL=reference ...] [--designs 64] [--seed 0]
+    surge-bench-study apex-budget LABEL=CHECKPOINT.pt [LABEL=reference ...] [--designs 64] [--seed 0]
                                         [--figure FILE.png]
 
 One 100-step rollout of ``--designs`` uniform 4-D designs per policy (a learned checkpoint, or
@@ -16,14 +16,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+from mups_tools.study import REFERENCE
 from objectives.mups import constants as C
-from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import apex_budget, ballistic_apex, hops_against_budget
+from objectives.mups.diagnostics import gait_metrics as G
+from objectives.mups.diagnostics.apex_budget import apex_budget, ballistic_apex, hops_against_budget
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import ReferencePolicy
 from objectives.space import ConfigError
 
 HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) | lift-off knee (rad) | "
@@ -32,8 +36,8 @@ HEADER = ("| policy | touchdowns | apex (m) | flight (s) | lift-off height (m) |
 
 def measure(checkpoint: str, X: np.ndarray) -> tuple[dict, np.ndarray, dict]:
     """Hop metrics, every surviving design's hops (n, 2) and the budget of one policy."""
-    obj = (MupsObjective(policy="reference", threads=1) if checkpoint == "reference"
-           else MupsObjective(policy="learned", policy_checkpoint=checkpoint, threads=1))
+    obj = MupsObjective(policy=(ReferencePolicy.from_task if checkpoint == REFERENCE
+                                else partial(LearnedPolicy.from_task, checkpoint=checkpoint)), threads=1)
     tr = obj.rollout(X)
     m = G.hop_metrics(tr)
     m["ok"] = ~tr.failed
@@ -82,7 +86,7 @@ def draw(series: list[tuple[str, np.ndarray]], budget: dict, path: Path) -> None
 
 def main(argv=None) -> int:
     """Tabulate (and draw) the policies given as LABEL=path or LABEL=reference (module doc)."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="surge-bench-study apex-budget", description=__doc__.split("\n\n")[0])
     ap.add_argument("policies", nargs="+", help="LABEL=path/to/policy.pt or LABEL=reference")
     ap.add_argument("--designs", type=int, default=64)
     ap.add_argument("--seed", type=int, default=0)
@@ -90,10 +94,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pairs = [c.split("=", 1) for c in args.policies]
     if any(len(p) != 2 for p in pairs):
-        print("apex_budget_table: policies: expected LABEL=path/to/policy.pt or LABEL=reference", file=sys.stderr)
+        print("surge-bench-study apex-budget: policies: expected LABEL=path/to/policy.pt or LABEL=reference", file=sys.stderr)
         return 2
     if args.designs < 1:
-        print(f"apex_budget_table: --designs: must be >= 1, got {args.designs}", file=sys.stderr)
+        print(f"surge-bench-study apex-budget: --designs: must be >= 1, got {args.designs}", file=sys.stderr)
         return 2
     X = np.random.default_rng(args.seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (args.designs, 4))
     print(HEADER)
@@ -103,7 +107,7 @@ def main(argv=None) -> int:
         try:
             m, hops, budget = measure(path, X)
         except ConfigError as e:
-            print(f"apex_budget_table: {e}", file=sys.stderr)
+            print(f"surge-bench-study apex-budget: {e}", file=sys.stderr)
             return 2
         print(budget_row(label, m, hops, budget))
         series.append((label, hops))
