@@ -17,8 +17,10 @@ configs differ in other keys are told apart by :func:`split_configs` (pure, on f
   p-values against CMA-ES on the same problem.
 Bad records never stop the loader: a torn or short last CSV row (a run killed mid-write) is
 dropped and reported; a folder with an unreadable file (invalid YAML, a summary.json that is not
-an object, non-numeric cells, generation numbers that are not 0, 1, 2, ... as when two runs
-wrote into one folder) becomes one row with status ``corrupt`` naming the file and the reason;
+an object, a CSV cut inside its header or whose header is garbage, non-numeric cells, generation
+numbers that are not 0, 1, 2, ... as when two runs wrote into one folder) becomes one row with
+status ``corrupt`` naming the file and the reason (a header with no rows is a run without
+generations: ``unreadable`` when its summary says ``complete``);
 a ``running`` record whose writer is gone (stale heartbeat, dead pid) has status
 ``interrupted``; sweeps with a ``multirun.yaml`` are checked against their plan (planned jobs
 without records, runs with more generations than planned: status ``over-long``). All of these
