@@ -32,6 +32,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from objectives.space import ConfigError
+from surge_bench import claims
 from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import now_iso, write_json
@@ -356,6 +357,7 @@ def _retry_with_osmesa(run_dir: Path, egl_error: str) -> int:
     args = [a for a in sys.argv[1:] if not a.startswith(drop)]
     env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa", **{EGL_ERROR_ENV: egl_error})
     print(f"surge-bench: EGL rendering failed ({egl_error}); retrying with OSMesa", file=sys.stderr, flush=True)
+    claims.release(run_dir)  # the folder goes to the retry (it would refuse a folder whose owner is alive)
     cmd = [sys.executable, "-m", "mups_tools.render", *args, f"hydra.run.dir='{run_dir}'", "gl=osmesa",
            "overwrite=true"]  # the folder of this failed attempt
     return subprocess.run(cmd, env=env).returncode
