@@ -46,6 +46,7 @@ from surge_bench.records import (
     read_scores,
     read_summary,
     settings_key,
+    upgrade_objective,
     write_json,
 )
 from surge_bench.seeding import generators
@@ -127,7 +128,8 @@ def find_targets(paths) -> tuple[list[Target], list[tuple[str, str]]]:
             continue
         label = f"{summary.get('optimizer')}/{summary.get('objective')} seed {summary.get('seed')}"
         targets.append(Target(path=Path(run_dir), best_x=np.asarray(summary["best_x"], dtype=float),
-                              recorded_bsf=summary.get("final_bsf"), objective_cfg=cfg["objective"], label=label))
+                              recorded_bsf=summary.get("final_bsf"), objective_cfg=upgrade_objective(cfg["objective"]),
+                              label=label))
     return targets, skipped
 
 

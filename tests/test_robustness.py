@@ -132,6 +132,25 @@ def test_mups_best_design_re_evaluates_to_its_record_and_is_scored(tmp_path):
     assert entry["objective"] == "mups" and np.all(np.isfinite(entry["values"]))
 
 
+def test_a_record_with_the_old_flat_policy_keys_is_scored_as_it_ran(tmp_path):
+    """Runs recorded before the objective/policy group (``policy: reference``, ``policy_params``,
+    ``policy_checkpoint``) build again through surge_bench.records.upgrade_objective."""
+    from surge_bench.records import upgrade_objective
+
+    cfg = compose_cfg(["optimizer=cmaes", "objective=mups_slice", "objective.threads=1", "generations=1",
+                       "optimizer.popsize=4", "objective.n_steps=20", "seed=0"])
+    run_dir = tmp_path / "old_run"
+    summary = run(cfg, run_dir)
+    old = OmegaConf.to_container(cfg, resolve=True)
+    old["objective"].update(policy="reference", policy_params={}, policy_checkpoint=None)
+    save_config(OmegaConf.create(old), run_dir)
+    assert upgrade_objective({"policy": "learned", "policy_params": {}, "policy_checkpoint": "p.pt"})["policy"] == {
+        "_target_": "objectives.mups.learned.policy.LearnedPolicy.from_task", "_partial_": True, "checkpoint": "p.pt"}
+    assert robustness.main([str(tmp_path), "--k", "2"]) == 0
+    entry = robustness.read_scores(run_dir)[robustness.settings_key(2, 1e-4, 0)]
+    assert entry["raw"] == summary["final_bsf"] and entry["raw_matches_record"]
+
+
 def test_robust_ranking_can_differ_from_the_raw_one():
     runs = pd.DataFrame({"run_id": ["a0", "a1", "b0", "b1"], "objective": "step", "problem": "step",
                          "method": ["cmaes", "cmaes", "ng_de", "ng_de"], "variant": "",

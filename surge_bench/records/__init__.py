@@ -21,6 +21,7 @@ from surge_bench.records.reading import (
     read_summary,
     settings_key,
     summary_or_none,
+    upgrade_objective,
 )
 from surge_bench.records.sweep_plan import load_plan, planned_jobs
 from surge_bench.records.writing import (
@@ -37,5 +38,5 @@ from surge_bench.records.writing import (
 
 __all__ = ["GENERATIONS", "HYDRA_CONFIG", "LANDSCAPE", "POPULATION", "ROBUSTNESS", "SUMMARY", "TEXT_COLUMNS", "CorruptRecord",
            "find_record_dirs", "read_config", "read_csv", "read_scores", "read_summary", "settings_key",
-           "summary_or_none", "live_status", "load_plan", "planned_jobs", "EXTRA_COLUMNS", "TIME_COLUMNS",
+           "summary_or_none", "upgrade_objective", "live_status", "load_plan", "planned_jobs", "EXTRA_COLUMNS", "TIME_COLUMNS",
            "Recorder", "flat_config", "fmt", "now_iso", "strip_timing", "write_json", "write_json_in_place"]

@@ -125,6 +125,26 @@ def read_csv(path: Path, notes: list[str] | None = None) -> pd.DataFrame:
     return frame
 
 
+# Records written before the policy became the objective/policy group (issue 22) spell it as flat keys
+# of the objective (policy: NAME, policy_params, policy_checkpoint); the factories those names meant.
+LEGACY_POLICIES = {"reference": "objectives.mups.policy_api.ReferencePolicy.from_task",
+                   "learned": "objectives.mups.learned.policy.LearnedPolicy.from_task"}
+
+
+def upgrade_objective(node: dict) -> dict:
+    """A recorded objective config in today's spelling, to build it again (the robust scores): the
+    flat policy keys of older records become the objective/policy group's node. Other configs, and
+    a policy name this table does not know (left for the objective's own error), are unchanged."""
+    if not isinstance(node.get("policy"), str) or node["policy"] not in LEGACY_POLICIES:
+        return node
+    node = dict(node)
+    name, params, checkpoint = node.pop("policy"), node.pop("policy_params", None), node.pop("policy_checkpoint", None)
+    policy = {"_target_": LEGACY_POLICIES[name], "_partial_": True, **(params or {})}
+    if checkpoint is not None:
+        policy["checkpoint"] = checkpoint
+    return {**node, "policy": policy}
+
+
 def summary_or_none(run_dir: Path) -> dict | None:
     """A folder's summary.json as a dict; None when it is missing, unreadable or not an object."""
     try:
