@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from conftest import run_cli
+from filelock import FileLock
 
 from surge_bench.records import strip_timing
 
@@ -79,20 +80,28 @@ def running_job(run_dir: Path, deadline: float) -> dict:
     raise AssertionError(f"{run_dir} never ran")
 
 
-@pytest.fixture(scope="module")
+def shared_sweep(tmp_path_factory, name: str, args: list[str]) -> tuple[Path, str]:
+    """(sweep folder, stderr) of one sweep run once per test session, also under pytest -n
+    (the folder above each xdist worker's temp root is shared; a file lock lets one worker run it)."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / f"slurm_{name}"
+    root.mkdir(exist_ok=True)
+    with FileLock(str(root) + ".lock"):
+        if not (root / "stderr.txt").is_file():
+            res = run_cli([*args, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
+            assert res.returncode == 0, res.stderr
+            (root / "stderr.txt").write_text(res.stderr)
+    return root / "s", (root / "stderr.txt").read_text()
+
+
+@pytest.fixture(scope="session")
 def joblib_sweep(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("joblib")
-    res = run_cli([*SWEEP, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
-    assert res.returncode == 0, res.stderr
-    return root / "s"
+    return shared_sweep(tmp_path_factory, "joblib", SWEEP)[0]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def slurm_sweep(tmp_path_factory) -> tuple[Path, str]:
-    root = tmp_path_factory.mktemp("slurm")
-    res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
-    assert res.returncode == 0, res.stderr
-    return root / "s", res.stderr
+    return shared_sweep(tmp_path_factory, "slurm", [*SWEEP, *SLURM])
 
 
 def test_slurm_sweep_is_one_array_with_records_identical_to_joblib(joblib_sweep, slurm_sweep):
