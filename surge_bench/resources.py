@@ -3,7 +3,8 @@
 Rule: (jobs running at once) × (simulator threads per job) ≤ cores. Cores are the allocation,
 not the node: ``SLURM_CPUS_PER_TASK`` under SLURM, else the process's CPU affinity (which also
 honours taskset / cgroup cpusets). Registered as OmegaConf resolvers so configs can say
-``n_jobs: ${surge_bench.cores:}`` (conf/hydra/launcher/cores.yaml).
+``n_jobs: ${surge_bench.cores:}`` (conf/hydra/launcher/cores.yaml) and ask SLURM for as many CPUs
+per job as the simulator will use (``cpus_per_task: ${surge_bench.job_cpus:...}``, slurm.yaml).
 """
 from __future__ import annotations
 

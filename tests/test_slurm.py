@@ -30,10 +30,14 @@ SLURM = ["hydra/launcher=slurm", "hydra.launcher.cpus_per_task=1", "hydra.launch
 TIMEOUT = 240
 
 
+NO_PLUGIN = ("hydra-submitit-launcher is not installed (pip install -e '.[cluster]')"
+             if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None else None)
+
+
 def _no_cluster() -> str | None:
     """Why the tests cannot run here (None: the test cluster is up)."""
-    if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
-        return "hydra-submitit-launcher is not installed (pip install -e '.[cluster]')"
+    if NO_PLUGIN:
+        return NO_PLUGIN
     conf = os.environ.get("SLURM_CONF", "")
     if not conf or "written by .ci/slurm_cluster.sh" not in (Path(conf).read_text() if Path(conf).is_file() else ""):
         return f"no test SLURM cluster: run `{SCRIPT} start` (root) and export the SLURM_CONF it prints"
@@ -45,7 +49,26 @@ def _no_cluster() -> str | None:
     return None
 
 
-pytestmark = pytest.mark.skipif(_no_cluster() is not None, reason=str(_no_cluster()))
+NO_CLUSTER = _no_cluster()
+needs_plugin = pytest.mark.skipif(NO_PLUGIN is not None, reason=str(NO_PLUGIN))
+needs_cluster = pytest.mark.skipif(NO_CLUSTER is not None, reason=str(NO_CLUSTER))
+
+
+@needs_plugin
+def test_slurm_launcher_config_follows_the_objective_threads_and_refuses_unknown_keys(tmp_path):
+    from conftest import CONF
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        def launcher(*overrides):
+            return compose("config", overrides=["hydra/launcher=slurm", *overrides], return_hydra_config=True).hydra.launcher
+
+        assert launcher().cpus_per_task == 2 and launcher("objective=sphere").cpus_per_task == 2
+        assert launcher("objective.threads=3").cpus_per_task == 3  # the simulator threads' allocation
+        assert launcher("objective.threads=3", "hydra.launcher.cpus_per_task=4").cpus_per_task == 4
+        assert launcher()._target_ == "hydra_plugins.surge_bench_slurm.slurm_launcher.SlurmLauncher"
+    res = run_cli(["-m", "hydra/launcher=slurm", "hydra.launcher.partiton=x", "objective=sphere"], cwd=tmp_path)
+    assert res.returncode == 2 and "hydra.launcher.partiton" in res.stderr and "Traceback" not in res.stderr
 
 
 def records(run_dir: Path) -> tuple[bytes, bytes]:
@@ -104,6 +127,7 @@ def slurm_sweep(tmp_path_factory) -> tuple[Path, str]:
     return shared_sweep(tmp_path_factory, "slurm", [*SWEEP, *SLURM])
 
 
+@needs_cluster
 def test_slurm_sweep_is_one_array_with_records_identical_to_joblib(joblib_sweep, slurm_sweep):
     sweep, stderr = slurm_sweep
     assert "4 jobs: 4 complete (0 skipped as already complete), 0 failed, 0 without records" in stderr
@@ -132,11 +156,13 @@ def _table(sweep: Path, out: Path) -> list[list[str]]:
     return [[row[i] for i in keep] for row in rows]
 
 
+@needs_cluster
 def test_analysis_of_the_slurm_sweep_gives_the_joblib_table(joblib_sweep, slurm_sweep, tmp_path):
     table = _table(slurm_sweep[0], tmp_path / "slurm")
     assert len(table) == 4 and table == _table(joblib_sweep, tmp_path / "joblib")  # header, rule, CMA-ES, SurGE
 
 
+@needs_cluster
 def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_reruns_only_them(joblib_sweep, tmp_path):
     sweep = tmp_path / "s"
     proc = start_sweep(sweep, tmp_path)
