@@ -30,27 +30,33 @@ are in ``Records.record_issues`` and runs.md.
 """
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from analysis import naming
-from surge_bench.heartbeat import live_status
+from surge_bench.records import (  # the record format's home; names kept here for the analysis' callers
+    GENERATIONS,
+    LANDSCAPE,
+    POPULATION,
+    SUMMARY,
+    CorruptRecord,
+    find_record_dirs,
+    job_key,
+    live_status,
+    load_plan,
+    read_config,
+    read_csv,
+    read_scores,
+    read_summary,
+)
 from surge_bench.run_dir import HASH_EXCLUDED
-from surge_bench.sweep_plan import job_key, load_plan
-
-SUMMARY, GENERATIONS, POPULATION, LANDSCAPE = "summary.json", "generations.csv", "population.csv", "landscape.csv"
-HYDRA_CONFIG = Path(".hydra") / "config.yaml"
 
 # Config keys that never make a variant: the seed (it is what varies across repetitions),
 # anything Hydra adds, and the keys that do not change records (run_dir.HASH_EXCLUDED: the
@@ -60,11 +66,7 @@ IGNORED_KEYS = ("seed",)
 IGNORED_PREFIXES = ("hydra", "optimizer.display", *HASH_EXCLUDED)  # display metadata is presentation
 
 STATUS_COMPLETE = "complete"
-TEXT_COLUMNS = ("reason",)  # the only non-numeric record column
 
-
-class CorruptRecord(ValueError):
-    """A record file that cannot be used; the message names the file and the reason."""
 
 
 @dataclass
@@ -113,48 +115,9 @@ class Records:
 # ---------------------------------------------------------------- discovery
 
 
-def find_record_dirs(paths) -> tuple[list[Path], list[Path]]:
-    """(run folders, landscape folders) under the given paths, sorted, without duplicates."""
-    runs, lands, seen = [], [], set()
-    for root in paths:
-        root = Path(root)
-        if not root.is_dir():
-            continue
-        for dirpath, dirnames, filenames in os.walk(root):
-            dirnames[:] = sorted(d for d in dirnames if d != ".hydra")
-            here = Path(dirpath)
-            key = here.resolve()
-            if key in seen:
-                continue
-            files = set(filenames)
-            has_hydra = (here / HYDRA_CONFIG).is_file()
-            if LANDSCAPE in files:
-                seen.add(key)
-                lands.append(here)
-            elif SUMMARY in files or GENERATIONS in files or has_hydra:
-                seen.add(key)
-                runs.append(here)
-    return sorted(runs), sorted(lands)
 
 
 # ---------------------------------------------------------------- one folder
-
-
-def read_config(run_dir: Path) -> dict:
-    """.hydra/config.yaml as a plain dict (interpolations resolved where possible)."""
-    path = Path(run_dir) / HYDRA_CONFIG
-    if not path.is_file():
-        return {}
-    try:
-        cfg = OmegaConf.load(path)
-    except Exception as exc:  # noqa: BLE001 - yaml / omegaconf errors of a damaged file
-        raise CorruptRecord(f"{HYDRA_CONFIG}: invalid YAML ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
-    if not isinstance(cfg, DictConfig):
-        raise CorruptRecord(f"{HYDRA_CONFIG}: expected a mapping, got a {type(cfg).__name__}")
-    try:
-        return OmegaConf.to_container(cfg, resolve=True)
-    except Exception:  # e.g. ${hydra:...} outside a Hydra app: compare the unresolved text
-        return OmegaConf.to_container(cfg, resolve=False)
 
 
 def flatten(mapping, prefix: str = "") -> dict:
@@ -167,62 +130,6 @@ def flatten(mapping, prefix: str = "") -> dict:
         else:
             out[name] = value
     return out
-
-
-def read_summary(run_dir: Path) -> tuple[dict, str | None]:
-    """(summary dict, problem text or None)."""
-    path = Path(run_dir) / SUMMARY
-    if not path.is_file():
-        return {}, f"no {SUMMARY}"
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        return {}, f"{SUMMARY} unreadable: {type(exc).__name__}: {exc}"
-    if not isinstance(data, dict):
-        raise CorruptRecord(f"{SUMMARY}: expected a JSON object, got {type(data).__name__} {str(data)[:40]}")
-    return data, None
-
-
-def read_csv(path: Path, notes: list[str] | None = None) -> pd.DataFrame:
-    """A record CSV: rows with the header's field count, every column numeric but ``reason``.
-
-    A last line without its newline or with too few / too many fields (a run killed mid-write) is
-    dropped and noted in ``notes``; a bad row elsewhere or a non-numeric cell raises CorruptRecord."""
-    path = Path(path)
-    if not path.is_file() or path.stat().st_size == 0:
-        return pd.DataFrame()
-    text = path.read_text(errors="replace")
-    lines = text.split("\n")
-    torn = not text.endswith("\n")
-    lines = [line for line in lines if line != ""] if not torn else lines
-    if torn and len(lines) > 1:
-        lines = lines[:-1]
-        if notes is not None:
-            notes.append(f"{path.name}: torn last row dropped (no newline)")
-    header = next(csv.reader([lines[0]])) if lines else []
-    rows = list(csv.reader(lines[1:]))
-    bad = [i for i, row in enumerate(rows) if len(row) != len(header)]
-    if bad and bad[-1] == len(rows) - 1:
-        rows.pop()
-        bad.pop()
-        if notes is not None:
-            notes.append(f"{path.name}: partial last row dropped (wrong field count)")
-    if bad:
-        raise CorruptRecord(f"{path.name}: row {bad[0] + 2} has a wrong number of fields "
-                            f"({len(rows[bad[0]])}, header has {len(header)})")
-    if not header:
-        return pd.DataFrame()
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows([header, *rows])
-    buf.seek(0)
-    frame = pd.read_csv(buf)
-    for col in frame.columns:
-        if col in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(frame[col]):
-            continue
-        values = pd.to_numeric(frame[col], errors="coerce")
-        i = int(np.flatnonzero(values.isna() & frame[col].notna())[0])
-        raise CorruptRecord(f"{path.name}: non-numeric value {frame[col].iloc[i]!r} in column {col!r} (row {i + 2})")
-    return frame
 
 
 def _cfg_get(cfg: dict, dotted: str):
@@ -251,8 +158,8 @@ def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.Da
     ``notes`` collects what was repaired on the way (dropped torn rows)."""
     summary, problem = read_summary(run_dir)
     cfg = read_config(run_dir)
-    gens = read_csv(run_dir / GENERATIONS, notes)
-    pop = read_csv(run_dir / POPULATION, notes)
+    gens = read_csv(run_dir / GENERATIONS, notes, key="generation")
+    pop = read_csv(run_dir / POPULATION, notes, key="generation")
     if not gens.empty and "generation" in gens and list(gens["generation"]) != list(range(len(gens))):
         raise CorruptRecord(f"{GENERATIONS}: generation column is not 0, 1, 2, ... "
                             f"({len(gens)} rows; two runs writing into one folder?)")
@@ -271,7 +178,10 @@ def read_run(run_dir: Path, notes: list[str] | None = None) -> tuple[dict, pd.Da
         status, error = "over-long", f"{len(gens)} generations recorded, {int(planned)} planned"
     seed = _first(summary.get("seed"), cfg.get("seed"))
     params = summary.get("params") or _params_from_columns(gens.columns)
-    units = summary.get("units") or [naming.PARAM_UNITS.get(p, "") for p in params]
+    info = summary.get("objective_info") or {}  # units, labels, cost terms: objectives.base.Objective.describe
+    units = summary.get("units") or info.get("units") or [""] * len(params)
+    naming.register_params(params, units, info.get("labels") or ())
+    naming.register_terms(info.get("cost_terms") or ())
     row = {
         "run_id": str(run_dir),
         "path": str(run_dir),
@@ -348,6 +258,8 @@ def read_landscape(land_dir: Path) -> Landscape:
     if len(params) != 2:
         raise ValueError(f"{land_dir / LANDSCAPE}: expected 2 parameters with x_<p> columns, found {params}")
     objective = str(_first(summary.get("objective"), _cfg_get(cfg, "objective.name")) or "")
+    names = summary.get("params") or params
+    naming.register_params(names, summary.get("units") or (), summary.get("labels") or ())
     return Landscape(path=land_dir, objective=objective, params=(params[0], params[1]), frame=frame,
                      config=flatten(cfg))
 
@@ -468,6 +380,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
     """Read every record under ``paths``. ``statuses`` chooses which runs the statistics use."""
     run_dirs, land_dirs = find_record_dirs(paths)
     rows, gens, pops, configs, issues, record_issues = [], [], [], {}, [], []
+    naming.clear_registered()  # displays, parameter units and labels, cost terms: from these records
     # progress on a terminal only (disable=None): loading a few hundred runs takes seconds
     for run_dir in tqdm(run_dirs, desc="analysis: loading runs", unit="run", disable=None, leave=False):
         notes: list[str] = []
@@ -477,7 +390,7 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             row, g, p, cfg = corrupt_row(run_dir, str(exc)), pd.DataFrame(), pd.DataFrame(), {}
             notes = [str(exc)]
         record_issues += [(str(run_dir), note) for note in notes]
-        if row["status"] in ("interrupted", "over-long"):
+        if row["status"] in ("interrupted", "over-long", "unreadable"):
             record_issues.append((str(run_dir), f"{row['status']}: {row['error']}"))
         kind = row.pop("kind")
         if kind == "landscape":  # a landscape job that has not written landscape.csv
@@ -492,7 +405,6 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
             gens.append(g.assign(run_id=row["run_id"]))
         if not p.empty:
             pops.append(p.assign(run_id=row["run_id"]))
-    naming.clear_registered()
     for row in sorted(rows, key=lambda r: r["path"]):
         register_display(row)
     naming.disambiguate(r["method"] for r in rows)
@@ -551,7 +463,6 @@ def _concat(frames: list[pd.DataFrame], columns: list[str]) -> pd.DataFrame:
 
 # ---------------------------------------------------------------- robust scores (surge_bench.robustness)
 
-ROBUSTNESS = "robustness.json"
 ROBUST_COLUMNS = ("run_id", "robust_raw", "robust_mean", "robust_std", "robust_worst", "robust_k", "robust_sigma",
                   "robust_raw_matches_record")
 
@@ -562,11 +473,8 @@ def load_robustness(runs: pd.DataFrame, key: str) -> pd.DataFrame:
     file counts as no scores."""
     rows = []
     for run_id, path in zip(runs["run_id"], runs["path"]):
-        file = Path(path) / ROBUSTNESS
-        if not file.is_file():
-            continue
         try:
-            entry = json.loads(file.read_text()).get("scores", {}).get(key)
+            entry = read_scores(Path(path)).get(key)
         except (OSError, ValueError, AttributeError):
             continue
         if not isinstance(entry, dict):

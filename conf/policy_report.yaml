@@ -1,5 +1,5 @@
-# python -m surge_bench.policy_report [objective.policy=learned] [overrides]
-# How a MUPS policy hops and how much the design shapes its gait (objectives/mups/gait_metrics.py,
+# python -m mups_tools.policy_report [objective/policy=learned] [overrides]
+# How a MUPS policy hops and how much the design shapes its gait (objectives/mups/diagnostics/gait_metrics.py,
 # shared/reference/design_dependence.md): survival, hopping, one-step leakage, gait vs spring,
 # surrogate height signal, roughness and local noise -> report.json + report.md in the run dir.
 defaults:
@@ -20,22 +20,25 @@ noise:
   at: []                  # physical 4-D designs [[k_s, l_0, l_r, l_c], ...] (e.g. an optimum); [] skips it
 
 overwrite: false   # true: replace an existing hydra.run.dir (default: refuse; surge_bench/run_dir.py)
+allow_dirty: false # true: write under docs/results/ from a dirty checkout (default: refuse; surge_bench/committed_results.py)
 
 hydra:
   callbacks:
+    committed_results:   # a run folder under docs/results/ needs a clean checkout (allow_dirty above)
+      _target_: surge_bench.committed_results.CommittedResultsGuard
     run_dir_guard:   # claims the run folder before Hydra writes; refuses reuse
       _target_: surge_bench.run_dir.RunDirGuard
   run:
-    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${objective.policy}_${surge_bench.uid:}
+    dir: outputs/policy_report/${now:%Y-%m-%d_%H-%M-%S}_${hydra:runtime.choices.objective/policy}_${surge_bench.uid:}
   job:
     name: policy_report
   help:
     app_name: surge-bench-policy-report
     header: |
-      surge-bench-policy-report (python -m surge_bench.policy_report): how a MUPS policy hops and how much the
+      surge-bench-policy-report (python -m mups_tools.policy_report): how a MUPS policy hops and how much the
       design shapes its gait (survival, hopping, one-step leakage, gait vs spring, surrogate height signal,
       roughness, local noise) -> report.json and report.md in outputs/policy_report/<time>_<policy>/.
-      Usage: surge-bench-policy-report [objective.policy=learned] [objective.policy_checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]
+      Usage: surge-bench-policy-report [objective/policy=learned] [objective.policy.checkpoint=<file>] ['noise.at=[[k_s,l_0,l_r,l_c]]'] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
       shared bases of objective configs, not a choice.

@@ -18,12 +18,14 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
+from surge_bench.config_check import check_run_config
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import Recorder, flat_config, now_iso, write_json
 from surge_bench.resources import simulator_threads, slurm_job
 from surge_bench.run_dir import config_hash, prepare_job, read_summary, switches
 from surge_bench.seeding import generators
+from surge_bench.signals import Interrupted, deferred, exit_interrupted, job_signals
 
 log = logging.getLogger("surge_bench")
 
@@ -106,6 +108,7 @@ def build(cfg: DictConfig, parallel_jobs: int = 1):
 
     ``parallel_jobs``: jobs running beside this one on the same cores; an unset
     ``objective.threads`` becomes cores // parallel_jobs (surge_bench.resources)."""
+    check_run_config(cfg)
     display_meta(cfg.get("optimizer"), "optimizer")
     generations = cfg.get("generations")
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
@@ -217,16 +220,20 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
-        with _Progress(cfg.generations, meta, progress) as bar:
+        with job_signals(), _Progress(cfg.generations, meta, progress) as bar:
             for g in range(cfg.generations):
                 gen = optimizer.step(objective, g)
                 if check_step:
                     gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
-                row = recorder.write(g, gen)
+                with deferred():  # SIGTERM / SIGHUP wait for whole rows (surge_bench.signals)
+                    row = recorder.write(g, gen)
                 _report_generation(bar, g, row)
     except BaseException as exc:  # noqa: BLE001 - recorded, then re-raised
         status = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
         recorder.finish(status, f"{type(exc).__name__}: {exc}")
+        if isinstance(exc, Interrupted):  # a pool worker would catch the SystemExit and start the next job
+            exit_interrupted(exc, f"{run_dir}: {exc}; recorded interrupted after {recorder.summary['generations_done']} "
+                                  f"generations")
         raise
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
     recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None)

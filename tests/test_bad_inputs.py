@@ -7,7 +7,10 @@ every bad job recorded as ``failed`` with one summary line at the end.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import subprocess
 
 import pytest
 from conftest import compose_cfg, run_cli
@@ -17,6 +20,8 @@ from objectives.space import ConfigError
 # (entry, overrides, expected fragment of the message); "run" cases get generations=1 first, so a
 # case that is wrongly accepted costs one generation, not fifty.
 RUN, LANDSCAPE, GRADQUALITY, RENDER = "run", "landscape", "gradquality", "render"
+FOLDER, LAUNCHER = "folder", "launcher"  # the run-dir guard (a named folder set-up) and the launcher check
+ANALYSIS, QUERY = "analysis", "analysis.query"  # command lines: argv, with TMP / FILE / RO placeholders
 CASES = [
     (RUN, ["generations=0"], "generations: must be an integer >= 1"),
     (RUN, ["generations=abc"], "generations: must be an integer >= 1"),
@@ -35,7 +40,8 @@ CASES = [
     (RUN, ["objective.cost.kp=-40"], "objective.cost.kp: must be a finite number >= 0"),
     (RUN, ["objective.cost.torque=foo"], "objective.cost.torque: expected one of ['surrogate_pd', 'sim_motor']"),
     (RUN, ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings; allowed: w_heat"),
-    (RUN, ["+objective.policy_params.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
+    (RUN, ["+objective.policy.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
+    (RUN, ["objective.policy=learned"], "the policy is a config group now: objective/policy=learned"),
     (RUN, ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
     (RUN, ["objective.n_steps=1.5"], "objective.n_steps: must be an integer >= 1, got 1.5"),
     (RUN, ["objective.n_steps=0"], "objective.n_steps: must be an integer >= 1, got 0"),
@@ -76,11 +82,156 @@ CASES = [
     (RENDER, ["width=4"], "width: must be an integer >= 16"),
     (RENDER, ["design=[1,2]"], "design: expected"),
     (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+    # issue 21 part A: folders the harness must not write into or delete, and the launcher
+    (FOLDER, ["dot", "overwrite"], "hydra.run.dir: '.' is the working directory"),
+    (FOLDER, ["empty", "overwrite"], "hydra.run.dir: '.' is the working directory"),
+    (FOLDER, ["cwd_absolute", "overwrite"], "is the working directory or a folder above it"),
+    (FOLDER, ["parent_of_cwd", "overwrite"], "is the working directory or a folder above it"),
+    (FOLDER, ["a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
+    (FOLDER, ["under_a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
+    (FOLDER, ["user_folder", "overwrite"], "was not written by surge-bench (no claim.json)"),
+    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex, precious.txt)"),
+    (FOLDER, ["run_with_user_link", "overwrite"], "holds files surge-bench did not write (link)"),
+    (FOLDER, ["owner_alive", "overwrite"], "is being written by a live process (pid"),
+    (FOLDER, ["owner_alive", "resume"], "is being written by a live process (pid"),
+    (FOLDER, ["owner_alive", "none"], "is being written by a live process (pid"),
+    (FOLDER, ["dead_run", "none"], "already holds a run (status interrupted)"),
+    (FOLDER, ["user_folder", "resume"], "resume: "),
+    (LAUNCHER, ["n_jobs=0"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 0"),
+    (LAUNCHER, ["n_jobs=abc"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 'abc'"),
+    (LAUNCHER, ["n_jobs=1.5"], "hydra.launcher.n_jobs: must be an integer >= 1"),
+    (LAUNCHER, ["n_jobs=true"], "hydra.launcher.n_jobs: must be an integer >= 1"),
+    # issue 21 part B: the run config's own keys, vector settings, analysis --out, analysis.query
+    (RUN, ["+generation=3"], "generation: unknown key (did you mean 'generations'?); allowed: optimizer, objective, "
+                             "seed, generations, resume, overwrite, record, hydra"),
+    (RUN, ["+foo=1"], "foo: unknown key; allowed: optimizer, objective, seed"),
+    (RUN, ["+record.gradient_chek=true"], "record.gradient_chek: unknown key (did you mean 'gradient_check'?); "
+                                          "allowed: gradient_check, gradient_check_step"),
+    (RUN, ["record.gradient_check=maybe"], "record.gradient_check: must be true or false, got 'maybe'"),
+    (RUN, ["record.gradient_check=1"], "record.gradient_check: must be true or false, got 1"),
+    (RUN, ["record.gradient_check_step=0"], "record.gradient_check_step: must be a finite number > 0, got 0"),
+    (RUN, ["record.gradient_check_step=nan"], "record.gradient_check_step: must be a finite number > 0, got nan"),
+    (RUN, ["record.gradient_check_step=-0.1"], "record.gradient_check_step: must be a finite number > 0"),
+    (RUN, ["objective=rosenbrock", "objective.x0=[0,0,0,abc]"],
+     "objective.x0: expected a number or a list of numbers, got [0, 0, 0, 'abc']"),
+    (RUN, ["objective=bbob", "optimizer=cmaes", "objective.x0=abc"], "objective.x0: expected a number or a list"),
+    (RUN, ["objective=sphere", "objective.upper=[1,2,3,x]"], "objective.upper: expected a number or a list"),
+    (RUN, ["objective=sphere", "objective.center=[0,0,0,abc]"], "objective.center: expected a number or a list"),
+    (RUN, ["objective.x0_physical=[8000,0.11,0.1,abc]"], "objective.x0_physical: expected a number or a list"),
+    (ANALYSIS, ["TMP", "--out", "RO"], "analysis: --out: cannot write the report into"),
+    (ANALYSIS, ["TMP", "--out", "RO/new/report"], "is on a read-only filesystem"),
+    (ANALYSIS, ["TMP", "--out", "FILE/report"], "FILE is a file, not a folder"),
+    (QUERY, ["", "TMP"], "analysis.query: SQL error: the SQL is empty; give one statement"),
+    (QUERY, ["   ", "TMP"], "analysis.query: SQL error: the SQL is empty"),
+    (QUERY, ["-- only a comment", "TMP"], "the SQL returns no rows (only comments, or not a query)"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "FILE/q.csv"], "--csv: cannot write"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "TMP"], "is a folder; give a file name"),
+    (QUERY, ["SELECT 1", "TMP", "--csv", "RO/q.csv"], "is on a read-only filesystem"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "-1"], "--max-rows: must be an integer >= 0, got '-1'"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "-5"], "--max-rows: must be an integer >= 0"),
+    (QUERY, ["SELECT 1", "TMP", "--max-rows", "1.5"], "--max-rows: must be an integer >= 0, got '1.5'"),
 ]
 
 
+def _folder_case(name: str, tmp_path):
+    """A named folder set-up for the run-dir guard; returns the hydra.run.dir value to guard."""
+    from surge_bench import claims
+    from surge_bench.records import write_json
+
+    run = tmp_path / "run"
+    if name in ("dot", "empty"):
+        return {"dot": ".", "empty": ""}[name]
+    if name == "cwd_absolute":
+        return str(tmp_path)
+    if name == "parent_of_cwd":
+        return str(tmp_path.parent)
+    if name in ("a_file", "under_a_file"):
+        run.write_text("a file")
+        return str(run / "sub") if name == "under_a_file" else str(run)
+    run.mkdir()
+    (run / "summary.json").write_text('{"status": "complete"}')
+    if name == "user_folder":
+        (run / "summary.json").unlink()
+        (run / "notes").mkdir()
+        (run / "notes" / "thesis.tex").write_text("\\chapter{}")
+        return str(run)
+    claims.claim(run)
+    if name != "owner_alive":
+        claims.release(run)
+    if name == "run_with_user_file":
+        (run / "precious.txt").write_text("mine")
+        (run / "notes").mkdir()
+        (run / "notes" / "thesis.tex").write_text("\\chapter{}")
+    if name == "run_with_user_link":
+        (run / "link").symlink_to(tmp_path)
+    if name == "dead_run":
+        write_json(run / "summary.json", {"status": "running", "heartbeat": {"unix": 0.0, "pid": 2**22 + 7,
+                                                                             "host": "elsewhere", "time": "then"}})
+    return str(run)
+
+
+
+
+@contextlib.contextmanager
+def _read_only_folder(tmp_path):
+    """A bind mount of an empty folder, read-only (root ignores permission bits, not a ro mount)."""
+    src, dst = tmp_path / "ro_src", tmp_path / "RO"
+    src.mkdir()
+    dst.mkdir()
+    res = subprocess.run(["mount", "--bind", "-o", "ro", str(src), str(dst)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot bind-mount a read-only folder here: {res.stderr.strip()}")
+    try:
+        yield dst
+    finally:
+        subprocess.run(["umount", str(dst)], check=True)
+
+
+def _cli_exit_2(entry: str, argv: list[str], tmp_path):
+    """Run the command line's main in process; its one stderr line as a ConfigError when it exits 2
+    (the command-line form of a config error), a test failure otherwise."""
+    from analysis.__main__ import main as analysis_main
+    from analysis.query import main as query_main
+
+    (tmp_path / "FILE").write_text("not a folder")
+    with contextlib.ExitStack() as stack:
+        if any(a.startswith("RO") for a in argv):
+            stack.enter_context(_read_only_folder(tmp_path))
+        argv = [str(tmp_path / a) if a.split("/")[0] in ("TMP", "FILE", "RO") else a for a in argv]
+        argv = [a.replace(str(tmp_path / "TMP"), str(tmp_path)) for a in argv]
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            try:
+                code = (analysis_main if entry == ANALYSIS else query_main)(argv)
+            except SystemExit as exc:
+                code = exc.code
+    lines = [line for line in err.getvalue().splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err.getvalue(), (code, err.getvalue())
+    raise ConfigError(lines[0])
+
+
 def _raise_for(entry: str, overrides: list[str], tmp_path):
-    if entry == RUN:
+    if entry in (ANALYSIS, QUERY):
+        _cli_exit_2(entry, overrides, tmp_path)
+    elif entry == FOLDER:
+        from surge_bench import claims
+        from surge_bench.run_dir import guard_folder
+        folder = _folder_case(overrides[0], tmp_path)
+        before = _tree(tmp_path)
+        try:
+            guard_folder("hydra.run.dir", folder, overrides[1] == "resume", overrides[1] == "overwrite")
+        except ConfigError:
+            assert _tree(tmp_path) == before  # a refused folder: not one byte changed
+            raise
+        finally:
+            claims.release(tmp_path / "run")
+    elif entry == LAUNCHER:
+        from omegaconf import OmegaConf
+
+        from surge_bench.run_dir import check_launcher
+        key, value = overrides[0].split("=")
+        check_launcher(OmegaConf.create({"hydra": {"launcher": {key: OmegaConf.create(f"v: {value}").v}}}))
+    elif entry == RUN:
         from surge_bench.run import run
         run(compose_cfg(["generations=1", *overrides]), tmp_path / "run")
     elif entry == LANDSCAPE:
@@ -90,17 +241,49 @@ def _raise_for(entry: str, overrides: list[str], tmp_path):
         from surge_bench.gradquality import gradquality
         gradquality(compose_cfg(["grid=2", *overrides], config_name="gradquality"), tmp_path / "gq")
     elif entry == RENDER:
-        from surge_bench.render import render
+        from mups_tools.render import render
         render(compose_cfg(overrides, config_name="render"), tmp_path / "render")
 
 
 @pytest.mark.parametrize(("entry", "overrides", "fragment"), CASES, ids=[f"{e}:{' '.join(o)}" for e, o, _ in CASES])
-def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, fragment, tmp_path):
+def test_bad_setting_is_one_config_error_naming_the_field(entry, overrides, fragment, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(ConfigError) as info:
         _raise_for(entry, overrides, tmp_path)
     message = str(info.value)
     assert fragment in message
     assert "\n" not in message
+
+
+@pytest.mark.parametrize(("old", "new"), [
+    ("objective.policy_checkpoint=/p.pt", "now objective.policy.checkpoint=/p.pt"),
+    ("+objective.policy_params.pitch_kp=8", "now +objective.policy.pitch_kp=8"),
+    ("full.policy_checkpoint=x", "now full.policy.checkpoint=x"),
+])
+def test_the_old_policy_keys_fail_with_one_line_naming_the_new_spelling(old, new, capsys):
+    from surge_bench.cli import renamed_override_exit
+
+    renamed_override_exit(["objective=mups", "objective.policy.checkpoint=/p.pt", "-m"])  # the new spellings pass
+    with pytest.raises(SystemExit) as info:
+        renamed_override_exit(["objective=mups", old])
+    assert info.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and new in lines[0]
+
+
+def _tree(root):
+    """Every path under root with a checksum of its bytes (links by their target)."""
+    import hashlib
+    import os
+    out = {}
+    for path in sorted(root.rglob("*")):
+        if path.is_symlink():
+            out[str(path)] = "->" + os.readlink(path)
+        elif path.is_file():
+            out[str(path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+        else:
+            out[str(path)] = "dir"
+    return out
 
 
 ANALYSIS_CASES = [
@@ -130,8 +313,8 @@ def test_analysis_of_a_missing_folder_is_exit_2(tmp_path, capsys):
     assert "analysis: not a folder" in capsys.readouterr().err
 
 
-def test_table_covers_at_least_forty_bad_inputs():
-    assert len(CASES) + len(ANALYSIS_CASES) + 1 >= 40
+def test_table_covers_at_least_ninety_bad_inputs():
+    assert len(CASES) + len(ANALYSIS_CASES) >= 90
 
 
 # ---------------------------------------------------------------- the command lines themselves
@@ -184,12 +367,32 @@ def test_hydra_composition_errors_are_one_line_and_exit_2(tmp_path, args, fragme
     assert "Traceback" not in res.stderr and not (tmp_path / "outputs").exists()
 
 
-@pytest.mark.parametrize("module", ["surge_bench.landscape", "surge_bench.gradquality", "surge_bench.render",
-                                    "surge_bench.bench", "objectives.mups.survey", "surge_bench.train_policy",
-                                    "surge_bench.policy_report"])
+@pytest.mark.parametrize("module", ["surge_bench.landscape", "surge_bench.gradquality", "mups_tools.render",
+                                    "mups_tools.bench", "mups_tools.survey", "mups_tools.train_policy",
+                                    "mups_tools.policy_report"])
 def test_every_tool_entry_turns_hydra_errors_into_one_line(tmp_path, module):
     res = run_cli(["objective=nope"], cwd=tmp_path, module=module)
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and "objective" in lines[0]
     assert "Traceback" not in res.stderr
+
+
+# ---------------------------------------------------------------- issue 21 part B
+
+
+def test_allowed_top_level_keys_are_the_packaged_config_s():
+    from surge_bench.config_check import RECORD_KEYS, TOP_LEVEL_KEYS
+    cfg = compose_cfg()
+    assert set(TOP_LEVEL_KEYS) == {*cfg.keys(), "hydra"}
+    assert set(RECORD_KEYS) == set(cfg.record.keys())
+    for experiment in ("paper_table", "paper_slice", "synthetic_bias", "ablation_eta0", "ablation_schedule"):
+        assert set(compose_cfg([f"+experiment={experiment}"]).keys()) <= set(TOP_LEVEL_KEYS)
+
+
+def test_bad_cli_case_leaves_nothing_behind(tmp_path):
+    with pytest.raises(ConfigError):
+        _raise_for(ANALYSIS, ["TMP", "--out", "FILE/report"], tmp_path)
+    with pytest.raises(ConfigError):
+        _raise_for(QUERY, ["SELECT 1", "TMP", "--csv", "TMP/new/q.csv", "--max-rows", "-1"], tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]

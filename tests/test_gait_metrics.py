@@ -1,4 +1,4 @@
-"""Hop timing metrics and the clock's apex budget (objectives.mups.gait_metrics, .apex_budget)."""
+"""Hop timing metrics and the clock's apex budget (objectives.mups.diagnostics.gait_metrics, .apex_budget)."""
 from __future__ import annotations
 
 import math
@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 
 from objectives.mups import constants as C
-from objectives.mups import gait_metrics as G
-from objectives.mups.apex_budget import (
+from objectives.mups.diagnostics import gait_metrics as G
+from objectives.mups.diagnostics.apex_budget import (
     apex_budget,
     ballistic_apex,
     clock_schedule,
     flight_for_apex,
     standing_height_max,
 )
+from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import load_model
 
 
@@ -63,11 +65,14 @@ def test_apex_budget_of_the_model():
     assert b["flight_needed_s"] + b["stance_left_s"] == pytest.approx(0.4)
 
 
+POLICIES = {"reference": ReferencePolicy.from_task, "learned": LearnedPolicy.from_task}
+
+
 @pytest.mark.parametrize("policy", ["reference", "learned"])
 def test_hop_timing_of_real_rollouts(policy):
     """Lift-offs never happen above the leg's reach; stance + flight tile the time between touchdowns;
     no hop rises above the ballistic apex of its flight time from that reach (apex_budget's bound)."""
-    obj = MupsObjective(policy=policy, threads=1)
+    obj = MupsObjective(policy=POLICIES[policy], threads=1)
     X = np.random.default_rng(3).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (6, 4))
     tr = obj.rollout(X)
     m = G.hop_metrics(tr)
@@ -92,16 +97,9 @@ def test_hop_timing_of_real_rollouts(policy):
 
 
 def test_apex_budget_table_script(capsys):
-    """scripts/apex_budget_table.py: one row per checkpoint; bad arguments are one line, exit 2."""
-    import importlib.util
-    from pathlib import Path
-
+    """surge-bench-study apex-budget: one row per checkpoint; bad arguments are one line, exit 2."""
+    from mups_tools.study import apex_budget as mod
     from objectives.mups.learned.checkpoint import SHIPPED
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
-    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     assert mod.main([f"shipped={SHIPPED}", "--designs", "4"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == mod.HEADER and len(lines) == 3 and lines[2].startswith("| shipped | ")
@@ -110,22 +108,15 @@ def test_apex_budget_table_script(capsys):
     assert mod.main(["no-label"]) == 2
     assert mod.main(["x=/nonexistent/policy.pt", "--designs", "2"]) == 2
     assert mod.main([f"shipped={SHIPPED}", "--designs", "0"]) == 2
-    assert "apex_budget_table:" in capsys.readouterr().err
+    assert "surge-bench-study apex-budget:" in capsys.readouterr().err
 
 
 def test_apex_budget_figure_draws_every_hop(tmp_path):
     """--figure writes PNG, PDF and the hops it drew (both policies, the reference by name)."""
-    import importlib.util
-    from pathlib import Path
-
     import pandas as pd
 
+    from mups_tools.study import apex_budget as mod
     from objectives.mups.learned.checkpoint import SHIPPED
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "apex_budget_table.py"
-    spec = importlib.util.spec_from_file_location("apex_budget_table", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     fig = tmp_path / "fig" / "budget.png"
     assert mod.main(["ref=reference", f"learned={SHIPPED}", "--designs", "3", "--figure", str(fig)]) == 0
     assert fig.stat().st_size > 10_000 and fig.with_suffix(".pdf").is_file()
@@ -135,7 +126,7 @@ def test_apex_budget_figure_draws_every_hop(tmp_path):
 
 
 def test_hops_against_budget():
-    from objectives.mups.apex_budget import hops_against_budget
+    from objectives.mups.diagnostics.apex_budget import hops_against_budget
 
     b = apex_budget(load_model())
     h = b["standing_height_max_m"]

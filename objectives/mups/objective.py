@@ -15,21 +15,21 @@ Settings under `surrogate:` (srb: model | original, contact: sim | srb, detail: 
 """
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
-from objectives.mups.cost import CostSettings, step_costs
+from objectives.mups.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.model import MupsModel
-from objectives.mups.policy_api import make_policy
+from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
 from objectives.mups.trajectory import Trajectory
-from objectives.space import ConfigError, DesignSpace
+from objectives.space import ConfigError, DesignSpace, as_floats
 
 PHYSICAL_LOWER = C.BOUNDS_LOWER * C.DESIGN_NOMINAL
 PHYSICAL_UPPER = C.BOUNDS_UPPER * C.DESIGN_NOMINAL
@@ -41,11 +41,12 @@ FIXED_PRESETS = {
 
 class MupsObjective(Objective):
     has_surrogate = True
+    cost_terms = (*COST_TERMS, "fall_penalty")  # Evaluation.terms of evaluation_from
 
     def __init__(self, name: str = "mups", active: Sequence[str] = C.PARAM_NAMES,
                  fixed: str | Mapping[str, float] = "nominal", x0_physical: Sequence[float] | None = None,
-                 cost: Mapping | None = None, sim: Mapping | None = None, policy: str = "reference",
-                 policy_params: Mapping | None = None, policy_checkpoint: str | None = None, threads: int | None = None, n_steps: int = C.N_STEPS,
+                 cost: Mapping | None = None, sim: Mapping | None = None,
+                 policy: Callable[[Mapping], Policy] = ReferencePolicy.from_task, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
                  surrogate: Mapping | None = None, starts: Mapping | None = None):
         self.name = name
@@ -55,13 +56,14 @@ class MupsObjective(Objective):
             raise ConfigError(f"objective.active: expected distinct names from {list(C.PARAM_NAMES)}, got {list(active)}")
         idx = tuple(C.PARAM_NAMES.index(p) for p in self.active)
         base_design = _fixed_design(fixed)
-        x0 = base_design[list(idx)] if x0_physical is None else np.asarray(x0_physical, dtype=float)
+        x0 = base_design[list(idx)] if x0_physical is None else as_floats("objective.x0_physical", x0_physical)
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
         nominal = C.DESIGN_NOMINAL[list(idx)]
         self.space = DesignSpace(names=self.active, nominal=nominal, lower=C.BOUNDS_LOWER[list(idx)],
                                  upper=C.BOUNDS_UPPER[list(idx)], x0=x0 / nominal,
-                                 units=tuple(C.PARAM_UNITS[i] for i in idx))
+                                 units=tuple(C.PARAM_UNITS[i] for i in idx),
+                                 labels=tuple(C.PARAM_LABELS[i] for i in idx))
         cost_settings = CostSettings(**dict(cost or {}))
         sim_settings = SimSettings(**_tuples(dict(sim or {})))
         kp, kd = sim_settings.kp_kd
@@ -69,7 +71,7 @@ class MupsObjective(Objective):
         self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
-            sim=sim_settings, cost=cost_settings, policy=make_policy(policy, policy_params, task, policy_checkpoint),
+            sim=sim_settings, cost=cost_settings, policy=_policy(policy, task),
             srb=srb_params_for(surrogate_settings.srb, self.simulator.model, sim_settings.spring),
             surrogate=surrogate_settings, base_design=base_design, active=idx, nominal=nominal,
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
@@ -150,6 +152,22 @@ class MupsObjective(Objective):
                 "gains": self.sim_settings.gains, "threads": self.simulator.threads,
                 "surrogate": {"srb": self.surrogate_settings.srb, "contact": self.surrogate_settings.contact,
                               "mass": self.srb_params.mass, "pitch_inertia": self.srb_params.pitch_inertia}}
+
+
+def _policy(factory, task: dict) -> Policy:
+    """The policy ``factory(task)`` builds (``objective/policy=<name>``, conf/objective/policy/: a
+    ``_partial_`` factory; policy_api's module doc)."""
+    if isinstance(factory, str):  # `objective.policy=learned` replaced the group's node by a string
+        raise ConfigError(f"objective.policy: the policy is a config group now: objective/policy={factory} "
+                          f"(conf/objective/policy/)")
+    if not callable(factory):
+        raise ConfigError(f"objective.policy: expected a policy factory (choose one with objective/policy=<name>, "
+                          f"conf/objective/policy/), got {factory!r}")
+    policy = factory(task)
+    if not isinstance(policy, Policy):
+        raise ConfigError(f"objective.policy: the factory gave a {type(policy).__name__}, not a "
+                          f"objectives.mups.policy_api.Policy")
+    return policy
 
 
 def _fixed_design(fixed) -> np.ndarray:
