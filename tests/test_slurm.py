@@ -89,14 +89,15 @@ def start_sweep(sweep: Path, cwd: Path, args: list[str] = SWEEP) -> subprocess.P
                             cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def running_job(run_dir: Path, deadline: float) -> dict:
-    """summary.json of run_dir as soon as the job has started its run (status running)."""
+def running_job(run_dir: Path, deadline: float, ended_ok: bool = False) -> dict:
+    """summary.json of run_dir as soon as the job has started its run (status running; or has
+    already ended complete, where ``ended_ok``)."""
     while time.time() < deadline:
         try:
             s = summary(run_dir)
         except (OSError, ValueError):
             s = {}
-        if s.get("status") == "running":
+        if s.get("status") == "running" or (ended_ok and s.get("status") == "complete"):
             return s
         assert s.get("status") in (None, "running"), f"{run_dir} ended ({s.get('status')}) before it was seen running"
         time.sleep(0.01)
@@ -170,13 +171,15 @@ def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_rerun
     killed, paused = sweep / "0_cmaes_sphere_s0", sweep / "1_cmaes_sphere_s1"
     pid = running_job(killed, time.time() + TIMEOUT)["heartbeat"]["pid"]
     os.kill(pid, signal.SIGSTOP)
-    other = running_job(paused, time.time() + TIMEOUT)
-    os.kill(other["heartbeat"]["pid"], signal.SIGSTOP)
+    other = running_job(paused, time.time() + TIMEOUT, ended_ok=True)  # if it ended, task 2 runs beside job 0
+    if other["status"] == "running":
+        os.kill(other["heartbeat"]["pid"], signal.SIGSTOP)
     array = other["slurm"]["job_id"].split("_")[0]
     subprocess.run(["scancel", f"{array}_3"], check=True)  # still pending: cancelled before it starts
     os.kill(pid, signal.SIGKILL)  # the job's python process, on the (only) node
     kill_time = time.time()
-    os.kill(other["heartbeat"]["pid"], signal.SIGCONT)
+    if other["status"] == "running":
+        os.kill(other["heartbeat"]["pid"], signal.SIGCONT)
     while summary(killed)["status"] == "running" and time.time() < kill_time + 60:
         time.sleep(0.1)
     assert time.time() - kill_time < 60  # bounded: not submitit's wait for a result that never comes
