@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from conftest import run_cli
+from filelock import FileLock
 
 from surge_bench.records import strip_timing
 
@@ -29,10 +30,14 @@ SLURM = ["hydra/launcher=slurm", "hydra.launcher.cpus_per_task=1", "hydra.launch
 TIMEOUT = 240
 
 
+NO_PLUGIN = ("hydra-submitit-launcher is not installed (pip install -e '.[cluster]')"
+             if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None else None)
+
+
 def _no_cluster() -> str | None:
     """Why the tests cannot run here (None: the test cluster is up)."""
-    if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
-        return "hydra-submitit-launcher is not installed (pip install -e '.[cluster]')"
+    if NO_PLUGIN:
+        return NO_PLUGIN
     conf = os.environ.get("SLURM_CONF", "")
     if not conf or "written by .ci/slurm_cluster.sh" not in (Path(conf).read_text() if Path(conf).is_file() else ""):
         return f"no test SLURM cluster: run `{SCRIPT} start` (root) and export the SLURM_CONF it prints"
@@ -44,7 +49,26 @@ def _no_cluster() -> str | None:
     return None
 
 
-pytestmark = pytest.mark.skipif(_no_cluster() is not None, reason=str(_no_cluster()))
+NO_CLUSTER = _no_cluster()
+needs_plugin = pytest.mark.skipif(NO_PLUGIN is not None, reason=str(NO_PLUGIN))
+needs_cluster = pytest.mark.skipif(NO_CLUSTER is not None, reason=str(NO_CLUSTER))
+
+
+@needs_plugin
+def test_slurm_launcher_config_follows_the_objective_threads_and_refuses_unknown_keys(tmp_path):
+    from conftest import CONF
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        def launcher(*overrides):
+            return compose("config", overrides=["hydra/launcher=slurm", *overrides], return_hydra_config=True).hydra.launcher
+
+        assert launcher().cpus_per_task == 2 and launcher("objective=sphere").cpus_per_task == 2
+        assert launcher("objective.threads=3").cpus_per_task == 3  # the simulator threads' allocation
+        assert launcher("objective.threads=3", "hydra.launcher.cpus_per_task=4").cpus_per_task == 4
+        assert launcher()._target_ == "hydra_plugins.surge_bench_slurm.slurm_launcher.SlurmLauncher"
+    res = run_cli(["-m", "hydra/launcher=slurm", "hydra.launcher.partiton=x", "objective=sphere"], cwd=tmp_path)
+    assert res.returncode == 2 and "hydra.launcher.partiton" in res.stderr and "Traceback" not in res.stderr
 
 
 def records(run_dir: Path) -> tuple[bytes, bytes]:
@@ -65,36 +89,46 @@ def start_sweep(sweep: Path, cwd: Path, args: list[str] = SWEEP) -> subprocess.P
                             cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def running_job(run_dir: Path, deadline: float) -> dict:
-    """summary.json of run_dir as soon as the job has started its run (status running)."""
+def running_job(run_dir: Path, deadline: float, ended_ok: bool = False) -> dict:
+    """summary.json of run_dir as soon as the job has started its run (status running; or has
+    already ended complete, where ``ended_ok``)."""
     while time.time() < deadline:
         try:
             s = summary(run_dir)
         except (OSError, ValueError):
             s = {}
-        if s.get("status") == "running":
+        if s.get("status") == "running" or (ended_ok and s.get("status") == "complete"):
             return s
         assert s.get("status") in (None, "running"), f"{run_dir} ended ({s.get('status')}) before it was seen running"
         time.sleep(0.01)
     raise AssertionError(f"{run_dir} never ran")
 
 
-@pytest.fixture(scope="module")
+def shared_sweep(tmp_path_factory, name: str, args: list[str]) -> tuple[Path, str]:
+    """(sweep folder, stderr) of one sweep run once per test session, also under pytest -n
+    (the folder above each xdist worker's temp root is shared; a file lock lets one worker run it)."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / f"slurm_{name}"
+    root.mkdir(exist_ok=True)
+    with FileLock(str(root) + ".lock"):
+        if not (root / "stderr.txt").is_file():
+            res = run_cli([*args, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
+            assert res.returncode == 0, res.stderr
+            (root / "stderr.txt").write_text(res.stderr)
+    return root / "s", (root / "stderr.txt").read_text()
+
+
+@pytest.fixture(scope="session")
 def joblib_sweep(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("joblib")
-    res = run_cli([*SWEEP, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
-    assert res.returncode == 0, res.stderr
-    return root / "s"
+    return shared_sweep(tmp_path_factory, "joblib", SWEEP)[0]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def slurm_sweep(tmp_path_factory) -> tuple[Path, str]:
-    root = tmp_path_factory.mktemp("slurm")
-    res = run_cli([*SWEEP, *SLURM, f"hydra.sweep.dir={root / 's'}"], cwd=root, timeout=TIMEOUT)
-    assert res.returncode == 0, res.stderr
-    return root / "s", res.stderr
+    return shared_sweep(tmp_path_factory, "slurm", [*SWEEP, *SLURM])
 
 
+@needs_cluster
 def test_slurm_sweep_is_one_array_with_records_identical_to_joblib(joblib_sweep, slurm_sweep):
     sweep, stderr = slurm_sweep
     assert "4 jobs: 4 complete (0 skipped as already complete), 0 failed, 0 without records" in stderr
@@ -123,11 +157,13 @@ def _table(sweep: Path, out: Path) -> list[list[str]]:
     return [[row[i] for i in keep] for row in rows]
 
 
+@needs_cluster
 def test_analysis_of_the_slurm_sweep_gives_the_joblib_table(joblib_sweep, slurm_sweep, tmp_path):
     table = _table(slurm_sweep[0], tmp_path / "slurm")
     assert len(table) == 4 and table == _table(joblib_sweep, tmp_path / "joblib")  # header, rule, CMA-ES, SurGE
 
 
+@needs_cluster
 def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_reruns_only_them(joblib_sweep, tmp_path):
     sweep = tmp_path / "s"
     proc = start_sweep(sweep, tmp_path)
@@ -135,13 +171,15 @@ def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_rerun
     killed, paused = sweep / "0_cmaes_sphere_s0", sweep / "1_cmaes_sphere_s1"
     pid = running_job(killed, time.time() + TIMEOUT)["heartbeat"]["pid"]
     os.kill(pid, signal.SIGSTOP)
-    other = running_job(paused, time.time() + TIMEOUT)
-    os.kill(other["heartbeat"]["pid"], signal.SIGSTOP)
+    other = running_job(paused, time.time() + TIMEOUT, ended_ok=True)  # if it ended, task 2 runs beside job 0
+    if other["status"] == "running":
+        os.kill(other["heartbeat"]["pid"], signal.SIGSTOP)
     array = other["slurm"]["job_id"].split("_")[0]
     subprocess.run(["scancel", f"{array}_3"], check=True)  # still pending: cancelled before it starts
     os.kill(pid, signal.SIGKILL)  # the job's python process, on the (only) node
     kill_time = time.time()
-    os.kill(other["heartbeat"]["pid"], signal.SIGCONT)
+    if other["status"] == "running":
+        os.kill(other["heartbeat"]["pid"], signal.SIGCONT)
     while summary(killed)["status"] == "running" and time.time() < kill_time + 60:
         time.sleep(0.1)
     assert time.time() - kill_time < 60  # bounded: not submitit's wait for a result that never comes
