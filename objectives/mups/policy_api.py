@@ -40,6 +40,19 @@ class CompiledStep:
     advance: Callable | None
 
 
+@dataclass(frozen=True)
+class CompiledKernel:
+    """How the C loop (:mod:`compiled`) runs a policy: ``key`` names the compiled kernel (one cfunc per
+    key and process), ``build()`` returns the numba kernel (:mod:`compiled_kernels` calling convention);
+    ``aux(design)`` gives the per-design rows (P, w) of a rollout (or None) and ``step(N)`` the per-step
+    rows (N, w) (or None)."""
+
+    key: tuple
+    build: Callable
+    aux: Callable | None = None
+    step: Callable | None = None
+
+
 class Policy(ABC):
     """π(obs, design) for the simulator (numpy) and the surrogate (torch)."""
 
@@ -67,6 +80,11 @@ class Policy(ABC):
             return None
         return CompiledStep(lambda obs, design: self.act(obs, design, None), (), None)
 
+    def compiled_kernel(self) -> CompiledKernel | None:
+        """The policy's step as a numba kernel for the C loop (:mod:`compiled`), or None: the simulator
+        then runs the Python loop (:meth:`compiled_step` / :meth:`act`). Called after :meth:`reset`."""
+        return None
+
     def query(self, obs: Observation, design: np.ndarray, k: int, last_action: np.ndarray) -> np.ndarray:
         """Actions (P, 2) for observations at control step k whose previous applied action was
         ``last_action`` (P, 2), without touching the policy's rollout memory (diagnostics: the same
@@ -91,6 +109,11 @@ class ReferencePolicy(Policy):
 
     def forward(self, obs, actions, design):
         return reference.action(obs, design, self.params)
+
+    def compiled_kernel(self) -> CompiledKernel:
+        from objectives.mups.compiled_kernels import reference_kernel
+
+        return CompiledKernel(("reference", self.params), lambda: reference_kernel(self.params))
 
 
 class FunctionPolicy(Policy):

@@ -93,7 +93,7 @@ class SimSettings:
     pitch_limit: float = 1.0  # rad; |pitch| beyond it counts as a fall
     contact_solref: tuple[float, float] | None = None  # None: the model's own (mups_v2.xml); else every geom's solref
     spring: SpringParams = DEFAULT_SPRING
-    compiled: bool = True  # replay the spring/PD and a traceable policy as compiled numpy programs
+    compiled: bool = True  # the loop in MuJoCo's C threads (compiled.py); false: the Python loop (numpy programs)
 
     def __post_init__(self):
         if self.gains not in GAIN_CHOICES:
@@ -152,12 +152,18 @@ class Simulator:
         if self.threads < 1:
             raise ConfigError(f"objective.threads: must be >= 1, got {threads!r}")
         self._spaces: dict[int, _Workspace] = {}
+        self._compiled: dict[int, object] = {}  # batch size -> compiled.CompiledBatch
         m = self.model
         adr = lambda name: int(m.sensor_adr[m.sensor(name).id])
         self._foot_fz = adr("foot_contact") + 2
         self._angmom_y = adr("angmom") + 1
         self._com = adr("com") + np.array([0, 2])
         self._term_idx = np.array([adr(f"{b.lower()}_contact") + np.arange(3) for b in C.TERMINATION_BODIES])
+        self._sensors = {"foot_fz": self._foot_fz, "angmom_y": self._angmom_y, "com_x": int(self._com[0]),
+                         "com_z": int(self._com[1]), "term": int(self._term_idx.ravel()[0]),
+                         "nterm": int(self._term_idx.size)}
+        if not np.array_equal(self._term_idx.ravel(), self._sensors["term"] + np.arange(self._term_idx.size)):
+            raise RuntimeError("mups_v2.xml: expected the termination contact sensors to be adjacent")
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         if not (np.array_equal(self._qadr, np.arange(5)) and np.array_equal(self._vadr, np.arange(5))):
@@ -184,6 +190,11 @@ class Simulator:
         offsets each row's initial hip height (None: the facts' start for all)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
         P, N = design.shape[0], int(n_steps)
+        if self.settings.compiled:
+            policy.reset(design)
+            kernel = policy.compiled_kernel()
+            if kernel is not None:
+                return self.compiled_rollout(design, policy, kernel, N, start_height)
         ws = self._space(P)
         ws.reset(design, start_height)
         policy.reset(design)
@@ -192,6 +203,54 @@ class Simulator:
             rec = self._loop(ws, ws.controller_program(policy), N)
             _store_records(tr, rec)
             detect_failures(tr, rec, self.settings.pitch_limit)
+        freeze_failed(tr)
+        return tr
+
+    def compiled_batch(self, P: int):
+        """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""
+        if P not in self._compiled:
+            from objectives.mups.compiled import CompiledBatch
+
+            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors)
+        return self._compiled[P]
+
+    def compiled_callback(self, kernel):
+        """The mjcb_control cfunc of the simulator's knee command and a policy kernel (cached per process)."""
+        from objectives.mups.compiled import callback_for
+        from objectives.mups.compiled_kernels import knee_kernel
+
+        kp, kd = self.settings.kp_kd
+        spring = self.settings.spring
+        return callback_for(("knee", kp, kd, spring) + kernel.key,
+                            lambda: (knee_kernel(kp, kd, spring), kernel.build()))
+
+    def compiled_records(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS,
+                         start_height: np.ndarray | None = None, record_ctrl: bool = False):
+        """(records, batch) of one rollout in MuJoCo's C threads (:mod:`compiled`); None if the policy
+        has no compiled kernel."""
+        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+        policy.reset(design)
+        kernel = policy.compiled_kernel()
+        if kernel is None:
+            return None
+        batch = self.compiled_batch(design.shape[0])
+        N = int(n_steps)
+        rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
+                        kernel.step(N) if kernel.step else None, start_height, record_ctrl)
+        return rec, batch
+
+    def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
+                         start_height: np.ndarray | None = None) -> Trajectory:
+        """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
+        P = design.shape[0]
+        batch = self.compiled_batch(P)
+        rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
+                        kernel.step(N) if kernel.step else None, start_height)
+        tr = empty_trajectory(design, N, self.settings.kp_kd)
+        with np.errstate(invalid="ignore", over="ignore"):
+            steps = _compiled_step_records(rec, N, batch.state0[1:6], self._term_idx.shape)
+            _store_records(tr, steps)
+            detect_failures(tr, steps, self.settings.pitch_limit)
         freeze_failed(tr)
         return tr
 
@@ -373,6 +432,34 @@ class _Workspace:
         np.greater(self._abs, self._contact_force, self._contact)  # bool into float64: 1.0 / 0.0
         np.copyto(self._angmom, self.angmom_y)
         np.subtract(self.com_xz, self.hip_xz, self._com)
+
+
+def _compiled_step_records(rec: dict, N: int, qpos0: np.ndarray, term_shape: tuple) -> dict:
+    """The compiled loop's design-major buffers as the step-major records of :meth:`Simulator._loop`.
+
+    A design whose rollout ``mujoco.rollout`` stopped at a MuJoCo warning (fewer callbacks than
+    physics steps) gets the warning at the control step of its last physics step, the records it
+    never reached repeat its last written ones (zeros for torques and forces)."""
+    from objectives.mups.compiled import physics_steps
+
+    q, v, x, a, s, t = (rec[k] for k in "qvxast")
+    P = q.shape[0]
+    warn = np.zeros((N, P, 1), dtype=np.int32)
+    for p in np.flatnonzero(rec["count"] < physics_steps(N)):
+        t_w = int(rec["count"][p]) - 1
+        k_w = min(max(t_w // C.DECIMATION - C.WARMUP_STEPS, 0), N - 1)
+        warn[k_w:, p] = 1
+        last = t_w // C.DECIMATION - C.WARMUP_STEPS  # the last recorded state (-1: none)
+        if last < 0:
+            q[p, 0], v[p, 0], x[p, 0] = qpos0, 0.0, 0.0
+            last = 0
+        q[p, last + 1:], v[p, last + 1:], x[p, last + 1:] = q[p, last], v[p, last], x[p, last]
+        a[p, last + 1:] = 0.0
+        s[p, k_w:] = 0.0
+        t[p, k_w:] = 0.0
+    return {"q": q.transpose(1, 0, 2), "v": v.transpose(1, 0, 2), "x": x.transpose(1, 0, 2),
+            "a": a.transpose(1, 0, 2), "s": s.transpose(1, 0, 2),
+            "t": t.reshape(P, N, *term_shape).transpose(1, 0, 2, 3), "w": warn, "w0": np.zeros(P, dtype=np.int32)}
 
 
 def _store_records(tr: Trajectory, rec: dict) -> None:

@@ -1,0 +1,320 @@
+"""The closed loop inside MuJoCo's C threads: a batch of designs is one ``mujoco.rollout`` call.
+
+``objective.sim.compiled: true`` (default). The per-physics-step knee command (spring + motor
+clip, :func:`sim.knee_command`) and the per-control-step policy run in a numba ``@cfunc`` that is
+installed as ``mjcb_control`` for the duration of one rollout; MuJoCo calls it inside ``mj_step``
+(after the position and velocity stages, before actuation) on ``mujoco.rollout``'s native threads,
+with the GIL released. One ``MjModel`` per design (copies of the simulator's model: the callback
+finds its design by the model pointer), one ``MjData`` per thread (it finds the data's arrays by the
+data pointer), both through tables of raw addresses in one preallocated int64 header whose address
+is compiled in (numba freezes global arrays as read-only constants, so all per-step state lives
+behind raw addresses). The callback writes everything the cost, the failure rule and the
+surrogate need into preallocated arrays: states, contact flag, angular momentum, CoM at the start
+of every control step, actions, substep-mean motor and spring torques, termination forces.
+
+Why this route (and not a MuJoCo plugin): the callback needs no C toolchain and no shared library
+to build and load, it is compiled from the same Python constants (gains, policy parameters,
+checkpoint weights), and ``mujoco.rollout`` already gives native threads, per-thread MjData and
+per-design MjModel; measured cost of the callback itself: see the README's speed section.
+
+Timing inside one physics step t (4 per control step, control step c = t // 4, c = 0 the warm-up):
+the callback at t sees the state reached after step t − 1 with its position/velocity sensors
+(CoM, angular momentum) already computed, and still holds the acceleration-stage sensors (contact
+forces) and ``actuator_force`` of step t − 1, exactly what the Python loop reads after each
+``Batch.step`` (:class:`sim._Workspace`). So at t = 4(k + 1) it closes control step k − 1 (torque
+means, termination forces), records state k and computes action k. The rollout runs one extra
+physics step (4(N + 1) + 1 in all) whose callback records the final state N.
+
+``mujoco.rollout`` stops stepping a trajectory at its first MuJoCo warning (it fills the rest of
+its own outputs with the last state): the callback count then says at which physics step it
+happened, which is the control step the Python loop's warning counters flag (rule of
+:func:`trajectory.detect_failures`); the unreached records repeat the last written ones, and the
+failure rule freezes them anyway. ``mjcb_control`` is process-global: rollouts are serialised by a
+lock, the callback is installed only while one runs (and restored to None after, even on an error),
+another component's callback is refused with one clear line, and the callback ignores any model it
+does not know (any other MuJoCo user in the process steps as if it were not there).
+"""
+from __future__ import annotations
+
+import copy
+import threading
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from numba import carray, cfunc, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from objectives.mups import constants as C
+from objectives.space import ConfigError
+
+# --- raw addresses --------------------------------------------------------------------------------
+
+
+@intrinsic
+def _ptr(typingctx, address):
+    """int64 address -> void* (for carray)."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(types.int64), codegen
+
+
+@intrinsic
+def _int(typingctx, pointer):
+    """void* -> int64 address (the model and data pointers MuJoCo passes)."""
+    def codegen(context, builder, signature, args):
+        return builder.ptrtoint(args[0], cgutils.intp_t)
+
+    return types.int64(types.voidptr), codegen
+
+
+# Header slots (int64); the buffers they point to are owned by a CompiledBatch.
+H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(8)
+H_Q, H_V, H_X, H_A, H_S, H_T, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
+H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS = range(19, 26)
+HEADER_SIZE = 32
+D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
+SCRATCH = 8  # per design: action (2), PD targets (2), motor torque sums (2), spring sum (1), spare
+
+_HEADER = np.zeros(HEADER_SIZE, dtype=np.int64)  # lives as long as the process: its address is compiled in
+_HEADER_ADDR = int(_HEADER.ctypes.data)
+_LOCK = threading.Lock()
+_CALLBACKS: dict = {}
+
+
+def physics_steps(n_steps: int) -> int:
+    """Physics steps of one compiled rollout: warm-up + n_steps control steps, + 1 to record the last state."""
+    return C.DECIMATION * (n_steps + C.WARMUP_STEPS) + 1
+
+
+def make_callback(knee, action):
+    """The mjcb_control cfunc for a knee-command kernel and a policy kernel (compiled_kernels)."""
+    header_addr = _HEADER_ADDR
+    dec, warm = C.DECIMATION, C.WARMUP_STEPS
+    aclip, scale = float(C.ACTION_CLIP), float(C.ACTION_SCALE)
+    q0_hip, q0_knee = float(C.Q0[0]), float(C.Q0[1])
+    foot_force = float(C.FOOT_CONTACT_FORCE)
+
+    @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
+    def control(m, d):
+        h = carray(_ptr(header_addr), (HEADER_SIZE,), np.int64)
+        P = h[H_NMODEL]
+        models = carray(_ptr(h[H_MODELS]), (P,), np.int64)
+        mi = _int(m)
+        p = -1
+        for i in range(P):
+            if models[i] == mi:
+                p = i
+                break
+        if p < 0:
+            return  # not one of ours: leave the model's controls alone
+        nd = h[H_NDATA]
+        datas = carray(_ptr(h[H_DATAS]), (nd, 6), np.int64)
+        di = _int(d)
+        r = -1
+        for i in range(nd):
+            if datas[i, D_PTR] == di:
+                r = i
+                break
+        if r < 0:
+            return
+        N = h[H_N]
+        count = carray(_ptr(h[H_COUNT]), (P,), np.int64)
+        t = count[p]
+        if t >= dec * (N + warm) + 1:
+            return  # a second forward in one step (MuJoCo's reset after a bad acceleration): nothing to add
+        count[p] = t + 1
+        qpos = carray(_ptr(datas[r, D_QPOS]), (5,), np.float64)
+        qvel = carray(_ptr(datas[r, D_QVEL]), (5,), np.float64)
+        ctrl = carray(_ptr(datas[r, D_CTRL]), (3,), np.float64)
+        sens = carray(_ptr(datas[r, D_SENSOR]), (h[H_NSENS],), np.float64)
+        force = carray(_ptr(datas[r, D_FORCE]), (2,), np.float64)
+        design = carray(_ptr(h[H_DESIGN]), (P, 4), np.float64)[p]
+        sc = carray(_ptr(h[H_SCRATCH]), (P, SCRATCH), np.float64)[p]
+        c = t // dec
+        j = t - c * dec
+        k = c - warm  # the control step this physics step belongs to (-1: warm-up)
+        if t > 0 and (j > 0 or k - 1 >= 0):  # the motor torque of step t − 1, if it belongs to a recorded step
+            sc[4] += force[0]
+            sc[5] += force[1]
+        if j == 0:
+            kp = k - 1  # the control step that just ended
+            if kp >= 0:
+                s = carray(_ptr(h[H_S]), (P, N, 3), np.float64)[p, kp]
+                s[0] = sc[4] / dec
+                s[1] = sc[5] / dec
+                s[2] = sc[6] / dec
+                nterm = h[H_NTERM]
+                term = carray(_ptr(h[H_T]), (P, N, nterm), np.float64)[p, kp]
+                t0 = h[H_TERM]
+                for i in range(nterm):
+                    term[i] = sens[t0 + i]
+            if k >= 0:
+                qr = carray(_ptr(h[H_Q]), (P, N + 1, 5), np.float64)[p, k]
+                vr = carray(_ptr(h[H_V]), (P, N + 1, 5), np.float64)[p, k]
+                xr = carray(_ptr(h[H_X]), (P, N + 1, 4), np.float64)[p, k]
+                for i in range(5):
+                    qr[i] = qpos[i]
+                    vr[i] = qvel[i]
+                fz = sens[h[H_FOOT]]
+                xr[0] = 1.0 if abs(fz) > foot_force else 0.0
+                xr[1] = sens[h[H_ANGMOM]]
+                xr[2] = sens[h[H_COMX]] - qpos[0]
+                xr[3] = sens[h[H_COMZ]] - qpos[1]
+                if k < N:
+                    ar = carray(_ptr(h[H_A]), (P, N, 2), np.float64)[p]
+                    naux = h[H_NAUX]
+                    aux = carray(_ptr(h[H_AUX]), (P, naux), np.float64)[p]
+                    nst = h[H_NSTEP]
+                    step = carray(_ptr(h[H_STEP]), (N, nst), np.float64)[k]
+                    last = sc[0:2]
+                    if k == 0:
+                        last[0] = 0.0
+                        last[1] = 0.0
+                    else:
+                        last[0] = ar[k - 1, 0]
+                        last[1] = ar[k - 1, 1]
+                    action(qr, vr, xr, design, aux, step, last, sc[0:2])
+                    for i in range(2):
+                        a = sc[i]
+                        a = -aclip if a < -aclip else a
+                        a = aclip if a > aclip else a
+                        ar[k, i] = a
+                        sc[i] = a
+                else:
+                    sc[0] = 0.0
+                    sc[1] = 0.0
+            else:
+                sc[0] = 0.0
+                sc[1] = 0.0
+            sc[2] = q0_hip + scale * sc[0]
+            sc[3] = q0_knee + scale * sc[1]
+            sc[4] = 0.0
+            sc[5] = 0.0
+            sc[6] = 0.0
+        ctrl[0] = sc[2]
+        ctrl[1] = sc[3]
+        spring = knee(qpos[4], qvel[4], sc[3], design[0], design[1], design[2], design[3])
+        ctrl[2] = spring
+        sc[6] += spring
+        if h[H_CTRL] != 0:
+            cr = carray(_ptr(h[H_CTRL]), (P, dec * (N + warm) + 1, 3), np.float64)[p, t]
+            cr[0] = ctrl[0]
+            cr[1] = ctrl[1]
+            cr[2] = ctrl[2]
+
+    return control
+
+
+def callback_for(key, build):
+    """The cached cfunc of ``key`` (built once per process by ``build()`` -> (knee, action) kernels)."""
+    cb = _CALLBACKS.get(key)
+    if cb is None:
+        cb = _CALLBACKS[key] = make_callback(*build())
+    return cb
+
+
+class CompiledBatch:
+    """P per-design MjModel copies, one MjData per thread and the record buffers of one batch size."""
+
+    def __init__(self, model: mujoco.MjModel, P: int, threads: int, sensors: dict):
+        self.P, self.threads = P, max(1, min(int(threads), P))
+        self.models = [copy.copy(model) for _ in range(P)]
+        self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
+        self.model_ptrs = np.array([m._address for m in self.models], dtype=np.int64)
+        self.data_rows = np.array([[d._address, d.qpos.ctypes.data, d.qvel.ctypes.data,
+                                    d.ctrl.ctypes.data, d.sensordata.ctypes.data, d.actuator_force.ctypes.data]
+                                   for d in self.datas], dtype=np.int64)
+        self.sensors = sensors
+        self.nsensordata = model.nsensordata
+        self.design = np.zeros((P, 4))
+        self.count = np.zeros(P, dtype=np.int64)
+        self.scratch = np.zeros((P, SCRATCH))
+        self.runner = mujoco.rollout.Rollout(nthread=self.threads if self.threads > 1 else 0)
+        data = mujoco.MjData(model)
+        data.qpos[:] = (*C.BASE0, *C.Q0)
+        mujoco.mj_forward(model, data)
+        self.nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.state0 = np.empty(self.nstate)
+        mujoco.mj_getState(model, data, self.state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.z_index = 1 + 1  # FULLPHYSICS starts with time, then qpos (x, z, ...)
+        self._buffers: dict[int, dict] = {}
+
+    def buffers(self, N: int, naux: int, nstep: int, record_ctrl: bool) -> dict:
+        key = (N, naux, nstep, record_ctrl)
+        b = self._buffers.get(key)
+        if b is None:
+            P, nterm = self.P, self.sensors["nterm"]
+            b = {"q": np.zeros((P, N + 1, 5)), "v": np.zeros((P, N + 1, 5)), "x": np.zeros((P, N + 1, 4)),
+                 "a": np.zeros((P, N, 2)), "s": np.zeros((P, N, 3)), "t": np.zeros((P, N, nterm)),
+                 "aux": np.zeros((P, max(1, naux))), "step": np.zeros((N, max(1, nstep))),
+                 "ctrl": np.zeros((P, physics_steps(N), 3)) if record_ctrl else None}
+            if len(self._buffers) > 4:
+                self._buffers.clear()
+            self._buffers[key] = b
+        return b
+
+    def initial_states(self, start_height) -> np.ndarray:
+        s = np.repeat(self.state0[None], self.P, axis=0)
+        if start_height is not None:
+            s[:, self.z_index] += start_height
+        return s
+
+    def run(self, callback, design: np.ndarray, N: int, aux: np.ndarray | None, step: np.ndarray | None,
+            start_height=None, record_ctrl: bool = False) -> dict:
+        """One rollout of the P designs through ``callback``; returns the filled buffers and the
+        callback counts (P,)."""
+        P = self.P
+        if design.shape != (P, 4) or design.dtype != np.float64:
+            raise ConfigError(f"objective.sim.compiled: design batch {design.dtype}{design.shape} does not fit "
+                              f"the compiled batch of {P} designs")
+        naux = 0 if aux is None else aux.shape[1]
+        nstep = 0 if step is None else step.shape[1]
+        b = self.buffers(N, naux, nstep, record_ctrl)
+        if aux is not None:
+            if aux.shape != (P, naux):
+                raise ConfigError(f"objective.sim.compiled: policy rows {aux.shape}, expected ({P}, {naux})")
+            np.copyto(b["aux"], aux)
+        if step is not None:
+            if step.shape != (N, nstep):
+                raise ConfigError(f"objective.sim.compiled: policy step rows {step.shape}, expected ({N}, {nstep})")
+            np.copyto(b["step"], step)
+        np.copyto(self.design, design)
+        self.count.fill(0)
+        self.scratch.fill(0.0)
+        state0 = self.initial_states(start_height)
+        s = self.sensors
+        values = {H_NMODEL: P, H_MODELS: self.model_ptrs.ctypes.data, H_NDATA: self.threads,
+                  H_DATAS: self.data_rows.ctypes.data, H_N: N, H_DESIGN: self.design.ctypes.data,
+                  H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
+                  H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
+                  H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_T: b["t"].ctypes.data,
+                  H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
+                  H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
+                  H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
+                  H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata}
+        with _LOCK:
+            installed = mujoco.get_mjcb_control()
+            if installed is not None:
+                raise ConfigError("objective.sim.compiled: another mjcb_control callback is installed in this "
+                                  "process; set objective.sim.compiled=false to use the Python loop")
+            for slot, v in values.items():
+                _HEADER[slot] = int(v)
+            mujoco.set_mjcb_control(callback.ctypes)
+            try:
+                self.runner.rollout(self.models, self.datas, state0, None, nstep=physics_steps(N),
+                                    skip_checks=True, chunk_size=1 if self.threads > 1 else None)
+            finally:
+                mujoco.set_mjcb_control(None)
+                _HEADER[H_NMODEL] = 0
+        return {**b, "count": self.count.copy()}
+
+    def replay(self, ctrl: np.ndarray, start_height=None) -> None:
+        """The C floor: the same rollout replaying recorded controls (P, T, 3), no callback."""
+        state0 = self.initial_states(start_height)
+        self.runner.rollout(self.models, self.datas, state0, ctrl, nstep=ctrl.shape[1], skip_checks=True,
+                            chunk_size=1 if self.threads > 1 else None)
+
+

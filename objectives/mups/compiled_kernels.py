@@ -1,0 +1,255 @@
+"""Scalar numba kernels of the per-step formulas, for the control loop inside MuJoCo's C threads.
+
+:mod:`compiled` runs one design's spring + PD (per physics step) and its policy (per control step)
+inside ``mujoco.rollout``, one scalar call per design, so the formulas cannot be the numpy/torch
+expressions of :mod:`spring`, :mod:`actuation`, :mod:`policy` and :mod:`learned.policy` themselves
+(numba compiles neither ``arraymath``'s namespace nor dataclass-of-array inputs). They are written
+here a second time, by hand, **operation for operation in the same order** as those formulas
+(IEEE 754 gives the same bits for the same operations; ``math.sin`` & co. are the C library's, the
+same functions numpy calls for float64 on this platform), and ``tests/test_compiled.py`` checks them
+bit for bit against the numpy formulas on random states (NaN included), so a change to one formula
+that is not made here fails a test instead of drifting. Why not generate them from the numpy
+tracer (:mod:`numpy_program`)? It would be the better route for many formulas; for these four, a
+transcription and its bitwise test were the shorter safe path.
+
+Division by zero follows numpy (``error_model="numpy"``: inf/NaN, never an exception in a C thread).
+Every kernel is ``@njit(inline="always")`` so the control callback is one function.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from objectives.mups import constants as C
+from objectives.mups.spring import SpringParams
+
+JIT = dict(nogil=True, error_model="numpy", inline="always", cache=False)
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """fl(a·b + c) rounded once (llvm.fma.f64): the accumulation OpenBLAS's dgemm kernels use, so a
+    dot product written with it gives numpy's ``x @ W`` bit for bit for batches of ≥ 2 rows here
+    (tests/test_compiled.py)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(d, [d, d, d]), "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@njit(**JIT)
+def np_max(x, c):
+    """np.maximum(x, c) for a scalar: NaN propagates."""
+    return c if x < c else x
+
+
+@njit(**JIT)
+def np_min(x, c):
+    """np.minimum(x, c) for a scalar: NaN propagates."""
+    return c if x > c else x
+
+
+def spring_kernel(spring: SpringParams):
+    """τ_s(q, k_s, l0, l2, l4) of :func:`spring.spring_torque` (facts §3), same operations."""
+    l1, l5, l6, l3 = C.L1_PARALLELOGRAM, C.L5_SLIDER_OFFSET, C.L6_SLIDER_SHIFT, C.THIGH_LENGTH
+    half_pi = np.pi / 2
+    beta, threshold = float(spring.softplus_beta), float(spring.softplus_threshold)
+
+    @njit(**JIT)
+    def spring_torque(q, ks, l0, l2, l4):
+        theta = -q - half_pi
+        c = l1 + l4
+        offset = l5 - c * math.cos(theta)
+        root = math.sqrt(l2 * l2 - offset * offset)
+        s = l0 - l3 + l6 + c * math.sin(theta) + root
+        ds = c * math.cos(theta) - c * math.sin(theta) * offset / root
+        s_mm = 1000.0 * s
+        bz = beta * s_mm
+        soft = s_mm if bz > threshold else math.log1p(math.exp(np_min(bz, threshold))) / beta
+        delta = soft / 1000.0
+        return ks * delta * ds
+
+    return spring_torque
+
+
+def knee_kernel(kp: float, kd: float, spring: SpringParams):
+    """:func:`sim.knee_command` for one design: clip(τ_m + τ_s, ±35) − τ_m, τ_m the clipped PD torque."""
+    spring_torque = spring_kernel(spring)
+    kp, kd, clip = float(kp), float(kd), float(C.TORQUE_CLIP)
+
+    @njit(**JIT)
+    def knee_command(q, qd, target, ks, l0, l2, l4):
+        tau_s = spring_torque(q, ks, l0, l2, l4)
+        tau_m = np_min(np_max(kp * (target - q) - kd * qd, -clip), clip)
+        return np_min(np_max(tau_m + tau_s, -clip), clip) - tau_m
+
+    return knee_command
+
+
+def reference_kernel(p) -> object:
+    """:func:`policy.action` for one design (params ``p``: :class:`policy.PolicyParams`), writing the
+    two actions after the ±6 clip into ``out``. Arguments: state q (5), v (5), extras (4: contact,
+    angmom, CoM − hip x, z), design (4), the per-design and per-step rows (unused), last action
+    (unused), out (2)."""
+    from objectives.mups.policy import Q_HIP0, Q_KNEE0, leg_length
+
+    spring_torque = spring_kernel(p.spring)
+    h = 0.5 * C.CONTROL_DT
+    two_l, minus_l, foa = 2.0 * C.THIGH_LENGTH, -C.THIGH_LENGTH, C.FOOT_OFFSET_ANGLE
+    ell_td = leg_length(p.touchdown_knee)[0]
+    k_v = p.leg_stiffness
+    mg = p.mass * C.GRAVITY
+    half_mass, half_kv, mg_apex = 0.5 * p.mass, 0.5 * k_v, mg * p.apex_height
+    min_stroke, max_f = p.min_stroke, p.max_energy_force
+    mass, knee_inertia, ssc = p.mass, p.knee_inertia, p.stance_spring_compensation
+    pitch_kp, pitch_kd, pitch_inertia, hip_rotor = p.pitch_kp, p.pitch_kd, p.pitch_inertia, p.hip_rotor_inertia
+    kp, kd, tdk = p.kp, p.kd, p.touchdown_knee
+    fwd, pos_k, mds = p.forward_speed, p.position_k, p.max_drift_speed
+    half_stance, pkv, mpl = 0.5 * p.stance_time, p.placement_kv, p.max_placement
+    q1_td = 0.5 * (p.touchdown_knee + C.FOOT_OFFSET_ANGLE)
+    swing_kp, swing_kd, swing_max = p.swing_kp, p.swing_kd, p.swing_max
+    scale, aclip = C.ACTION_SCALE, C.ACTION_CLIP
+
+    @njit(**JIT)
+    def action(q, v, x, d, aux, step, last, out):
+        bx, z, pitch = q[0], q[1], q[2]
+        vx, vz = v[0], v[1]
+        q1, q2, qd1, qd2 = q[3], q[4], v[3], v[4]
+        stance = 1.0 if x[0] > 0.5 else 0.0
+        q1m = q1 + h * qd1
+        q2m = q2 + h * qd2
+        half = 0.5 * (q2m + foa)
+        ell = two_l * math.cos(half)
+        dell = minus_l * math.sin(half)
+        tau_s = spring_torque(q2m, d[0], d[1], d[2], d[3])
+        squeeze = np_max(ell_td - ell, 0.0)
+        energy = half_mass * vz * vz + mg * z + half_kv * squeeze * squeeze
+        deficit = mg_apex - energy
+        f_energy = np_min(np_max(deficit / np_max(squeeze, min_stroke), -max_f), max_f)
+        extending = (1.0 if vz >= 0.0 else 0.0) * (1.0 if squeeze > 0.0 else 0.0)
+        f_leg = np_max(k_v * squeeze + extending * f_energy, 0.0)
+        knee_acc = (f_leg - mg) / (mass * dell)
+        tau_knee_stance = f_leg * dell + knee_inertia * knee_acc - ssc * tau_s
+        hip_acc = -0.5 * knee_acc
+        flight_rate = x[1] / pitch_inertia
+        psi = pitch + q1m + 0.5 * (q2m + foa)
+        f_x = f_leg * math.sin(psi)
+        f_z = f_leg * math.cos(psi)
+        tau_through_com = x[2] * f_z - x[3] * f_x
+        tau_hip_stance = tau_through_com + pitch_kp * pitch + pitch_kd * flight_rate + hip_rotor * hip_acc
+        tau_knee_flight = kp * (tdk - q2m) - kd * qd2 - tau_s
+        v_des = fwd - np_min(np_max(pos_k * bx, -mds), mds)
+        x_foot = np_min(np_max(half_stance * vx + pkv * (vx - v_des), -mpl), mpl)
+        leg_angle = -math.asin(x_foot / ell_td)
+        q1_flight = leg_angle - pitch - q1_td
+        tau_hip_flight = np_min(np_max(swing_kp * (q1_flight - q1m) - swing_kd * qd1, -swing_max), swing_max)
+        tau_hip = tau_hip_flight + stance * (tau_hip_stance - tau_hip_flight)
+        tau_knee = tau_knee_flight + stance * (tau_knee_stance - tau_knee_flight)
+        target_hip = q1m + (tau_hip + kd * qd1) / kp
+        target_knee = q2m + (tau_knee + kd * qd2) / kp
+        out[0] = np_min(np_max((target_hip - Q_HIP0) / scale, -aclip), aclip)
+        out[1] = np_min(np_max((target_knee - Q_KNEE0) / scale, -aclip), aclip)
+
+    return action
+
+
+def learned_kernel(body: list, out_layer: tuple) -> tuple:
+    """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
+    checkpoint's float64 weights compiled in as constants: the 21-value frame (:func:`learned.frame.frame`,
+    same operations, clipped to ±50), [frame | latent | 0], the ELU body and the output layer, each
+    ``x @ W + b`` as an FMA chain over the inputs in order (numpy's gemm here, see :func:`fma`).
+
+    Returns (kernel, aux width): the per-design row ``aux`` holds the latent (10, computed once per
+    rollout by the numpy encoder itself, so it is the Python path's to the bit) then the scratch of
+    the hidden layers; the per-step row ``step`` holds the clock (sin 2πφ, cos 2πφ) of that step."""
+    from objectives.mups.learned.frame import (
+        ANG_VEL_SCALE,
+        COMMAND_SCALE,
+        DOF_VEL_SCALE,
+        FRAME_SIZE,
+        LIN_VEL_SCALE,
+        OBS_CLIP,
+    )
+
+    weights = tuple(np.ascontiguousarray(w, dtype=np.float64) for w, _ in body) + (np.ascontiguousarray(out_layer[0]),)
+    biases = tuple(np.ascontiguousarray(b, dtype=np.float64) for _, b in body) + (np.ascontiguousarray(out_layer[1]),)
+    n_in = weights[0].shape[0]
+    latent_size = n_in - FRAME_SIZE - 1
+    widths = [w.shape[1] for w in weights]
+    if len(weights) != 4 or weights[-1].shape[1] != 2:
+        raise ValueError(f"the learned kernel expects 3 hidden layers and 2 outputs, got widths {widths}")
+    w0, w1, w2, w3 = weights
+    b0, b1, b2, b3 = biases
+    n0, n1, n2 = widths[:3]
+    s_in = latent_size  # scratch offsets in the aux row: input (n_in), then the three hidden layers
+    s0 = s_in + n_in
+    s1 = s0 + n0
+    s2 = s1 + n1
+    aux_width = s2 + n2
+    lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
+    c10, c11, c12 = COMMAND_SCALE[0] * 0.0, COMMAND_SCALE[1] * 0.0, COMMAND_SCALE[2] * 0.0
+    q0_hip, q0_knee = C.Q0[0], C.Q0[1]
+
+    @njit(**JIT)
+    def layer(aux, src, n_src, dst, W, b, elu):
+        for j in range(W.shape[1]):
+            acc = 0.0
+            for i in range(n_src):
+                acc = fma(aux[src + i], W[i, j], acc)
+            y = acc + b[j]
+            if elu:
+                y = np_max(y, math.expm1(np_min(y, 0.0)))
+            aux[dst + j] = y
+
+    @njit(**JIT)
+    def action(q, v, x, d, aux, step, last, out):
+        zero = d[0] * 0.0
+        pitch, vx, vz = q[2], v[0], v[1]
+        s = math.sin(pitch)
+        c = math.cos(pitch)
+        f = aux[s_in:s_in + n_in]
+        f[0] = q[1]
+        f[1] = lin * (vx * c - vz * s)
+        f[2] = zero + 0.0
+        f[3] = lin * (vx * s + vz * c)
+        f[4] = zero + 0.0
+        f[5] = ang * v[2]
+        f[6] = zero + 0.0
+        f[7] = s
+        f[8] = zero + 0.0
+        f[9] = -c
+        f[10] = zero + c10
+        f[11] = zero + c11
+        f[12] = zero + c12
+        f[13] = q[3] - q0_hip
+        f[14] = q[4] - q0_knee
+        f[15] = dof * v[3]
+        f[16] = dof * v[4]
+        f[17] = last[0]
+        f[18] = last[1]
+        f[19] = step[0]
+        f[20] = step[1]
+        for i in range(21):
+            f[i] = np_min(np_max(f[i], -clip), clip)
+        for i in range(latent_size):
+            f[21 + i] = aux[i]
+        f[21 + latent_size] = zero
+        layer(aux, s_in, n_in, s0, w0, b0, True)
+        layer(aux, s0, n0, s1, w1, b1, True)
+        layer(aux, s1, n1, s2, w2, b2, True)
+        for j in range(2):
+            acc = 0.0
+            for i in range(n2):
+                acc = fma(aux[s2 + i], w3[i, j], acc)
+            out[j] = acc + b3[j]
+
+    return action, aux_width
