@@ -201,11 +201,17 @@ def learned_kernel(body: list, out_layer: tuple) -> tuple:
 
     @njit(**JIT)
     def layer(aux, src, n_src, dst, W, b, elu):
-        for j in range(W.shape[1]):
-            acc = 0.0
-            for i in range(n_src):
-                acc = fma(aux[src + i], W[i, j], acc)
-            y = acc + b[j]
+        # i outer, j inner: each output's sum still runs over the inputs in order (the same FMA chain),
+        # and the n outputs are independent chains, contiguous in W's row (vectorised)
+        n = W.shape[1]
+        for j in range(n):
+            aux[dst + j] = 0.0
+        for i in range(n_src):
+            xi = aux[src + i]
+            for j in range(n):
+                aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
+        for j in range(n):
+            y = aux[dst + j] + b[j]
             if elu:
                 y = np_max(y, math.expm1(np_min(y, 0.0)))
             aux[dst + j] = y

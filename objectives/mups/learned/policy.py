@@ -28,7 +28,8 @@ from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.frame import clock, frame, privileged
-from objectives.mups.policy_api import CompiledStep, Policy
+from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
+from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
 from objectives.space import ConfigError
 
 
@@ -79,6 +80,7 @@ class LearnedPolicy(Policy):
         self._np = _NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
+        self._kernel = None  # (numba kernel, aux width) of compiled_kernel, built on first use
 
     @classmethod
     def from_settings(cls, params: Mapping, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
@@ -113,6 +115,29 @@ class LearnedPolicy(Policy):
 
         return CompiledStep(lambda obs, design, last, clk: self._actions(obs, design, last, (clk[:, 0], clk[:, 1])),
                             (last, clock_buf), advance)
+
+    def compiled_kernel(self) -> CompiledKernel:
+        """The step for the C loop (:mod:`compiled`): the actor's body with this checkpoint's weights
+        compiled in (:func:`compiled_kernels.learned_kernel`, one cfunc per checkpoint and process),
+        the latent of each design computed once per rollout by the numpy encoder (the Python path's
+        very call), the clock of step k from the counter k + 1 (facts §10.10)."""
+        from objectives.mups.compiled_kernels import learned_kernel
+
+        if self._kernel is None:
+            self._kernel = learned_kernel(self._np.body, self._np.out)
+        kernel, width = self._kernel
+        key = ("learned", self.meta.get("sha256") or id(self), width,
+               tuple(w.tobytes() for w, _ in self._np.body[:1]).__hash__())
+
+        def aux(design):
+            rows = np.zeros((design.shape[0], width))
+            rows[:, :_LATENT] = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+            return rows
+
+        def step(N):
+            return np.array([clock(k + 1) for k in range(N)], dtype=float).reshape(N, 2)
+
+        return CompiledKernel(key, lambda: kernel, aux, step)
 
     def _actions(self, obs, design, last, clock_values):
         """The one numpy formula of the policy's step, for ``act``, ``query`` and the compiled step:
