@@ -152,11 +152,12 @@ def test_compiled_and_per_step_loops_give_identical_trajectories(objective):
             return super().act(obs, design, k)
 
     untraceable = Untraceable(objective.policy.params)
+    python_loop = MupsObjective(threads=1, sim={"compiled": False}).simulator  # (the C loop: tests/test_compiled.py)
 
     design = objective.full_design(np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5], BROKEN, [2.0, 0.75, 1.3, 1.0]]))
-    assert objective.simulator._space(4).controller_program(untraceable) is None
-    fast = objective.simulator.rollout(design, objective.policy, 40)
-    slow = objective.simulator.rollout(design, untraceable, 40)
+    assert python_loop._space(4).controller_program(untraceable) is None
+    fast = python_loop.rollout(design, objective.policy, 40)
+    slow = python_loop.rollout(design, untraceable, 40)
     assert fast.diverged.tolist() == [False, False, True, False] and fast.reason == slow.reason
     for field in ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim",
                   "tau_spring_sim", "fell", "diverged", "fail_step"):

@@ -354,8 +354,9 @@ def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
 
 
 def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
-    """The simulator compiles the learned policy's step (Policy.compiled_step: frame, latent and actor
-    traced) and the rollout is the per-step act's bit for bit, a diverging design (NaN spring) included."""
+    """The Python loop (objective.sim.compiled=false) compiles the learned policy's step
+    (Policy.compiled_step: frame, latent and actor traced) and the rollout is the per-step act's bit
+    for bit, a diverging design (NaN spring) included. (The C loop: tests/test_compiled.py.)"""
     from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
@@ -363,7 +364,7 @@ def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
         def compiled_step(self):
             return None
 
-    obj = MupsObjective(policy="learned", threads=1)
+    obj = MupsObjective(policy="learned", threads=1, sim={"compiled": False})
     per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)
     broken = [1.0, 1.0, 0.1, 1.0]  # l_r = 0.01 m: the spring's square root goes imaginary
     design = obj.full_design(np.array([np.ones(4), [1.5, 0.9, 1.2, 1.5], broken, [2.0, 0.75, 1.3, 1.0]]))

@@ -212,7 +212,14 @@ def callback_for(key, build):
     """The cached cfunc of ``key`` (built once per process by ``build()`` -> (knee, action) kernels)."""
     cb = _CALLBACKS.get(key)
     if cb is None:
-        cb = _CALLBACKS[key] = make_callback(*build())
+        try:
+            cb = make_callback(*build())
+        except Exception as exc:  # a kernel numba cannot compile: one line, the Python loop still works
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(f"objective.sim.compiled: the compiled loop of policy {key[4]!r} "
+                              f"could not be built ({type(exc).__name__}: {first}); "
+                              f"objective.sim.compiled=false runs the Python loop") from None
+        _CALLBACKS[key] = cb
     return cb
 
 
@@ -311,10 +318,15 @@ class CompiledBatch:
                 _HEADER[H_NMODEL] = 0
         return {**b, "count": self.count.copy()}
 
-    def replay(self, ctrl: np.ndarray, start_height=None) -> None:
-        """The C floor: the same rollout replaying recorded controls (P, T, 3), no callback."""
+    def replay(self, ctrl: np.ndarray, start_height=None, record: bool = False) -> np.ndarray | None:
+        """The C floor: the same rollout (models, data, initial states, steps, threads) replaying the
+        recorded controls (P, T, 3), no callback; with ``record`` the states after every step (P, T, nstate)."""
+        if ctrl.shape != (self.P, ctrl.shape[1], 3) or ctrl.dtype != np.float64 or not ctrl.flags.c_contiguous:
+            raise ConfigError(f"objective.sim.compiled: controls {ctrl.dtype}{ctrl.shape} do not fit {self.P} designs")
         state0 = self.initial_states(start_height)
+        state = np.empty((self.P, ctrl.shape[1], self.nstate)) if record else None
         self.runner.rollout(self.models, self.datas, state0, ctrl, nstep=ctrl.shape[1], skip_checks=True,
-                            chunk_size=1 if self.threads > 1 else None)
+                            state=state, chunk_size=1 if self.threads > 1 else None)
+        return state
 
 

@@ -189,22 +189,13 @@ class Simulator:
         policy (:class:`policy_api.Policy`) on the physical designs (P, 4); ``start_height`` (P,)
         offsets each row's initial hip height (None: the facts' start for all)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
-        P, N = design.shape[0], int(n_steps)
+        N = int(n_steps)
         if self.settings.compiled:
             policy.reset(design)
             kernel = policy.compiled_kernel()
             if kernel is not None:
                 return self.compiled_rollout(design, policy, kernel, N, start_height)
-        ws = self._space(P)
-        ws.reset(design, start_height)
-        policy.reset(design)
-        tr = empty_trajectory(design, N, self.settings.kp_kd)
-        with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
-            rec = self._loop(ws, ws.controller_program(policy), N)
-            _store_records(tr, rec)
-            detect_failures(tr, rec, self.settings.pitch_limit)
-        freeze_failed(tr)
-        return tr
+        return self.python_rollout(design, policy, N, start_height)
 
     def compiled_batch(self, P: int):
         """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""
@@ -248,9 +239,31 @@ class Simulator:
                         kernel.step(N) if kernel.step else None, start_height)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):
-            steps = _compiled_step_records(rec, N, batch.state0[1:6], self._term_idx.shape)
+            steps = _compiled_step_records(rec, N, self._term_idx.shape)
             _store_records(tr, steps)
             detect_failures(tr, steps, self.settings.pitch_limit)
+        freeze_failed(tr)
+        from objectives.mups.compiled import physics_steps
+
+        stopped = np.flatnonzero(rec["count"] < physics_steps(N))
+        if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not
+            sub = self.python_rollout(design[stopped], policy, N, None if start_height is None
+                                      else np.asarray(start_height)[stopped])
+            _copy_rows(tr, stopped, sub)
+        return tr
+
+    def python_rollout(self, design: np.ndarray, policy: Policy, N: int,
+                       start_height: np.ndarray | None = None) -> Trajectory:
+        """:meth:`rollout` through the Python loop (``objective.sim.compiled: false``)."""
+        P = design.shape[0]
+        ws = self._space(P)
+        ws.reset(design, start_height)
+        policy.reset(design)
+        tr = empty_trajectory(design, N, self.settings.kp_kd)
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
+            rec = self._loop(ws, ws.controller_program(policy), N)
+            _store_records(tr, rec)
+            detect_failures(tr, rec, self.settings.pitch_limit)
         freeze_failed(tr)
         return tr
 
@@ -434,32 +447,24 @@ class _Workspace:
         np.subtract(self.com_xz, self.hip_xz, self._com)
 
 
-def _compiled_step_records(rec: dict, N: int, qpos0: np.ndarray, term_shape: tuple) -> dict:
-    """The compiled loop's design-major buffers as the step-major records of :meth:`Simulator._loop`.
-
-    A design whose rollout ``mujoco.rollout`` stopped at a MuJoCo warning (fewer callbacks than
-    physics steps) gets the warning at the control step of its last physics step, the records it
-    never reached repeat its last written ones (zeros for torques and forces)."""
-    from objectives.mups.compiled import physics_steps
-
+def _compiled_step_records(rec: dict, N: int, term_shape: tuple) -> dict:
+    """The compiled loop's design-major buffers as the step-major records of :meth:`Simulator._loop`
+    (no MuJoCo warning in them: a design that raised one is rerun by the Python loop)."""
     q, v, x, a, s, t = (rec[k] for k in "qvxast")
     P = q.shape[0]
-    warn = np.zeros((N, P, 1), dtype=np.int32)
-    for p in np.flatnonzero(rec["count"] < physics_steps(N)):
-        t_w = int(rec["count"][p]) - 1
-        k_w = min(max(t_w // C.DECIMATION - C.WARMUP_STEPS, 0), N - 1)
-        warn[k_w:, p] = 1
-        last = t_w // C.DECIMATION - C.WARMUP_STEPS  # the last recorded state (-1: none)
-        if last < 0:
-            q[p, 0], v[p, 0], x[p, 0] = qpos0, 0.0, 0.0
-            last = 0
-        q[p, last + 1:], v[p, last + 1:], x[p, last + 1:] = q[p, last], v[p, last], x[p, last]
-        a[p, last + 1:] = 0.0
-        s[p, k_w:] = 0.0
-        t[p, k_w:] = 0.0
     return {"q": q.transpose(1, 0, 2), "v": v.transpose(1, 0, 2), "x": x.transpose(1, 0, 2),
             "a": a.transpose(1, 0, 2), "s": s.transpose(1, 0, 2),
-            "t": t.reshape(P, N, *term_shape).transpose(1, 0, 2, 3), "w": warn, "w0": np.zeros(P, dtype=np.int32)}
+            "t": t.reshape(P, N, *term_shape).transpose(1, 0, 2, 3), "w": np.zeros((N, P, 1), dtype=np.int32),
+            "w0": np.zeros(P, dtype=np.int32)}
+
+
+def _copy_rows(tr: Trajectory, rows: np.ndarray, sub: Trajectory) -> None:
+    """Rows ``rows`` of ``tr`` := the rows of ``sub`` (every array field, and the reasons)."""
+    for name, value in vars(tr).items():
+        if isinstance(value, np.ndarray) and name != "design":
+            value[rows] = getattr(sub, name)
+    for i, r in enumerate(rows):
+        tr.reason[int(r)] = sub.reason[i]
 
 
 def _store_records(tr: Trajectory, rec: dict) -> None:

@@ -1,0 +1,182 @@
+"""The control loop inside MuJoCo's C threads (objectives/mups/compiled.py, compiled_kernels.py).
+
+What is tested: each scalar kernel gives the numpy formula's bits (knee command, reference policy,
+learned policy; NaN included); a compiled rollout is the Python loop's (objective.sim.compiled=false)
+bit for bit, fitness included, for both policies at 1 and 2 threads, with a diverging and a falling
+design in the batch; the callback is installed only during a rollout, refuses to replace another
+component's callback (one ConfigError line), and leaves models it does not know alone; the C floor's
+replay of the recorded controls reproduces the trajectory.
+"""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from numba import njit
+
+from objectives.mups import constants as C
+from objectives.mups import sim
+from objectives.mups.compiled_kernels import knee_kernel, learned_kernel, reference_kernel
+from objectives.mups.objective import MupsObjective
+from objectives.mups.policy_api import FunctionPolicy
+from objectives.mups.trajectory import Observation
+from objectives.space import ConfigError
+
+BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
+FIELDS = ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim", "tau_spring_sim",
+          "fell", "diverged", "fail_step")
+
+
+def _states(rng, P):
+    q = np.column_stack([rng.uniform(-0.5, 0.5, P), rng.uniform(0.2, 0.7, P), rng.uniform(-0.5, 0.5, P),
+                         rng.uniform(-0.6, 1.57, P), rng.uniform(-2.6, -1.3, P)])
+    v = rng.normal(0.0, 3.0, (P, 5))
+    x = np.column_stack([rng.integers(0, 2, P), rng.normal(0, 0.1, P), rng.normal(0, 0.05, (P, 2))]).astype(float)
+    return q, v, x
+
+
+def _obs(q, v, x):
+    return Observation(q[:, 0:3], v[:, 0:3], q[:, 3:5], v[:, 3:5], x[:, 0], x[:, 1], x[:, 2:4])
+
+
+def _rows(kernel):
+    @njit
+    def run(q, v, x, d, aux, step, last, out):
+        for p in range(q.shape[0]):
+            kernel(q[p], v[p], x[p], d[p], aux[p], step, last[p], out[p])
+    return run
+
+
+@pytest.fixture(scope="module")
+def objective():
+    return MupsObjective(threads=1)
+
+
+def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
+    rng = np.random.default_rng(5)
+    P = 64
+    q, v, x = _states(rng, P)
+    design = objective.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
+    design[0] = objective.full_design(BROKEN[None])[0]  # NaN spring torque
+    kp, kd = objective.sim_settings.kp_kd
+    spring = objective.sim_settings.spring
+    target = rng.uniform(-2.6, -1.3, P)
+    knee = knee_kernel(kp, kd, spring)
+    got = np.array([knee(q[p, 4], v[p, 4], target[p], *design[p]) for p in range(P)])
+    with np.errstate(invalid="ignore"):
+        expected = sim.knee_command(q[:, 4], v[:, 4], target, design, kp, kd, spring)
+    assert np.isnan(expected[0]) and got.tobytes() == expected.tobytes()
+
+    out = np.zeros((P, 2))
+    with np.errstate(invalid="ignore"):
+        _rows(reference_kernel(objective.policy.params))(q, v, x, design, np.zeros((P, 1)), np.zeros(1),
+                                                         np.zeros((P, 2)), out)
+        expected = sim.clipped_action(lambda o, d: objective.policy.act(o, d, None), _obs(q, v, x), design)
+    assert out.tobytes() == np.ascontiguousarray(expected).tobytes()
+
+
+def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
+    obj = MupsObjective(policy="learned", threads=1)
+    policy = obj.policy
+    rng = np.random.default_rng(6)
+    P = 32
+    q, v, x = _states(rng, P)
+    design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
+    last = rng.uniform(-6, 6, (P, 2))
+    policy.reset(design)
+    spec = policy.compiled_kernel()
+    kernel, width = learned_kernel(policy._np.body, policy._np.out)
+    aux = spec.aux(design)
+    assert aux.shape == (P, width)
+    for k in (0, 7, 19):
+        step = spec.step(20)[k]
+        out = np.zeros((P, 2))
+        _rows(kernel)(q, v, x, design, aux, step, last, out)
+        expected = policy.query(_obs(q, v, x), design, k, last)
+        assert out.tobytes() == np.ascontiguousarray(expected).tobytes(), k
+
+
+@pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2)])
+def test_compiled_loop_equals_the_python_loop(policy, threads):
+    """Every record and the fitness, a diverging (BROKEN) and random designs in the batch: bit for bit
+    with the reference policy; with the learned one bit for bit except where numpy's matmul is not
+    an FMA chain (OpenBLAS's kernel for the last row of an odd batch, and P = 1: ~1e-15 relative),
+    so there within 1e-9 relative (the issue's bar)."""
+    fast = MupsObjective(threads=threads, policy=policy, n_steps=60)
+    slow = MupsObjective(threads=threads, policy=policy, n_steps=60, sim={"compiled": False})
+    rng = np.random.default_rng(7)
+    X = np.vstack([rng.uniform(fast.space.lower, fast.space.upper, (5, 4)), BROKEN, [[0.2, 1.2, 0.8, 2.0]]])
+    a, b = fast.rollout(X), slow.rollout(X)
+    assert a.diverged[5] and a.reason == b.reason
+    exact = slice(None) if policy == "reference" else slice(0, 5)  # 6th: rerun at P = 1; 7th: odd-row kernel
+    for field in FIELDS:
+        fa, fb = getattr(a, field), getattr(b, field)
+        assert fa[exact].tobytes() == fb[exact].tobytes(), field
+        np.testing.assert_allclose(fa, fb, rtol=1e-9, atol=1e-12, err_msg=field)
+    ea, eb = fast.evaluate_detailed(X), slow.evaluate_detailed(X)
+    assert ea.fitness[exact].tobytes() == eb.fitness[exact].tobytes()
+    np.testing.assert_allclose(ea.fitness, eb.fitness, rtol=1e-9, atol=0)
+    assert mujoco.get_mjcb_control() is None  # uninstalled after every rollout
+
+
+def test_fall_is_the_python_loops(objective):
+    """A policy that collapses the leg falls at the same step with the same reason in both loops."""
+    slow = MupsObjective(threads=1, sim={"compiled": False})
+    X = np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5]])
+    push = objective.policy.params.__class__(**{**objective.policy.params.__dict__, "pitch_kp": -40.0})
+    from objectives.mups.policy_api import ReferencePolicy
+
+    bad = ReferencePolicy(push)
+    a = objective.simulator.rollout(objective.full_design(X), bad, 100)
+    b = slow.simulator.rollout(slow.full_design(X), bad, 100)
+    assert a.fell.any() and a.reason == b.reason
+    for field in FIELDS:
+        assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+
+
+def test_policy_without_kernel_runs_the_python_loop(objective):
+    hold = FunctionPolicy(lambda obs, d: obs.q * 0.0, name="hold")
+    tr = objective.simulator.rollout(objective.full_design(np.ones((2, 4))), hold, 10)
+    assert np.isfinite(tr.q).all() and not tr.failed.any()
+
+
+def test_foreign_callback_is_refused_in_one_line_and_kept(objective):
+    def foreign(m, d):
+        pass
+
+    mujoco.set_mjcb_control(foreign)
+    try:
+        with pytest.raises(ConfigError, match=r"^objective\.sim\.compiled: another mjcb_control") as err:
+            objective.evaluate(np.ones((2, 4)))
+        assert "\n" not in str(err.value)
+        assert mujoco.get_mjcb_control() is foreign
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_callback_leaves_unknown_models_alone(objective):
+    """While installed, the callback is a no-op for a model that is not one of the batch's."""
+    objective.evaluate(np.ones((2, 4)))  # builds the callback
+    key = next(iter(__import__("objectives.mups.compiled", fromlist=["_CALLBACKS"])._CALLBACKS.values()))
+    m = sim.load_model()
+    d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
+    for d in (d0, d1):
+        d.ctrl[:] = (0.5, -1.0, 0.3)
+    for _ in range(20):
+        mujoco.mj_step(m, d0)
+    mujoco.set_mjcb_control(key.ctypes)
+    try:
+        for _ in range(20):
+            mujoco.mj_step(m, d1)
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert d0.qpos.tobytes() == d1.qpos.tobytes() and d1.ctrl.tolist() == [0.5, -1.0, 0.3]
+
+
+def test_replaying_the_recorded_controls_reproduces_the_rollout(objective):
+    """The bench's C floor replays what the callback applied: the same states, without the callback."""
+    design = objective.full_design(np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5]]))
+    rec, batch = objective.simulator.compiled_records(design, objective.policy, 30, record_ctrl=True)
+    state = batch.replay(rec["ctrl"], record=True)
+    qpos = state[:, C.DECIMATION - 1::C.DECIMATION, 1:6][:, :31]  # after each control step (warm-up first)
+    assert qpos.tobytes() == np.ascontiguousarray(rec["q"]).tobytes()
