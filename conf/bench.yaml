@@ -15,6 +15,10 @@ large: 256          # designs of the throughput batch
 generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
 breakdown: true     # time the parts of one single-thread evaluate
 policies: true      # also time floor and 1-thread evaluate with both policies (reference, learned), side by side
+c_floor: true       # evaluate / C floor (mujoco.rollout replaying the applied controls), both policies, 1 and 2 threads
+env: true           # control steps/s of the training environment (env_envs envs x env_steps steps, `threads` threads)
+env_envs: 256       # the training's envs (conf/train_policy.yaml)
+env_steps: 50
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:

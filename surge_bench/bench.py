@@ -137,6 +137,66 @@ def floor_and_evaluate(obj, make_objective, X: np.ndarray, repeats: int, threads
     return _round_robin_min(fns, repeats)
 
 
+def c_floor_runner(obj, X: np.ndarray):
+    """A callable that runs the C floor of one evaluate of X on ``obj`` (its threads): one
+    ``mujoco.rollout`` replaying the controls (PD targets and spring command of every physics step)
+    that the compiled loop applied, with the same per-design models, MjData, initial states, step
+    count and thread count, and no callback (:meth:`compiled.CompiledBatch.replay`)."""
+    from objectives.mups.starts import expand
+
+    design, heights = expand(obj.model.physical(obj.space.check_batch(X)), obj.model.starts)
+    rec, batch = obj.simulator.compiled_records(design, obj.policy, obj.n_steps, heights, record_ctrl=True)
+    ctrl = np.ascontiguousarray(rec["ctrl"])
+    return lambda: batch.replay(ctrl, heights)
+
+
+C_FLOOR_THREADS = (1, 2)
+TARGET_C_FLOOR = 1.2  # evaluate / C floor, both policies, 1 and 2 threads (issue 20)
+TARGET_SURGE_OVER_CMAES = 1.15
+TARGET_ENV_STEPS = 50_000  # training data collection, control steps/s on 2 cores
+
+
+def evaluate_over_c_floor(cfg: DictConfig, X: np.ndarray, repeats: int) -> dict:
+    """evaluate / C floor for both policies at 1 and 2 threads, each pair timed in turns:
+    {"ratios": {policy: {"1": r, "2": r}}, "times": {policy: {"1": {"floor_s", "evaluate_s"}, ...}}}."""
+    ratios, times = {}, {}
+    for name in POLICIES:
+        node = OmegaConf.merge(cfg.objective, {"policy": name, "policy_params": {}, "policy_checkpoint": None}
+                               if name != cfg.objective.get("policy", "reference") else {})
+        make = objective_factory(OmegaConf.merge(cfg, {"objective": node}))
+        ratios[name], times[name] = {}, {}
+        for t in C_FLOOR_THREADS:
+            obj = make(t)
+            obj.evaluate(X)  # warm: the compiled callback, the batch
+            best = _round_robin_min({"floor": c_floor_runner(obj, X), "evaluate": lambda obj=obj: obj.evaluate(X)},
+                                    repeats)
+            ratios[name][str(t)] = best["evaluate"] / best["floor"]
+            times[name][str(t)] = {"floor_s": best["floor"], "evaluate_s": best["evaluate"]}
+    return {"ratios": ratios, "times": times}
+
+
+def env_steps_per_s(cfg: DictConfig, envs: int, steps: int, threads: int) -> dict:
+    """Control steps per second of the training environment (:class:`learned.env.HopperEnv`, the
+    objective's simulator settings) stepping ``envs`` envs ``steps`` times with fixed random actions
+    (the environment alone: the policy's forward is the trainer's), the best of three runs."""
+    from objectives.mups.learned.env import HopperEnv
+    from objectives.mups.sim import SimSettings
+
+    node = OmegaConf.to_container(cfg.objective.get("sim", {}), resolve=True) or {}
+    sim = SimSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in node.items()})
+    env = HopperEnv(envs, seed=0, sim=sim, threads=threads)
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (envs, 2))
+    env.step(actions)
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        best = min(best, time.perf_counter() - start)
+    return {"envs": envs, "steps": steps, "threads": threads, "seconds": best, "steps_per_s": envs * steps / best,
+            "compiled": sim.compiled}
+
+
 def profile_parts(simulator, design: np.ndarray, policy, n_steps: int = C.N_STEPS) -> dict:
     """Callables that each run one part of a rollout of these designs on its own, for the
     benchmark: 'step' (the Batch.step calls, replaying a rollout's controls),
@@ -180,9 +240,9 @@ def profile_parts(simulator, design: np.ndarray, policy, n_steps: int = C.N_STEP
 
 
 def breakdown(make_objective, X: np.ndarray, repeats: int) -> dict | None:
-    """Parts of one single-thread evaluate, each timed alone (None if the simulator has no
-    `profile_parts`, e.g. an older checkout)."""
-    obj = make_objective(1)
+    """Parts of one single-thread evaluate through the Python loop (``objective.sim.compiled=false``),
+    each timed alone (None if the simulator has no `profile_parts`, e.g. an older checkout)."""
+    obj = make_objective(1, compiled=False)
     n_steps = obj.n_steps
     design = obj.full_design(X)
     obj.evaluate(X)
@@ -251,10 +311,12 @@ def _positive_int(cfg: DictConfig, key: str, allow_none: bool = False) -> int | 
 def objective_factory(cfg: DictConfig):
     """threads -> a fresh objective built from cfg.objective with ``threads`` set (ConfigError if
     the objective is not a MUPS one: the floor is MuJoCo's)."""
-    def make(threads: int):
+    def make(threads: int, compiled: bool | None = None):
         node = cfg.objective
         if "threads" in node:  # (a non-MUPS objective has none and is refused below)
             node = OmegaConf.merge(node, {"threads": int(threads)})
+        if compiled is not None and "sim" in node:
+            node = OmegaConf.merge(node, {"sim": {"compiled": bool(compiled)}})
         obj = instantiate_plugin(node, "objective", rng=generators(cfg.seed)["objective"])
         if not (hasattr(obj, "simulator") and hasattr(obj, "rollout")):
             raise ConfigError(f"objective: the bench times MuJoCo rollouts and needs a MUPS objective "
@@ -334,6 +396,9 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
     parts = breakdown(make_objective, X, repeats) if cfg.get("breakdown", True) else None
     policies = compare_policies(cfg, X, repeats, (probe, floor, t1)) if cfg.get("policies", True) else None
     optimizers = bench_optimizers(make_objective, make_optimizers, threads, generations)
+    c_floor = evaluate_over_c_floor(cfg, X, repeats) if cfg.get("c_floor", True) else None
+    env = env_steps_per_s(cfg, _positive_int(cfg, "env_envs"), _positive_int(cfg, "env_steps"), threads) \
+        if cfg.get("env", True) else None
     facts["load_average_end"] = list(os.getloadavg())
     return {
         "machine": facts,
@@ -354,6 +419,13 @@ def run_bench(cfg: DictConfig, choices: dict | None = None) -> dict:
         "breakdown_s": parts,
         "policies": policies,
         "optimizers": optimizers,
+        "evaluate_over_c_floor": None if c_floor is None else c_floor["ratios"],
+        "c_floor_s": None if c_floor is None else c_floor["times"],
+        "surge_over_cmaes": optimizers["ratio"],
+        "env_steps_per_s": None if env is None else env["steps_per_s"],
+        "env": env,
+        "bars": {"evaluate_over_c_floor": TARGET_C_FLOOR, "surge_over_cmaes": TARGET_SURGE_OVER_CMAES,
+                 "env_steps_per_s": TARGET_ENV_STEPS},
     }
 
 
@@ -395,6 +467,22 @@ def format_table(r: dict) -> str:
                      f"{o['method_generation_s']:.4f} s/gen (gradient {o['method_grad_s']:.4f} + evaluate "
                      f"{o['method_evaluate_s']:.4f}) | ratio {o['ratio']:.2f} (target <= {o['target_ratio']}; "
                      f"paper GPU SurGE/CMA-ES {o['paper']['ratio']:.2f})")
+    if r.get("evaluate_over_c_floor"):
+        lines += [f"evaluate / C floor (mujoco.rollout replaying the applied controls; bar <= {TARGET_C_FLOOR}):",
+                  "| policy | threads | evaluate (s) | C floor (s) | ratio | met |", "|---|---|---|---|---|---|"]
+        for pol, by_t in r["evaluate_over_c_floor"].items():
+            for t, ratio in by_t.items():
+                tt = r["c_floor_s"][pol][t]
+                lines.append(f"| {pol} | {t} | {tt['evaluate_s']:.4f} | {tt['floor_s']:.4f} | {ratio:.2f} | "
+                             f"{'yes' if ratio <= TARGET_C_FLOOR else 'no'} |")
+    if o is not None:
+        lines.append(f"SurGE/CMA-ES per generation: {r['surge_over_cmaes']:.2f} (bar <= {TARGET_SURGE_OVER_CMAES}: "
+                     f"{'met' if r['surge_over_cmaes'] <= TARGET_SURGE_OVER_CMAES else 'not met'})")
+    if r.get("env"):
+        e = r["env"]
+        lines.append(f"training env: {e['steps_per_s']:.0f} control steps/s ({e['envs']} envs x {e['steps']} steps, "
+                     f"{e['threads']} thread(s), compiled={e['compiled']}; bar >= {TARGET_ENV_STEPS}: "
+                     f"{'met' if e['steps_per_s'] >= TARGET_ENV_STEPS else 'not met'})")
     return "\n".join(lines)
 
 

@@ -27,7 +27,8 @@ from objectives.mups.sim import clipped_action, knee_command
 from objectives.mups.trajectory import Observation
 from surge_bench import bench
 
-TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2"]
+TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2", "env_envs=4",
+        "env_steps=2"]
 BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
 
 
@@ -52,6 +53,11 @@ def _check_result(r: dict) -> None:
     assert (o["baseline"], o["method"], o["generations"]) == ("cmaes", "surge", 2)
     assert o["baseline_generation_s"] > 0 and o["method_generation_s"] > 0 and o["method_grad_s"] > 0
     assert o["ratio"] == o["method_generation_s"] / o["baseline_generation_s"]
+    # issue 20's keys, read by scripts: evaluate / C floor per policy and thread count, SurGE/CMA-ES, env steps/s
+    c = r["evaluate_over_c_floor"]
+    assert set(c) == {"reference", "learned"} and all(set(v) == {"1", "2"} for v in c.values())
+    assert all(x > 0 for v in c.values() for x in v.values())
+    assert r["surge_over_cmaes"] == o["ratio"] and r["env_steps_per_s"] > 0 and r["env"]["envs"] == 4
 
 
 def test_bench_writes_all_fields(tmp_path, capsys):
