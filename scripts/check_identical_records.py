@@ -1,12 +1,15 @@
 """Refactor check: the records of a fixed set of jobs are byte-identical at two commits.
 
-    python scripts/check_identical_records.py [--base REF] [--jobs surge,cmaes,landscape]
+    python scripts/check_identical_records.py [--base REF] [--jobs surge,cmaes,landscape] [--generations G] [--rtol R]
 
 Runs, at the base commit (a temporary `git worktree`) and in the current working tree, the jobs of
 issue 8's check — SurGE and CMA-ES on `mups` (seed 0, 50 generations) and the 32×32 `landscape.csv`
 of `mups_slice` — and compares `generations.csv` (timing columns cut off with
 `surge_bench.records.strip_timing`), `population.csv` and `landscape.csv` byte for byte. Exit 0
 when all are identical, 1 otherwise (the first differing line is printed). Takes ~1 minute.
+``--generations G`` runs G generations instead of 50; ``--rtol R`` (default 0: byte for byte) accepts
+a file whose every CSV cell is equal as text or, as numbers, within R relative (the line structure,
+the header and every non-numeric cell must still match); the report says which files needed it.
 
 Each side runs in its own tree (`cwd` and `PYTHONPATH` set to it, `--config-path` to its `conf/`),
 so the installed copy of the project does not leak into the base side.
@@ -31,11 +34,13 @@ JOBS = {
 FILES = {"surge_bench": ("generations.csv", "population.csv"), "surge_bench.landscape": ("landscape.csv",)}
 
 
-def run_jobs(tree: Path, out: Path, jobs: list[str]) -> None:
+def run_jobs(tree: Path, out: Path, jobs: list[str], generations: int | None = None) -> None:
     """Run each job's entry from a source tree, writing its records under out/<job>."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     for job in jobs:
         module, overrides = JOBS[job]
+        if generations is not None:
+            overrides = [o if not o.startswith("generations=") else f"generations={generations}" for o in overrides]
         cmd = [sys.executable, "-m", module, f"--config-path={tree / 'conf'}", *overrides,
                f"hydra.run.dir={out / job}"]
         res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
@@ -50,8 +55,42 @@ def read(path: Path) -> bytes:
     return strip_timing(path) if path.name == "generations.csv" else path.read_bytes()
 
 
-def compare(a: Path, b: Path, jobs: list[str]) -> bool:
-    """Compare two record folders file by file, printing the first differing line; True when identical."""
+def _number(cell: str) -> float | None:
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
+def within(x: bytes, y: bytes, rtol: float) -> tuple[bool, float]:
+    """(every CSV cell equal as text or as numbers within rtol relative, the largest relative difference)."""
+    import csv
+    import io
+    import math
+
+    rx, ry = (list(csv.reader(io.StringIO(v.decode()))) for v in (x, y))
+    if len(rx) != len(ry):
+        return False, math.inf
+    worst = 0.0
+    for a, b in zip(rx, ry):
+        if len(a) != len(b):
+            return False, math.inf
+        for u, v in zip(a, b):
+            if u == v:
+                continue
+            fu, fv = _number(u), _number(v)
+            if fu is None or fv is None:
+                return False, math.inf
+            if math.isnan(fu) and math.isnan(fv):
+                continue
+            rel = abs(fu - fv) / max(abs(fu), abs(fv))
+            worst = max(worst, rel)
+    return worst <= rtol, worst
+
+
+def compare(a: Path, b: Path, jobs: list[str], rtol: float = 0.0) -> bool:
+    """Compare two record folders file by file, printing the first differing line; True when identical
+    (or, with rtol > 0, every cell within rtol relative)."""
     same = True
     for job in jobs:
         for name in FILES[JOBS[job][0]]:
@@ -59,6 +98,11 @@ def compare(a: Path, b: Path, jobs: list[str]) -> bool:
             if x == y:
                 print(f"identical  {job}/{name} ({len(x)} bytes)")
                 continue
+            if rtol > 0:
+                ok, worst = within(x, y, rtol)
+                if ok:
+                    print(f"within rtol {rtol:g}  {job}/{name} (not byte-identical; largest relative difference {worst:.3g})")
+                    continue
             same = False
             for i, (lx, ly) in enumerate(zip(x.splitlines(), y.splitlines())):
                 if lx != ly:
@@ -75,7 +119,16 @@ def main() -> int:
     ap.add_argument("--base", default="HEAD", help="git ref to compare the working tree against (default HEAD)")
     ap.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated subset of {list(JOBS)}")
     ap.add_argument("--keep", default=None, help="copy both sides' records into this folder (base/, now/)")
+    ap.add_argument("--generations", type=int, default=None, help="generations of the optimizer jobs (default 50)")
+    ap.add_argument("--rtol", type=float, default=0.0,
+                    help="accept numeric cells within this relative tolerance (default 0: byte-identical)")
     args = ap.parse_args()
+    if args.generations is not None and args.generations < 1:
+        print(f"check_identical_records: --generations: must be >= 1, got {args.generations}", file=sys.stderr)
+        return 2
+    if not args.rtol >= 0:
+        print(f"check_identical_records: --rtol: must be >= 0, got {args.rtol}", file=sys.stderr)
+        return 2
     jobs = [j for j in args.jobs.split(",") if j]
     bad = [j for j in jobs if j not in JOBS]
     if bad:
@@ -87,9 +140,9 @@ def main() -> int:
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-q", "--detach", str(base_tree), args.base],
                        check=True)
         try:
-            run_jobs(base_tree, tmp / "out_base", jobs)
-            run_jobs(REPO, tmp / "out_now", jobs)
-            same = compare(tmp / "out_base", tmp / "out_now", jobs)
+            run_jobs(base_tree, tmp / "out_base", jobs, args.generations)
+            run_jobs(REPO, tmp / "out_now", jobs, args.generations)
+            same = compare(tmp / "out_base", tmp / "out_now", jobs, args.rtol)
             if args.keep:
                 import shutil
 
@@ -98,7 +151,8 @@ def main() -> int:
                 shutil.copytree(tmp / "out_now", keep / "now", dirs_exist_ok=True)
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base_tree)], check=False)
-    print("records identical" if same else "records DIFFER")
+    print(("records identical" if args.rtol == 0 else f"records identical or within rtol {args.rtol:g}")
+          if same else "records DIFFER")
     return 0 if same else 1
 
 

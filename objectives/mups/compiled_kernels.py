@@ -28,7 +28,7 @@ from numba.extending import intrinsic
 from objectives.mups import constants as C
 from objectives.mups.spring import SpringParams
 
-JIT = dict(nogil=True, error_model="numpy", inline="always", cache=False)
+JIT = dict(nogil=True, error_model="numpy", cache=False)
 
 
 @intrinsic
@@ -199,7 +199,7 @@ def learned_kernel(body: list, out_layer: tuple) -> tuple:
     c10, c11, c12 = COMMAND_SCALE[0] * 0.0, COMMAND_SCALE[1] * 0.0, COMMAND_SCALE[2] * 0.0
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
 
-    @njit(**JIT)
+    @njit(nogil=True, error_model="numpy")
     def layer(aux, src, n_src, dst, W, b, elu):
         # i outer, j inner: each output's sum still runs over the inputs in order (the same FMA chain),
         # and the n outputs are independent chains, contiguous in W's row (vectorised)
@@ -212,7 +212,7 @@ def learned_kernel(body: list, out_layer: tuple) -> tuple:
                 aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
         for j in range(n):
             y = aux[dst + j] + b[j]
-            if elu:
+            if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
                 y = np_max(y, math.expm1(np_min(y, 0.0)))
             aux[dst + j] = y
 
