@@ -180,3 +180,24 @@ def test_replaying_the_recorded_controls_reproduces_the_rollout(objective):
     state = batch.replay(rec["ctrl"], record=True)
     qpos = state[:, C.DECIMATION - 1::C.DECIMATION, 1:6][:, :31]  # after each control step (warm-up first)
     assert qpos.tobytes() == np.ascontiguousarray(rec["q"]).tobytes()
+
+
+def test_training_env_steps_through_the_compiled_path_with_the_same_physics():
+    """HopperEnv under objective.sim.compiled: PD targets and knee command in MuJoCo's threads
+    (Batch.step with the env callback, one MjModel per env), the Python control step's states and
+    rewards bit for bit, resets included."""
+    from objectives.mups.learned.env import HopperEnv
+    from objectives.mups.sim import SimSettings
+
+    runs = []
+    for compiled in (True, False):
+        env = HopperEnv(6, episode_length=30, seed=0, sim=SimSettings(compiled=compiled), threads=2)
+        rng = np.random.default_rng(0)
+        out = []
+        for _ in range(40):
+            _, reward, done, _ = env.step(rng.uniform(-3, 3, (6, 2)))
+            out += [env.ws.qpos.copy(), env.ws.qvel.copy(), reward.numpy().copy(), done.numpy().copy()]
+        assert (env.ws._stepper is not None) == compiled
+        runs.append((b"".join(a.tobytes() for a in out), len(env.finished_returns)))
+    assert runs[0] == runs[1] and runs[0][1] > 0
+    assert mujoco.get_mjcb_control() is None

@@ -42,7 +42,7 @@ import threading
 import mujoco
 import mujoco.rollout
 import numpy as np
-from numba import carray, cfunc, types
+from numba import carray, cfunc, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -70,10 +70,32 @@ def _int(typingctx, pointer):
     return types.int64(types.voidptr), codegen
 
 
+@njit(nogil=True)
+def _find(table, n, key):
+    """Row of ``key`` in the first column of the (n, 2) table sorted by it (its second column), or -1."""
+    lo, hi = 0, n - 1
+    while lo <= hi:
+        mid = (lo + hi) // 2
+        v = table[mid, 0]
+        if v == key:
+            return table[mid, 1]
+        if v < key:
+            lo = mid + 1
+        else:
+            hi = mid - 1
+    return -1
+
+
+def model_table(models) -> np.ndarray:
+    """(P, 2) int64 [address, index] of the models, sorted by address (for :func:`_find`)."""
+    t = np.array([[m._address, i] for i, m in enumerate(models)], dtype=np.int64).reshape(-1, 2)
+    return np.ascontiguousarray(t[np.argsort(t[:, 0])])
+
+
 # Header slots (int64); the buffers they point to are owned by a CompiledBatch.
 H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(8)
 H_Q, H_V, H_X, H_A, H_S, H_T, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
-H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS = range(19, 26)
+H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS, H_MODE = range(19, 27)
 HEADER_SIZE = 32
 D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
 SCRATCH = 8  # per design: action (2), PD targets (2), motor torque sums (2), spring sum (1), spare
@@ -101,13 +123,9 @@ def make_callback(knee, action):
     def control(m, d):
         h = carray(_ptr(header_addr), (HEADER_SIZE,), np.int64)
         P = h[H_NMODEL]
-        models = carray(_ptr(h[H_MODELS]), (P,), np.int64)
-        mi = _int(m)
-        p = -1
-        for i in range(P):
-            if models[i] == mi:
-                p = i
-                break
+        if P == 0 or h[H_MODE] != 0:
+            return
+        p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
         if p < 0:
             return  # not one of ours: leave the model's controls alone
         nd = h[H_NDATA]
@@ -208,6 +226,100 @@ def make_callback(knee, action):
     return control
 
 
+def _mujoco_function(name: str, argtypes):
+    """A function of the loaded libmujoco as a ctypes object (numba calls it from nopython code)."""
+    import ctypes
+    import glob
+    import os
+
+    path = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    if not path:
+        raise ConfigError("objective.sim.compiled: libmujoco.so not found next to the mujoco package; "
+                          "set objective.sim.compiled=false")
+    fn = getattr(ctypes.CDLL(path[0]), name)
+    fn.argtypes, fn.restype = argtypes, None
+    return fn
+
+
+ENV_SCRATCH = 16  # per env: qpos (5), qvel (5), ctrl (3), spare
+
+
+def make_env_callback(knee):
+    """The mjcb_control cfunc of the training environment's control step (``Batch.step``, any
+    thread): the actions are given (the trainer's), each physics step gets the PD targets of its
+    env's action and the knee command of its state, read and written with ``mj_getState`` /
+    ``mj_setState`` (the Batch owns its MjData, so the callback has no table of their arrays)."""
+    import ctypes
+
+    get_state = _mujoco_function("mj_getState", [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint])
+    set_state = _mujoco_function("mj_setState", [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint])
+    spec_qv = int(mujoco.mjtState.mjSTATE_QPOS) | int(mujoco.mjtState.mjSTATE_QVEL)
+    spec_ctrl = int(mujoco.mjtState.mjSTATE_CTRL)
+    header_addr = _HEADER_ADDR
+    scale = float(C.ACTION_SCALE)
+    q0_hip, q0_knee = float(C.Q0[0]), float(C.Q0[1])
+
+    @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
+    def control(m, d):
+        h = carray(_ptr(header_addr), (HEADER_SIZE,), np.int64)
+        P = h[H_NMODEL]
+        if P == 0 or h[H_MODE] != 1:
+            return
+        p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
+        if p < 0:
+            return
+        row = h[H_SCRATCH] + 8 * ENV_SCRATCH * p
+        get_state(m, d, _ptr(row), spec_qv)
+        st = carray(_ptr(row), (ENV_SCRATCH,), np.float64)
+        a = carray(_ptr(h[H_A]), (P, 2), np.float64)[p]
+        design = carray(_ptr(h[H_DESIGN]), (P, 4), np.float64)[p]
+        st[10] = q0_hip + scale * a[0]
+        st[11] = q0_knee + scale * a[1]
+        st[12] = knee(st[4], st[9], st[11], design[0], design[1], design[2], design[3])
+        set_state(m, d, _ptr(row + 80), spec_ctrl)
+
+    return control
+
+
+class CompiledStepper:
+    """The training environment's control step in MuJoCo's threads: a ``mujoco.batch.Batch`` with one
+    MjModel per env (``set_models``), stepped ``DECIMATION`` physics steps per call with the env
+    callback installed; ``action`` (B, 2, clipped) and ``design`` (B, 4) are the buffers it reads."""
+
+    def __init__(self, batch, model: mujoco.MjModel, knee_key: tuple, build_knee, action: np.ndarray,
+                 design: np.ndarray):
+        B = batch.nsim
+        self.batch, self.models = batch, [copy.copy(model) for _ in range(B)]
+        batch.set_models(self.models)
+        self.table = model_table(self.models)
+        key = ("env",) + knee_key
+        self.callback = _CALLBACKS.get(key)
+        if self.callback is None:
+            self.callback = _CALLBACKS[key] = make_env_callback(build_knee())
+        if action.shape != (B, 2) or design.shape != (B, 4) or action.dtype != np.float64 \
+                or design.dtype != np.float64 or not (action.flags.c_contiguous and design.flags.c_contiguous):
+            raise ConfigError(f"objective.sim.compiled: env buffers {action.shape}/{design.shape} do not fit {B} envs")
+        self.action, self.design = action, design
+        self.scratch = np.zeros((B, ENV_SCRATCH))
+
+    def step(self, stage: int) -> None:
+        """DECIMATION physics steps of every env, then the stages up to ``stage`` of the new state."""
+        values = {H_NMODEL: self.batch.nsim, H_MODELS: self.table.ctypes.data, H_A: self.action.ctypes.data,
+                  H_DESIGN: self.design.ctypes.data, H_SCRATCH: self.scratch.ctypes.data, H_MODE: 1}
+        with _LOCK:
+            if mujoco.get_mjcb_control() is not None:
+                raise ConfigError("objective.sim.compiled: another mjcb_control callback is installed in this "
+                                  "process; set objective.sim.compiled=false to use the Python loop")
+            for slot, v in values.items():
+                _HEADER[slot] = int(v)
+            mujoco.set_mjcb_control(self.callback.ctypes)
+            try:
+                self.batch.step(nstep=C.DECIMATION, stage=stage)
+            finally:
+                mujoco.set_mjcb_control(None)
+                _HEADER[H_NMODEL] = 0
+
+
 def callback_for(key, build):
     """The cached cfunc of ``key`` (built once per process by ``build()`` -> (knee, action) kernels)."""
     cb = _CALLBACKS.get(key)
@@ -230,7 +342,7 @@ class CompiledBatch:
         self.P, self.threads = P, max(1, min(int(threads), P))
         self.models = [copy.copy(model) for _ in range(P)]
         self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
-        self.model_ptrs = np.array([m._address for m in self.models], dtype=np.int64)
+        self.model_ptrs = model_table(self.models)
         self.data_rows = np.array([[d._address, d.qpos.ctypes.data, d.qvel.ctypes.data,
                                     d.ctrl.ctypes.data, d.sensordata.ctypes.data, d.actuator_force.ctypes.data]
                                    for d in self.datas], dtype=np.int64)
@@ -301,7 +413,7 @@ class CompiledBatch:
                   H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
                   H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
                   H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
-                  H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata}
+                  H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata, H_MODE: 0}
         with _LOCK:
             installed = mujoco.get_mjcb_control()
             if installed is not None:

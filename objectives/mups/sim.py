@@ -361,6 +361,8 @@ class _Workspace:
         self.policy = None
         self.advance = None  # the compiled policy's state update before each control step (Policy.compiled_step)
         self._controls: dict = {}
+        self._stepper = None  # compiled.CompiledStepper of compiled_control_step, made on first use
+        self._clipped = np.zeros((P, 2))  # the action it applies
 
     def reset(self, design: np.ndarray, start_height: np.ndarray | None = None) -> None:
         b = self.batch
@@ -413,6 +415,22 @@ class _Workspace:
         np.add(spring_sum, spring_cmd, spring_sum)
         step(stage=VEL_STAGE)
         np.add(motor_sum, motor_force, motor_sum)
+        self.read_extras()
+
+    def compiled_control_step(self) -> None:
+        """:meth:`control_step` with the PD targets and the knee command computed in MuJoCo's threads
+        (:class:`compiled.CompiledStepper`, the training environment's path under
+        ``objective.sim.compiled``): the same physics bit for bit; ``sums`` are not accumulated."""
+        if self._stepper is None:
+            from objectives.mups.compiled import CompiledStepper
+            from objectives.mups.compiled_kernels import knee_kernel
+
+            kp, kd = self.sim.settings.kp_kd
+            spring = self.sim.settings.spring
+            self._stepper = CompiledStepper(self.batch, self.sim.model, ("knee", kp, kd, spring),
+                                            lambda: knee_kernel(kp, kd, spring), self._clipped, self.design)
+        np.copyto(self._clipped, self.action)
+        self._stepper.step(VEL_STAGE)
         self.read_extras()
 
     def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray) -> None:

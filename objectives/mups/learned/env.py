@@ -120,7 +120,10 @@ class HopperEnv:
         q_before, qd_before = ws.qpos[:, 3:5].copy(), ws.qvel[:, 3:5].copy()
         np.copyto(ws.action, a)
         with np.errstate(invalid="ignore", over="ignore"):
-            ws.control_step()
+            if self.sim.settings.compiled:
+                ws.compiled_control_step()  # targets and knee command in MuJoCo's threads (compiled.py)
+            else:
+                ws.control_step()
         self.counter += 1
         torque = pd_torque(q_before, qd_before, a, self.kp, self.kd)  # the PD torque of this step
         failed, diverged, _, _ = failure_tests(ws.qpos[None], ws.qvel[None], ws.term[None],
