@@ -224,8 +224,10 @@ class Simulator:
         kernel = policy.compiled_kernel()
         if kernel is None:
             return None
+        return self._run_compiled(design, kernel, int(n_steps), start_height, record_ctrl)
+
+    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False):
         batch = self.compiled_batch(design.shape[0])
-        N = int(n_steps)
         rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
                         kernel.step(N) if kernel.step else None, start_height, record_ctrl)
         return rec, batch
@@ -233,10 +235,7 @@ class Simulator:
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
                          start_height: np.ndarray | None = None) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
-        P = design.shape[0]
-        batch = self.compiled_batch(P)
-        rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
-                        kernel.step(N) if kernel.step else None, start_height)
+        rec, _ = self._run_compiled(design, kernel, N, start_height)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):
             steps = _compiled_step_records(rec, N, self._term_idx.shape)
@@ -344,7 +343,7 @@ class _Workspace:
                                self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
         spring = sim.settings.spring
-        self.physics = None if not sim.settings.compiled else compile_formula(
+        self.physics = compile_formula(
             lambda q, qd, target, d: knee_command(q, qd, target, d, kp, kd, spring),
             [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.ctrl_knee, 2), (self.design, 1)], self.ctrl_spring)
         if self.physics is None:  # not compilable (it should be): the same formula, called directly
@@ -353,8 +352,7 @@ class _Workspace:
                                                    kp, kd, spring)
             self.physics = physics
         self._physics_run = self.physics.run if isinstance(self.physics, Program) else self.physics
-        targets = None if not sim.settings.compiled else compile_formula(pd_target, [(self.action, 2)],
-                                                                          self.ctrl_target)
+        targets = compile_formula(pd_target, [(self.action, 2)], self.ctrl_target)
         if targets is not None:
             targets.prepare()  # no design-only inputs: nothing to hoist, but keep the Program protocol
         self._targets = targets.run if targets is not None else None
@@ -386,7 +384,7 @@ class _Workspace:
         changed parameters it reads) is never missed; only the code generation is cached."""
         self.policy = policy
         self.advance = None
-        step = policy.compiled_step() if self.sim.settings.compiled else None
+        step = policy.compiled_step()
         if step is None:
             return None
         prog = compile_formula(lambda obs, d, *state: clipped_action(lambda o, dd: step.formula(o, dd, *state), obs, d),
