@@ -29,7 +29,7 @@ sim:
   integrator: implicitfast  # implicitfast | implicit | euler
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
   contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
-  compiled: true  # replay the spring/PD and a traceable policy as compiled numpy programs (false: plain calls)
+  compiled: true  # the control loop in MuJoCo's C threads (objectives/mups/compiled.py); false: the Python loop
 policy: reference  # reference: the analytic controller (objectives/mups/policy.py) | learned: the trained policy
 policy_params: {}  # settings of the reference policy (objectives.mups.policy.PolicyParams fields)
 policy_checkpoint: null  # policy=learned: its checkpoint (null: the shipped objectives/mups/learned/policy.pt)
