@@ -124,7 +124,11 @@ class LearnedPolicy(Policy):
         from objectives.mups.compiled_kernels import learned_kernel
 
         if self._kernel is None:
-            self._kernel = learned_kernel(self._np.body, self._np.out)
+            try:
+                self._kernel = learned_kernel(self._np.body, self._np.out)
+            except ValueError as exc:  # an actor of another shape: one line, not a traceback
+                raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
+                                  f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
         kernel, width = self._kernel
         key = ("learned", self.meta.get("sha256") or id(self), width,
                tuple(w.tobytes() for w, _ in self._np.body[:1]).__hash__())
