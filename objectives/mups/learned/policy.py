@@ -125,13 +125,16 @@ class LearnedPolicy(Policy):
 
         if self._kernel is None:
             try:
-                self._kernel = learned_kernel(self._np.body, self._np.out)
+                import hashlib
+
+                layers = [*self._np.body, self._np.out]
+                digest = hashlib.sha256(b"".join(a.tobytes() for wb in layers for a in wb)).hexdigest()
+                self._kernel = (*learned_kernel(self._np.body, self._np.out), digest)  # the weights' own key
             except ValueError as exc:  # an actor of another shape: one line, not a traceback
                 raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
                                   f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
-        kernel, width = self._kernel
-        key = ("learned", self.meta.get("sha256") or id(self), width,
-               tuple(w.tobytes() for w, _ in self._np.body[:1]).__hash__())
+        kernel, width, digest = self._kernel
+        key = ("learned", digest, width)
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
