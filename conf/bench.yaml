@@ -18,6 +18,10 @@ policies: true      # also time floor and 1-thread evaluate with every policy of
 policy_targets:     # single-thread evaluate / floor target of a policy (a policy not listed: 1.25)
   reference: 1.25
   learned: 1.5      # the learned-policy issue's bar
+c_floor: true       # evaluate / C floor (mujoco.rollout replaying the applied controls), both policies, 1 and 2 threads
+env: true           # control steps/s of the training environment (env_envs envs x env_steps steps, `threads` threads)
+env_envs: 256       # the training's envs (conf/train_policy.yaml)
+env_steps: 50
 out: null           # JSON file (null: <run dir>/bench.json)
 
 hydra:

@@ -27,7 +27,8 @@ from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import clipped_action, knee_command
 from objectives.mups.trajectory import Observation
 
-TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2"]
+TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2", "env_envs=4",
+        "env_steps=2"]
 BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
 
 
@@ -52,6 +53,11 @@ def _check_result(r: dict) -> None:
     assert (o["baseline"], o["method"], o["generations"]) == ("cmaes", "surge", 2)
     assert o["baseline_generation_s"] > 0 and o["method_generation_s"] > 0 and o["method_grad_s"] > 0
     assert o["ratio"] == o["method_generation_s"] / o["baseline_generation_s"]
+    # issue 20's keys, read by scripts: evaluate / C floor per policy and thread count, SurGE/CMA-ES, env steps/s
+    c = r["evaluate_over_c_floor"]
+    assert set(c) == {"reference", "learned"} and all(set(v) == {"1", "2"} for v in c.values())
+    assert all(x > 0 for v in c.values() for x in v.values())
+    assert r["surge_over_cmaes"] == o["ratio"] and r["env_steps_per_s"] > 0 and r["env"]["envs"] == 4
 
 
 def test_bench_writes_all_fields(tmp_path, capsys):
@@ -152,11 +158,12 @@ def test_compiled_and_per_step_loops_give_identical_trajectories(objective):
             return super().act(obs, design, k)
 
     untraceable = Untraceable(objective.policy.params)
+    python_loop = MupsObjective(threads=1, sim={"compiled": False}).simulator  # (the C loop: tests/test_compiled.py)
 
     design = objective.full_design(np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5], BROKEN, [2.0, 0.75, 1.3, 1.0]]))
-    assert objective.simulator._space(4).controller_program(untraceable) is None
-    fast = objective.simulator.rollout(design, objective.policy, 40)
-    slow = objective.simulator.rollout(design, untraceable, 40)
+    assert python_loop._space(4).controller_program(untraceable) is None
+    fast = python_loop.rollout(design, objective.policy, 40)
+    slow = python_loop.rollout(design, untraceable, 40)
     assert fast.diverged.tolist() == [False, False, True, False] and fast.reason == slow.reason
     for field in ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim",
                   "tau_spring_sim", "fell", "diverged", "fail_step"):

@@ -32,7 +32,7 @@ sim:
   integrator: implicitfast  # implicitfast | implicit | euler
   pitch_limit: 1.0  # rad; beyond it the robot counts as fallen
   contact_solref: null  # null: the model's contact solref (mups_v2.xml: 0.01 s, ratio 1); [timeconst, ratio] overrides every geom
-  compiled: true  # replay the spring/PD and a traceable policy as compiled numpy programs (false: plain calls)
+  compiled: true  # the control loop in MuJoCo's C threads (objectives/mups/compiled.py); false: the Python loop
 surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURROGATE.md)
   srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
   contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule

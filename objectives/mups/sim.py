@@ -93,7 +93,7 @@ class SimSettings:
     pitch_limit: float = 1.0  # rad; |pitch| beyond it counts as a fall
     contact_solref: tuple[float, float] | None = None  # None: the model's own (mups_v2.xml); else every geom's solref
     spring: SpringParams = DEFAULT_SPRING
-    compiled: bool = True  # replay the spring/PD and a traceable policy as compiled numpy programs
+    compiled: bool = True  # the loop in MuJoCo's C threads (compiled.py); false: the Python loop (numpy programs)
 
     def __post_init__(self):
         if self.gains not in GAIN_CHOICES:
@@ -152,12 +152,18 @@ class Simulator:
         if self.threads < 1:
             raise ConfigError(f"objective.threads: must be >= 1, got {threads!r}")
         self._spaces: dict[int, _Workspace] = {}
+        self._compiled: dict[int, object] = {}  # batch size -> compiled.CompiledBatch
         m = self.model
         adr = lambda name: int(m.sensor_adr[m.sensor(name).id])
         self._foot_fz = adr("foot_contact") + 2
         self._angmom_y = adr("angmom") + 1
         self._com = adr("com") + np.array([0, 2])
         self._term_idx = np.array([adr(f"{b.lower()}_contact") + np.arange(3) for b in C.TERMINATION_BODIES])
+        self._sensors = {"foot_fz": self._foot_fz, "angmom_y": self._angmom_y, "com_x": int(self._com[0]),
+                         "com_z": int(self._com[1]), "term": int(self._term_idx.ravel()[0]),
+                         "nterm": int(self._term_idx.size)}
+        if not np.array_equal(self._term_idx.ravel(), self._sensors["term"] + np.arange(self._term_idx.size)):
+            raise RuntimeError("mups_v2.xml: expected the termination contact sensors to be adjacent")
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in ("root_x", "root_z", "root_pitch", "Hip", "Knee")])
         if not (np.array_equal(self._qadr, np.arange(5)) and np.array_equal(self._vadr, np.arange(5))):
@@ -183,7 +189,72 @@ class Simulator:
         policy (:class:`policy_api.Policy`) on the physical designs (P, 4); ``start_height`` (P,)
         offsets each row's initial hip height (None: the facts' start for all)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
-        P, N = design.shape[0], int(n_steps)
+        N = int(n_steps)
+        if self.settings.compiled:
+            policy.reset(design)
+            kernel = policy.compiled_kernel()
+            if kernel is not None:
+                return self.compiled_rollout(design, policy, kernel, N, start_height)
+        return self.python_rollout(design, policy, N, start_height)
+
+    def compiled_batch(self, P: int):
+        """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""
+        if P not in self._compiled:
+            from objectives.mups.compiled import CompiledBatch
+
+            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors)
+        return self._compiled[P]
+
+    def compiled_callback(self, kernel):
+        """The mjcb_control cfunc of the simulator's knee command and a policy kernel (cached per process)."""
+        from objectives.mups.compiled import callback_for
+        from objectives.mups.compiled_kernels import knee_kernel
+
+        kp, kd = self.settings.kp_kd
+        spring = self.settings.spring
+        return callback_for(("knee", kp, kd, spring) + kernel.key,
+                            lambda: (knee_kernel(kp, kd, spring), kernel.build()))
+
+    def compiled_records(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS,
+                         start_height: np.ndarray | None = None, record_ctrl: bool = False):
+        """(records, batch) of one rollout in MuJoCo's C threads (:mod:`compiled`); None if the policy
+        has no compiled kernel."""
+        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+        policy.reset(design)
+        kernel = policy.compiled_kernel()
+        if kernel is None:
+            return None
+        return self._run_compiled(design, kernel, int(n_steps), start_height, record_ctrl)
+
+    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False):
+        batch = self.compiled_batch(design.shape[0])
+        rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
+                        kernel.step(N) if kernel.step else None, start_height, record_ctrl)
+        return rec, batch
+
+    def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
+                         start_height: np.ndarray | None = None) -> Trajectory:
+        """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
+        rec, _ = self._run_compiled(design, kernel, N, start_height)
+        tr = empty_trajectory(design, N, self.settings.kp_kd)
+        with np.errstate(invalid="ignore", over="ignore"):
+            steps = _compiled_step_records(rec, N, self._term_idx.shape)
+            _store_records(tr, steps)
+            detect_failures(tr, steps, self.settings.pitch_limit)
+        freeze_failed(tr)
+        from objectives.mups.compiled import physics_steps
+
+        stopped = np.flatnonzero(rec["count"] < physics_steps(N))
+        if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not
+            sub = self.python_rollout(design[stopped], policy, N, None if start_height is None
+                                      else np.asarray(start_height)[stopped])
+            _copy_rows(tr, stopped, sub)
+        return tr
+
+    def python_rollout(self, design: np.ndarray, policy: Policy, N: int,
+                       start_height: np.ndarray | None = None) -> Trajectory:
+        """:meth:`rollout` through the Python loop (``objective.sim.compiled: false``)."""
+        P = design.shape[0]
         ws = self._space(P)
         ws.reset(design, start_height)
         policy.reset(design)
@@ -272,7 +343,7 @@ class _Workspace:
                                self._contact, self._angmom, self._com)
         kp, kd = sim.settings.kp_kd
         spring = sim.settings.spring
-        self.physics = None if not sim.settings.compiled else compile_formula(
+        self.physics = compile_formula(
             lambda q, qd, target, d: knee_command(q, qd, target, d, kp, kd, spring),
             [(self.qpos[:, 4], 2), (self.qvel[:, 4], 2), (self.ctrl_knee, 2), (self.design, 1)], self.ctrl_spring)
         if self.physics is None:  # not compilable (it should be): the same formula, called directly
@@ -281,14 +352,15 @@ class _Workspace:
                                                    kp, kd, spring)
             self.physics = physics
         self._physics_run = self.physics.run if isinstance(self.physics, Program) else self.physics
-        targets = None if not sim.settings.compiled else compile_formula(pd_target, [(self.action, 2)],
-                                                                          self.ctrl_target)
+        targets = compile_formula(pd_target, [(self.action, 2)], self.ctrl_target)
         if targets is not None:
             targets.prepare()  # no design-only inputs: nothing to hoist, but keep the Program protocol
         self._targets = targets.run if targets is not None else None
         self.policy = None
         self.advance = None  # the compiled policy's state update before each control step (Policy.compiled_step)
         self._controls: dict = {}
+        self._stepper = None  # compiled.CompiledStepper of compiled_control_step, made on first use
+        self._clipped = np.zeros((P, 2))  # the action it applies
 
     def reset(self, design: np.ndarray, start_height: np.ndarray | None = None) -> None:
         b = self.batch
@@ -312,7 +384,7 @@ class _Workspace:
         changed parameters it reads) is never missed; only the code generation is cached."""
         self.policy = policy
         self.advance = None
-        step = policy.compiled_step() if self.sim.settings.compiled else None
+        step = policy.compiled_step()
         if step is None:
             return None
         prog = compile_formula(lambda obs, d, *state: clipped_action(lambda o, dd: step.formula(o, dd, *state), obs, d),
@@ -341,6 +413,22 @@ class _Workspace:
         np.add(spring_sum, spring_cmd, spring_sum)
         step(stage=VEL_STAGE)
         np.add(motor_sum, motor_force, motor_sum)
+        self.read_extras()
+
+    def compiled_control_step(self) -> None:
+        """:meth:`control_step` with the PD targets and the knee command computed in MuJoCo's threads
+        (:class:`compiled.CompiledStepper`, the training environment's path under
+        ``objective.sim.compiled``): the same physics bit for bit; ``sums`` are not accumulated."""
+        if self._stepper is None:
+            from objectives.mups.compiled import CompiledStepper
+            from objectives.mups.compiled_kernels import knee_kernel
+
+            kp, kd = self.sim.settings.kp_kd
+            spring = self.sim.settings.spring
+            self._stepper = CompiledStepper(self.batch, self.sim.model, ("knee", kp, kd, spring),
+                                            lambda: knee_kernel(kp, kd, spring), self._clipped, self.design)
+        np.copyto(self._clipped, self.action)
+        self._stepper.step(VEL_STAGE)
         self.read_extras()
 
     def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray) -> None:
@@ -373,6 +461,26 @@ class _Workspace:
         np.greater(self._abs, self._contact_force, self._contact)  # bool into float64: 1.0 / 0.0
         np.copyto(self._angmom, self.angmom_y)
         np.subtract(self.com_xz, self.hip_xz, self._com)
+
+
+def _compiled_step_records(rec: dict, N: int, term_shape: tuple) -> dict:
+    """The compiled loop's design-major buffers as the step-major records of :meth:`Simulator._loop`
+    (no MuJoCo warning in them: a design that raised one is rerun by the Python loop)."""
+    q, v, x, a, s, t = (rec[k] for k in "qvxast")
+    P = q.shape[0]
+    return {"q": q.transpose(1, 0, 2), "v": v.transpose(1, 0, 2), "x": x.transpose(1, 0, 2),
+            "a": a.transpose(1, 0, 2), "s": s.transpose(1, 0, 2),
+            "t": t.reshape(P, N, *term_shape).transpose(1, 0, 2, 3), "w": np.zeros((N, P, 1), dtype=np.int32),
+            "w0": np.zeros(P, dtype=np.int32)}
+
+
+def _copy_rows(tr: Trajectory, rows: np.ndarray, sub: Trajectory) -> None:
+    """Rows ``rows`` of ``tr`` := the rows of ``sub`` (every array field, and the reasons)."""
+    for name, value in vars(tr).items():
+        if isinstance(value, np.ndarray) and name != "design":
+            value[rows] = getattr(sub, name)
+    for i, r in enumerate(rows):
+        tr.reason[int(r)] = sub.reason[i]
 
 
 def _store_records(tr: Trajectory, rec: dict) -> None:
