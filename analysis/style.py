@@ -49,7 +49,8 @@ FALLBACK_COLOURS = ("#56B4E9", "#8C564B", "#17BECF", "#BCBD22", "#7F7F7F", "#000
 # readers (the paper's methods fixed, others by display order); variants of a method keep its style
 # and are told apart by shade and marker.
 METHOD_LINESTYLES = {"cmaes": "-", "gd": (0, (5, 2)), "guided_es": (0, (3, 1, 1, 1)),
-                     "surge_nodecay": (0, (1, 1)), "surge": (0, (8, 2, 2, 2))}
+                     "surge_nodecay": (0, (1, 1)), "surge": (0, (8, 2, 2, 2)),
+                     "random_search": ":"}  # the floor: black and dotted
 FALLBACK_LINESTYLES = ((0, (4, 1, 1, 1, 1, 1)), (0, (2, 2)), (0, (6, 1)), "-.", (0, (3, 3)), (0, (1, 2, 5, 2)))
 VARIANT_MARKERS = ("", "o", "s", "^", "D", "v", "P")
 

@@ -57,8 +57,12 @@ def test_every_optimizer_runs_on_every_landscape(optimizer, landscape):
     # five generations from x0 = 5 σ0 away from the optimum find something better than x0
     # (GD's first candidate is x0 itself and its lr 0.01 steps are small, so "no worse" for it;
     # Nevergrad's CMA variants spend their first generations around x0 without keeping it: within 5 %)
+    # (random_search ignores x0 by design, the floor of every comparison: only a finite best for it)
     slack = 1.05 if optimizer in ("ng_cma", "ng_ngopt") else 1.0
-    assert best < slack * f_x0 if P > 1 else best <= f_x0
+    if optimizer == "random_search":
+        assert np.isfinite(best)
+    else:
+        assert best < slack * f_x0 if P > 1 else best <= f_x0
 
 
 def test_mean_shift_matches_paper_equation_from_pycma_state():
