@@ -9,6 +9,7 @@ the same config); ``objective.threads: null`` becomes the non-oversubscribing de
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 
 import hydra.utils
@@ -233,5 +234,19 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
                                   f"generations")
         raise
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
-    recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None)
+    recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None, f_x0=start_value(objective))
     return recorder.summary
+
+
+def start_value(objective) -> float | None:
+    """f(x0): the objective at its start design, the top of the suite's target ladder
+    (:mod:`analysis.suite`). Evaluated once after the last generation, outside the optimizer's
+    counted budget, so generations.csv and population.csv are byte for byte what they are without
+    it; None where the value is not finite (a start that falls) or the evaluation fails (the run's
+    own records are complete; a warning says why)."""
+    try:
+        value = float(objective.evaluate(objective.space.x0[None])[0])
+    except Exception as exc:  # noqa: BLE001 - the run is complete; only the ladder's top is missing
+        log.warning("f(x0) not recorded: %s: %s", type(exc).__name__, exc)
+        return None
+    return value if math.isfinite(value) else None
