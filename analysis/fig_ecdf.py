@@ -15,6 +15,16 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from analysis import metrics, style
 
 
+def log_evaluations_axis(ax, x_min: float, x_max: float) -> None:
+    """A log x-axis of evaluations with plain numbers as tick labels (more ticks under 1.5 decades)."""
+    ax.set_xscale("log")
+    few_decades = np.log10(max(x_max, x_min + 1) / max(x_min, 1e-12)) < 1.5
+    subs = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0) if few_decades else (1.0, 2.0, 5.0)
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=subs))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, targets, out_dir: Path) -> style.Written:
     """``curves``: :func:`analysis.metrics.ecdf`; ``targets``: this problem's target values;
     ``problem``: a problem label (the objective name when nothing else varies)."""
@@ -36,13 +46,7 @@ def plot_ecdf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, targets, o
         x, y = np.r_[x_min, x[ok], budget], np.r_[0.0, y[ok], (y[ok][-1] if ok.any() else 0.0)]
         ax.step(x, y, where="post", color=st.colour, ls=st.linestyle, lw=1.8, label=label)
         ax.plot(budget, y[-1], marker="x", ms=8, mew=2, color=st.colour, ls="none")
-    ax.set_xscale("log")
-    x_max = float(part["budget"].max())
-    few_decades = np.log10(max(x_max, x_min + 1) / max(x_min, 1e-12)) < 1.5
-    subs = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0) if few_decades else (1.0, 2.0, 5.0)
-    ax.xaxis.set_major_locator(LogLocator(base=10, subs=subs))
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    log_evaluations_axis(ax, x_min, float(part["budget"].max()))
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("objective evaluations")
     ax.set_ylabel("fraction of (run, target) pairs reached")

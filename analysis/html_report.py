@@ -1,7 +1,7 @@
 """``index.html``: the whole report on one self-contained page (opens from disk, no network).
 
 Sections: the tables (Table II per problem, bold marks and the significance note as in
-table.md; the per-term tables), every figure inline (PNG as a base64 data URI) with its caption,
+table.md; the per-term tables), the suite-level comparison when there is one (:mod:`analysis.suite`), every figure inline (PNG as a base64 data URI) with its caption,
 the skipped and failed figures, every run with its status (complete, failed, incomplete,
 missing records: the ones left out of the statistics first) and the environment (versions and
 git commits recorded by the runs, the machine and library versions that wrote the report).
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import load, metrics, style, table
+from analysis import load, metrics, style, suite, table
 
 INDEX = "index.html"
 REPORT_PACKAGES = ("surge-bench", "numpy", "pandas", "scipy", "matplotlib", "seaborn", "duckdb")
@@ -133,13 +133,14 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
     """The page for a :class:`analysis.report.Report` (``problems``: report.problems_in_order)."""
     records = report.records
     runs, left = records.runs, records.not_selected()
+    has_suite = getattr(report, "suite", None) is not None
     body = ["<h1>surge-bench report</h1>",
             f'<p class="small">{len(runs)} run folders, {len(runs) - len(left)} used in the statistics '
             f"(status in {escape(', '.join(records.statuses))}), {len(left)} left out; "
             f"{len(records.landscapes)} landscape records; {len(report.figures)} figures."
             + (f" Selection: <code>{escape(where)}</code>." if where else "") + "</p>",
-            '<nav><a href="#tables">Tables</a> · <a href="#figures">Figures</a> · <a href="#runs">Runs</a> · '
-            '<a href="#environment">Environment</a></nav>',
+            '<nav><a href="#tables">Tables</a> · ' + ('<a href="#suite">Suite</a> · ' if has_suite else '')
+            + '<a href="#figures">Figures</a> · <a href="#runs">Runs</a> · <a href="#environment">Environment</a></nav>',
             '<h2 id="tables">Tables (paper Table II layout)</h2>']
     if significance:
         body.append(f'<p class="note">{_inline(significance)}</p>')
@@ -159,6 +160,8 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
         at = report.at_generations_of(problem)
         if at is not None:
             body.append(f'<div class="scroll">{table.at_generations_to_html(at, objective, variant, report.baseline)}</div>')
+    if has_suite:
+        body.append(suite.html_section(report.suite))
     body.append('<h2 id="figures">Figures</h2>')
     body += [_figure(fig) for fig in report.figures] or ["<p>No figures.</p>"]
     if report.skipped or report.failed:

@@ -15,7 +15,9 @@ out of the statistics first), the figures (PNG + PDF) and the tidy frames as CSV
 ``bias.csv``, ``terms.csv``, ``robust.csv``), and ``methods.csv``: each method's label, colour and
 order as the figures use them (from its optimizer YAML's ``display`` block, recorded in summary.json).
 Runs scored by ``python -m surge_bench.robustness`` get a robust-score table per problem (raw BSF
-beside the perturbation mean, ranked on both).
+beside the perturbation mean, ranked on both). When the runs span several problems, the suite-level
+comparison (:mod:`analysis.suite`: target ladder, runtime ECDF, ERT, leaderboard, noise floor) adds
+``suite_table.md``, ``suite_*.csv`` and the ``suite_ecdf*`` figures.
 """
 from __future__ import annotations
 
@@ -35,12 +37,14 @@ from analysis import (
     fig_landscape,
     fig_params,
     fig_spring,
+    fig_suite_ecdf,
     fig_terms,
     html_report,
     load,
     metrics,
     query,
     style,
+    suite,
     table,
 )
 from surge_bench import robustness
@@ -59,6 +63,7 @@ class Report:
     failed: list[tuple[str, str]] = field(default_factory=list)  # (figure, error)
     baseline: str = style.DEFAULT_BASELINE  # optimizer config name of the rank test's baseline
     at_generations: pd.DataFrame | None = None  # metrics.bsf_at_generations, when asked for
+    suite: suite.Suite | None = None  # the suite-level comparison, when the runs span several problems
 
     def at_generations_of(self, problem: str) -> pd.DataFrame | None:
         """The at-generations rows of one problem (None when not asked for or none reached)."""
@@ -163,12 +168,25 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
         _try(report, f"gradient fields ({name}{suffix})",
              lambda: fig_landscape.plot_gradient_fields(land, out_dir, suffix))
 
+    _add_suite(report, sel, finals, problems)
     _write_tables(report, sel.runs, problems)
     _write_figures_md(report)
     _write_runs_md(report)
     _write_frames(report, finals, curves, ecurves, bias, best)
     html_report.write(report, problems, sel.runs, significance_note(report.summary), where)
     return report
+
+
+def _add_suite(report: Report, sel: load.Records, finals: pd.DataFrame, problems) -> None:
+    """The suite-level comparison (:mod:`analysis.suite`) when the runs span two problems or more."""
+    if len(problems) < 2:
+        report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", "the runs span one problem"))
+        return
+    report.suite = suite.build(sel.runs, sel.generations, finals, report.robust_settings["key"])
+    suite.write(report.suite, report.out_dir)
+    _try(report, "suite ecdf", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir))
+    for problem, _, _ in problems:
+        _try(report, f"suite ecdf ({problem})", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir, problem))
 
 
 def _add_robust(report: Report, runs: pd.DataFrame, finals: pd.DataFrame, baseline: str, settings) -> None:

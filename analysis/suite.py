@@ -1,0 +1,338 @@
+"""Suite-level comparison over several problems (issue 19 §3; COCO's conventions, Hansen et al.
+2021, "COCO: a platform for comparing continuous optimizers in a black-box setting").
+
+A *cell* is one problem (:mod:`analysis.load`'s problem label) at one budget (``generations``);
+an *entrant* is a method with its variant minus the budget (``SurGE``, not ``SurGE (generations=10)``),
+so one entrant is compared across every cell it ran in.
+
+- Target ladder, per problem: t_l = f_best + l · (f(x0) − f_best), l ∈ :data:`LADDER`, with
+  f_best the best final BSF any run on the problem reached (all methods and budgets) and f(x0)
+  the objective at the start design (summary.json ``f_x0``, the median over the problem's runs;
+  records without it fall back to the median generation-0 BSF, and the ladder says so).
+- Runtime: each run's evaluations until its BSF first reached t_l
+  (:func:`analysis.metrics.evaluations_to_target`, from generations.csv ``bsf`` and
+  ``evaluations``; inf when never).
+- Runtime ECDF of an entrant at a budget: the fraction of (run, target) pairs reached within e
+  evaluations, every problem weighted equally (each pair weighs 1 / (runs × targets) of its
+  problem, divided by the number of problems), for the suite and for each problem.
+- ERT (COCO's expected running time) of a (cell, entrant, target): the evaluations all runs
+  spent until they reached the target or stopped (their whole budget when they never reached it),
+  divided by the number of runs that reached it; inf when none did.
+- Leaderboard: per cell the entrants are ranked by their mean final BSF (1 = lowest; ties share
+  the average rank); an entrant's mean rank is over the cells it ran in. An entrant *wins* a cell
+  when its mean is lower than every other entrant's and each of those pairs differs at
+  Benjamini–Hochberg-adjusted p < :data:`analysis.metrics.ALPHA` (two-sided Mann–Whitney,
+  :func:`analysis.metrics.rank_sum_p`; BH over every pair of every cell, :func:`analysis.metrics.bh_adjust`).
+- Noise floor of a problem: the median over its runs of the robustness std at their best design
+  (robustness.json under the report's settings key, :mod:`surge_bench.robustness`); "n/a" where no
+  run has one. Every difference in the tables is printed beside it.
+
+Writes suite_table.md (ladder, leaderboard, per-cell differences, ERT), suite_targets.csv (one row
+per run and target), suite_ert.csv, suite_ranks.csv, and the ECDF figures through
+:mod:`analysis.fig_suite_ecdf`; :func:`html_section` is the same tables for index.html.
+"""
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import load, metrics, naming, table
+
+LADDER = (1.0, 0.3, 0.1, 0.03, 0.01)  # fractions of the way from f_best back to f(x0)
+_BUDGET_PART = re.compile(r"^generations=\d+$")
+DASH = "—"
+
+
+@dataclass
+class Suite:
+    """Everything the suite tables and figures are drawn from (tidy frames)."""
+
+    ladder: pd.DataFrame  # problem, level, target, f_best, f_x0, f_x0_source
+    hits: pd.DataFrame  # one row per (run, level): cell keys, entrant, target, evaluations (inf), budget
+    ert: pd.DataFrame  # cell, entrant, level: ert, successes, runs
+    ranks: pd.DataFrame  # cell, entrant: n, mean, std, rank, delta (to the cell's best), p_bh (vs the best)
+    leaderboard: pd.DataFrame  # entrant: mean_rank, cells, won, won_cells
+    noise: dict = field(default_factory=dict)  # problem -> noise floor (NaN: n/a)
+    entrants: list = field(default_factory=list)  # (entrant, method, variant without the budget), display order
+
+
+# ---------------------------------------------------------------- per run
+
+
+def start_values(runs: pd.DataFrame) -> pd.Series:
+    """run_id -> summary.json ``f_x0`` (NaN where the record has none: runs older than the key)."""
+    out = {}
+    for run_id, path in zip(runs["run_id"], runs["path"]):
+        try:
+            value = json.loads((Path(path) / load.SUMMARY).read_text()).get("f_x0")
+        except (OSError, ValueError, AttributeError):
+            value = None
+        out[run_id] = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else np.nan
+    return pd.Series(out, dtype=float, name="f_x0")
+
+
+def suite_variant(variant: str) -> str:
+    """The method variant without its budget: "eta0=0.3, generations=10" -> "eta0=0.3"."""
+    parts = [p for p in str(variant or "").split(", ") if p and not _BUDGET_PART.match(p)]
+    return ", ".join(parts)
+
+
+def with_cells(runs: pd.DataFrame) -> pd.DataFrame:
+    """runs plus ``budget`` (planned generations), ``cell`` ("mups, G 10") and ``entrant``."""
+    runs = metrics.with_problem(runs).copy()
+    runs["budget"] = runs["generations_planned"].astype(int)
+    runs["cell"] = [f"{p}, G {b}" for p, b in zip(runs["problem"], runs["budget"])]
+    variants = [suite_variant(v) for v in runs["variant"]]
+    runs["entrant"] = [naming.run_label(m, v) for m, v in zip(runs["method"], variants)]
+    runs["entrant_key"] = [naming.sort_key(m, v) for m, v in zip(runs["method"], variants)]
+    return runs
+
+
+# ---------------------------------------------------------------- targets and runtimes
+
+
+def ladder(runs: pd.DataFrame, finals: pd.DataFrame, f_x0: pd.Series, levels=LADDER) -> pd.DataFrame:
+    """One row per (problem, level): target = f_best + level · (f(x0) − f_best)."""
+    f = metrics.with_problem(runs)[["run_id", "problem"]].merge(finals[["run_id", "final_bsf", "start_bsf"]],
+                                                                 on="run_id")
+    f["f_x0"] = f["run_id"].map(f_x0)
+    rows = []
+    for problem, part in f.groupby("problem", sort=True):
+        best = float(part["final_bsf"].min())
+        recorded = part["f_x0"].dropna()
+        top, source = ((float(recorded.median()), "f_x0") if len(recorded) else
+                       (float(part["start_bsf"].median()), "generation-0 BSF (no f_x0 recorded)"))
+        for level in levels:
+            rows.append(dict(problem=problem, level=float(level), target=best + float(level) * (top - best),
+                             f_best=best, f_x0=top, f_x0_source=source))
+    return pd.DataFrame(rows, columns=["problem", "level", "target", "f_best", "f_x0", "f_x0_source"])
+
+
+def runtimes(generations: pd.DataFrame, runs: pd.DataFrame, lad: pd.DataFrame) -> pd.DataFrame:
+    """One row per (run, level): evaluations until the BSF first reached the level's target."""
+    cells = with_cells(runs)
+    targets = {p: part.sort_values("level", ascending=False)["target"].to_numpy() for p, part in lad.groupby("problem")}
+    levels = {p: part.sort_values("level", ascending=False)["level"].to_numpy() for p, part in lad.groupby("problem")}
+    hits = metrics.evaluations_to_target(generations, cells, targets)
+    # evaluations_to_target writes each run's targets in the order given: the position is the level
+    hits["level"] = [levels[p][i] for p, i in zip(hits["problem"], hits.groupby("run_id").cumcount())]
+    keep = ["run_id", "seed", "budget", "cell", "entrant", "entrant_key"]
+    hits = hits.merge(cells[keep], on="run_id")
+    hits = hits.rename(columns={"budget_x": "run_evaluations", "budget_y": "budget"})
+    hits["reached"] = np.isfinite(hits["evaluations"])
+    return hits
+
+
+def ert(hits: pd.DataFrame) -> pd.DataFrame:
+    """COCO's ERT per (cell, entrant, level): Σ_runs min(runtime, run's evaluations) / successes."""
+    rows = []
+    for (cell, problem, budget, entrant, level), part in hits.groupby(
+            ["cell", "problem", "budget", "entrant", "level"], sort=False):
+        spent = np.where(part["reached"], part["evaluations"], part["run_evaluations"]).sum()
+        succ = int(part["reached"].sum())
+        rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=entrant, level=level,
+                         ert=float(spent) / succ if succ else np.inf, successes=succ, runs=len(part)))
+    return pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "level", "ert", "successes", "runs"])
+
+
+def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
+    """Runtime ECDF per (budget, entrant) over (problem, target) pairs, each problem weighted
+    equally (``problem``: only that problem). Columns budget, entrant, evaluations, fraction,
+    max_evaluations (the largest run budget, where the curve ends)."""
+    h = hits if problem is None else hits[hits["problem"] == problem]
+    rows = []
+    for (budget, entrant), part in h.groupby(["budget", "entrant"], sort=False):
+        n_problems = part["problem"].nunique()
+        weight = 1.0 / part.groupby("problem")["run_id"].transform("size") / n_problems
+        reached = part["reached"].to_numpy()
+        evals = part["evaluations"].to_numpy(float)[reached]
+        w = weight.to_numpy(float)[reached]
+        order = np.argsort(evals, kind="stable")
+        xs, idx = np.unique(evals[order], return_index=True)
+        cum = np.cumsum(w[order])
+        ends = np.r_[idx[1:], len(order)] - 1
+        top = float(part["run_evaluations"].max())
+        for x, y in zip(xs, cum[ends] if len(order) else []):
+            rows.append(dict(budget=budget, entrant=entrant, evaluations=float(x), fraction=float(y),
+                             max_evaluations=top))
+        if not len(xs):
+            rows.append(dict(budget=budget, entrant=entrant, evaluations=np.nan, fraction=0.0, max_evaluations=top))
+    return pd.DataFrame(rows, columns=["budget", "entrant", "evaluations", "fraction", "max_evaluations"])
+
+
+# ---------------------------------------------------------------- leaderboard
+
+
+def ranks(runs: pd.DataFrame, finals: pd.DataFrame, alpha: float = metrics.ALPHA) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(per cell and entrant: mean ± std final BSF, rank, Δ to the cell's best, BH-adjusted p of the
+    pair with the best; per entrant: mean rank, cells, cells won)."""
+    cells = with_cells(runs).merge(finals[["run_id", "final_bsf"]], on="run_id")
+    rows, pairs = [], []
+    for (cell, problem, budget), part in cells.groupby(["cell", "problem", "budget"], sort=True):
+        groups = {e: g["final_bsf"].to_numpy(float) for e, g in part.groupby("entrant", sort=False)}
+        means = pd.Series({e: float(np.mean(v)) for e, v in groups.items()})
+        rank = means.rank(method="average")
+        best = means.idxmin()
+        for e, v in groups.items():
+            rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=e, n=len(v), mean=means[e],
+                             std=metrics.sample_std(v), rank=float(rank[e]), delta=means[e] - means[best],
+                             best=e == best))
+        names = list(groups)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                pairs.append(dict(cell=cell, a=a, b=b, p=metrics.rank_sum_p(groups[a], groups[b])))
+    table_ = pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "n", "mean", "std", "rank",
+                                         "delta", "best"])
+    pairs = pd.DataFrame(pairs, columns=["cell", "a", "b", "p"])
+    pairs["p_bh"] = metrics.bh_adjust(pairs["p"]) if len(pairs) else []
+    p_of = {(c, a, b): q for c, a, b, q in zip(pairs["cell"], pairs["a"], pairs["b"], pairs["p_bh"])}
+    p_of.update({(c, b, a): q for (c, a, b), q in list(p_of.items())})
+    bests = table_[table_["best"]].set_index("cell")["entrant"]
+    table_["p_bh_vs_best"] = [np.nan if best else p_of.get((c, e, bests[c]), np.nan)
+                              for c, e, best in zip(table_["cell"], table_["entrant"], table_["best"])]
+    won = {}
+    for cell, part in table_.groupby("cell", sort=True):
+        others = part[~part["best"]]
+        winner = bests[cell]
+        if len(others) and (others["delta"] > 0).all() and (others["p_bh_vs_best"] < alpha).all():
+            won.setdefault(winner, []).append(cell)
+    board = table_.groupby("entrant", sort=False).agg(mean_rank=("rank", "mean"), cells=("cell", "count")).reset_index()
+    board["won"] = [len(won.get(e, [])) for e in board["entrant"]]
+    board["won_cells"] = ["; ".join(won.get(e, [])) for e in board["entrant"]]
+    board = board.sort_values(["mean_rank", "entrant"], kind="stable").reset_index(drop=True)
+    return table_, board
+
+
+def noise_floors(runs: pd.DataFrame, settings_key: str) -> dict:
+    """problem -> median robustness std at the runs' best designs (NaN where no run has a score)."""
+    scores = load.load_robustness(runs, settings_key)
+    runs = metrics.with_problem(runs)
+    out = {}
+    for problem, part in runs.groupby("problem", sort=True):
+        s = scores[scores["run_id"].isin(part["run_id"])]["robust_std"]
+        s = pd.to_numeric(s, errors="coerce").dropna()
+        out[problem] = float(s.median()) if len(s) else np.nan
+    return out
+
+
+def build(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFrame, settings_key: str) -> Suite:
+    """The suite frames of the selected runs (``finals``: :func:`analysis.metrics.run_finals`)."""
+    lad = ladder(runs, finals, start_values(runs))
+    hits = runtimes(generations, runs, lad)
+    rank_table, board = ranks(runs, finals)
+    cells = with_cells(runs)
+    entrants = sorted({(e, m, suite_variant(v), k) for e, m, v, k in
+                       zip(cells["entrant"], cells["method"], cells["variant"], cells["entrant_key"])},
+                      key=lambda t: t[3])
+    order = {e: i for i, (e, *_) in enumerate(entrants)}
+    rank_table = rank_table.sort_values(["cell", "entrant"], key=lambda s: s.map(order) if s.name == "entrant" else s,
+                                        kind="stable").reset_index(drop=True)
+    return Suite(ladder=lad, hits=hits, ert=ert(hits), ranks=rank_table, leaderboard=board,
+                 noise=noise_floors(runs, settings_key), entrants=[(e, m, v) for e, m, v, _ in entrants])
+
+
+# ---------------------------------------------------------------- tables
+
+
+def _noise(value) -> str:
+    return "n/a" if not np.isfinite(value) else table.fmt_num(value)
+
+
+def _ratio(delta, noise) -> str:
+    return DASH if not (np.isfinite(noise) and noise > 0 and np.isfinite(delta)) else f"{delta / noise:.2g}"
+
+
+def _ert(value, succ, n) -> str:
+    text = "∞" if not np.isfinite(value) else f"{value:.4g}"
+    return f"{text} ({succ}/{n})"
+
+
+def tables(suite: Suite) -> list[tuple[str, list[str], list[list[str]]]]:
+    """(caption, head, rows) of every suite table, in the order of suite_table.md."""
+    out = []
+    problems = sorted(suite.ladder["problem"].unique()) if len(suite.ladder) else []
+    levels = sorted(suite.ladder["level"].unique(), reverse=True)
+    rows = []
+    for problem in problems:
+        part = suite.ladder[suite.ladder["problem"] == problem].sort_values("level", ascending=False)
+        rows.append([problem, table.fmt_num(part["f_x0"].iloc[0]), part["f_x0_source"].iloc[0],
+                     table.fmt_num(part["f_best"].iloc[0]), _noise(suite.noise.get(problem, np.nan)),
+                     *[table.fmt_num(t) for t in part["target"]]])
+    out.append(("Target ladder: f_best + l·(f(x0) − f_best) per problem, and its noise floor",
+                ["problem", "f(x0)", "f(x0) from", "f_best", "noise floor", *[f"l = {lv:g}" for lv in levels]], rows))
+    board = suite.leaderboard
+    out.append((f"Leaderboard: mean rank of the mean final BSF over the cells (problem × budget), cells won at "
+                f"BH-adjusted p < {metrics.ALPHA}",
+                ["entrant", "mean rank", "cells", "won", "cells won"],
+                [[e, f"{r:.2f}", str(c), str(w), wc or DASH] for e, r, c, w, wc in
+                 zip(board["entrant"], board["mean_rank"], board["cells"], board["won"], board["won_cells"])]))
+    for cell, part in suite.ranks.groupby("cell", sort=True):
+        noise = suite.noise.get(part["problem"].iloc[0], np.nan)
+        rows = [[e, str(n), table.fmt_bsf(m, s), f"{r:g}", table.fmt_num(d), _noise(noise), _ratio(d, noise),
+                 DASH if b else table.fmt_p(p)]
+                for e, n, m, s, r, d, b, p in zip(part["entrant"], part["n"], part["mean"], part["std"], part["rank"],
+                                                   part["delta"], part["best"], part["p_bh_vs_best"])]
+        out.append((f"{cell}: final BSF, rank and the difference to the best beside the noise floor",
+                    ["entrant", "runs", "final BSF", "rank", "Δ to best", "noise floor", "Δ / noise",
+                     "p (BH) vs best"], rows))
+    order = {e: i for i, (e, *_) in enumerate(suite.entrants)}
+    for cell, part in suite.ert.groupby("cell", sort=True):
+        rows = []
+        for entrant, e_part in sorted(part.groupby("entrant", sort=False), key=lambda t: order.get(t[0], 0)):
+            e_part = e_part.sort_values("level", ascending=False)
+            rows.append([entrant, *[_ert(v, s, n) for v, s, n in zip(e_part["ert"], e_part["successes"], e_part["runs"])]])
+        out.append((f"{cell}: ERT in evaluations (runs that reached the target / runs)",
+                    ["entrant", *[f"l = {lv:g}" for lv in levels]], rows))
+    return out
+
+
+def _md_cell(text: str) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def to_markdown(suite: Suite) -> str:
+    """suite_table.md: the definitions, then every table of :func:`tables`."""
+    md = ["# Suite-level comparison", "",
+          f"Cells: problem × budget (generations); entrants: methods (variants without the budget). "
+          f"Targets per problem: f_best + l·(f(x0) − f_best), l ∈ {{{', '.join(f'{lv:g}' for lv in LADDER)}}}, "
+          "f_best the best final BSF of any run on the problem, f(x0) the objective at the start design. "
+          "ERT (expected running time, COCO): evaluations spent by all runs until they reached the target "
+          "or stopped, divided by the runs that reached it (∞: none did). Rank: per cell, of the mean final "
+          "BSF (1 = best, ties averaged); won: lower mean than every other entrant in the cell and every such "
+          f"pair significant at Benjamini–Hochberg-adjusted p < {metrics.ALPHA} (two-sided Mann–Whitney, BH "
+          "over every pair of every cell). Noise floor: the median robustness std at the runs' best designs "
+          "(`python -m surge_bench.robustness`; n/a where no run has one): a Δ below it is within the "
+          "objective's own noise at the optima.", ""]
+    for caption, head, rows in tables(suite):
+        md += [f"### {caption}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        md += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in rows]
+        md.append("")
+    return "\n".join(md)
+
+
+def html_section(suite: Suite) -> str:
+    """The same tables for index.html (figures are inline with the report's other figures)."""
+    body = ['<h2 id="suite">Suite-level comparison</h2>',
+            '<p class="small">Definitions: suite_table.md (target ladder, ERT, ranks, noise floor).</p>']
+    for caption, head, rows in tables(suite):
+        body.append('<div class="scroll">' + table._html_table(head, [[(c, False) for c in row] for row in rows],
+                                                                 caption, "suite") + "</div>")
+    return "\n".join(body)
+
+
+def write(suite: Suite, out_dir: Path) -> None:
+    """suite_table.md, suite_targets.csv, suite_ert.csv, suite_ranks.csv into ``out_dir``."""
+    out_dir = Path(out_dir)
+    (out_dir / "suite_table.md").write_text(to_markdown(suite) + "\n")
+    cols = ["run_id", "problem", "budget", "cell", "method", "label", "entrant", "seed", "level", "target",
+            "evaluations", "reached", "run_evaluations"]
+    suite.hits[cols].to_csv(out_dir / "suite_targets.csv", index=False)
+    suite.ert.to_csv(out_dir / "suite_ert.csv", index=False)
+    ranks_ = suite.ranks.assign(noise_floor=[suite.noise.get(p, np.nan) for p in suite.ranks["problem"]])
+    ranks_.to_csv(out_dir / "suite_ranks.csv", index=False)
+    suite.leaderboard.to_csv(out_dir / "suite_leaderboard.csv", index=False)
