@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pandas as pd
+import pytest
 from conftest import compose_cfg
 
+from analysis import metrics, suite, table
+from surge_bench import robustness
 from surge_bench.records import Recorder, strip_timing
 from surge_bench.run import build, run
 
@@ -22,3 +27,95 @@ def test_f_x0_is_recorded_and_the_records_are_unchanged(tmp_path):
         recorder.write(g, optimizer.step(objective, g))
     assert strip_timing(tmp_path / "run" / "generations.csv") == strip_timing(tmp_path / "plain" / "generations.csv")
     assert (tmp_path / "run" / "population.csv").read_bytes() == (tmp_path / "plain" / "population.csv").read_bytes()
+
+
+# ---------------------------------------------------------------- the suite numbers, by hand
+# Two problems x two entrants x two seeds, popsize 10, G 2 (evaluations 10, 20). p1 records
+# f(x0) = 10; p2 does not (older records): its ladder starts at the median generation-0 BSF.
+BSF = {("p1", "cmaes", 0): [6, 2], ("p1", "cmaes", 1): [8, 4],
+       ("p1", "random_search", 0): [9, 7], ("p1", "random_search", 1): [11, 9],
+       ("p2", "cmaes", 0): [5, 1], ("p2", "cmaes", 1): [3, 3],
+       ("p2", "random_search", 0): [4, 4], ("p2", "random_search", 1): [6, 2]}
+ROBUST_STD = {("p1", "cmaes", 0): 0.1, ("p1", "cmaes", 1): 0.3, ("p1", "random_search", 0): 0.2}
+LABELS = {"cmaes": "CMA-ES", "random_search": "Random search"}
+
+
+def hand_made(tmp_path, bsf=BSF, generations_planned=2, variant="generations=2"):
+    key = robustness.settings_key(**{k: robustness.defaults()[k] for k in ("k", "sigma", "seed")})
+    runs, gens = [], []
+    for (problem, method, seed), curve in bsf.items():
+        run_id = f"{problem}_{method}_s{seed}"
+        path = tmp_path / run_id
+        path.mkdir()
+        summary = {"f_x0": 10.0} if problem == "p1" else {}
+        (path / "summary.json").write_text(json.dumps(summary))
+        if (problem, method, seed) in ROBUST_STD:
+            (path / "robustness.json").write_text(json.dumps({"scores": {key: {"std": ROBUST_STD[problem, method, seed]}}}))
+        runs.append(dict(run_id=run_id, path=str(path), method=method, variant=variant,
+                         label=f"{LABELS[method]} ({variant})", objective=problem, problem=problem,
+                         generations_planned=generations_planned, seed=seed))
+        gens += [dict(run_id=run_id, generation=g, bsf=float(b), evaluations=10 * (g + 1)) for g, b in enumerate(curve)]
+    return pd.DataFrame(runs), pd.DataFrame(gens), key
+
+
+def test_ladder_runtimes_ert_ecdf_ranks_and_noise_floor_by_hand(tmp_path):
+    runs, gens, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, metrics.run_finals(gens), key)
+    lad = s.ladder.set_index(["problem", "level"])["target"]
+    # p1: f_best 2, f(x0) 10 recorded; p2: f_best 1, f(x0) unrecorded -> median start BSF 4.5
+    np.testing.assert_allclose(lad["p1"].sort_index(ascending=False), [10, 4.4, 2.8, 2.24, 2.08])
+    np.testing.assert_allclose(lad["p2"].sort_index(ascending=False), [4.5, 2.05, 1.35, 1.105, 1.035])
+    assert set(s.ladder[s.ladder.problem == "p2"]["f_x0_source"]) == {"generation-0 BSF (no f_x0 recorded)"}
+    # runtimes: p1 CMA-ES seed 1 reaches 10 at 10 evaluations, 4.4 at 20, never 2.8
+    h = s.hits.set_index(["run_id", "level"])["evaluations"]
+    assert [h["p1_cmaes_s1", lv] for lv in (1.0, 0.3, 0.1)] == [10, 20, np.inf]
+    assert [h["p2_random_search_s1", lv] for lv in (1.0, 0.3, 0.1)] == [20, 20, np.inf]
+    assert set(s.hits["entrant"]) == {"CMA-ES", "Random search"}  # the budget is not part of the entrant
+    # ERT = (evaluations of the successful runs + whole budgets of the others) / successes
+    e = s.ert.set_index(["problem", "entrant", "level"])
+    assert e.loc[("p1", "CMA-ES", 1.0), "ert"] == 10 and e.loc[("p1", "CMA-ES", 0.3), "ert"] == 20
+    assert e.loc[("p1", "CMA-ES", 0.1), "ert"] == 40 and e.loc[("p1", "CMA-ES", 0.1), "successes"] == 1
+    assert e.loc[("p1", "Random search", 1.0), "ert"] == 15
+    assert e.loc[("p1", "Random search", 0.3), "ert"] == np.inf
+    # ECDF: p1 CMA-ES 2/10 pairs at 10 and 7/10 at 20, p2 1/10 and 6/10; the suite averages the problems
+    ecdf = suite.ecdf(s.hits).set_index(["entrant", "evaluations"])["fraction"]
+    assert ecdf["CMA-ES"].to_dict() == pytest.approx({10.0: 0.15, 20.0: 0.65})
+    assert ecdf["Random search"].to_dict() == pytest.approx({10.0: 0.1, 20.0: 0.25})
+    p1 = suite.ecdf(s.hits, "p1").set_index(["entrant", "evaluations"])["fraction"]
+    assert p1["CMA-ES"].to_dict() == pytest.approx({10.0: 0.2, 20.0: 0.7})
+    # ranks of the mean final BSF per cell, the leaderboard, no wins with 2 seeds (p >= 1/3)
+    r = s.ranks.set_index(["cell", "entrant"])
+    assert r.loc[("p1, G 2", "Random search"), "delta"] == 5 and r.loc[("p2, G 2", "Random search"), "delta"] == 1
+    raw = [metrics.rank_sum_p([2, 4], [7, 9]), metrics.rank_sum_p([1, 3], [4, 2])]  # one pair per cell
+    assert raw[0] == pytest.approx(2 / 6)  # fully apart, 2 vs 2 seeds: the smallest p there is
+    assert r.loc[("p1, G 2", "Random search"), "p_bh_vs_best"] == pytest.approx(metrics.bh_adjust(raw)[0])
+    board = s.leaderboard.set_index("entrant")
+    assert board.loc["CMA-ES", "mean_rank"] == 1 and board.loc["Random search", "mean_rank"] == 2
+    assert board["won"].sum() == 0
+    # noise floor: median robustness std of p1's scored runs; p2 has none
+    assert s.noise["p1"] == pytest.approx(0.2) and np.isnan(s.noise["p2"])
+    md = suite.to_markdown(s)
+    bh = table.fmt_p(metrics.bh_adjust(raw)[0])
+    assert f"| Random search | 2 | 8.000 ± 1.4 | 2 | 5.000 | 0.2000 | 25 | {bh} |" in md
+    assert f"| Random search | 2 | 3.000 ± 1.4 | 2 | 1.000 | n/a | — | {bh} |" in md
+    assert "| CMA-ES | 10 (2/2) | 20 (2/2) | 40 (1/2) | 40 (1/2) | 40 (1/2) |" in md
+
+
+@pytest.mark.parametrize("p2_random_search, wins", [
+    ([1, 2, 3, 4], {"CMA-ES": "p1, G 2", "Random search": "p2, G 2"}),  # both cells apart: BH p 0.029 each
+    ([4, 6, 8, 10], {"CMA-ES": "", "Random search": ""}),  # p1 raw p 0.029 < 0.05, BH over 2 pairs 0.057
+])
+def test_a_cell_is_won_only_at_bh_adjusted_p_below_alpha(tmp_path, p2_random_search, wins):
+    bsf = {("p1", "cmaes", s): [9, 1 + 0.1 * s] for s in range(4)}
+    bsf.update({("p1", "random_search", s): [9, 5 + s] for s in range(4)})
+    bsf.update({("p2", "cmaes", s): [9, 5 + s] for s in range(4)})
+    bsf.update({("p2", "random_search", s): [9, v] for s, v in enumerate(p2_random_search)})
+    runs, gens, key = hand_made(tmp_path, bsf, variant="")
+    s = suite.build(runs, gens, metrics.run_finals(gens), key)
+    raw = [metrics.rank_sum_p([1, 1.1, 1.2, 1.3], [5, 6, 7, 8]), metrics.rank_sum_p([5, 6, 7, 8], p2_random_search)]
+    assert raw[0] == pytest.approx(2 / 70)  # 4 vs 4 seeds fully apart: 2 / C(8, 4)
+    p = s.ranks.set_index(["cell", "entrant"])["p_bh_vs_best"]
+    assert p["p1, G 2", "Random search"] == pytest.approx(metrics.bh_adjust(raw)[0])
+    board = s.leaderboard.set_index("entrant")
+    assert board["won_cells"].to_dict() == wins
+    assert board["won"].to_dict() == {e: int(bool(c)) for e, c in wins.items()}
