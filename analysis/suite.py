@@ -28,7 +28,8 @@ so one entrant is compared across every cell it ran in.
   run has one. Every difference in the tables is printed beside it.
 
 Writes suite_table.md (ladder, leaderboard, per-cell differences, ERT), suite_targets.csv (one row
-per run and target), suite_ert.csv, suite_ranks.csv, and the ECDF figures through
+per run and target), suite_ert.csv, suite_ranks.csv, suite_leaderboard.csv, suite_ecdf.csv (the
+curves; ``scope`` "suite" or the problem), and the ECDF figures through
 :mod:`analysis.fig_suite_ecdf`; :func:`html_section` is the same tables for index.html.
 """
 from __future__ import annotations
@@ -326,7 +327,7 @@ def html_section(suite: Suite) -> str:
 
 
 def write(suite: Suite, out_dir: Path) -> None:
-    """suite_table.md, suite_targets.csv, suite_ert.csv, suite_ranks.csv into ``out_dir``."""
+    """suite_table.md and the suite_*.csv frames into ``out_dir``."""
     out_dir = Path(out_dir)
     (out_dir / "suite_table.md").write_text(to_markdown(suite) + "\n")
     cols = ["run_id", "problem", "budget", "cell", "method", "label", "entrant", "seed", "level", "target",
@@ -336,3 +337,6 @@ def write(suite: Suite, out_dir: Path) -> None:
     ranks_ = suite.ranks.assign(noise_floor=[suite.noise.get(p, np.nan) for p in suite.ranks["problem"]])
     ranks_.to_csv(out_dir / "suite_ranks.csv", index=False)
     suite.leaderboard.to_csv(out_dir / "suite_leaderboard.csv", index=False)
+    problems = sorted(suite.hits["problem"].unique())
+    curves = [ecdf(suite.hits).assign(scope="suite")] + [ecdf(suite.hits, p).assign(scope=p) for p in problems]
+    pd.concat(curves, ignore_index=True).to_csv(out_dir / "suite_ecdf.csv", index=False)

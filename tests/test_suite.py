@@ -119,3 +119,83 @@ def test_a_cell_is_won_only_at_bh_adjusted_p_below_alpha(tmp_path, p2_random_sea
     board = s.leaderboard.set_index("entrant")
     assert board["won_cells"].to_dict() == wins
     assert board["won"].to_dict() == {e: int(bool(c)) for e, c in wins.items()}
+
+
+# ---------------------------------------------------------------- +experiment=suite end to end
+
+
+def test_the_suite_preset_sweeps_problems_budgets_methods_and_seeds():
+    from conftest import CONF
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["+experiment=suite"], return_hydra_config=True)
+    params = cfg.hydra.sweeper.params
+    assert params.objective.split(",") == ["mups", "mups_slice"] and params.generations.split(",") == ["10", "50"]
+    assert params.optimizer.split(",") == ["cmaes", "surge", "surge_nodecay", "gd", "guided_es", "ng_de", "ng_ngopt",
+                                           "random_search"]
+    assert params.seed == "range(10)" and "experiments/suite" in cfg.hydra.sweep.dir
+
+
+def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
+    from conftest import run_cli
+
+    from analysis.__main__ import main as analysis_main
+
+    sweep = tmp_path / "sweep"
+    res = run_cli(["-m", "+experiment=suite", "objective=sphere,rosenbrock", "optimizer=cmaes,random_search",
+                   "seed=0,1", "generations=3", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    dirs = sorted(p.parent for p in sweep.glob("*/summary.json"))
+    assert len(dirs) == 8 and all("_G3_" in d.name for d in dirs)
+    report = tmp_path / "report"
+    assert analysis_main([str(sweep), "--out", str(report), "--bootstrap", "100"]) == 0
+
+    # recompute everything from the records, independently of analysis/suite.py
+    runs = []
+    for d in dirs:
+        s = json.loads((d / "summary.json").read_text())
+        g = pd.read_csv(d / "generations.csv")
+        runs.append(dict(path=str(d), problem=s["objective"], method=s["optimizer"], f_x0=s["f_x0"],
+                         final=s["final_bsf"], bsf=g["bsf"].to_numpy(), evals=g["evaluations"].to_numpy()))
+    runs = pd.DataFrame(runs)
+    x0 = {"sphere": 4.0, "rosenbrock": 3.0}  # f(x0) of conf/objective: sphere 4 · 1², rosenbrock 3 · 1 (x0 = 0)
+    assert all(runs["f_x0"] == runs["problem"].map(x0))
+    targets = pd.read_csv(report / "suite_targets.csv")
+    assert len(targets) == 8 * 5
+    ert = pd.read_csv(report / "suite_ert.csv").set_index(["problem", "entrant", "level"])
+    ecdf = pd.read_csv(report / "suite_ecdf.csv")
+    label = {"cmaes": "CMA-ES", "random_search": "Random search"}
+    reached_fraction = {}
+    for problem, part in runs.groupby("problem"):
+        best = part["final"].min()
+        for level in (1.0, 0.3, 0.1, 0.03, 0.01):
+            target = best + level * (x0[problem] - best)
+            got = targets[(targets.problem == problem) & (targets.level == level)]
+            np.testing.assert_allclose(got["target"], target, rtol=1e-12)
+            for method, runs_m in part.groupby("method"):
+                hit = [r.evals[np.argmax(r.bsf <= target)] if (r.bsf <= target).any() else np.inf
+                       for r in runs_m.itertuples()]
+                spent = sum(h if np.isfinite(h) else r.evals[-1] for h, r in zip(hit, runs_m.itertuples()))
+                succ = int(np.isfinite(hit).sum())
+                row = ert.loc[(problem, label[method], level)]
+                assert row["successes"] == succ and row["runs"] == 2
+                assert row["ert"] == (spent / succ if succ else np.inf)
+                reached_fraction.setdefault((method, problem), []).extend(np.isfinite(hit))
+    for method in ("cmaes", "random_search"):
+        final = ecdf[(ecdf.scope == "suite") & (ecdf.entrant == label[method])]["fraction"].max()
+        expected = np.mean([np.mean(reached_fraction[method, p]) for p in x0])  # each problem weighs 1/2
+        assert final == pytest.approx(expected) or (expected == 0 and np.isnan(final))
+    # leaderboard: per problem rank of the mean final BSF, averaged
+    means = runs.groupby(["problem", "method"])["final"].mean().unstack()
+    mean_rank = means.rank(axis=1).mean()
+    board = pd.read_csv(report / "suite_leaderboard.csv").set_index("entrant")
+    for method in ("cmaes", "random_search"):
+        assert board.loc[label[method], "mean_rank"] == pytest.approx(mean_rank[method])
+        assert board.loc[label[method], "won"] == 0  # 2 seeds: p >= 1/3, nothing can be won
+    md = (report / "suite_table.md").read_text()
+    assert "### sphere, G 3: ERT in evaluations" in md and "n/a" in md  # no robustness records: no noise floor
+    for stem in ("suite_ecdf", "suite_ecdf_sphere", "suite_ecdf_rosenbrock"):
+        assert (report / f"{stem}.png").stat().st_size > 0
+    html = (report / "index.html").read_text()
+    assert 'id="suite"' in html and "Leaderboard" in html
