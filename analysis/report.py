@@ -182,8 +182,14 @@ def _add_suite(report: Report, sel: load.Records, finals: pd.DataFrame, problems
     if len(problems) < 2:
         report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", "the runs span one problem"))
         return
-    report.suite = suite.build(sel.runs, sel.generations, finals, report.robust_settings["key"])
-    suite.write(report.suite, report.out_dir)
+    try:
+        report.suite = suite.build(sel.runs, sel.generations, finals, report.robust_settings["key"])
+        suite.write(report.suite, report.out_dir)
+    except Exception as exc:  # like a figure: a broken suite section must not cost the rest of the report
+        report.suite = None
+        report.failed.append(("suite (targets, runtime ECDF, ERT, leaderboard)", f"{type(exc).__name__}: {exc}"))
+        traceback.print_exc(file=sys.stderr)
+        return
     _try(report, "suite ecdf", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir))
     for problem, _, _ in problems:
         _try(report, f"suite ecdf ({problem})", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir, problem))
