@@ -45,7 +45,9 @@ import pandas as pd
 from analysis import load, metrics, naming, table
 
 LADDER = (1.0, 0.3, 0.1, 0.03, 0.01)  # fractions of the way from f_best back to f(x0)
-_BUDGET_PART = re.compile(r"^generations=\d+$")
+# a variant part that is the budget: "generations=10", or "optimizer.generations=10" where the optimizer
+# config interpolates ${generations} (surge, nevergrad) and analysis.load shows both keys in full
+_BUDGET_PART = re.compile(r"^(?:[\w.]+\.)?generations=[^,]*$")
 DASH = "—"
 
 
@@ -78,7 +80,8 @@ def start_values(runs: pd.DataFrame) -> pd.Series:
 
 
 def suite_variant(variant: str) -> str:
-    """The method variant without its budget: "eta0=0.3, generations=10" -> "eta0=0.3"."""
+    """The method variant without its budget: "eta0=0.3, generations=10" -> "eta0=0.3",
+    "generations=10, optimizer.generations=10" -> ""."""
     parts = [p for p in str(variant or "").split(", ") if p and not _BUDGET_PART.match(p)]
     return ", ".join(parts)
 
@@ -111,6 +114,7 @@ def ladder(runs: pd.DataFrame, finals: pd.DataFrame, f_x0: pd.Series, levels=LAD
         recorded = part["f_x0"].dropna()
         top, source = ((float(recorded.median()), "f_x0") if len(recorded) else
                        (float(part["start_bsf"].median()), "generation-0 BSF (no f_x0 recorded)"))
+        top = max(top, best)  # a start no run improved on: every target is f_best
         for level in levels:
             rows.append(dict(problem=problem, level=float(level), target=best + float(level) * (top - best),
                              f_best=best, f_x0=top, f_x0_source=source))

@@ -101,6 +101,12 @@ def test_ladder_runtimes_ert_ecdf_ranks_and_noise_floor_by_hand(tmp_path):
     assert "| CMA-ES | 10 (2/2) | 20 (2/2) | 40 (1/2) | 40 (1/2) | 40 (1/2) |" in md
 
 
+def test_the_budget_is_not_part_of_the_entrant():
+    assert suite.suite_variant("generations=10, optimizer.generations=10") == ""  # surge: both keys, in full
+    assert suite.suite_variant("eta0=0.3, generations=50") == "eta0=0.3"
+    assert suite.suite_variant("") == "" and suite.suite_variant("eta0=0.3") == "eta0=0.3"
+
+
 @pytest.mark.parametrize("p2_random_search, wins", [
     ([1, 2, 3, 4], {"CMA-ES": "p1, G 2", "Random search": "p2, G 2"}),  # both cells apart: BH p 0.029 each
     ([4, 6, 8, 10], {"CMA-ES": "", "Random search": ""}),  # p1 raw p 0.029 < 0.05, BH over 2 pairs 0.057
