@@ -646,7 +646,7 @@ def test_load_labels_runs_by_config_not_folder(records):
     runs = records.selected().runs
     assert set(runs[runs["objective"] == "mups"]["label"]) == {"CMA-ES", "GD", "SurGE w/o decay", "SurGE"}
     sphere = set(runs[runs["objective"] == "sphere"]["label"])
-    assert sphere == {"CMA-ES", "SurGE (eta0=0.1)", "SurGE (eta0=0.3)", "random_search"}
+    assert sphere == {"CMA-ES", "SurGE (eta0=0.1)", "SurGE (eta0=0.3)", "Random search"}  # a packaged method: its YAML label
     gens = records.generations
     assert {"run_id", "generation", "bsf", "mean_k_s", "time_grad_s"} <= set(gens.columns)
     assert len(records.population) > len(gens)
