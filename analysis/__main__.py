@@ -25,7 +25,9 @@ def parser() -> argparse.ArgumentParser:
             "cumulative evaluations (bsf_evals_*), design parameters (params_*), runtime ECDF "
             "(ecdf_*), per-term costs when population.csv has term_<t> columns (terms_* plus a "
             "table), the spring torque for UPS parameters (spring_*); for a sweep over one numeric "
-            "objective key, final BSF vs that key (bias_*); landscapes where landscape.csv exists."),
+            "objective key, final BSF vs that key (bias_*); landscapes where landscape.csv exists. Runs "
+            "spanning several problems add the suite-level comparison (COCO-style target ladder from f(x0), "
+            "runtime ECDF suite_ecdf*, ERT, leaderboard with the noise floor): suite_table.md, suite_*.csv."),
         epilog=("Problems vs methods: config keys under objective.* that differ between the runs of "
                 "one objective define the PROBLEM, a facet with its own table section, figures, "
                 "ECDF targets and p-values against the --baseline method on the same problem, e.g. "
