@@ -11,7 +11,9 @@ Runs are faceted by *problem* (objective plus the ``objective.*`` config keys th
 other differing keys, e.g. ``SurGE (eta0=0.3)``); see :mod:`analysis.load`. Figures per problem:
 :mod:`analysis.fig_bsf` (vs generation and vs evaluations), :mod:`analysis.fig_params`,
 :mod:`analysis.fig_ecdf`, :mod:`analysis.fig_terms`, :mod:`analysis.fig_spring`; across problems:
-:mod:`analysis.fig_bias`; from landscape records: :mod:`analysis.fig_landscape`. The whole report
+:mod:`analysis.fig_bias` and, over a suite of problems, :mod:`analysis.suite` (COCO-style target
+ladder, ERT, leaderboard, noise floor) with :mod:`analysis.fig_suite_ecdf`; from landscape records:
+:mod:`analysis.fig_landscape`. The whole report
 on one self-contained page: :mod:`analysis.html_report` (``index.html``).
 
 ``python -m analysis.query "SQL" [DIRS]`` (:mod:`analysis.query`) runs DuckDB SQL over the records
