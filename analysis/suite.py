@@ -23,6 +23,8 @@ so one entrant is compared across every cell it ran in.
   when its mean is lower than every other entrant's and each of those pairs differs at
   Benjamini–Hochberg-adjusted p < :data:`analysis.metrics.ALPHA` (two-sided Mann–Whitney,
   :func:`analysis.metrics.rank_sum_p`; BH over every pair of every cell, :func:`analysis.metrics.bh_adjust`).
+- The floor: every entrant's BH-adjusted p against ``random_search`` in the same cell (the same
+  family of pairs), so "does it beat random search at all" is one column.
 - Noise floor of a problem: the median over its runs of the robustness std at their best design
   (robustness.json under the report's settings key, :mod:`surge_bench.robustness`); "n/a" where no
   run has one. Every difference in the tables is printed beside it.
@@ -45,6 +47,7 @@ import pandas as pd
 from analysis import load, metrics, naming, table
 
 LADDER = (1.0, 0.3, 0.1, 0.03, 0.01)  # fractions of the way from f_best back to f(x0)
+FLOOR = "random_search"  # the method every other is also compared with (issue 19 §2)
 # a variant part that is the budget: "generations=10", or "optimizer.generations=10" where the optimizer
 # config interpolates ${generations} (surge, nevergrad) and analysis.load shows both keys in full
 _BUDGET_PART = re.compile(r"^(?:[\w.]+\.)?generations=[^,]*$")
@@ -178,23 +181,25 @@ def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
 
 def ranks(runs: pd.DataFrame, finals: pd.DataFrame, alpha: float = metrics.ALPHA) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(per cell and entrant: mean ± std final BSF, rank, Δ to the cell's best, BH-adjusted p of the
-    pair with the best; per entrant: mean rank, cells, cells won)."""
+    pair with the best and of the pair with random search; per entrant: mean rank, cells, cells won)."""
     cells = with_cells(runs).merge(finals[["run_id", "final_bsf"]], on="run_id")
     rows, pairs = [], []
     for (cell, problem, budget), part in cells.groupby(["cell", "problem", "budget"], sort=True):
         groups = {e: g["final_bsf"].to_numpy(float) for e, g in part.groupby("entrant", sort=False)}
+        methods = dict(zip(part["entrant"], part["method"]))
         means = pd.Series({e: float(np.mean(v)) for e, v in groups.items()})
         rank = means.rank(method="average")
         best = means.idxmin()
         for e, v in groups.items():
-            rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=e, n=len(v), mean=means[e],
+            rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=e, method=methods[e], n=len(v),
+                             mean=means[e],
                              std=metrics.sample_std(v), rank=float(rank[e]), delta=means[e] - means[best],
                              best=e == best))
         names = list(groups)
         for i, a in enumerate(names):
             for b in names[i + 1:]:
                 pairs.append(dict(cell=cell, a=a, b=b, p=metrics.rank_sum_p(groups[a], groups[b])))
-    table_ = pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "n", "mean", "std", "rank",
+    table_ = pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "method", "n", "mean", "std", "rank",
                                          "delta", "best"])
     pairs = pd.DataFrame(pairs, columns=["cell", "a", "b", "p"])
     pairs["p_bh"] = metrics.bh_adjust(pairs["p"]) if len(pairs) else []
@@ -203,6 +208,10 @@ def ranks(runs: pd.DataFrame, finals: pd.DataFrame, alpha: float = metrics.ALPHA
     bests = table_[table_["best"]].set_index("cell")["entrant"]
     table_["p_bh_vs_best"] = [np.nan if best else p_of.get((c, e, bests[c]), np.nan)
                               for c, e, best in zip(table_["cell"], table_["entrant"], table_["best"])]
+    floors = table_[(table_["method"] == FLOOR) & (table_["entrant"] == naming.run_label(FLOOR, ""))]
+    floors = floors.set_index("cell")["entrant"]
+    table_["p_bh_vs_floor"] = [p_of.get((c, e, floors[c]), np.nan) if c in floors.index else np.nan
+                               for c, e in zip(table_["cell"], table_["entrant"])]
     won = {}
     for cell, part in table_.groupby("cell", sort=True):
         others = part[~part["best"]]
@@ -282,12 +291,13 @@ def tables(suite: Suite) -> list[tuple[str, list[str], list[list[str]]]]:
     for cell, part in suite.ranks.groupby("cell", sort=True):
         noise = suite.noise.get(part["problem"].iloc[0], np.nan)
         rows = [[e, str(n), table.fmt_bsf(m, s), f"{r:g}", table.fmt_num(d), _noise(noise), _ratio(d, noise),
-                 DASH if b else table.fmt_p(p)]
-                for e, n, m, s, r, d, b, p in zip(part["entrant"], part["n"], part["mean"], part["std"], part["rank"],
-                                                   part["delta"], part["best"], part["p_bh_vs_best"])]
+                 DASH if b else table.fmt_p(p), table.fmt_p(q)]
+                for e, n, m, s, r, d, b, p, q in zip(part["entrant"], part["n"], part["mean"], part["std"], part["rank"],
+                                                      part["delta"], part["best"], part["p_bh_vs_best"],
+                                                      part["p_bh_vs_floor"])]
         out.append((f"{cell}: final BSF, rank and the difference to the best beside the noise floor",
                     ["entrant", "runs", "final BSF", "rank", "Δ to best", "noise floor", "Δ / noise",
-                     "p (BH) vs best"], rows))
+                     "p (BH) vs best", "p (BH) vs random search"], rows))
     order = {e: i for i, (e, *_) in enumerate(suite.entrants)}
     for cell, part in suite.ert.groupby("cell", sort=True):
         rows = []

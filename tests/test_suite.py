@@ -96,8 +96,9 @@ def test_ladder_runtimes_ert_ecdf_ranks_and_noise_floor_by_hand(tmp_path):
     assert s.noise["p1"] == pytest.approx(0.2) and np.isnan(s.noise["p2"])
     md = suite.to_markdown(s)
     bh = table.fmt_p(metrics.bh_adjust(raw)[0])
-    assert f"| Random search | 2 | 8.000 ± 1.4 | 2 | 5.000 | 0.2000 | 25 | {bh} |" in md
-    assert f"| Random search | 2 | 3.000 ± 1.4 | 2 | 1.000 | n/a | — | {bh} |" in md
+    assert f"| Random search | 2 | 8.000 ± 1.4 | 2 | 5.000 | 0.2000 | 25 | {bh} | — |" in md
+    assert f"| Random search | 2 | 3.000 ± 1.4 | 2 | 1.000 | n/a | — | {bh} | — |" in md
+    assert f"| CMA-ES | 2 | 3.000 ± 1.4 | 1 | 0 | 0.2000 | 0 | — | {bh} |" in md  # vs the random-search floor
     assert "| CMA-ES | 10 (2/2) | 20 (2/2) | 40 (1/2) | 40 (1/2) | 40 (1/2) |" in md
 
 
