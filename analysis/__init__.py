@@ -12,9 +12,9 @@ other differing keys, e.g. ``SurGE (eta0=0.3)``); see :mod:`analysis.load`. Figu
 :mod:`analysis.fig_bsf` (vs generation and vs evaluations), :mod:`analysis.fig_params`,
 :mod:`analysis.fig_ecdf`, :mod:`analysis.fig_terms`, :mod:`analysis.fig_spring`; across problems:
 :mod:`analysis.fig_bias` and, over a suite of problems, :mod:`analysis.suite` (COCO-style target
-ladder, ERT, leaderboard, noise floor) with :mod:`analysis.fig_suite_ecdf`; from landscape records:
-:mod:`analysis.fig_landscape`. The whole report
-on one self-contained page: :mod:`analysis.html_report` (``index.html``).
+ladder, ERT, leaderboard, noise floor), :mod:`analysis.suite_table` and :mod:`analysis.fig_suite_ecdf`;
+from landscape records: :mod:`analysis.fig_landscape`. The whole report on one self-contained
+page: :mod:`analysis.html_report` (``index.html``).
 
 ``python -m analysis.query "SQL" [DIRS]`` (:mod:`analysis.query`) runs DuckDB SQL over the records
 of every run in place (tables ``runs``, ``generations``, ``population``); ``python -m analysis

@@ -1,7 +1,7 @@
 """``index.html``: the whole report on one self-contained page (opens from disk, no network).
 
 Sections: the tables (Table II per problem, bold marks and the significance note as in
-table.md; the per-term tables), the suite-level comparison when there is one (:mod:`analysis.suite`), every figure inline (PNG as a base64 data URI) with its caption,
+table.md; the per-term tables), the suite-level comparison when there is one (:mod:`analysis.suite_table`), every figure inline (PNG as a base64 data URI) with its caption,
 the skipped and failed figures, every run with its status (complete, failed, incomplete,
 missing records: the ones left out of the statistics first) and the environment (versions and
 git commits recorded by the runs, the machine and library versions that wrote the report).
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import load, metrics, style, suite, table
+from analysis import load, metrics, style, suite_table, table
 
 INDEX = "index.html"
 REPORT_PACKAGES = ("surge-bench", "numpy", "pandas", "scipy", "matplotlib", "seaborn", "duckdb")
@@ -161,7 +161,7 @@ def render(report, problems, runs_used: pd.DataFrame, significance: str, where: 
         if at is not None:
             body.append(f'<div class="scroll">{table.at_generations_to_html(at, objective, variant, report.baseline)}</div>')
     if has_suite:
-        body.append(suite.html_section(report.suite))
+        body.append(suite_table.html_section(report.suite))
     body.append('<h2 id="figures">Figures</h2>')
     body += [_figure(fig) for fig in report.figures] or ["<p>No figures.</p>"]
     if report.skipped or report.failed:

@@ -45,6 +45,7 @@ from analysis import (
     query,
     style,
     suite,
+    suite_table,
     table,
 )
 from surge_bench import robustness
@@ -184,7 +185,7 @@ def _add_suite(report: Report, sel: load.Records, finals: pd.DataFrame, problems
         return
     try:
         report.suite = suite.build(sel.runs, sel.generations, finals, report.robust_settings["key"])
-        suite.write(report.suite, report.out_dir)
+        suite_table.write(report.suite, report.out_dir)
     except Exception as exc:  # like a figure: a broken suite section must not cost the rest of the report
         report.suite = None
         report.failed.append(("suite (targets, runtime ECDF, ERT, leaderboard)", f"{type(exc).__name__}: {exc}"))

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from conftest import compose_cfg
 
-from analysis import metrics, suite, table
+from analysis import metrics, suite, suite_table, table
 from surge_bench import robustness
 from surge_bench.records import Recorder, strip_timing
 from surge_bench.run import build, run
@@ -94,7 +94,7 @@ def test_ladder_runtimes_ert_ecdf_ranks_and_noise_floor_by_hand(tmp_path):
     assert board["won"].sum() == 0
     # noise floor: median robustness std of p1's scored runs; p2 has none
     assert s.noise["p1"] == pytest.approx(0.2) and np.isnan(s.noise["p2"])
-    md = suite.to_markdown(s)
+    md = suite_table.to_markdown(s)
     bh = table.fmt_p(metrics.bh_adjust(raw)[0])
     assert f"| Random search | 2 | 8.000 ± 1.4 | 2 | 5.000 | 0.2000 | 25 | {bh} | — |" in md
     assert f"| Random search | 2 | 3.000 ± 1.4 | 2 | 1.000 | n/a | — | {bh} | — |" in md
