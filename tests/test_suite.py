@@ -155,16 +155,19 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
     assert res.returncode == 0, res.stderr
     dirs = sorted(p.parent for p in sweep.glob("*/summary.json"))
     assert len(dirs) == 8 and all("_G3_" in d.name for d in dirs)
+    assert robustness.main([str(sweep), "--k", "4"]) == 0  # the noise floor at the optima
     report = tmp_path / "report"
-    assert analysis_main([str(sweep), "--out", str(report), "--bootstrap", "100"]) == 0
+    assert analysis_main([str(sweep), "--out", str(report), "--bootstrap", "100", "--robust-k", "4"]) == 0
 
     # recompute everything from the records, independently of analysis/suite.py
     runs = []
     for d in dirs:
         s = json.loads((d / "summary.json").read_text())
         g = pd.read_csv(d / "generations.csv")
+        robust_std = next(iter(json.loads((d / "robustness.json").read_text())["scores"].values()))["std"]
         runs.append(dict(path=str(d), problem=s["objective"], method=s["optimizer"], f_x0=s["f_x0"],
-                         final=s["final_bsf"], bsf=g["bsf"].to_numpy(), evals=g["evaluations"].to_numpy()))
+                         final=s["final_bsf"], bsf=g["bsf"].to_numpy(), evals=g["evaluations"].to_numpy(),
+                         robust_std=robust_std))
     runs = pd.DataFrame(runs)
     x0 = {"sphere": 4.0, "rosenbrock": 3.0}  # f(x0) of conf/objective: sphere 4 · 1², rosenbrock 3 · 1 (x0 = 0)
     assert all(runs["f_x0"] == runs["problem"].map(x0))
@@ -200,8 +203,13 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
     for method in ("cmaes", "random_search"):
         assert board.loc[label[method], "mean_rank"] == pytest.approx(mean_rank[method])
         assert board.loc[label[method], "won"] == 0  # 2 seeds: p >= 1/3, nothing can be won
+    # the noise floor beside every difference: the median robustness std of the problem's runs
+    ranks = pd.read_csv(report / "suite_ranks.csv")
+    floor = runs.groupby("problem")["robust_std"].median()
+    np.testing.assert_allclose(ranks["noise_floor"], ranks["problem"].map(floor), rtol=1e-12)
+    assert (floor > 0).all()
     md = (report / "suite_table.md").read_text()
-    assert "### sphere, G 3: ERT in evaluations" in md and "n/a" in md  # no robustness records: no noise floor
+    assert "### sphere, G 3: ERT in evaluations" in md and "| n/a |" not in md
     for stem in ("suite_ecdf", "suite_ecdf_sphere", "suite_ecdf_rosenbrock"):
         assert (report / f"{stem}.png").stat().st_size > 0
     html = (report / "index.html").read_text()
