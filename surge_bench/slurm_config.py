@@ -1,12 +1,11 @@
 """``hydra/launcher=slurm`` wired into Hydra: its schema and its launcher class.
 
 - The schema: Hydra's ``SlurmQueueConf`` plus the bounded-wait settings of
-  :mod:`surge_bench.slurm_launcher`, stored as ``hydra/launcher/surge_slurm``
+  :mod:`hydra_plugins.surge_bench_slurm.slurm_launcher`, stored as ``hydra/launcher/surge_slurm``
   (the base of ``conf/hydra/launcher/slurm.yaml``), so a misspelt launcher key is refused at composition.
-- The class: Hydra instantiates only launchers in its plugin registry. Its own discovery lists the
-  ``hydra_plugins`` namespace, which misses packages installed with ``pip install -e``
-  (setuptools' editable finder cannot be listed), so the class lives in the harness
-  (:mod:`surge_bench.slurm_launcher`) and is registered with Hydra's plugin registry here.
+- The class: Hydra instantiates only launchers it found by listing the ``hydra_plugins`` namespace,
+  and that listing misses packages installed with ``pip install -e`` (setuptools' editable finder
+  cannot be listed), so the class is registered with Hydra's plugin registry here.
 
 Both happen on ``import surge_bench`` when the submitit plugin is installed (``pip install -e
 '.[cluster]'``); without it ``hydra/launcher=slurm`` fails to compose, naming the missing base.
@@ -25,7 +24,7 @@ def register() -> None:
     from hydra.core.config_store import ConfigStore
     from hydra.core.plugins import Plugins
 
-    from surge_bench.slurm_launcher import SlurmLauncher
+    from hydra_plugins.surge_bench_slurm.slurm_launcher import SlurmLauncher
 
     @dataclass
     class SurgeSlurmConf(SlurmQueueConf):

@@ -1,0 +1,1 @@
+"""surge-bench's SLURM launcher (Hydra finds launchers only under the ``hydra_plugins`` namespace)."""
