@@ -46,7 +46,7 @@ def test_single_run_writes_complete_records(tmp_path):
 def test_multirun_of_all_optimizers_writes_complete_records(tmp_path):
     sweep = tmp_path / "sweep"
     res = run_cli(["-m", "optimizer=cmaes,surge,surge_nodecay,gd,guided_es", *SMALL, "seed=0,1",
-                   f"hydra.sweep.dir={sweep}", "hydra.launcher.n_jobs=2"], cwd=tmp_path)
+                   f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     dirs = run_dirs(sweep)
     assert len(dirs) == 10
@@ -64,12 +64,12 @@ def test_same_seed_gives_identical_records_alone_serial_and_under_joblib(tmp_pat
     args = ["optimizer=surge", "objective=rastrigin", "objective.surrogate.kind=noisy",
             "objective.surrogate.relative_noise=0.5", "generations=5"]
     alone = tmp_path / "alone"
-    assert run_cli([*args, "seed=3", f"hydra.run.dir={alone}"], cwd=tmp_path).returncode == 0
+    assert run_cli([*args, "seed=3", f"hydra.run.dir={alone}"], cwd=tmp_path, in_process=True).returncode == 0
     found = {}
     for launcher, extra in (("basic", []), ("cores", ["hydra.launcher.n_jobs=2"])):
         sweep = tmp_path / launcher
         res = run_cli(["-m", *args, "seed=2,3", f"hydra/launcher={launcher}", *extra, f"hydra.sweep.dir={sweep}"],
-                      cwd=tmp_path)
+                      cwd=tmp_path, in_process=True)
         assert res.returncode == 0, res.stderr
         found[launcher] = next(d for d in run_dirs(sweep) if json.loads((d / "summary.json").read_text())["seed"] == 3)
     ref = _records(alone)
@@ -107,7 +107,7 @@ def test_unknown_schedule_lists_the_allowed_values():
 
 def test_gradient_optimizer_on_value_only_objective_is_a_clear_error(tmp_path):
     out = tmp_path / "bad"
-    res = run_cli(["optimizer=surge", "objective=bbob", f"hydra.run.dir={out}"], cwd=tmp_path)
+    res = run_cli(["optimizer=surge", "objective=bbob", f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2
     lines = [l for l in res.stderr.splitlines() if l.startswith("surge-bench: config error:")]
     assert len(lines) == 1 and "surrogate" in lines[0]
@@ -116,7 +116,7 @@ def test_gradient_optimizer_on_value_only_objective_is_a_clear_error(tmp_path):
 
 def test_cli_config_error_exit_code_and_message(tmp_path):
     res = run_cli(["optimizer=cmaes", "objective=sphere", "optimizer.popsize=1", f"hydra.run.dir={tmp_path / 'r'}"],
-                  cwd=tmp_path)
+                  cwd=tmp_path, in_process=True)
     assert res.returncode == 2
     assert "surge-bench: config error: optimizer.popsize: must be an integer >= 2, got 1" in res.stderr
 

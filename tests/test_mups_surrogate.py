@@ -159,7 +159,7 @@ def test_srb_model_choice_uses_the_models_mass():
 def test_cli_gradient_optimizers_complete_on_the_slice(tmp_path, optimizer):
     out = tmp_path / optimizer
     res = run_cli([f"optimizer={optimizer}", "objective=mups_slice", "generations=2", "objective.threads=1",
-                   f"hydra.run.dir={out}"], cwd=tmp_path)
+                   f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr[-3000:]
     assert json.loads((out / "summary.json").read_text())["status"] == "complete"
     gens = pd.read_csv(out / "generations.csv")
@@ -169,7 +169,7 @@ def test_cli_gradient_optimizers_complete_on_the_slice(tmp_path, optimizer):
 def test_gradquality_cli_on_the_slice_writes_rows_and_quartiles(tmp_path):
     out = tmp_path / "gq"
     res = run_cli(["objective=mups_slice", "grid=3", "objective.threads=1", "compare_steps=[0.01,0.02]",
-                   f"hydra.run.dir={out}"], cwd=tmp_path, module="surge_bench.gradquality")
+                   f"hydra.run.dir={out}"], cwd=tmp_path, module="surge_bench.gradquality", in_process=True)
     assert res.returncode == 0, res.stderr[-3000:]
     frame = pd.read_csv(out / "gradquality.csv")
     assert len(frame) == 9
@@ -184,7 +184,7 @@ def test_gradquality_cli_on_the_slice_writes_rows_and_quartiles(tmp_path):
 def test_gradquality_random_designs_on_a_4d_synthetic_objective(tmp_path):
     out = tmp_path / "gq"
     res = run_cli(["objective=sphere", "n_random=5", "step=1e-4", f"hydra.run.dir={out}"], cwd=tmp_path,
-                  module="surge_bench.gradquality")
+                  module="surge_bench.gradquality", in_process=True)
     assert res.returncode == 0, res.stderr[-3000:]
     frame = pd.read_csv(out / "gradquality.csv")
     assert len(frame) == 5
