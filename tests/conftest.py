@@ -45,7 +45,8 @@ def run_in_process(args: list[str], cwd: Path, module: str = "surge_bench",
     and exit status as run_cli returns them), without a new interpreter paying 2-4 s of CPU for Python,
     Hydra, torch and MuJoCo start-up. For tests of what an entry does; run_cli stays for the contract
     of a fresh process (tests/test_entries.py: one subprocess smoke per entry). Everything the entry changes in the process is put back: argv,
-    cwd, environment, sys.path, SIGTERM/SIGHUP/SIGINT handlers, logging handlers, Hydra's global state."""
+    cwd, environment, sys.path, SIGTERM/SIGHUP/SIGINT handlers, logging handlers, Hydra's global state,
+    and the folder claims it took are released (a claim's lock ends with its process: surge_bench.claims)."""
     import contextlib
     import io
     import logging
@@ -56,6 +57,9 @@ def run_in_process(args: list[str], cwd: Path, module: str = "surge_bench",
 
     from hydra.core.global_hydra import GlobalHydra
 
+    from surge_bench import claims
+
+    held_before = set(claims._HELD)
     full_env = dict(os.environ, **(env or {}))
     full_env.setdefault("PYTHONHASHSEED", "0")  # for the workers a sweep spawns, as run_cli does
     saved_env, saved_argv, saved_path, saved_cwd = dict(os.environ), sys.argv[:], sys.path[:], os.getcwd()
@@ -106,5 +110,7 @@ def run_in_process(args: list[str], cwd: Path, module: str = "surge_bench",
                 lg.handlers[:] = handlers
                 lg.level, lg.propagate, lg.disabled = level, propagate, disabled
         GlobalHydra.instance().clear()
+        for folder in set(claims._HELD) - held_before:  # a claim's lock lives as long as its process
+            claims.release(Path(folder))
     return subprocess.CompletedProcess([sys.executable, "-m", module, *args], code, out.getvalue(), err.getvalue())
 

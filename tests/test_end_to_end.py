@@ -9,11 +9,11 @@ def test_tiny_synthetic_bias_sweep_then_analysis(tmp_path):
     sweep = tmp_path / "sweep"
     res = run_cli(["-m", "+experiment=synthetic_bias", "optimizer=cmaes,surge", "objective=sphere",
                    "objective.surrogate.angle_deg=0,90", "seed=0,1", "generations=3", f"hydra.sweep.dir={sweep}",
-                   "hydra.launcher.n_jobs=2"], cwd=tmp_path)
+                   "hydra.launcher.n_jobs=2"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     assert len(list(sweep.glob("*/summary.json"))) == 8
     report = tmp_path / "report"
-    res = run_cli([str(sweep), "--out", str(report), "--bootstrap", "200"], cwd=tmp_path, module="analysis")
+    res = run_cli([str(sweep), "--out", str(report), "--bootstrap", "200"], cwd=tmp_path, module="analysis", in_process=True)
     assert res.returncode == 0, res.stderr
     table = (report / "table.md").read_text()
     assert "CMA-ES" in table and "SurGE" in table and "surrogate.angle_deg=90" in table

@@ -15,7 +15,7 @@ from surge_bench.gradcheck import gradient_check
 def test_landscape_cli_on_a_2d_synthetic_objective(tmp_path):
     out = tmp_path / "ls"
     res = run_cli(["objective=rosenbrock", "objective.dim=2", "grid=9", f"hydra.run.dir={out}"], cwd=tmp_path,
-                  module="surge_bench.landscape")
+                  module="surge_bench.landscape", in_process=True)
     assert res.returncode == 0, res.stderr
     frame = pd.read_csv(out / "landscape.csv")
     assert len(frame) == 81
@@ -35,7 +35,7 @@ def test_landscape_cli_on_a_2d_synthetic_objective(tmp_path):
 
 def test_landscape_rejects_a_4d_objective(tmp_path):
     res = run_cli(["objective=sphere", "grid=5", f"hydra.run.dir={tmp_path / 'x'}"], cwd=tmp_path,
-                  module="surge_bench.landscape")
+                  module="surge_bench.landscape", in_process=True)
     assert res.returncode == 2 and "needs a 2-D objective" in res.stderr
 
 
@@ -54,7 +54,7 @@ def test_gradient_check_is_recorded_per_generation(tmp_path):
     out = tmp_path / "r"
     res = run_cli(["optimizer=surge", "objective=sphere", "objective.surrogate.kind=rotated",
                    "objective.surrogate.angle_deg=60", "generations=3", "record.gradient_check=true",
-                   f"hydra.run.dir={out}"], cwd=tmp_path)
+                   f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     gens = pd.read_csv(out / "generations.csv")
     np.testing.assert_allclose(gens.gc_cos, 0.5, atol=1e-3)

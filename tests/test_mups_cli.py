@@ -15,7 +15,7 @@ from surge_bench.run import run
 def test_cli_runs_two_generations_of_cmaes(tmp_path, objective, params):
     out = tmp_path / objective
     res = run_cli(["optimizer=cmaes", f"objective={objective}", "generations=2", "seed=0", f"hydra.run.dir={out}"],
-                  cwd=tmp_path)
+                  cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["params"] == params and summary["evaluations"] == 32

@@ -105,7 +105,7 @@ def test_unknown_method_lists_close_matches():
 
 def test_unknown_method_on_the_command_line_is_one_line_and_exit_2(tmp_path):
     res = run_cli(["optimizer=nevergrad", "optimizer.method=NotAnOptimizer", "objective=sphere",
-                   f"hydra.run.dir={tmp_path / 'run'}"], cwd=ROOT)
+                   f"hydra.run.dir={tmp_path / 'run'}"], cwd=ROOT, in_process=True)
     assert res.returncode == 2
     assert res.stderr.strip().splitlines()[-1].startswith(
         "surge-bench: config error: optimizer.method: unknown Nevergrad optimizer 'NotAnOptimizer'")

@@ -71,9 +71,9 @@ def test_two_runs_aimed_at_one_folder_one_is_refused(tmp_path):
 
 def test_rerun_without_a_switch_is_refused_and_changes_nothing(tmp_path):
     out = tmp_path / "run"
-    assert run_cli([*FAST, f"hydra.run.dir={out}"], cwd=tmp_path).returncode == 0
+    assert run_cli([*FAST, f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True).returncode == 0
     before = snapshot(out)
-    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}"], cwd=tmp_path)
+    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert f"hydra.run.dir: {out} already holds a run (status complete); pass resume=true" in res.stderr
     assert "overwrite=true" in res.stderr
@@ -82,16 +82,16 @@ def test_rerun_without_a_switch_is_refused_and_changes_nothing(tmp_path):
 
 def test_resume_skips_a_complete_run_refuses_a_changed_one_and_overwrite_replaces(tmp_path):
     out = tmp_path / "run"
-    assert run_cli([*FAST, f"hydra.run.dir={out}"], cwd=tmp_path).returncode == 0
+    assert run_cli([*FAST, f"hydra.run.dir={out}"], cwd=tmp_path, in_process=True).returncode == 0
     first = records(out)
     summary = json.loads((out / "summary.json").read_text())
-    res = run_cli([*FAST, f"hydra.run.dir={out}", "resume=true"], cwd=tmp_path)
+    res = run_cli([*FAST, f"hydra.run.dir={out}", "resume=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0 and "skipped" in res.stdout + res.stderr
     assert json.loads((out / "summary.json").read_text()) == summary  # untouched
-    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}", "resume=true"], cwd=tmp_path)
+    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}", "resume=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "holds a complete run of a different config" in res.stderr
     assert records(out) == first
-    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}", "overwrite=true"], cwd=tmp_path)
+    res = run_cli([*FAST, "optimizer.sigma0=0.5", f"hydra.run.dir={out}", "overwrite=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0
     assert records(out) != first and json.loads((out / "summary.json").read_text())["config_hash"] != summary["config_hash"]
 
@@ -147,10 +147,10 @@ def test_sweep_killed_partway_and_resumed_equals_an_uninterrupted_sweep(tmp_path
     missing = [what for _, what in recs.record_issues if "has no records" in what]
     assert len(missing) == 2 and missing[-1].startswith("planned job 3 (") and "optimizer=surge seed=1) has no" in missing[-1]
 
-    res = run_cli([*SWEEP, f"hydra.sweep.dir={killed}", "resume=true"], cwd=tmp_path)
+    res = run_cli([*SWEEP, f"hydra.sweep.dir={killed}", "resume=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     assert "4 jobs: 4 complete (1 skipped as already complete)" in res.stderr
-    assert run_cli([*SWEEP, f"hydra.sweep.dir={clean}"], cwd=tmp_path).returncode == 0
+    assert run_cli([*SWEEP, f"hydra.sweep.dir={clean}"], cwd=tmp_path, in_process=True).returncode == 0
     for job in sorted(p.name for p in clean.iterdir() if p.is_dir()):
         assert records(killed / job) == records(clean / job), job
         assert json.loads((killed / job / "summary.json").read_text())["status"] == "complete"
@@ -160,15 +160,15 @@ def test_sweep_killed_partway_and_resumed_equals_an_uninterrupted_sweep(tmp_path
 def test_resumed_sweep_keeps_the_earlier_plan_and_refuses_without_a_switch(tmp_path):
     sweep = tmp_path / "s"
     args = ["-m", "hydra/launcher=basic", *FAST, "seed=0,1", f"hydra.sweep.dir={sweep}"]
-    assert run_cli(args, cwd=tmp_path).returncode == 0
+    assert run_cli(args, cwd=tmp_path, in_process=True).returncode == 0
     before = snapshot(sweep)
-    res = run_cli(args, cwd=tmp_path)
+    res = run_cli(args, cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "hydra.sweep.dir" in res.stderr and snapshot(sweep) == before
-    res = run_cli([*args, "resume=true"], cwd=tmp_path)
+    res = run_cli([*args, "resume=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0 and "2 jobs: 2 complete (2 skipped as already complete)" in res.stderr
     assert len(list(sweep.glob("multirun.*.yaml"))) == 1  # the earlier multirun.yaml, kept
     before = snapshot(sweep)
-    res = run_cli([*args, "optimizer.sigma0=0.3", "resume=true"], cwd=tmp_path)
+    res = run_cli([*args, "optimizer.sigma0=0.3", "resume=true"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "resume: " in res.stderr and "holds 2 complete job(s) of a different config" in res.stderr
     assert snapshot(sweep) == before  # refused up front: the plan (multirun.yaml) and the records untouched
@@ -313,7 +313,7 @@ def test_analysis_report_goes_on_past_corrupt_folders(tmp_path):
     _good_run(tmp_path, "a", 0)
     _good_run(tmp_path, "b", 1)
     (_good_run(tmp_path, "c", 2) / "summary.json").write_text("[]")
-    res = run_cli([str(tmp_path), "--out", str(tmp_path / "report"), "--bootstrap", "50"], cwd=tmp_path, module="analysis")
+    res = run_cli([str(tmp_path), "--out", str(tmp_path / "report"), "--bootstrap", "50"], cwd=tmp_path, module="analysis", in_process=True)
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr and "record issue:" in res.stdout and "expected a JSON object" in res.stdout
     assert "Record issues" in (tmp_path / "report" / "runs.md").read_text()
