@@ -759,12 +759,15 @@ def test_report_skips_landscape_figures_without_landscape(tmp_path):
 # ---------------------------------------------------------------- end to end
 
 
-def test_cli_end_to_end(sweep, tmp_path):
+def test_cli_end_to_end(sweep, tmp_path, capsys):
+    """`python -m analysis`'s main in-process (the fresh-process smoke is in tests/test_entries.py)."""
+    from analysis.__main__ import main
+
     out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "analysis", str(sweep), "--out", str(out), "--bootstrap", "500",
-                           "--at-generations", "2,5"], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "left out [failed]" in proc.stdout and "left out [running]" in proc.stdout
+    code = main([str(sweep), "--out", str(out), "--bootstrap", "200", "--at-generations", "2,5"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.out + captured.err
+    assert "left out [failed]" in captured.out and "left out [running]" in captured.out
     for name in ("table.md", "table.tex", "figures.md", "runs.md", "runs.csv", "summary.csv"):
         assert (out / name).stat().st_size > 0, name
     stems = ["bsf_mups", "bsf_evals_mups", "params_mups", "ecdf_mups", "terms_mups", "spring_mups", "bsf_sphere",
@@ -799,8 +802,11 @@ def test_cli_rejects_bad_generations_before_any_work(sweep, tmp_path, capsys):
         assert not (tmp_path / "bad").exists()
 
 
-def test_cli_help_documents_usage():
-    proc = subprocess.run([sys.executable, "-m", "analysis", "--help"], cwd=REPO, capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 0 and "RUN_OR_SWEEP_DIRS" in proc.stdout and "--out" in proc.stdout
-    assert "PROBLEM" in proc.stdout and "--evals-axis" in proc.stdout and "--bsf-yscale" in proc.stdout
+def test_cli_help_documents_usage(capsys):
+    from analysis.__main__ import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    stdout = capsys.readouterr().out
+    assert exc.value.code == 0 and "RUN_OR_SWEEP_DIRS" in stdout and "--out" in stdout
+    assert "PROBLEM" in stdout and "--evals-axis" in stdout and "--bsf-yscale" in stdout
