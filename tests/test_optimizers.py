@@ -34,8 +34,17 @@ def bsf_curve(optimizer: str, objective: str, seed: int, generations: int, extra
     return curve
 
 
-@pytest.mark.parametrize("landscape", LANDSCAPES)
-@pytest.mark.parametrize("optimizer", OPTIMIZERS)
+def _nevergrad_preset(optimizer: str) -> bool:
+    """conf/optimizer/ng_*.yaml: nevergrad.yaml (the plugin) with another method, nothing else of its own."""
+    return "\n  - nevergrad\n" in (CONF / "optimizer" / f"{optimizer}.yaml").read_text()
+
+
+# The matrix: every optimizer family (its own class or YAML) on every landscape; a Nevergrad preset is the
+# plugin that nevergrad.yaml already runs on the matrix, so it gets one landscape (rosenbrock), a quick smoke.
+MATRIX = [(o, ls) for o in OPTIMIZERS for ls in (["rosenbrock"] if _nevergrad_preset(o) else LANDSCAPES)]
+
+
+@pytest.mark.parametrize("optimizer, landscape", MATRIX, ids=[f"{o}-{ls}" for o, ls in MATRIX])
 def test_every_optimizer_runs_on_every_landscape(optimizer, landscape):
     cfg = compose_cfg([f"optimizer={optimizer}", f"objective={landscape}", "seed=1", "generations=5"])
     obj, opt = build(cfg)

@@ -69,7 +69,7 @@ def test_own_optimizer_from_a_temp_dir_runs_records_and_appears_in_the_analysis(
     search = f"hydra.searchpath=[file://{tmp_path / 'my_conf'}]"
     sweep = tmp_path / "sweep"
     res = run_cli(["-m", "optimizer=random_search,cmaes", "objective=sphere", "generations=6", "seed=0,1", search,
-                   f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path, env=env)
+                   f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path, env=env, in_process=True)
     assert res.returncode == 0, res.stderr
     summaries = [json.loads(p.read_text()) for p in sorted(sweep.rglob("summary.json"))]
     mine = [s for s in summaries if s["optimizer"] == "random_search"]
@@ -78,7 +78,7 @@ def test_own_optimizer_from_a_temp_dir_runs_records_and_appears_in_the_analysis(
     assert mine[0]["optimizer_target"] == "my_optimizers.random_search.RandomSearch"
 
     report = tmp_path / "report"
-    res = run_cli([str(sweep), "--out", str(report)], cwd=tmp_path, module="analysis", env=env)
+    res = run_cli([str(sweep), "--out", str(report)], cwd=tmp_path, module="analysis", env=env, in_process=True)
     assert res.returncode == 0, res.stdout + res.stderr
     rows = [line for line in (report / "table.md").read_text().splitlines() if line.startswith("| ")]
     assert rows[1].startswith("| My Random Search |") and rows[2].startswith("| CMA-ES |")  # order 5 < 10
