@@ -37,12 +37,12 @@ LEXER_HINT = ("; quote a value that holds non-ASCII or special characters, e.g. 
               "\"hydra.run.dir='outputs/my run é'\"")
 
 
-def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig) -> object:
+def run_tool(tool: Callable[[DictConfig, Path], object], cfg: DictConfig, allocation_threads: bool = True) -> object:
     """Run a Hydra tool entry ``tool(cfg, run_dir)`` in its run directory (never the cwd).
 
-    An unset ``objective.threads`` becomes the allocation's cores (surge_bench.resources), so a
-    tool under SLURM uses its allocation, not the node."""
-    if "objective" in cfg and "threads" in cfg.objective and cfg.objective.threads is None:
+    With ``allocation_threads`` an unset ``objective.threads`` becomes the allocation's cores
+    (surge_bench.resources), so a tool under SLURM uses its allocation, not the node."""
+    if allocation_threads and "objective" in cfg and "threads" in cfg.objective and cfg.objective.threads is None:
         cfg.objective.threads = simulator_threads(1)
     try:
         return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
@@ -101,14 +101,7 @@ def hydra_entry(config_name: str, tool: Callable[[DictConfig, Path], object], *,
 
     @hydra.main(version_base="1.3", config_path="pkg://surge_bench.conf", config_name=config_name)
     def main(cfg: DictConfig):
-        if allocation_threads:
-            return run_tool(tool, cfg)
-        try:
-            return tool(cfg, Path(HydraConfig.get().runtime.output_dir))
-        except ConfigError as exc:
-            config_error_exit(exc)
-        except OSError as exc:
-            filesystem_error_exit(exc)
+        return run_tool(tool, cfg, allocation_threads)
 
     def cli() -> None:
         renamed_override_exit(sys.argv[1:])
