@@ -1,6 +1,7 @@
 """Refactor check: the records of a fixed set of jobs are byte-identical at two commits.
 
     python scripts/check_identical_records.py [--base REF] [--jobs surge,cmaes,landscape] [--generations G] [--rtol R]
+        [--set KEY=VALUE ...] [--now-set KEY=VALUE ...]
 
 Runs, at the base commit (a temporary `git worktree`) and in the current working tree, the jobs of
 issue 8's check — SurGE and CMA-ES on `mups` (seed 0, 50 generations) and the 32×32 `landscape.csv`
@@ -10,6 +11,9 @@ when all are identical, 1 otherwise (the first differing line is printed). Takes
 ``--generations G`` runs G generations instead of 50; ``--rtol R`` (default 0: byte for byte) accepts
 a file whose every CSV cell is equal as text or, as numbers, within R relative (the line structure,
 the header and every non-numeric cell must still match); the report says which files needed it.
+``--set`` adds a Hydra override to every job on both sides (e.g. ``objective/policy=reference`` when the
+default changed between the commits); ``--now-set`` only to the working tree's side (a setting the base
+does not have, e.g. ``objective.sim.compiled=false``).
 
 Each side runs in its own tree (`cwd` and `PYTHONPATH` set to it, `--config-path` to its `conf/`),
 so the installed copy of the project does not leak into the base side.
@@ -34,14 +38,16 @@ JOBS = {
 FILES = {"surge_bench": ("generations.csv", "population.csv"), "surge_bench.landscape": ("landscape.csv",)}
 
 
-def run_jobs(tree: Path, out: Path, jobs: list[str], generations: int | None = None) -> None:
-    """Run each job's entry from a source tree, writing its records under out/<job>."""
+def run_jobs(tree: Path, out: Path, jobs: list[str], generations: int | None = None,
+             extra: list[str] = ()) -> None:
+    """Run each job's entry from a source tree, writing its records under out/<job>; ``extra``: more
+    Hydra overrides for every job."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     for job in jobs:
         module, overrides = JOBS[job]
         if generations is not None:
             overrides = [o if not o.startswith("generations=") else f"generations={generations}" for o in overrides]
-        cmd = [sys.executable, "-m", module, f"--config-path={tree / 'conf'}", *overrides,
+        cmd = [sys.executable, "-m", module, f"--config-path={tree / 'conf'}", *overrides, *extra,
                f"hydra.run.dir={out / job}"]
         res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
         if res.returncode != 0:
@@ -122,6 +128,10 @@ def main() -> int:
     ap.add_argument("--generations", type=int, default=None, help="generations of the optimizer jobs (default 50)")
     ap.add_argument("--rtol", type=float, default=0.0,
                     help="accept numeric cells within this relative tolerance (default 0: byte-identical)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a Hydra override for every job on both sides (repeatable)")
+    ap.add_argument("--now-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a Hydra override for every job of the working tree's side only (repeatable)")
     args = ap.parse_args()
     if args.generations is not None and args.generations < 1:
         print(f"check_identical_records: --generations: must be >= 1, got {args.generations}", file=sys.stderr)
@@ -140,8 +150,8 @@ def main() -> int:
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "-q", "--detach", str(base_tree), args.base],
                        check=True)
         try:
-            run_jobs(base_tree, tmp / "out_base", jobs, args.generations)
-            run_jobs(REPO, tmp / "out_now", jobs, args.generations)
+            run_jobs(base_tree, tmp / "out_base", jobs, args.generations, args.set)
+            run_jobs(REPO, tmp / "out_now", jobs, args.generations, [*args.set, *args.now_set])
             same = compare(tmp / "out_base", tmp / "out_now", jobs, args.rtol)
             if args.keep:
                 import shutil

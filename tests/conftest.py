@@ -114,3 +114,36 @@ def run_in_process(args: list[str], cwd: Path, module: str = "surge_bench",
             claims.release(Path(folder))
     return subprocess.CompletedProcess([sys.executable, "-m", module, *args], code, out.getvalue(), err.getvalue())
 
+
+
+def _numpy_matches_libm() -> bool:
+    """Whether this CPU's numpy gives libm's bits for the float64 functions the compiled kernels call
+    (numba calls libm: exp, log1p, expm1, tanh, sin, cos, sqrt). True where numpy dispatches to its
+    scalar/AVX2 paths; False where it has its own AVX-512 kernels (e.g. exp, log1p, expm1, tanh on
+    an AVX-512 AMD EPYC: ≈ 5–30 % of random arguments differ by an ULP). Where False, the compiled loop
+    equals the Python loop to rounding (≤ 1e-9 relative, the issue's bar), not bit for bit."""
+    import math
+
+    import numpy as np
+
+    x = np.random.default_rng(0).uniform(-3.0, 3.0, 4096)
+    pairs = [(np.exp, math.exp, x), (np.log1p, math.log1p, np.abs(x)), (np.expm1, math.expm1, x),
+             (np.tanh, math.tanh, x), (np.sin, math.sin, x), (np.cos, math.cos, x), (np.sqrt, math.sqrt, np.abs(x))]
+    return all(f(v).tobytes() == np.array([g(t) for t in v]).tobytes() for f, g, v in pairs)
+
+
+NUMPY_MATCHES_LIBM = _numpy_matches_libm()
+
+
+def assert_same_bits_or_rounding(a, b, rtol: float = 1e-9, atol: float = 1e-9, msg: str = "") -> None:
+    """``a`` and ``b`` bit for bit where numpy's float64 functions are libm's (NUMPY_MATCHES_LIBM),
+    else equal NaN/inf positions and within rtol/atol: the compiled kernels against the numpy formulas."""
+    import numpy as np
+
+    a, b = np.asarray(a), np.asarray(b)
+    if NUMPY_MATCHES_LIBM:
+        assert a.tobytes() == b.tobytes(), msg
+        return
+    assert a.shape == b.shape, msg
+    np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b), err_msg=msg)
+    np.testing.assert_allclose(a, b, rtol=rtol, atol=atol, equal_nan=True, err_msg=msg)

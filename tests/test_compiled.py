@@ -3,7 +3,11 @@
 What is tested: each scalar kernel gives the numpy formula's bits (knee command, reference policy,
 learned policy; NaN included); a compiled rollout is the Python loop's (objective.sim.compiled=false)
 bit for bit, fitness included, for both policies at 1 and 2 threads, with a diverging and a falling
-design in the batch; the callback is installed only during a rollout, refuses to replace another
+design in the batch. "Bit for bit" holds where numpy's float64 exp/log1p/expm1/tanh are libm's
+(``conftest.NUMPY_MATCHES_LIBM``); on a CPU where numpy has its own AVX-512 kernels for them (measured on
+an AVX-512 AMD EPYC: fitness within 4e-14 relative, states within 2e-9 relative over 100 steps) the same
+tests hold to rounding — the discrete outcome (contacts, falls, divergence, the failure step and
+reason) still exactly; the callback is installed only during a rollout, refuses to replace another
 component's callback (one ConfigError line), and leaves models it does not know alone; the C floor's
 replay of the recorded controls reproduces the trajectory.
 """
@@ -12,6 +16,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from conftest import NUMPY_MATCHES_LIBM, assert_same_bits_or_rounding
 from numba import njit
 
 from objectives.mups import constants as C
@@ -26,6 +31,7 @@ from objectives.space import ConfigError
 BROKEN = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the spring's square root goes imaginary (diverges)
 FIELDS = ("base", "base_vel", "q", "qd", "contact", "angmom", "com", "action", "tau_motor_sim", "tau_spring_sim",
           "fell", "diverged", "fail_step")
+DISCRETE = ("contact", "fell", "diverged", "fail_step")
 
 
 def _states(rng, P):
@@ -66,14 +72,15 @@ def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
     got = np.array([knee(q[p, 4], v[p, 4], target[p], *design[p]) for p in range(P)])
     with np.errstate(invalid="ignore"):
         expected = sim.knee_command(q[:, 4], v[:, 4], target, design, kp, kd, spring)
-    assert np.isnan(expected[0]) and got.tobytes() == expected.tobytes()
+    assert np.isnan(expected[0])
+    assert_same_bits_or_rounding(got, expected, rtol=1e-12, atol=1e-12)
 
     out = np.zeros((P, 2))
     with np.errstate(invalid="ignore"):
         _rows(reference_kernel(objective.policy.params))(q, v, x, design, np.zeros((P, 1)), np.zeros(1),
                                                          np.zeros((P, 2)), out)
         expected = sim.clipped_action(lambda o, d: objective.policy.act(o, d, None), _obs(q, v, x), design)
-    assert out.tobytes() == np.ascontiguousarray(expected).tobytes()
+    assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12)
 
 
 def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
@@ -94,7 +101,7 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
         out = np.zeros((P, 2))
         _rows(kernel)(q, v, x, design, aux, step, last, out)
         expected = policy.query(_obs(q, v, x), design, k, last)
-        assert out.tobytes() == np.ascontiguousarray(expected).tobytes(), k
+        assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12, msg=str(k))
 
 
 @pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2)])
@@ -113,10 +120,14 @@ def test_compiled_loop_equals_the_python_loop(policy, threads):
     exact = slice(None) if policy == "reference" else slice(0, 5)  # 6th: rerun at P = 1; 7th: odd-row kernel
     for field in FIELDS:
         fa, fb = getattr(a, field), getattr(b, field)
-        assert fa[exact].tobytes() == fb[exact].tobytes(), field
-        np.testing.assert_allclose(fa, fb, rtol=1e-9, atol=1e-12, err_msg=field)
+        if NUMPY_MATCHES_LIBM:
+            assert fa[exact].tobytes() == fb[exact].tobytes(), field
+        if field in DISCRETE:
+            assert fa.tobytes() == fb.tobytes(), field
+        np.testing.assert_allclose(fa, fb, rtol=1e-9 if NUMPY_MATCHES_LIBM else 1e-7, atol=1e-9, err_msg=field)
     ea, eb = fast.evaluate_detailed(X), slow.evaluate_detailed(X)
-    assert ea.fitness[exact].tobytes() == eb.fitness[exact].tobytes()
+    if NUMPY_MATCHES_LIBM:
+        assert ea.fitness[exact].tobytes() == eb.fitness[exact].tobytes()
     np.testing.assert_allclose(ea.fitness, eb.fitness, rtol=1e-9, atol=0)
     assert mujoco.get_mjcb_control() is None  # uninstalled after every rollout
 
@@ -131,7 +142,10 @@ def test_fall_is_the_python_loops(objective):
     b = slow.simulator.rollout(slow.full_design(X), bad, 100)
     assert a.fell.any() and a.reason == b.reason
     for field in FIELDS:
-        assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+        if field in DISCRETE:
+            assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+        else:
+            assert_same_bits_or_rounding(getattr(a, field), getattr(b, field), rtol=1e-7, msg=field)
 
 
 def test_policy_without_kernel_runs_the_python_loop(objective):

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 import yaml
-from conftest import compose_cfg, run_cli
+from conftest import NUMPY_MATCHES_LIBM, compose_cfg, run_cli
 from omegaconf import OmegaConf
 
 from objectives.mups import constants as C
@@ -37,7 +37,9 @@ def replay():
 def test_limits_hold_and_nothing_diverges_on_the_stress_designs(replay):
     obj, tr, ps = replay
     assert not tr.failed.any(), tr.reason
-    assert ps["replay_max_dq"] == 0.0  # the serial MjData replay is the simulator's closed loop, bit for bit
+    # the serial MjData replay is the simulator's closed loop, bit for bit (to rounding where numpy's
+    # float64 exp/log1p are not libm's, which the compiled loop calls: conftest.NUMPY_MATCHES_LIBM)
+    assert ps["replay_max_dq"] == 0.0 if NUMPY_MATCHES_LIBM else ps["replay_max_dq"] < 1e-10
     over = np.where(ps["valid"][..., None], ps["over"], 0.0)
     assert over[..., 0].max() <= LIMIT_TOL and over[..., 1].max() <= LIMIT_TOL
     # the limit is not a narrower range: the knee still reaches its upper limit to within 0.02 rad
@@ -98,7 +100,8 @@ def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.diagnostics.fidelity")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(out.read_text())
-    assert rep["n_designs"] == 3 and rep["replay_max_dq"] == 0.0 and "knee_overshoot_rad" in rep["physics_steps"]
+    assert rep["n_designs"] == 3 and "knee_overshoot_rad" in rep["physics_steps"]
+    assert rep["replay_max_dq"] == 0.0 if NUMPY_MATCHES_LIBM else rep["replay_max_dq"] < 1e-10
     assert "foot_penetration_mm" in proc.stdout
     bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.diagnostics.fidelity")
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
