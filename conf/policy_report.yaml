@@ -1,6 +1,6 @@
 # python -m mups_tools.policy_report [objective/policy=learned] [overrides]
 # How a MUPS policy hops and how much the design shapes its gait (objectives/mups/diagnostics/gait_metrics.py,
-# shared/reference/design_dependence.md): survival, hopping, one-step leakage, gait vs spring,
+# docs/policies.md "Measuring how much the design shapes the gait"): survival, hopping, one-step leakage, gait vs spring,
 # surrogate height signal, roughness and local noise -> report.json + report.md in the run dir.
 defaults:
   - objective: mups
@@ -10,7 +10,7 @@ seed: 0
 random_designs: 256       # uniform 4-D designs for survival and hopping
 slice_grid: 16            # n x n mups_slice grid for survival
 lhs_designs: 48           # Latin hypercube for leakage and gait-vs-spring
-leakage_states: 8         # stance and flight states each
+leakage_states: 40        # stance and flight states each (8 were too few: gait_metrics' doc)
 roughness_grid: 32        # n x n mups_slice grid for roughness
 roughness_threshold: 0.5
 gradquality_grid: 16      # n x n mups_slice grid for the surrogate height signal (0 skips it)

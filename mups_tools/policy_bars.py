@@ -2,11 +2,13 @@
 
 ``check(report)`` gives one row per bar — its name, the measured value, the bar as text, whether it is
 met and whether it is a bar or only an aim — so every report, table and note reads the bars the same
-way. The definitions of the measurements are the report's (``shared/reference/design_dependence.md``);
+way. The definitions of the measurements are the report's (docs/policies.md, "Measuring how much the design
+shapes the gait");
 this module only compares them with the issue's numbers:
 
 - survival ≥ 95 % of the random 4-D designs and ≥ 99 % of the slice grid, none diverged;
-- hopping: median touchdowns ≥ 4, median apex over hops 2+ in [0.45, 0.55] m, median final |x| < 0.5 m;
+- hopping: median touchdowns ≥ 4, median apex over hops 2+ in
+  ``apex_budget.APEX_BAND`` = [0.40, 0.46] m (why: its docstring), median final |x| < 0.5 m;
 - design dependence: one-step leakage ≥ 0.3 (the smallest of v_z and knee speed, stance and flight),
   |Spearman ρ| of stance time *or* apex against τ_s ≥ 0.5, norm_ratio_height ≥ 0.1 with cos_height > 0;
 - aims (reported, not bars): roughness ≤ 0.2, local noise ≤ 0.1 at the first ``noise.at`` design (the
@@ -44,7 +46,7 @@ class Bar:
 
     @property
     def text(self) -> str:
-        """The bar as the issue writes it: ≥ 0.95, < 0.5, in [0.45, 0.55], = 0."""
+        """The bar as the issue writes it: ≥ 0.95, < 0.5, in [0.4, 0.46], = 0."""
         if self.lo == self.hi:
             return f"= {self.lo:g}"
         if self.hi == INF:

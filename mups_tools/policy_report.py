@@ -1,6 +1,6 @@
 """``python -m mups_tools.policy_report [objective/policy=learned]``: the learned-policy issue's
 measurements for one policy, so both policies are measured the same way (metrics:
-:mod:`objectives.mups.diagnostics.gait_metrics`; definitions: ``shared/reference/design_dependence.md``).
+:mod:`objectives.mups.diagnostics.gait_metrics`; definitions: docs/policies.md, "Measuring how much the design shapes the gait").
 
 Writes ``report.json`` and ``report.md`` into its run directory:
 - survival: the share of ``random_designs`` uniform 4-D designs and of the ``slice_grid``² mups_slice
@@ -149,7 +149,14 @@ def render(r: dict) -> str:
                          f"apex of their flight time from full extension; {b['flights_over_tick_limit']:.0%} fly longer "
                          f"than {c['flight_max_s']:.2f} s (lose clock ticks)")
     for phase, v in r["leakage"].items():
-        lines.append(f"- one-step leakage ({phase}, {v['states']} states): v_z {v['vz']:.3f}, knee speed {v['knee_speed']:.3f}")
+        line = f"- one-step leakage ({phase}, {v['states']} states): v_z {v['vz']:.3f}, knee speed {v['knee_speed']:.3f}"
+        if "spread" in v:
+            sp = v["spread"]
+            line += "; " + ", ".join(
+                f"{name} bootstrap 5–95 % [{sp[k]['bootstrap_5_95'][0]:.3f}, {sp[k]['bootstrap_5_95'][1]:.3f}], "
+                f"per-state quartiles {'/'.join(format(q, '.2f') for q in sp[k]['per_state_quartiles'])}"
+                for k, name in (("vz", "v_z"), ("knee_speed", "knee")))
+        lines.append(line)
     for key, v in r["spring_correlation"].items():
         lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:

@@ -18,7 +18,7 @@ from objectives.mups.diagnostics.apex_budget import (
 )
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
-from objectives.mups.policy_api import ReferencePolicy
+from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import load_model
 
 
@@ -61,7 +61,8 @@ def test_apex_budget_of_the_model():
     b = apex_budget(load_model())
     assert b["apex_max_continuous_m"] == pytest.approx(0.431, abs=1e-3)
     assert b["apex_max_ticks_m"] == pytest.approx(0.454, abs=1e-3)
-    assert b["apex_max_continuous_m"] < b["apex_band"][0] < b["apex_max_ticks_m"]
+    # the band (APEX_BAND's docstring) holds both clock bounds: a clock-following gait can reach it
+    assert b["apex_band"][0] < b["apex_max_continuous_m"] < b["apex_max_ticks_m"] < b["apex_band"][1]
     assert b["flight_needed_s"] + b["stance_left_s"] == pytest.approx(0.4)
 
 
@@ -135,3 +136,60 @@ def test_hops_against_budget():
     assert r["hops"] == 2 and r["apex_below_bound_median_m"] == pytest.approx(0.02)
     assert r["flights_over_tick_limit"] == 0.5
     assert hops_against_budget(np.zeros((0, 2)), b)["hops"] == 0
+
+
+def test_leakage_spread_of_known_deviations():
+    """Pooled ratio = RMS(adapted) / RMS(counterfactual); the bootstrap interval and the per-state
+    quartiles are a point where every state has the same ratio, and spread where states differ."""
+    rng = np.random.default_rng(0)
+    cf = [rng.standard_normal((5, 2)) for _ in range(40)]
+    same = [0.5 * c for c in cf]
+    np.testing.assert_allclose(G._leakage_ratio(same, cf), [0.5, 0.5])
+    sp = G._leakage_spread(same, cf, np.random.default_rng(1))
+    for key in ("vz", "knee_speed"):
+        np.testing.assert_allclose(sp[key]["bootstrap_5_95"], [0.5, 0.5])
+        np.testing.assert_allclose(sp[key]["per_state_quartiles"], [0.5, 0.5, 0.5])
+    mixed = [(0.2 if j % 2 else 0.8) * c for j, c in enumerate(cf)]
+    pooled = G._leakage_ratio(mixed, cf)
+    sp = G._leakage_spread(mixed, cf, np.random.default_rng(1))
+    for j, key in enumerate(("vz", "knee_speed")):
+        lo, hi = sp[key]["bootstrap_5_95"]
+        q1, med, q3 = sp[key]["per_state_quartiles"]
+        assert 0.2 < lo < pooled[j] < hi < 0.8
+        assert q1 == pytest.approx(0.2) and q3 == pytest.approx(0.8)
+
+
+class _DesignBlind(Policy):
+    """The reference controller fed the nominal design whatever the design: leakage must be exactly 1."""
+
+    name = "design_blind"
+
+    def __init__(self, task):
+        self.inner = ReferencePolicy.from_task(task)
+        self.nominal = np.asarray(G.NAMED_DESIGNS["nominal"])
+
+    def act(self, obs, design, k=None):
+        return self.inner.act(obs, np.broadcast_to(self.nominal, np.shape(design)).copy(), k)
+
+    def forward(self, obs, actions, design):
+        raise NotImplementedError
+
+
+@pytest.mark.parametrize("policy,blind", [(ReferencePolicy.from_task, False), (_DesignBlind, True)])
+def test_one_step_leakage_of_real_states(policy, blind):
+    """Real rollouts: the states sampled per phase, the spread beside the pooled ratio; a policy that
+    ignores the design leaks exactly as much as the counterfactual (ratio 1, every state)."""
+    obj = MupsObjective(policy=policy, threads=1)
+    out = G.one_step_leakage(obj, G.latin_hypercube(6, 0), n_states=5, seed=0)
+    assert set(out) == {"stance", "flight"}
+    for v in out.values():
+        assert v["states"] == 5
+        for key in ("vz", "knee_speed"):
+            lo, hi = v["spread"][key]["bootstrap_5_95"]
+            q = v["spread"][key]["per_state_quartiles"]
+            assert lo <= hi and q[0] <= q[1] <= q[2]
+            if blind:
+                assert v[key] == pytest.approx(1.0, abs=1e-12)
+                np.testing.assert_allclose([lo, hi, *q], 1.0, atol=1e-12)
+            else:
+                assert 0.0 <= v[key] < 0.5  # the reference cancels most of the spring (its report: < 0.07)

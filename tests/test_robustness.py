@@ -137,8 +137,8 @@ def test_a_record_with_the_old_flat_policy_keys_is_scored_as_it_ran(tmp_path):
     ``policy_checkpoint``) build again through surge_bench.records.upgrade_objective."""
     from surge_bench.records import upgrade_objective
 
-    cfg = compose_cfg(["optimizer=cmaes", "objective=mups_slice", "objective.threads=1", "generations=1",
-                       "optimizer.popsize=4", "objective.n_steps=20", "seed=0"])
+    cfg = compose_cfg(["optimizer=cmaes", "objective=mups_slice", "objective/policy=reference", "objective.threads=1",
+                       "generations=1", "optimizer.popsize=4", "objective.n_steps=20", "seed=0"])
     run_dir = tmp_path / "old_run"
     summary = run(cfg, run_dir)
     old = OmegaConf.to_container(cfg, resolve=True)

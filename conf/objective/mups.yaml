@@ -1,7 +1,7 @@
 # MUPS v2 4-D co-design (facts §4, §5): k_s, l_0, l_r (= l2), l_c (= l4) in the original's
 # normalised box; the start (8000, 0.11, 0.13, 0.02) puts l_c on its lower bound, as the code does.
 defaults:
-  - policy: reference  # objective/policy=reference (the analytic controller) | learned (the trained policy): conf/objective/policy/
+  - policy: learned  # objective/policy=learned (the trained design-conditioned policy, the default) | reference (the analytic controller): conf/objective/policy/
   - _self_
 _target_: objectives.mups.objective.MupsObjective
 _convert_: all

@@ -163,11 +163,33 @@ def _policy(factory, task: dict) -> Policy:
     if not callable(factory):
         raise ConfigError(f"objective.policy: expected a policy factory (choose one with objective/policy=<name>, "
                           f"conf/objective/policy/), got {factory!r}")
-    policy = factory(task)
+    try:
+        policy = factory(task)
+    except TypeError as exc:  # a key of conf/objective/policy/<name>.yaml the factory does not take
+        unknown = _unknown_factory_key(factory, exc)
+        if unknown is None:
+            raise
+        raise ConfigError(f"objective.policy: {unknown}") from None
     if not isinstance(policy, Policy):
         raise ConfigError(f"objective.policy: the factory gave a {type(policy).__name__}, not a "
                           f"objectives.mups.policy_api.Policy")
     return policy
+
+
+def _unknown_factory_key(factory, exc: TypeError) -> str | None:
+    """"unknown key 'foo' for LearnedPolicy.from_task; allowed: checkpoint" when ``exc`` is the factory's
+    own signature refusing a keyword (a settings class inside it has the harness's rule, surge_bench.run)."""
+    import inspect
+    import re
+
+    func = getattr(factory, "func", factory)
+    name = getattr(func, "__qualname__", "")
+    match = re.search(r"got an unexpected keyword argument '(\w+)'", str(exc))
+    if not match or not str(exc).startswith(f"{name}()"):
+        return None
+    params = list(inspect.signature(func).parameters.values())[1:]  # the first one is the task
+    allowed = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    return f"unknown key '{match[1]}' for {name}; allowed: {', '.join(allowed) or 'none'}"
 
 
 def _fixed_design(fixed) -> np.ndarray:

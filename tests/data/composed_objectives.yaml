@@ -3,7 +3,8 @@
 # landscapes from conf/objective_base/synthetic.yaml). tests/test_conf.py checks that the
 # composed configs still equal these (key order aside).
 # Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null`, `policy_checkpoint` (issues 8, 9, 12);
-# issue 22 made `policy`, `policy_params`, `policy_checkpoint` the group objective/policy (default: reference).
+# issue 22 made `policy`, `policy_params`, `policy_checkpoint` the group objective/policy (default: reference);
+# issue 19 made the learned policy the default.
 sphere:
   _target_: objectives.synthetic_objective.SyntheticObjective
   name: sphere
@@ -128,8 +129,9 @@ mups:
     contact_solref: null
     compiled: true
   policy:
-    _target_: objectives.mups.policy_api.ReferencePolicy.from_task
+    _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
     _partial_: true
+    checkpoint: null
   surrogate:
     srb: model
     contact: sim
@@ -170,8 +172,9 @@ mups_slice:
     contact_solref: null
     compiled: true
   policy:
-    _target_: objectives.mups.policy_api.ReferencePolicy.from_task
+    _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
     _partial_: true
+    checkpoint: null
   surrogate:
     srb: model
     contact: sim

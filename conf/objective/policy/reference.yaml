@@ -1,4 +1,4 @@
-# objective/policy=reference (the default): the design-aware analytic controller of
+# objective/policy=reference: the design-aware analytic controller of
 # objectives/mups/policy.py. Its settings are fields of objectives.mups.policy.PolicyParams, over the
 # task settings the objective passes in (apex height cost.z_des, speed cost.v_des, the simulator's PD
 # gains), e.g. +objective.policy.pitch_kp=8 . Built by the objective as factory(task).

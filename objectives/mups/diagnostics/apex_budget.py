@@ -25,7 +25,13 @@ from objectives.mups import constants as C
 from objectives.mups.learned.frame import PHASE_PERIOD, STANCE_THRESHOLD, stance_wanted
 from objectives.mups.policy import leg_length
 
-APEX_BAND = (0.45, 0.55)  # m: the learned-policy issue's bar on the median apex over hops 2+
+APEX_BAND = (0.40, 0.46)
+"""m: the bar on the median apex over hops 2+ (``mups_tools.policy_bars``). The learned-policy issue set
+(0.45, 0.55) m before this module's bound existed: a clock-following hop peaks at most 0.454 m on the hip
+(:func:`apex_budget`: 0.358 m lift-off at full extension plus the ballistic rise of the 0.28 s that lose
+no tick; ≈ 0.468 m on the centre of mass), and every measured hop that reached 0.45 m broke the clock.
+A band whose lower edge needs the clock broken contradicts the clock bar, so the co-design-suite issue
+moved it to (0.40, 0.46) m: from a hop clearly above the 0.358 m stance height to just over the bound."""
 
 
 def _longest_run(flags: np.ndarray, value: bool) -> int:

@@ -1,12 +1,16 @@
 """How a MUPS policy hops and how much the design shapes its gait, measured the same way for every
-policy (definitions: ``shared/reference/design_dependence.md``; the bars: issue "learned policy").
+policy (definitions: docs/policies.md, "Measuring how much the design shapes the gait"; the bars:
+``mups_tools.policy_bars``).
 
 - :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance and flight time and the
   lift-off height and knee angle over hops 2+, final |x| (read the apex against
   :mod:`objectives.mups.diagnostics.apex_budget`);
 - :func:`one_step_leakage`: from the same state, the spread over designs of the next-step v_z and knee
   speed, relative to a counterfactual in which the policy is fed one fixed (nominal) design while the
-  physical spring still varies — 0: the policy cancels the design's effect; ≈ 1: it does not adapt;
+  physical spring still varies — 0: the policy cancels the design's effect; ≈ 1: it does not adapt. Its
+  spread: a bootstrap over the sampled states (the 5–95 % interval of the pooled ratio) and the
+  quartiles of the per-state ratios; 8 states were too few (a 40-state sample moved the flight leakage
+  of the learned policy from 1.63 / 1.13 to ≈ 0.5 / 0.8), so the default is 40 per phase;
 - :func:`spring_correlation`: Spearman ρ of stance time and apex against τ_s(q_knee = −1.9; d)
   (``scipy.stats.spearmanr``) over a Latin hypercube of designs (``scipy.stats.qmc``);
 - :func:`roughness`: the fraction of neighbouring cells of a 2-D grid whose objective differs by more than
@@ -22,7 +26,7 @@ from objectives.mups.actuation import clip_action
 from objectives.mups.spring import spring_torque
 from objectives.mups.trajectory import Observation, Trajectory
 
-NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c), design_dependence.md
+NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design set"
     "nominal": (4115.0, 0.138, 0.10, 0.02), "start_4d": (8000.0, 0.11, 0.13, 0.02),
     "g1": (8000.0, 0.100, 0.10, 0.02), "g5": (7180.0, 0.130, 0.10, 0.02), "g20": (5570.0, 0.135, 0.10, 0.02),
 }
@@ -220,8 +224,35 @@ def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> 
     return np.stack([ws.qvel[:, 1].copy(), ws.qvel[:, 4].copy()], axis=1)
 
 
-def one_step_leakage(objective, X: np.ndarray, n_states: int = 8, seed: int = 0) -> dict:
-    """Leakage of v_z and knee speed, stance and flight states apart (module doc)."""
+LEAKAGE_STATES = 40  # per phase (module doc)
+LEAKAGE_BOOTSTRAP = 1000
+
+
+def _leakage_ratio(dev_adapt: list[np.ndarray], dev_cf: list[np.ndarray]) -> np.ndarray:
+    """Pooled leakage (v_z, knee speed): RMS deviation over designs and states, adapted over counterfactual."""
+    ra = np.sqrt((np.concatenate(dev_adapt) ** 2).mean(axis=0))
+    rc = np.sqrt((np.concatenate(dev_cf) ** 2).mean(axis=0))
+    return ra / np.where(rc > 0, rc, np.nan)
+
+
+def _leakage_spread(dev_adapt: list[np.ndarray], dev_cf: list[np.ndarray], rng: np.random.Generator) -> dict:
+    """The spread of the pooled leakage over the sampled states: its bootstrap 5–95 % interval (states
+    resampled with replacement) and the quartiles of the per-state ratios."""
+    n = len(dev_adapt)
+    boot = np.array([_leakage_ratio([dev_adapt[j] for j in idx], [dev_cf[j] for j in idx])
+                     for idx in rng.integers(0, n, (LEAKAGE_BOOTSTRAP, n))])
+    per_state = np.array([_leakage_ratio([a], [c]) for a, c in zip(dev_adapt, dev_cf)])
+    out = {}
+    for j, key in enumerate(("vz", "knee_speed")):
+        b, ps = boot[:, j][np.isfinite(boot[:, j])], per_state[:, j][np.isfinite(per_state[:, j])]
+        out[key] = {"bootstrap_5_95": [float(v) for v in np.percentile(b, [5, 95])] if b.size else [float("nan")] * 2,
+                    "per_state_quartiles": [float(v) for v in np.percentile(ps, [25, 50, 75])] if ps.size
+                    else [float("nan")] * 3}
+    return out
+
+
+def one_step_leakage(objective, X: np.ndarray, n_states: int = LEAKAGE_STATES, seed: int = 0) -> dict:
+    """Leakage of v_z and knee speed, stance and flight states apart, with its spread (module doc)."""
     tr = objective.rollout(X)
     designs = tr.design
     nominal = np.repeat(np.asarray(NAMED_DESIGNS["nominal"])[None], designs.shape[0], axis=0)
@@ -246,10 +277,9 @@ def one_step_leakage(objective, X: np.ndarray, n_states: int = 8, seed: int = 0)
         if not pick:
             out[phase] = {"vz": float("nan"), "knee_speed": float("nan"), "states": 0}
             continue
-        ra = np.sqrt((np.concatenate(dev_adapt) ** 2).mean(axis=0))
-        rc = np.sqrt((np.concatenate(dev_cf) ** 2).mean(axis=0))
-        ratio = ra / np.where(rc > 0, rc, np.nan)
-        out[phase] = {"vz": float(ratio[0]), "knee_speed": float(ratio[1]), "states": len(pick)}
+        ratio = _leakage_ratio(dev_adapt, dev_cf)
+        out[phase] = {"vz": float(ratio[0]), "knee_speed": float(ratio[1]), "states": len(pick),
+                      "spread": _leakage_spread(dev_adapt, dev_cf, rng)}
     return out
 
 
