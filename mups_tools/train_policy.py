@@ -96,7 +96,14 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
                      expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel,
-                     reward_scales=_plain(cfg.reward.get("scales")))
+                     reward_scales=_plain(cfg.reward.get("scales")), payload=payload_range(cfg))
+
+
+def payload_range(cfg: DictConfig):
+    """The recipe's per-env payload range (conf/recipe/payload.yaml, objectives/mups/payload.py), or None."""
+    from objectives.mups.payload import PayloadRange
+
+    return PayloadRange.from_config(_plain(cfg.get("payload")) or None, "payload")
 
 
 def actor_input(obs) -> torch.Tensor:
@@ -261,14 +268,16 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
     return alg
 
 
-def evaluate_policy(path: Path, n: int, seed: int) -> dict:
-    """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy."""
+def evaluate_policy(path: Path, n: int, seed: int, payload=None) -> dict:
+    """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy
+    (``payload``: with that payload on the torso, objectives/mups/payload.py)."""
     from functools import partial
 
     from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1)
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1,
+                        **({"payload": payload.as_dict()} if payload is not None else {}))
     X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
     tr = obj.rollout(X)
     touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)
@@ -328,7 +337,8 @@ def train(cfg: DictConfig, out: Path) -> Path:
     ckpt.save(path, net, {**meta, "stage": "ppo" if cfg.ppo.iterations > 0 or cfg.resume else "dagger",
                           "wall_s": round(time.perf_counter() - progress.start, 1)})
     plot_progress(out / "progress.csv", out / "progress.png")
-    result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1)
+    payload = payload_range(cfg)
+    result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1, None if payload is None else payload.centre())
     _LOG.info("trained policy %s: %s", path, result)
     return path
 

@@ -287,9 +287,10 @@ class CompiledStepper:
     callback installed; ``action`` (B, 2, clipped) and ``design`` (B, 4) are the buffers it reads."""
 
     def __init__(self, batch, model: mujoco.MjModel, knee_key: tuple, build_knee, action: np.ndarray,
-                 design: np.ndarray):
+                 design: np.ndarray, models=None):
         B = batch.nsim
-        self.batch, self.models = batch, [copy.copy(model) for _ in range(B)]
+        # ``models``: one per env already set on the batch (distinct objects); None: copies of ``model``
+        self.batch, self.models = batch, list(models) if models is not None else [copy.copy(model) for _ in range(B)]
         batch.set_models(self.models)
         self.table = model_table(self.models)
         key = ("env",) + knee_key

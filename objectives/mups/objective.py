@@ -48,7 +48,7 @@ class MupsObjective(Objective):
                  cost: Mapping | None = None, sim: Mapping | None = None,
                  policy: Callable[[Mapping], Policy] = ReferencePolicy.from_task, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
-                 surrogate: Mapping | None = None, starts: Mapping | None = None):
+                 surrogate: Mapping | None = None, starts: Mapping | None = None, payload: Mapping | None = None):
         self.name = name
         self.active = tuple(active)
         unknown = [p for p in self.active if p not in C.PARAM_NAMES]
@@ -68,7 +68,9 @@ class MupsObjective(Objective):
         sim_settings = SimSettings(**_tuples(dict(sim or {})))
         kp, kd = sim_settings.kp_kd
         task = dict(apex_height=cost_settings.z_des, forward_speed=cost_settings.v_des, kp=kp, kd=kd)
-        self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1))
+        self.payload, model = _payload(payload, sim_settings, task)
+        self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1),
+                                   model=model)
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
             sim=sim_settings, cost=cost_settings, policy=_policy(policy, task),
@@ -149,9 +151,22 @@ class MupsObjective(Objective):
         return {**super().describe(), "fixed": {C.PARAM_NAMES[i]: float(self.base_design[i])
                                                for i in range(4) if i not in self.model.active},
                 "policy": self.model.policy.describe(),
+                **({"payload": self.payload.as_dict()} if self.payload is not None else {}),
                 "gains": self.sim_settings.gains, "threads": self.simulator.threads,
                 "surrogate": {"srb": self.surrogate_settings.srb, "contact": self.surrogate_settings.contact,
                               "mass": self.srb_params.mass, "pitch_inertia": self.srb_params.pitch_inertia}}
+
+
+def _payload(cfg, sim_settings: SimSettings, task: dict):
+    """(Payload or None, its configured MjModel or None) of ``objective.payload`` (:mod:`payload`,
+    problem mups_payload); with a payload the policy's task gets its privileged entries."""
+    from objectives.mups.payload import Payload, payload_model, privileged_entries
+
+    payload = Payload.from_config(cfg)
+    if payload is None:
+        return None, None
+    task["payload"] = tuple(float(v) for v in privileged_entries(payload))
+    return payload, payload_model(sim_settings, payload)
 
 
 def _policy(factory, task: dict) -> Policy:

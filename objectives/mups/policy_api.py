@@ -112,6 +112,7 @@ class ReferencePolicy(Policy):
     def from_task(cls, task: Mapping, **settings) -> "ReferencePolicy":
         """``objective/policy=reference``: the PolicyParams fields in ``settings`` over the task settings
         (an unknown key: the harness's TypeError rule names it and the allowed ones)."""
+        task = {k: v for k, v in task.items() if k != "payload"}  # the analytic controller ignores a payload
         return cls(reference.PolicyParams(**{**task, **settings}))
 
     def act(self, obs, design, k=None):

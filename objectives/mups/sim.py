@@ -112,7 +112,12 @@ class SimSettings:
 
 def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
     """The MJCF with the settings' gains, integrator and contact softness applied."""
-    model = mujoco.MjModel.from_xml_path(str(C.MODEL_XML))
+    return configure(mujoco.MjModel.from_xml_path(str(C.MODEL_XML)), settings)
+
+
+def configure(model: mujoco.MjModel, settings: SimSettings) -> mujoco.MjModel:
+    """Apply the settings' gains, integrator and contact softness to a compiled model of mups_v2.xml
+    (the XML's own, or one an MjSpec edit compiled: :mod:`morphology`); returns it."""
     kp, kd = settings.kp_kd
     for name in ("hip_pd", "knee_pd"):
         a = model.actuator(name).id
@@ -144,10 +149,12 @@ def clipped_action(controller, obs: Observation, design):
 class Simulator:
     """Reusable batched simulator; `rollout(design, policy)` runs one closed-loop episode."""
 
-    def __init__(self, settings: SimSettings = SimSettings(), threads: int | None = None):
+    def __init__(self, settings: SimSettings = SimSettings(), threads: int | None = None,
+                 model: mujoco.MjModel | None = None):
         route_mujoco_warnings()
         self.settings = settings
-        self.model = load_model(settings)
+        # ``model``: a configured model of another morphology (morphology.py: a payload); None: the XML's
+        self.model = load_model(settings) if model is None else model
         self.threads = int(threads) if threads else (os.cpu_count() or 1)
         if self.threads < 1:
             raise ConfigError(f"objective.threads: must be >= 1, got {threads!r}")
@@ -361,6 +368,18 @@ class _Workspace:
         self._controls: dict = {}
         self._stepper = None  # compiled.CompiledStepper of compiled_control_step, made on first use
         self._clipped = np.zeros((P, 2))  # the action it applies
+        self.models = None  # per-simulation models (set_models), None: the simulator's model for all
+
+    def set_models(self, models) -> None:
+        """Step simulation i on ``models[i]`` (a training env's own payload, :mod:`payload`): models of
+        mups_v2.xml's layout, each a separate object (the compiled step finds an env by its model's
+        pointer); the compiled stepper is rebuilt on its next step."""
+        models = list(models)
+        if len(models) != self.P or len({id(m) for m in models}) != self.P:
+            raise ConfigError(f"set_models: expected {self.P} distinct models, got {len(models)}")
+        self.models = models
+        self.batch.set_models(models)
+        self._stepper = None
 
     def reset(self, design: np.ndarray, start_height: np.ndarray | None = None) -> None:
         b = self.batch
@@ -426,7 +445,8 @@ class _Workspace:
             kp, kd = self.sim.settings.kp_kd
             spring = self.sim.settings.spring
             self._stepper = CompiledStepper(self.batch, self.sim.model, ("knee", kp, kd, spring),
-                                            lambda: knee_kernel(kp, kd, spring), self._clipped, self.design)
+                                            lambda: knee_kernel(kp, kd, spring), self._clipped, self.design,
+                                            models=self.models)
         np.copyto(self._clipped, self.action)
         self._stepper.step(VEL_STAGE)
         self.read_extras()

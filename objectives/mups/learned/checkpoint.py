@@ -15,6 +15,17 @@ SHIPPED = Path(__file__).with_name("policy.pt")  # the checkpoint shipped with t
 FORMAT = "surge-bench/learned-policy/1"
 
 
+def resolve(checkpoint) -> Path:
+    """The file of ``objective.policy.checkpoint``: None -> the shipped policy.pt; a path as given if it
+    exists (or has a folder in it); else a bare name of a checkpoint shipped next to policy.pt."""
+    if checkpoint is None:
+        return SHIPPED
+    path = Path(checkpoint)
+    if not path.exists() and path.parent == Path(".") and SHIPPED.with_name(path.name).is_file():
+        return SHIPPED.with_name(path.name)
+    return path
+
+
 def save(path: Path, actor: torch.nn.Module, meta: dict, extra: dict | None = None) -> None:
     """Write {format, actor state dict, meta (config, commit, ...), extra (optimizer states, ...)}."""
     path = Path(path)

@@ -39,14 +39,16 @@ class HopperEnv:
 
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
                  threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
-                 height_kernel: str = "code", reward_scales: dict | None = None):
+                 height_kernel: str = "code", reward_scales: dict | None = None, payload=None):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
         self.cfg = {"num_envs": B, "episode_length": self.max_episode_length}
         self.rng = np.random.default_rng(seed)
-        self.sim = Simulator(sim, threads=threads)
+        self.sim, self.mass_com = _payload_simulator(sim, threads, payload, B, seed)
         self.ws = self.sim.stepper(B)
+        if self.mass_com is not None:
+            self.ws.set_models(self.sim.env_models)
         self.expert = expert
         if height_kernel not in HEIGHT_KERNELS:
             raise ConfigError(f"reward.height_kernel: expected one of {sorted(HEIGHT_KERNELS)}, got {height_kernel!r}")
@@ -98,7 +100,7 @@ class HopperEnv:
         current = frame(obs, self.last_action, self.counter)
         history = self.history.block()
         self.history.push(current, self.counter)
-        priv = privileged(self.x)
+        priv = privileged(self.x, mass_com=self.mass_com)
         B = self.num_envs
         return TensorDict({"frame": torch.as_tensor(current, dtype=torch.float32),
                            "privileged": torch.as_tensor(priv, dtype=torch.float32),
@@ -163,3 +165,20 @@ class HopperEnv:
             reward, terms = total_reward(state, self.height_kernel, self.reward_scales)
         reward = np.where(diverged | ~np.isfinite(reward), 0.0, reward)
         return reward, terms
+
+
+def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: int):
+    """(Simulator, per-env privileged payload entries (B, 3) or None) for a training range
+    (:class:`objectives.mups.payload.PayloadRange` or its config; None: no payload, the XML's model).
+    Each env gets its own payload, drawn once at creation as the original's mass randomisation
+    (facts §9.6), and its own model (``Simulator.env_models``); the draws use their own stream, so
+    the design draws are those of a run without payload."""
+    from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
+
+    payload = payload if isinstance(payload, PayloadRange) or payload is None else PayloadRange.from_config(payload)
+    if payload is None:
+        return Simulator(sim, threads=threads), None
+    drawn = payload.draw(np.random.default_rng([int(seed), 19]), B)
+    simulator = Simulator(sim, threads=threads, model=payload_model(sim, payload.centre()))
+    simulator.env_models = payload_models(sim, drawn)
+    return simulator, np.array([privileged_entries(p) for p in drawn])

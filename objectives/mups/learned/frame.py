@@ -98,14 +98,30 @@ def frame(obs, last_action, step, commands=(0.0, 0.0, 0.0), clock_values=None, z
     return xp.minimum(xp.maximum(out, -OBS_CLIP), OBS_CLIP)
 
 
-def privileged(design_normalised, friction: float = 1.0):
+def privileged(design_normalised, friction: float = 1.0, mass_com=None):
     """The 13-value privileged vector (facts §9.2) of normalised designs (..., 4) = (ks/4115,
-    l0/0.138, l2/0.1, l4/0.02): 4 zeros (added mass, CoM offset: always 0 in the code), friction,
+    l0/0.138, l2/0.1, l4/0.02): added mass and CoM offset (x, 0, z) (always 0 in the code; ``mass_com``
+    (..., 3) = (Δm, Δc_x, Δc_z) of a payload, :func:`payload.privileged_entries`, fills them), friction,
     K_p and K_d multipliers − 1 (hip, knee; 0 without gain randomisation), then the design."""
     xp = xp_for(design_normalised)
     zero = design_normalised[..., 0] * 0.0
-    cols = [zero] * 4 + [zero + friction] + [zero] * 4 + [design_normalised[..., i] for i in range(4)]
+    head = [zero] * 4 if mass_com is None else _mass_com_columns(mass_com, zero)
+    cols = head + [zero + friction] + [zero] * 4 + [design_normalised[..., i] for i in range(4)]
     return xp.stack(cols, axis=-1)
+
+
+def _mass_com_columns(mass_com, zero) -> list:
+    """[Δm, Δc_x, 0, Δc_z] of (..., 3) or (3,) payload entries, broadcast to the batch (``zero``)."""
+    if np.ndim(mass_com) == 1:  # one payload for the batch: Python floats (a traced program's constants)
+        m, cx, cz = (float(v) for v in mass_com)
+        return [zero + m, zero + cx, zero, zero + cz]
+    if not hasattr(zero, "detach"):  # numpy
+        mc = np.asarray(mass_com, dtype=float)
+    else:
+        import torch
+
+        mc = torch.as_tensor(np.asarray(mass_com, dtype=float), dtype=zero.dtype)
+    return [zero + mc[..., 0], zero + mc[..., 1], zero, zero + mc[..., 2]]
 
 
 def stance_wanted(step):

@@ -72,7 +72,8 @@ class LearnedPolicy(Policy):
     name = "learned"
     traceable = False
 
-    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None):
+    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None, mass_com=None):
+        self.mass_com = None if mass_com is None else tuple(float(v) for v in mass_com)  # payload entries (frame.privileged)
         self.actor = actor.double().eval()
         for p in self.actor.parameters():
             p.requires_grad_(False)
@@ -84,15 +85,21 @@ class LearnedPolicy(Policy):
 
     @classmethod
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
-        """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one); the task
-        settings are the ones it was trained for (apex height 0.5 m, zero speed), so none is read."""
-        path = checkpoint or ckpt.SHIPPED
-        actor, meta = ckpt.load_actor(Path(path))
-        return cls(actor, str(path), meta)
+        """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one; a bare file
+        name that is not in the working directory: the one shipped under that name, e.g.
+        ``policy_payload.pt``); the task settings are the ones it was trained for (apex height 0.5 m,
+        zero speed), so none is read but the problem's ``payload`` entries of the privileged vector
+        (:func:`objectives.mups.payload.privileged_entries`), when the problem has one."""
+        path = ckpt.resolve(checkpoint)
+        actor, meta = ckpt.load_actor(path)
+        return cls(actor, str(path), meta, mass_com=task.get("payload"))
 
     def describe(self) -> dict:
-        return {"name": self.name, "checkpoint": self.source, **{k: self.meta[k] for k in ("commit", "sha256")
-                                                                   if k in self.meta}}
+        out = {"name": self.name, "checkpoint": self.source, **{k: self.meta[k] for k in ("commit", "sha256")
+                                                                  if k in self.meta}}
+        if self.mass_com is not None:
+            out["payload_entries"] = list(self.mass_com)
+        return out
 
     def reset(self, design: np.ndarray) -> None:
         self._last = np.zeros((np.shape(design)[0], 2))
@@ -137,7 +144,7 @@ class LearnedPolicy(Policy):
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
-            rows[:, :_LATENT] = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+            rows[:, :_LATENT] = self._np.latent(privileged(design / C.DESIGN_NOMINAL, mass_com=self.mass_com))
             return rows
 
         def step(N):
@@ -151,7 +158,7 @@ class LearnedPolicy(Policy):
         depending on the design only (a compiled program computes them once per rollout)."""
         zero = design[:, 0] * 0.0
         f = frame(obs, last, None, clock_values=clock_values, zero=zero)
-        latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+        latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL, mass_com=self.mass_com))
         return self._np.action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
     def act(self, obs, design, k):
@@ -166,5 +173,5 @@ class LearnedPolicy(Policy):
         P, N = actions.shape[:2]
         last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
         f = frame(obs, last, np.arange(1, N + 1))
-        priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype))
+        priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype), mass_com=self.mass_com)
         return self.actor(torch.cat([f, priv.expand(P, N, priv.shape[-1])], dim=-1))
