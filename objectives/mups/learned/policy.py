@@ -19,7 +19,6 @@ once per rollout), so the surrogate's torch forward recomputes the simulator's a
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
 import torch
