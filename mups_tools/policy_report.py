@@ -50,6 +50,12 @@ def _objective(cfg: DictConfig, name: str, **over):
     return instantiate_plugin(OmegaConf.create(oc), "objective")
 
 
+def _morphology(cfg: DictConfig) -> dict:
+    """The problem's morphology keys (``payload`` of mups_payload) for the slice objectives it composes."""
+    return {k: OmegaConf.to_container(cfg.objective[k]) if OmegaConf.is_config(cfg.objective[k]) else cfg.objective[k]
+            for k in ("payload",) if cfg.objective.get(k) is not None}
+
+
 def _med(v) -> float:
     v = np.asarray(v, float)
     v = v[np.isfinite(v)]
@@ -65,7 +71,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     one_start = len(offsets_from(OmegaConf.to_container(starts) if starts else None)) == 1
     obj_f, sl_f = (obj, sl) if one_start else (_objective(cfg, "mups"), _objective(cfg, "mups_slice"))  # as configured
     rng = np.random.default_rng(cfg.seed)
-    X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
+    space = obj.space  # the problem's own box, any dimension (mups: the 4-D box of facts §4)
+    X = rng.uniform(space.lower, space.upper, (int(cfg.random_designs), len(space.names)))
     tr = obj.rollout(X)
     hop = G.hop_metrics(tr)
     ok = ~tr.failed
@@ -74,6 +81,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     A, B = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
     tr_slice = sl.rollout(np.stack([A.ravel(), B.ravel()], 1))
     report = {
+        "problem": {"name": str(cfg.objective.name), "dim": int(len(space.names)), "names": list(space.names),
+                    **({"payload": obj.payload.as_dict()} if getattr(obj, "payload", None) is not None else {})},
         "policy": obj.model.policy.describe(),
         "starts": {"count": len(obj_f.model.starts), "offsets": list(obj_f.model.starts)},
         "survival": {"random_4d": float(ok.mean()), "random_4d_n": int(ok.size), "diverged_4d": int(tr.diverged.sum()),
@@ -92,7 +101,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     report["apex_budget"] = {**budget, "flight_needed_at_liftoff_s": flight_for_apex(budget["apex_band"][0], lift)
                              if np.isfinite(lift) else float("nan"),
                              **hops_against_budget(G.survivor_hops(tr), budget)}
-    L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
+    L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed), space.lower, space.upper)
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)
     F = G.grid_objective(sl_f, int(cfg.roughness_grid))
@@ -101,7 +110,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
                            "fraction_above_1": G.roughness(F, 1.0)}
     report["local_noise"] = []
     for d in cfg.noise.at:
-        x = np.asarray(d, float) / C.DESIGN_NOMINAL
+        x = np.asarray(d, float) / space.nominal
         report["local_noise"].append({"design": list(map(float, d)), "sigma": float(cfg.noise.sigma),
                                       **G.local_noise(obj_f, x, float(cfg.noise.sigma), int(cfg.noise.samples), int(cfg.seed))})
     if int(cfg.gradquality_grid) > 0:
@@ -111,7 +120,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         with open_dict(gq):
             gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
                                              "policy": OmegaConf.to_container(cfg.objective.policy),
-                                             "starts": OmegaConf.to_container(cfg.objective.starts)})
+                                             "starts": OmegaConf.to_container(cfg.objective.starts),
+                                             **_morphology(cfg)})
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
@@ -124,6 +134,14 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     return report
 
 
+def _box(r: dict) -> str:
+    """"4-D designs" (a report of mups), or the problem's: "4-D designs of mups_payload's box"."""
+    p = r.get("problem")
+    if p is None:
+        return "4-D designs"
+    return f"{p['dim']}-D designs of {p['name']}'s box" + (f" (payload {p['payload']})" if "payload" in p else "")
+
+
 def render(r: dict) -> str:
     """The policy report as Markdown."""
     s, h = r["survival"], r["hopping"]
@@ -131,7 +149,7 @@ def render(r: dict) -> str:
     objective = "one start (facts §1.6)" if K == 1 else f"the mean over {K} starts (objective.starts)"
     lines = [f"# Policy report: {r['policy']}", "",
              f"- objective: {objective} for the surrogate, roughness and noise; gait metrics from one start",
-             f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
+             f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random {_box(r)} ({s['diverged_4d']} diverged), "
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
              f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, final |x| {h['final_abs_x_median']:.3f} m"]

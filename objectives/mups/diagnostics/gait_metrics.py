@@ -33,10 +33,11 @@ NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design se
 SPRING_PROBE_KNEE = -1.9  # rad
 
 
-def latin_hypercube(n: int, seed: int = 0) -> np.ndarray:
-    """n normalised 4-D designs from a seeded Latin hypercube over the box."""
-    u = stats.qmc.LatinHypercube(d=4, seed=seed).random(n)
-    return C.BOUNDS_LOWER + u * (C.BOUNDS_UPPER - C.BOUNDS_LOWER)
+def latin_hypercube(n: int, seed: int = 0, lower=C.BOUNDS_LOWER, upper=C.BOUNDS_UPPER) -> np.ndarray:
+    """n normalised designs from a seeded Latin hypercube over a box (default: the 4-D box of facts §4)."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    u = stats.qmc.LatinHypercube(d=lower.size, seed=seed).random(n)
+    return lower + u * (upper - lower)
 
 
 def _segments(flag: np.ndarray, value: int) -> list[tuple[int, int]]:
