@@ -96,6 +96,7 @@ def model_table(models) -> np.ndarray:
 H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(8)
 H_Q, H_V, H_X, H_A, H_S, H_T, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
 H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS, H_MODE = range(19, 27)
+H_NDESIGN = 27  # columns of a design row: the spring's 4 (facts §4), then any morphology (leg.py)
 HEADER_SIZE = 32
 D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
 SCRATCH = 8  # per design: action (2), PD targets (2), motor torque sums (2), spring sum (1), spare
@@ -149,7 +150,7 @@ def make_callback(knee, action):
         ctrl = carray(_ptr(datas[r, D_CTRL]), (3,), np.float64)
         sens = carray(_ptr(datas[r, D_SENSOR]), (h[H_NSENS],), np.float64)
         force = carray(_ptr(datas[r, D_FORCE]), (2,), np.float64)
-        design = carray(_ptr(h[H_DESIGN]), (P, 4), np.float64)[p]
+        design = carray(_ptr(h[H_DESIGN]), (P, h[H_NDESIGN]), np.float64)[p]
         sc = carray(_ptr(h[H_SCRATCH]), (P, SCRATCH), np.float64)[p]
         c = t // dec
         j = t - c * dec
@@ -272,7 +273,7 @@ def make_env_callback(knee):
         get_state(m, d, _ptr(row), spec_qv)
         st = carray(_ptr(row), (ENV_SCRATCH,), np.float64)
         a = carray(_ptr(h[H_A]), (P, 2), np.float64)[p]
-        design = carray(_ptr(h[H_DESIGN]), (P, 4), np.float64)[p]
+        design = carray(_ptr(h[H_DESIGN]), (P, h[H_NDESIGN]), np.float64)[p]
         st[10] = q0_hip + scale * a[0]
         st[11] = q0_knee + scale * a[1]
         st[12] = knee(st[4], st[9], st[11], design[0], design[1], design[2], design[3])
@@ -297,7 +298,8 @@ class CompiledStepper:
         self.callback = _CALLBACKS.get(key)
         if self.callback is None:
             self.callback = _CALLBACKS[key] = make_env_callback(build_knee())
-        if action.shape != (B, 2) or design.shape != (B, 4) or action.dtype != np.float64 \
+        if action.shape != (B, 2) or design.ndim != 2 or design.shape[0] != B or design.shape[1] < 4 \
+                or action.dtype != np.float64 \
                 or design.dtype != np.float64 or not (action.flags.c_contiguous and design.flags.c_contiguous):
             raise ConfigError(f"objective.sim.compiled: env buffers {action.shape}/{design.shape} do not fit {B} envs")
         self.action, self.design = action, design
@@ -306,7 +308,8 @@ class CompiledStepper:
     def step(self, stage: int) -> None:
         """DECIMATION physics steps of every env, then the stages up to ``stage`` of the new state."""
         values = {H_NMODEL: self.batch.nsim, H_MODELS: self.table.ctypes.data, H_A: self.action.ctypes.data,
-                  H_DESIGN: self.design.ctypes.data, H_SCRATCH: self.scratch.ctypes.data, H_MODE: 1}
+                  H_DESIGN: self.design.ctypes.data, H_NDESIGN: self.design.shape[1],
+                  H_SCRATCH: self.scratch.ctypes.data, H_MODE: 1}
         with _LOCK:
             if mujoco.get_mjcb_control() is not None:
                 raise ConfigError("objective.sim.compiled: another mjcb_control callback is installed in this "
@@ -339,7 +342,7 @@ def callback_for(key, build):
 class CompiledBatch:
     """P per-design MjModel copies, one MjData per thread and the record buffers of one batch size."""
 
-    def __init__(self, model: mujoco.MjModel, P: int, threads: int, sensors: dict):
+    def __init__(self, model: mujoco.MjModel, P: int, threads: int, sensors: dict, ndesign: int = 4):
         self.P, self.threads = P, max(1, min(int(threads), P))
         self.models = [copy.copy(model) for _ in range(P)]
         self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
@@ -349,7 +352,7 @@ class CompiledBatch:
                                    for d in self.datas], dtype=np.int64)
         self.sensors = sensors
         self.nsensordata = model.nsensordata
-        self.design = np.zeros((P, 4))
+        self.design = np.zeros((P, int(ndesign)))
         self.count = np.zeros(P, dtype=np.int64)
         self.scratch = np.zeros((P, SCRATCH))
         self.runner = mujoco.rollout.Rollout(nthread=self.threads if self.threads > 1 else 0)
@@ -383,11 +386,13 @@ class CompiledBatch:
         return s
 
     def run(self, callback, design: np.ndarray, N: int, aux: np.ndarray | None, step: np.ndarray | None,
-            start_height=None, record_ctrl: bool = False) -> dict:
+            start_height=None, record_ctrl: bool = False, models=None) -> dict:
         """One rollout of the P designs through ``callback``; returns the filled buffers and the
-        callback counts (P,)."""
+        callback counts (P,). ``models``: one MjModel per design (distinct objects of the batch model's
+        layout: mups_leg's, leg.py), None: the copies of the simulator's model."""
         P = self.P
-        if design.shape != (P, 4) or design.dtype != np.float64:
+        models, table = (self.models, self.model_ptrs) if models is None else self._own(models)
+        if design.shape != self.design.shape or design.dtype != np.float64:
             raise ConfigError(f"objective.sim.compiled: design batch {design.dtype}{design.shape} does not fit "
                               f"the compiled batch of {P} designs")
         naux = 0 if aux is None else aux.shape[1]
@@ -406,7 +411,7 @@ class CompiledBatch:
         self.scratch.fill(0.0)
         state0 = self.initial_states(start_height)
         s = self.sensors
-        values = {H_NMODEL: P, H_MODELS: self.model_ptrs.ctypes.data, H_NDATA: self.threads,
+        values = {H_NMODEL: P, H_MODELS: table.ctypes.data, H_NDESIGN: self.design.shape[1], H_NDATA: self.threads,
                   H_DATAS: self.data_rows.ctypes.data, H_N: N, H_DESIGN: self.design.ctypes.data,
                   H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
                   H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
@@ -424,12 +429,19 @@ class CompiledBatch:
                 _HEADER[slot] = int(v)
             mujoco.set_mjcb_control(callback.ctypes)
             try:
-                self.runner.rollout(self.models, self.datas, state0, None, nstep=physics_steps(N),
+                self.runner.rollout(models, self.datas, state0, None, nstep=physics_steps(N),
                                     skip_checks=True, chunk_size=1 if self.threads > 1 else None)
             finally:
                 mujoco.set_mjcb_control(None)
                 _HEADER[H_NMODEL] = 0
         return {**b, "count": self.count.copy()}
+
+    def _own(self, models) -> tuple[list, np.ndarray]:
+        """(models, their pointer table) of per-design models, refused unless P distinct objects."""
+        models = list(models)
+        if len(models) != self.P or len({id(m) for m in models}) != self.P:
+            raise ConfigError(f"objective.sim.compiled: expected {self.P} distinct per-design models, got {len(models)}")
+        return models, model_table(models)
 
     def replay(self, ctrl: np.ndarray, start_height=None, record: bool = False) -> np.ndarray | None:
         """The C floor: the same rollout (models, data, initial states, steps, threads) replaying the

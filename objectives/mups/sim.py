@@ -150,9 +150,10 @@ class Simulator:
     """Reusable batched simulator; `rollout(design, policy)` runs one closed-loop episode."""
 
     def __init__(self, settings: SimSettings = SimSettings(), threads: int | None = None,
-                 model: mujoco.MjModel | None = None):
+                 model: mujoco.MjModel | None = None, ndesign: int = 4):
         route_mujoco_warnings()
         self.settings = settings
+        self.ndesign = int(ndesign)  # columns of a physical design: the spring's 4 (facts §4) + morphology (leg.py)
         # ``model``: a configured model of another morphology (morphology.py: a payload); None: the XML's
         self.model = load_model(settings) if model is None else model
         self.threads = int(threads) if threads else (os.cpu_count() or 1)
@@ -191,25 +192,26 @@ class Simulator:
         return self._space(P).batch
 
     def rollout(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS,
-                start_height: np.ndarray | None = None) -> Trajectory:
+                start_height: np.ndarray | None = None, models=None) -> Trajectory:
         """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps of the
-        policy (:class:`policy_api.Policy`) on the physical designs (P, 4); ``start_height`` (P,)
-        offsets each row's initial hip height (None: the facts' start for all)."""
-        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+        policy (:class:`policy_api.Policy`) on the physical designs (P, ndesign); ``start_height`` (P,)
+        offsets each row's initial hip height (None: the facts' start for all); ``models``: one
+        MjModel per design (mups_leg, leg.py; distinct objects), None: the simulator's model for all."""
+        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign))
         N = int(n_steps)
         if self.settings.compiled:
             policy.reset(design)
             kernel = policy.compiled_kernel()
             if kernel is not None:
-                return self.compiled_rollout(design, policy, kernel, N, start_height)
-        return self.python_rollout(design, policy, N, start_height)
+                return self.compiled_rollout(design, policy, kernel, N, start_height, models)
+        return self.python_rollout(design, policy, N, start_height, models)
 
     def compiled_batch(self, P: int):
         """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""
         if P not in self._compiled:
             from objectives.mups.compiled import CompiledBatch
 
-            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors)
+            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors, self.ndesign)
         return self._compiled[P]
 
     def compiled_callback(self, kernel):
@@ -226,23 +228,23 @@ class Simulator:
                          start_height: np.ndarray | None = None, record_ctrl: bool = False):
         """(records, batch) of one rollout in MuJoCo's C threads (:mod:`compiled`); None if the policy
         has no compiled kernel."""
-        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, 4))
+        design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign))
         policy.reset(design)
         kernel = policy.compiled_kernel()
         if kernel is None:
             return None
         return self._run_compiled(design, kernel, int(n_steps), start_height, record_ctrl)
 
-    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False):
+    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False, models=None):
         batch = self.compiled_batch(design.shape[0])
         rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
-                        kernel.step(N) if kernel.step else None, start_height, record_ctrl)
+                        kernel.step(N) if kernel.step else None, start_height, record_ctrl, models)
         return rec, batch
 
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
-                         start_height: np.ndarray | None = None) -> Trajectory:
+                         start_height: np.ndarray | None = None, models=None) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
-        rec, _ = self._run_compiled(design, kernel, N, start_height)
+        rec, _ = self._run_compiled(design, kernel, N, start_height, models=models)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):
             steps = _compiled_step_records(rec, N, self._term_idx.shape)
@@ -254,15 +256,18 @@ class Simulator:
         stopped = np.flatnonzero(rec["count"] < physics_steps(N))
         if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not
             sub = self.python_rollout(design[stopped], policy, N, None if start_height is None
-                                      else np.asarray(start_height)[stopped])
+                                      else np.asarray(start_height)[stopped],
+                                      None if models is None else [models[i] for i in stopped])
             _copy_rows(tr, stopped, sub)
         return tr
 
     def python_rollout(self, design: np.ndarray, policy: Policy, N: int,
-                       start_height: np.ndarray | None = None) -> Trajectory:
+                       start_height: np.ndarray | None = None, models=None) -> Trajectory:
         """:meth:`rollout` through the Python loop (``objective.sim.compiled: false``)."""
         P = design.shape[0]
         ws = self._space(P)
+        if models is not None or ws.models is not None:
+            ws.set_models(models)
         ws.reset(design, start_height)
         policy.reset(design)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
@@ -338,7 +343,7 @@ class _Workspace:
             self.term = self.sensor[:, flat[0]:flat[0] + flat.size].reshape(P, *t.shape)
         else:
             raise RuntimeError("mups_v2.xml: expected the termination contact sensors to be adjacent")
-        self.design = np.zeros((P, 4))
+        self.design = np.zeros((P, sim.ndesign))
         self.action = np.zeros((P, 2))
         self.extras = np.zeros((P, 4))  # contact flag, angular momentum, CoM − hip (x, z)
         self.sums = np.zeros((P, 3))  # per control step: motor torque (2) and spring command, summed
@@ -374,6 +379,11 @@ class _Workspace:
         """Step simulation i on ``models[i]`` (a training env's own payload, :mod:`payload`): models of
         mups_v2.xml's layout, each a separate object (the compiled step finds an env by its model's
         pointer); the compiled stepper is rebuilt on its next step."""
+        if models is None:  # back to the simulator's model for all
+            self.models = None
+            self.batch.set_models(None)
+            self._stepper = None
+            return
         models = list(models)
         if len(models) != self.P or len({id(m) for m in models}) != self.P:
             raise ConfigError(f"set_models: expected {self.P} distinct models, got {len(models)}")
@@ -451,15 +461,18 @@ class _Workspace:
         self._stepper.step(VEL_STAGE)
         self.read_extras()
 
-    def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray) -> None:
-        """Reset the simulations ``ids`` alone (facts §1.6) to new physical designs (len(ids), 4):
-        the partial reset of a vectorised training environment."""
+    def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray, start_height=None) -> None:
+        """Reset the simulations ``ids`` alone (facts §1.6) to new physical designs (len(ids), ndesign):
+        the partial reset of a vectorised training environment; ``start_height`` (len(ids),) offsets
+        their initial hip height (mups_leg: leg.start_offsets)."""
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0:
             return
         b = self.batch
         b.reset(ids=ids, stage=NO_STAGE)
         self.qpos[ids] = (*C.BASE0[:2], C.BASE0[2], *C.Q0)
+        if start_height is not None:
+            self.qpos[ids, 1] += start_height
         self.qvel[ids] = 0.0
         self.ctrl[ids] = 0.0
         b.forward(ids=ids)
