@@ -32,7 +32,6 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from objectives.mups import constants as C
 from objectives.mups import policy as reference
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.env import HopperEnv
@@ -96,7 +95,21 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
                      expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel,
-                     reward_scales=_plain(cfg.reward.get("scales")), payload=payload_range(cfg))
+                     reward_scales=_plain(cfg.reward.get("scales")), payload=payload_range(cfg), **leg_box(cfg))
+
+
+def leg_box(cfg: DictConfig) -> dict:
+    """The recipe's mups_leg design box (conf/recipe/leg.yaml: ``leg: true``, objectives/mups/leg.py) as
+    HopperEnv arguments, or {} (the 4-D box of facts §4)."""
+    leg = cfg.get("leg", False)
+    if leg in (None, False):
+        return {}
+    if leg is not True:
+        raise ConfigError(f"leg: expected true or false, got {leg!r}")
+    from objectives.mups.parameters import parameter_set
+
+    ps = parameter_set("leg")
+    return {"design_low": ps.lower, "design_high": ps.upper, "leg": True}
 
 
 def payload_range(cfg: DictConfig):
@@ -268,7 +281,7 @@ def ppo(env: HopperEnv, net: PrivilegedActor, cfg: DictConfig, progress: Progres
     return alg
 
 
-def evaluate_policy(path: Path, n: int, seed: int, payload=None) -> dict:
+def evaluate_policy(path: Path, n: int, seed: int, payload=None, leg: bool = False) -> dict:
     """Co-design rollouts (100 steps, no noise) of n uniform 4-D designs with the trained policy
     (``payload``: with that payload on the torso, objectives/mups/payload.py)."""
     from functools import partial
@@ -276,9 +289,13 @@ def evaluate_policy(path: Path, n: int, seed: int, payload=None) -> dict:
     from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
-    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1,
-                        **({"payload": payload.as_dict()} if payload is not None else {}))
-    X = np.random.default_rng(seed).uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (n, 4))
+    extra = {"payload": payload.as_dict()} if payload is not None else {}
+    if leg:
+        from objectives.mups.parameters import parameter_set
+
+        extra = {"parameters": "leg", "active": list(parameter_set("leg").names)}
+    obj = MupsObjective(policy=partial(LearnedPolicy.from_task, checkpoint=str(path)), threads=1, **extra)
+    X = np.random.default_rng(seed).uniform(obj.space.lower, obj.space.upper, (n, len(obj.space.names)))
     tr = obj.rollout(X)
     touchdowns = (np.diff(tr.contact, axis=1) > 0).sum(axis=1)
     return {"survival": float(1.0 - tr.failed.mean()), "median_touchdowns": float(np.median(touchdowns)),
@@ -324,7 +341,7 @@ def train(cfg: DictConfig, out: Path) -> Path:
     rng = np.random.default_rng(cfg.seed)
     env = make_env(cfg)
     progress = Progress(out, resume=bool(cfg.resume))
-    net = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    net = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE + (env.x.shape[1] - 4), 2)  # + mups_leg's morphology
     if cfg.get("init_policy"):  # start PPO from a trained actor (e.g. an earlier run's policy_warm_start.pt)
         net, _ = ckpt.load_actor(Path(cfg.init_policy))
     meta = {"config": OmegaConf.to_container(cfg, resolve=True), "commit": git_commit(), "versions": versions()}
@@ -338,7 +355,8 @@ def train(cfg: DictConfig, out: Path) -> Path:
                           "wall_s": round(time.perf_counter() - progress.start, 1)})
     plot_progress(out / "progress.csv", out / "progress.png")
     payload = payload_range(cfg)
-    result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1, None if payload is None else payload.centre())
+    result = evaluate_policy(path, cfg.eval_designs, cfg.seed + 1, None if payload is None else payload.centre(),
+                             leg=bool(leg_box(cfg)))
     _LOG.info("trained policy %s: %s", path, result)
     return path
 

@@ -115,6 +115,11 @@ class LegModels:
         """One distinct model per row of physical morphologies (P, 4)."""
         return [copy.copy(self.model(row)) for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)]
 
+    def models_and_offsets(self, morph_rows) -> tuple[list[mujoco.MjModel], np.ndarray]:
+        """:meth:`models` and their start-height offsets (:func:`start_offsets`)."""
+        models = self.models(morph_rows)
+        return models, start_offsets(models)
+
 
 def standing_height(model: mujoco.MjModel) -> float:
     """Hip height at which the foot touches flat ground at the default pose (facts §1.6)."""

@@ -33,16 +33,22 @@ class MupsModel:
     policy: Policy
     srb: SrbParams
     surrogate: object  # surrogate.SurrogateSettings
-    base_design: np.ndarray  # (4,) physical, holds the fixed parameters
-    active: tuple[int, ...]  # slots of the active parameters in the 4-vector
+    base_design: np.ndarray  # (ndesign,) physical, holds the fixed parameters (4: the spring's, facts §4; 8: mups_leg)
+    active: tuple[int, ...]  # slots of the active parameters in the design vector
     nominal: np.ndarray  # (n,) nominal values of the active parameters (physical = x · nominal)
     n_steps: int
     fall_penalty_per_step: float
     diverged_penalty: float
     starts: tuple[float, ...] = (0.0,)  # initial hip-height offsets of the start-averaged objective (starts.py)
+    morphology: object = None  # parameters.ParameterSet.srb_for: the SRB of each design (mups_leg), None: srb for all
+
+    def srb_for(self, design):
+        """The Kino-SRB constants of physical designs (torch (..., ndesign)): ``srb`` itself unless the
+        design changes the model (mups_leg: mass, pitch inertia and L2 per design, leg.py)."""
+        return self.srb if self.morphology is None else self.morphology(self.srb, design, self.surrogate.srb)
 
     def physical(self, X):
-        """Normalised active parameters (P, n) -> physical designs (P, 4); numpy in, numpy out, a
+        """Normalised active parameters (P, n) -> physical designs (P, ndesign); numpy in, numpy out, a
         torch tensor gives a tensor differentiable in X."""
         if isinstance(X, np.ndarray):
             d = np.repeat(self.base_design[None], X.shape[0], axis=0)

@@ -24,6 +24,7 @@ from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.model import MupsModel
+from objectives.mups.parameters import parameter_set
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
@@ -48,29 +49,33 @@ class MupsObjective(Objective):
                  cost: Mapping | None = None, sim: Mapping | None = None,
                  policy: Callable[[Mapping], Policy] = ReferencePolicy.from_task, threads: int | None = None, n_steps: int = C.N_STEPS,
                  fall_penalty_per_step: float = 10.0, diverged_penalty: float = 1.0e4, rng=None,
-                 surrogate: Mapping | None = None, starts: Mapping | None = None, payload: Mapping | None = None):
+                 surrogate: Mapping | None = None, starts: Mapping | None = None, payload: Mapping | None = None,
+                 parameters: str = "spring"):
         self.name = name
         self.active = tuple(active)
-        unknown = [p for p in self.active if p not in C.PARAM_NAMES]
+        ps = parameter_set(parameters)
+        unknown = [p for p in self.active if p not in ps.names]
         if unknown or not self.active or len(set(self.active)) != len(self.active):
-            raise ConfigError(f"objective.active: expected distinct names from {list(C.PARAM_NAMES)}, got {list(active)}")
-        idx = tuple(C.PARAM_NAMES.index(p) for p in self.active)
-        base_design = _fixed_design(fixed)
+            raise ConfigError(f"objective.active: expected distinct names from {list(ps.names)}, got {list(active)}")
+        idx = tuple(ps.names.index(p) for p in self.active)
+        base_design = _fixed_design(fixed, ps)
         x0 = base_design[list(idx)] if x0_physical is None else as_floats("objective.x0_physical", x0_physical)
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
-        nominal = C.DESIGN_NOMINAL[list(idx)]
-        self.space = DesignSpace(names=self.active, nominal=nominal, lower=C.BOUNDS_LOWER[list(idx)],
-                                 upper=C.BOUNDS_UPPER[list(idx)], x0=x0 / nominal,
-                                 units=tuple(C.PARAM_UNITS[i] for i in idx),
-                                 labels=tuple(C.PARAM_LABELS[i] for i in idx))
+        nominal = ps.nominal[list(idx)]
+        self.space = DesignSpace(names=self.active, nominal=nominal, lower=ps.lower[list(idx)],
+                                 upper=ps.upper[list(idx)], x0=x0 / nominal,
+                                 units=tuple(ps.units[i] for i in idx),
+                                 labels=tuple(ps.labels[i] for i in idx))
+        self.parameters = ps
         cost_settings = CostSettings(**dict(cost or {}))
         sim_settings = SimSettings(**_tuples(dict(sim or {})))
         kp, kd = sim_settings.kp_kd
         task = dict(apex_height=cost_settings.z_des, forward_speed=cost_settings.v_des, kp=kp, kd=kd)
         self.payload, model = _payload(payload, sim_settings, task)
         self.simulator = Simulator(sim_settings, threads=validate.optional_integer("objective.threads", threads, 1),
-                                   model=model)
+                                   model=model, ndesign=len(ps.names))
+        self.leg_models = _leg_models(ps, sim_settings, self.payload)
         surrogate_settings = SurrogateSettings(**dict(surrogate or {}))
         self.model = MupsModel(
             sim=sim_settings, cost=cost_settings, policy=_policy(policy, task),
@@ -79,7 +84,7 @@ class MupsObjective(Objective):
             n_steps=validate.integer("objective.n_steps", n_steps, minimum=1),
             fall_penalty_per_step=validate.non_negative("objective.fall_penalty_per_step", fall_penalty_per_step),
             diverged_penalty=validate.positive("objective.diverged_penalty", diverged_penalty),
-            starts=offsets_from(starts))
+            starts=offsets_from(starts), morphology=ps.srb_for)
         self.penalty = self.model.diverged_penalty
 
     # views of the model, for callers that read one setting
@@ -103,7 +108,16 @@ class MupsObjective(Objective):
     def _rollout(self, X: np.ndarray) -> Trajectory:
         """Rollout of checked designs X (P, n), one row per design and start (starts.py)."""
         design, heights = expand(self.model.physical(X), self.model.starts)
-        return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights)
+        models = None
+        if self.leg_models is not None:  # mups_leg: one model per design row (leg.py), each starting as high above its standing height
+            models, offsets = self.leg_models.models_and_offsets(design[:, 4:])
+            heights = offsets if heights is None else heights + offsets
+        return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights, models)
+
+    def models_for(self, design: np.ndarray):
+        """Per-design MjModels of physical designs (P, ndesign) (mups_leg), None where every design has the
+        simulator's model."""
+        return None if self.leg_models is None else self.leg_models.models(design[:, 4:])
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         return self.evaluation_from(self.rollout(X))
@@ -148,8 +162,9 @@ class MupsObjective(Objective):
         return res.values, res.grads
 
     def describe(self) -> dict:
-        return {**super().describe(), "fixed": {C.PARAM_NAMES[i]: float(self.base_design[i])
-                                               for i in range(4) if i not in self.model.active},
+        names = self.parameters.names
+        return {**super().describe(), "fixed": {names[i]: float(self.base_design[i])
+                                               for i in range(len(names)) if i not in self.model.active},
                 "policy": self.model.policy.describe(),
                 **({"payload": self.payload.as_dict()} if self.payload is not None else {}),
                 "gains": self.sim_settings.gains, "threads": self.simulator.threads,
@@ -207,20 +222,33 @@ def _unknown_factory_key(factory, exc: TypeError) -> str | None:
     return f"unknown key '{match[1]}' for {name}; allowed: {', '.join(allowed) or 'none'}"
 
 
-def _fixed_design(fixed) -> np.ndarray:
-    """Physical (4,) design holding the inactive parameters' values."""
+def _fixed_design(fixed, ps=None) -> np.ndarray:
+    """Physical (ndesign,) design holding the inactive parameters' values."""
+    ps = ps or parameter_set("spring")
+    presets = ps.presets()
     if isinstance(fixed, str):
-        if fixed not in FIXED_PRESETS:
-            raise ConfigError(f"objective.fixed: expected one of {sorted(FIXED_PRESETS)} or a mapping, got {fixed!r}")
-        values = FIXED_PRESETS[fixed]
+        if fixed not in presets:
+            raise ConfigError(f"objective.fixed: expected one of {sorted(presets)} or a mapping, got {fixed!r}")
+        values = presets[fixed]
     elif isinstance(fixed, Mapping):
-        bad = [k for k in fixed if k not in C.PARAM_NAMES]
+        bad = [k for k in fixed if k not in ps.names]
         if bad:
-            raise ConfigError(f"objective.fixed: unknown parameter(s) {bad}; expected names from {list(C.PARAM_NAMES)}")
-        values = {**FIXED_PRESETS["nominal"], **{k: validate.positive(f"objective.fixed.{k}", v) for k, v in fixed.items()}}
+            raise ConfigError(f"objective.fixed: unknown parameter(s) {bad}; expected names from {list(ps.names)}")
+        values = {**presets["nominal"], **{k: validate.positive(f"objective.fixed.{k}", v) for k, v in fixed.items()}}
     else:
         raise ConfigError(f"objective.fixed: expected 'nominal', 'centre' or a mapping, got {fixed!r}")
-    return np.array([values[p] for p in C.PARAM_NAMES], dtype=float)
+    return np.array([values[p] for p in ps.names], dtype=float)
+
+
+def _leg_models(ps, sim_settings: SimSettings, payload):
+    """The per-design model builder of the leg's parameter set (leg.LegModels), None for the spring's."""
+    if ps.key != "leg":
+        return None
+    if payload is not None:
+        raise ConfigError("objective.payload: a payload is not available with objective.parameters=leg")
+    from objectives.mups.leg import LegModels
+
+    return LegModels(sim_settings)
 
 
 def _tuples(d: dict) -> dict:

@@ -22,7 +22,9 @@ with zero gradient; exactly the rule of ``MupsObjective.evaluation_from``.
 Paths. The design enters twice, through two leaves that both hold X:
 - ``policy``: the policy's design input (π(o_k, d)), which reaches the heat term through τ_m and
   the height/speed terms through τ_m inside the SRB;
-- ``spring``: the spring torque τ_s(q_k; d) inside the SRB dynamics (the height/speed terms only).
+- ``spring``: the spring torque τ_s(q_k; d) inside the SRB dynamics (the height/speed terms only);
+  with mups_leg also the SRB's mass, pitch inertia and leg length L2 of the design (``MupsModel.srb_for``,
+  :mod:`leg`), so this path is "the design in the SRB dynamics".
 ∂𝓛/∂x is the sum of the two leaves' gradients (chain rule), so the path split is free: one backward.
 Per-term gradients (``detail=True``) need one backward per term with a non-zero weight.
 
@@ -143,7 +145,6 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
     state = SrbState(x=obs.base[..., 0], z=obs.base[..., 1], pitch=obs.base[..., 2], vx=obs.base_vel[..., 0],
                      vz=obs.base_vel[..., 1], pitch_rate=obs.base_vel[..., 2], q=obs.q, qd=obs.qd)
     contact = obs.contact if settings.contact == "sim" else None
-    srb = model.srb
 
     # two leaves holding the same X: the policy's design input and the SRB's spring
     x_pol = torch.tensor(X, dtype=F64, requires_grad=backward)
@@ -165,12 +166,12 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
             d_anchor = model.physical(torch.as_tensor(np.asarray(anchor, dtype=float), dtype=F64))[:, None, :]
             pi_ref = model.policy.forward(obs, a_sim, d_anchor)
             tau_a = pd_torque(obs.q, obs.qd, a_sim, cs.kp, cs.kd)
-            nxt_a, _ = srb_step(state, tau_a, d_anchor, srb, contact=contact)
+            nxt_a, _ = srb_step(state, tau_a, d_anchor, model.srb_for(d_anchor), contact=contact)
             z_anchor, vx_anchor = nxt_a.z, nxt_a.vx
             heat_anchor = heat_torque(a_sim, tau_a)
     a = a_sim + (pi - pi_ref)  # the simulator's action, the policy's gradient
     tau = pd_torque(obs.q, obs.qd, a, cs.kp, cs.kd)
-    nxt, _ = srb_step(state, tau, d_spr, srb, contact=contact)
+    nxt, _ = srb_step(state, tau, d_spr, model.srb_for(d_spr), contact=contact)
     tau_h = heat_torque(a, tau)
     if anchor is None:
         z_anchor, vx_anchor = nxt.z.detach(), nxt.vx.detach()

@@ -56,7 +56,9 @@ def load_blob(path: Path) -> dict:
 def load_actor(path: Path) -> tuple[PrivilegedActor, dict]:
     """The actor network (float32, as trained) and its meta, with the file's sha256 added."""
     blob = load_blob(path)
-    actor = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE, 2)
+    w = blob["actor"].get("encoder.0.weight") if isinstance(blob["actor"], dict) else None
+    privileged = int(w.shape[1]) if w is not None and w.ndim == 2 and w.shape[1] >= PRIVILEGED_SIZE else PRIVILEGED_SIZE
+    actor = PrivilegedActor(FRAME_SIZE + privileged, 2)  # 13 privileged inputs, + 4 for mups_leg
     try:
         actor.load_state_dict(blob["actor"])
     except RuntimeError as exc:

@@ -26,6 +26,7 @@ from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action, pd_torque
 from objectives.mups.learned.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
+from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.trajectory import Observation, failure_tests
@@ -39,13 +40,15 @@ class HopperEnv:
 
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
                  threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
-                 height_kernel: str = "code", reward_scales: dict | None = None, payload=None):
+                 height_kernel: str = "code", reward_scales: dict | None = None, payload=None, leg: bool = False):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
         self.cfg = {"num_envs": B, "episode_length": self.max_episode_length}
         self.rng = np.random.default_rng(seed)
-        self.sim, self.mass_com = _payload_simulator(sim, threads, payload, B, seed)
+        self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
+        self.leg = _leg_builder(sim, leg, self._low.size)
+        self.sim, self.mass_com = _payload_simulator(sim, threads, payload, B, seed, self._low.size)
         self.ws = self.sim.stepper(B)
         if self.mass_com is not None:
             self.ws.set_models(self.sim.env_models)
@@ -56,8 +59,8 @@ class HopperEnv:
         self.reward_scales = scales_with(reward_scales)  # the facts' scales unless overridden (ablations)
         self.kp, self.kd = sim.kp_kd
         self.pitch_limit = sim.pitch_limit
-        self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
-        self.x = np.zeros((B, 4))  # normalised designs
+        self.nominal = nominal_of(self._low.size)
+        self.x = np.zeros((B, self._low.size))  # normalised designs (4, or 8 with the leg's morphology)
         self.last_action = np.zeros((B, 2))
         self.last_torque = np.zeros((B, 2))
         self.last_qd = np.zeros((B, 2))
@@ -83,8 +86,9 @@ class HopperEnv:
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0:
             return
-        self.x[ids] = self.rng.uniform(self._low, self._high, (ids.size, 4))
-        self.ws.reset_rows(ids, self.x[ids] * C.DESIGN_NOMINAL)
+        self.x[ids] = self.rng.uniform(self._low, self._high, (ids.size, self._low.size))
+        design = self.x[ids] * self.nominal
+        self.ws.reset_rows(ids, design, None if self.leg is None else self._leg_models(ids, design))
         self.last_action[ids] = 0.0
         self.last_torque[ids] = 0.0
         self.last_qd[ids] = 0.0
@@ -94,6 +98,19 @@ class HopperEnv:
         self.episode_return[ids] = 0.0
         if self.expert is not None:
             self.expert.reset(self.ws.design)
+
+    def _leg_models(self, ids: np.ndarray, design: np.ndarray) -> np.ndarray:
+        """mups_leg: the reset envs' own models (leg.LegModels, one MjSpec compile each) set on the batch;
+        returns their start-height offsets (leg.start_offsets)."""
+        models = list(self.ws.models) if self.ws.models is not None else [None] * self.num_envs
+        new, offsets = self.leg.models_and_offsets(design[:, 4:])
+        for i, m in zip(ids, new):
+            models[int(i)] = m
+        if all(m is not None for m in models):
+            self.ws.set_models(models)
+        else:  # the first reset is of every env
+            raise RuntimeError("HopperEnv: the first reset must cover every env")
+        return offsets
 
     def _observations(self) -> TensorDict:
         obs = self.ws.obs
@@ -167,7 +184,20 @@ class HopperEnv:
         return reward, terms
 
 
-def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: int):
+def _leg_builder(sim: SimSettings, leg: bool, ndesign: int):
+    """leg.LegModels for a training env over mups_leg's 8-D box (``leg``), else None."""
+    if not leg:
+        if ndesign != 4:
+            raise ConfigError(f"HopperEnv: a {ndesign}-D design box needs leg=True (the 4-D box of facts §4 otherwise)")
+        return None
+    if ndesign != 8:
+        raise ConfigError(f"HopperEnv: leg=True needs the 8-D box of mups_leg, got {ndesign}-D")
+    from objectives.mups.leg import LegModels
+
+    return LegModels(sim)
+
+
+def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: int, ndesign: int = 4):
     """(Simulator, per-env privileged payload entries (B, 3) or None) for a training range
     (:class:`objectives.mups.payload.PayloadRange` or its config; None: no payload, the XML's model).
     Each env gets its own payload, drawn once at creation as the original's mass randomisation
@@ -177,7 +207,7 @@ def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: in
 
     payload = payload if isinstance(payload, PayloadRange) or payload is None else PayloadRange.from_config(payload)
     if payload is None:
-        return Simulator(sim, threads=threads), None
+        return Simulator(sim, threads=threads, ndesign=ndesign), None
     drawn = payload.draw(np.random.default_rng([int(seed), 19]), B)
     simulator = Simulator(sim, threads=threads, model=payload_model(sim, payload.centre()))
     simulator.env_models = payload_models(sim, drawn)

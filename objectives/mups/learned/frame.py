@@ -102,11 +102,14 @@ def privileged(design_normalised, friction: float = 1.0, mass_com=None):
     """The 13-value privileged vector (facts §9.2) of normalised designs (..., 4) = (ks/4115,
     l0/0.138, l2/0.1, l4/0.02): added mass and CoM offset (x, 0, z) (always 0 in the code; ``mass_com``
     (..., 3) = (Δm, Δc_x, Δc_z) of a payload, :func:`payload.privileged_entries`, fills them), friction,
-    K_p and K_d multipliers − 1 (hip, knee; 0 without gain randomisation), then the design."""
+    K_p and K_d multipliers − 1 (hip, knee; 0 without gain randomisation), then the design; a design of
+    more than 4 columns (mups_leg: the morphology of objectives/mups/leg.py, normalised) appends them, so
+    the vector has 13 + (ndesign − 4) entries."""
     xp = xp_for(design_normalised)
     zero = design_normalised[..., 0] * 0.0
     head = [zero] * 4 if mass_com is None else _mass_com_columns(mass_com, zero)
     cols = head + [zero + friction] + [zero] * 4 + [design_normalised[..., i] for i in range(4)]
+    cols += [design_normalised[..., i] for i in range(4, design_normalised.shape[-1])]  # mups_leg's morphology
     return xp.stack(cols, axis=-1)
 
 

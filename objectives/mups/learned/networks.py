@@ -38,9 +38,10 @@ class PrivilegedActor(nn.Module):
 
     def __init__(self, input_dim: int, output_dim: int, hidden_dims=(128, 64, 32), encoder_dims=(64, 20)):
         super().__init__()
-        if input_dim != FRAME_SIZE + PRIVILEGED_SIZE:
-            raise ValueError(f"PrivilegedActor expects {FRAME_SIZE} + {PRIVILEGED_SIZE} inputs, got {input_dim}")
-        self.encoder = mlp([PRIVILEGED_SIZE, *encoder_dims, LATENT_SIZE])
+        if input_dim < FRAME_SIZE + PRIVILEGED_SIZE:
+            raise ValueError(f"PrivilegedActor expects {FRAME_SIZE} + {PRIVILEGED_SIZE} (+ morphology) inputs, got {input_dim}")
+        self.privileged_size = input_dim - FRAME_SIZE  # 13, or 13 + 4 with mups_leg's morphology (frame.privileged)
+        self.encoder = mlp([self.privileged_size, *encoder_dims, LATENT_SIZE])
         self.body = mlp([FRAME_SIZE + LATENT_SIZE + ESTIMATE_SIZE, *hidden_dims], last_activation=True)
         self.output_layer = nn.Linear(hidden_dims[-1], output_dim)
         with torch.no_grad():  # small initial actions, as a fresh PPO policy (and a clean start for cloning)

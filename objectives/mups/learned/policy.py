@@ -23,11 +23,11 @@ from collections.abc import Mapping
 import numpy as np
 import torch
 
-from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
-from objectives.mups.learned.frame import clock, frame, privileged
+from objectives.mups.learned.frame import PRIVILEGED_SIZE, clock, frame, privileged
 from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
+from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
 from objectives.space import ConfigError
 
@@ -100,7 +100,18 @@ class LearnedPolicy(Policy):
             out["payload_entries"] = list(self.mass_com)
         return out
 
+    def _normalised(self, design):
+        """design / nominal over its columns (facts §9.2: the spring's 4; mups_leg: + the morphology's)."""
+        nominal = nominal_of(design.shape[-1])
+        if isinstance(design, torch.Tensor):
+            return design / torch.as_tensor(nominal, dtype=design.dtype)
+        return design / nominal
+
     def reset(self, design: np.ndarray) -> None:
+        extra = self.actor.privileged_size - PRIVILEGED_SIZE
+        if np.shape(design)[-1] != 4 + extra:
+            raise ConfigError(f"objective.policy.checkpoint: {self.source!r} was trained for designs of {4 + extra} "
+                              f"parameters, the problem's have {np.shape(design)[-1]} (mups_leg: policy_leg.pt)")
         self._last = np.zeros((np.shape(design)[0], 2))
 
     def compiled_step(self) -> CompiledStep:
@@ -143,7 +154,7 @@ class LearnedPolicy(Policy):
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
-            rows[:, :_LATENT] = self._np.latent(privileged(design / C.DESIGN_NOMINAL, mass_com=self.mass_com))
+            rows[:, :_LATENT] = self._np.latent(privileged(self._normalised(design), mass_com=self.mass_com))
             return rows
 
         def step(N):
@@ -157,7 +168,7 @@ class LearnedPolicy(Policy):
         depending on the design only (a compiled program computes them once per rollout)."""
         zero = design[:, 0] * 0.0
         f = frame(obs, last, None, clock_values=clock_values, zero=zero)
-        latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL, mass_com=self.mass_com))
+        latent = self._np.latent(privileged(self._normalised(design), mass_com=self.mass_com))
         return self._np.action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
     def act(self, obs, design, k):
@@ -172,5 +183,5 @@ class LearnedPolicy(Policy):
         P, N = actions.shape[:2]
         last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
         f = frame(obs, last, np.arange(1, N + 1))
-        priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype), mass_com=self.mass_com)
+        priv = privileged(self._normalised(design), mass_com=self.mass_com)
         return self.actor(torch.cat([f, priv.expand(P, N, priv.shape[-1])], dim=-1))

@@ -1,0 +1,75 @@
+"""The design vector's parameter sets (``objective.parameters``): ``spring`` — the UPS's four (facts §4),
+the design of mups and mups_slice — and ``leg`` — those four and the four morphology parameters of
+:mod:`leg` (mups_leg). A physical design is (P, ndesign), the spring's four always first (the
+simulator's knee command and the spring formula read those columns).
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from objectives.mups import constants as C
+from objectives.space import ConfigError
+
+
+@dataclass(frozen=True, eq=False)
+class ParameterSet:
+    key: str
+    names: tuple[str, ...]
+    nominal: np.ndarray  # physical value of normalised 1
+    lower: np.ndarray  # normalised box
+    upper: np.ndarray
+    units: tuple[str, ...]
+    labels: tuple[str, ...]
+    srb_for: Callable | None = None  # (SrbParams, physical designs (..., ndesign) torch, surrogate.srb) -> their SrbParams
+
+    def presets(self) -> dict[str, dict[str, float]]:
+        """``objective.fixed`` presets: nominal (the hardware) and centre (of the box), physical."""
+        centre = 0.5 * (self.lower + self.upper) * self.nominal
+        return {"nominal": dict(zip(self.names, map(float, self.nominal))),
+                "centre": dict(zip(self.names, map(float, centre)))}
+
+
+def _leg_srb(srb, design, choice: str):
+    """The Kino-SRB of leg designs (facts §6 with leg.py's bodies): mass and pitch inertia of each design
+    (``surrogate.srb: model``; the original's constants stay with ``original``) and L2 = l_shank."""
+    from objectives.mups import leg
+
+    morph = design[..., 4:8]
+    fields = {"shank_length": morph[..., 0]}
+    if choice == "model":
+        fields["mass"], fields["pitch_inertia"] = leg.srb_mass_inertia(morph)
+    return dataclasses.replace(srb, **fields)
+
+
+def _sets() -> dict[str, ParameterSet]:
+    from objectives.mups import leg
+
+    spring = ParameterSet("spring", C.PARAM_NAMES, C.DESIGN_NOMINAL, C.BOUNDS_LOWER, C.BOUNDS_UPPER, C.PARAM_UNITS,
+                          C.PARAM_LABELS)
+    leg_set = ParameterSet("leg", C.PARAM_NAMES + leg.NAMES, np.concatenate([C.DESIGN_NOMINAL, leg.NOMINAL]),
+                           np.concatenate([C.BOUNDS_LOWER, leg.LOWER]), np.concatenate([C.BOUNDS_UPPER, leg.UPPER]),
+                           C.PARAM_UNITS + leg.UNITS, C.PARAM_LABELS + leg.LABELS, _leg_srb)
+    return {"spring": spring, "leg": leg_set}
+
+
+_SETS: dict[str, ParameterSet] = {}
+
+
+def parameter_set(key: str) -> ParameterSet:
+    """The parameter set ``objective.parameters`` names; one ConfigError line for another value."""
+    if not _SETS:
+        _SETS.update(_sets())
+    if key not in _SETS:
+        raise ConfigError(f"objective.parameters: expected one of {sorted(_SETS)}, got {key!r}")
+    return _SETS[key]
+
+
+def nominal_of(ndesign: int) -> np.ndarray:
+    """Nominal values of the first ``ndesign`` design columns (4: the spring's; 8: the leg's)."""
+    if ndesign == 4:
+        return C.DESIGN_NOMINAL
+    return parameter_set("leg").nominal[:ndesign]
