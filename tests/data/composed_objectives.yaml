@@ -179,3 +179,110 @@ mups_slice:
     srb: model
     contact: sim
     detail: false
+mups_payload:
+  policy:
+    _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
+    _partial_: true
+    checkpoint: policy_payload.pt
+  _target_: objectives.mups.objective.MupsObjective
+  _convert_: all
+  name: mups_payload
+  active:
+  - k_s
+  - l_0
+  - l_r
+  - l_c
+  fixed: nominal
+  x0_physical:
+  - 8000.0
+  - 0.11
+  - 0.13
+  - 0.02
+  threads: null
+  n_steps: 100
+  fall_penalty_per_step: 10.0
+  diverged_penalty: 10000.0
+  starts:
+    count: 1
+    height: 0.01
+  cost:
+    w_heat: 1.0
+    w_mech: 0.0
+    w_height: 5.0
+    w_speed: 0.0
+    z_des: 0.5
+    v_des: 0.0
+    use_log1p: true
+    torque: surrogate_pd
+    kp: 40.0
+    kd: 1.0
+  sim:
+    gains: consistent
+    integrator: implicitfast
+    pitch_limit: 1.0
+    contact_solref: null
+    compiled: true
+  surrogate:
+    srb: model
+    contact: sim
+    detail: false
+  payload:
+    mass: 0.5
+    x: 0.03
+    z: 0.075
+mups_leg:
+  policy:
+    _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
+    _partial_: true
+    checkpoint: policy_leg.pt
+  _target_: objectives.mups.objective.MupsObjective
+  _convert_: all
+  name: mups_leg
+  active:
+  - k_s
+  - l_0
+  - l_r
+  - l_c
+  - l_shank
+  - r_foot
+  - m_weight
+  - x_weight
+  fixed: nominal
+  x0_physical:
+  - 8000.0
+  - 0.11
+  - 0.13
+  - 0.02
+  - 0.22
+  - 0.02
+  - 0.252
+  - 0.3
+  threads: null
+  n_steps: 100
+  fall_penalty_per_step: 10.0
+  diverged_penalty: 10000.0
+  starts:
+    count: 1
+    height: 0.01
+  cost:
+    w_heat: 1.0
+    w_mech: 0.0
+    w_height: 5.0
+    w_speed: 0.0
+    z_des: 0.5
+    v_des: 0.0
+    use_log1p: true
+    torque: surrogate_pd
+    kp: 40.0
+    kd: 1.0
+  sim:
+    gains: consistent
+    integrator: implicitfast
+    pitch_limit: 1.0
+    contact_solref: null
+    compiled: true
+  surrogate:
+    srb: model
+    contact: sim
+    detail: false
+  parameters: leg

@@ -1,0 +1,164 @@
+"""mups_leg (objectives/mups/leg.py, parameters.py): per-design MjSpec models, the SRB following the
+design (mass, pitch inertia, L2), state alignment and AD = FD of the surrogate for all 8 parameters,
+the box's corners, and the leg's policy inputs."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+
+from objectives.mups import constants as C
+from objectives.mups import leg
+from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE, privileged
+from objectives.mups.learned.networks import PrivilegedActor
+from objectives.mups.learned.policy import LearnedPolicy
+from objectives.mups.objective import MupsObjective
+from objectives.mups.parameters import parameter_set
+from objectives.mups.policy_api import ReferencePolicy
+from objectives.mups.sim import SimSettings, load_model
+from objectives.mups.srb import model_inertia_at_default_pose
+from objectives.mups.surrogate import surrogate_pass
+from objectives.space import ConfigError
+
+NAMES = list(parameter_set("leg").names)
+X0 = [8000.0, 0.11, 0.13, 0.02, 0.22, 0.02, 0.252, 0.30]
+
+
+def _random_actor_policy(task):
+    torch.manual_seed(0)
+    actor = PrivilegedActor(FRAME_SIZE + PRIVILEGED_SIZE + 4, 2)
+    with torch.no_grad():
+        actor.output_layer.weight.mul_(50.0)  # actions that depend on every input, the design's included
+    return LearnedPolicy(actor, "random-leg-actor")
+
+
+def _leg(policy=ReferencePolicy.from_task, **kw):
+    return MupsObjective(threads=1, parameters="leg", active=NAMES, x0_physical=X0, policy=policy, **kw)
+
+
+@pytest.fixture(scope="module")
+def designs():
+    ps = parameter_set("leg")
+    X = np.random.default_rng(1).uniform(ps.lower, ps.upper, (3, 8))
+    X[0] = np.array(X0) / ps.nominal
+    return X
+
+
+def test_compiled_model_follows_the_design():
+    base = load_model()
+    builder = leg.LegModels(SimSettings())
+    morph = np.array([0.25, 0.028, 0.3, 0.24])
+    m = builder.model(morph)
+    s = 0.25 / 0.22
+    np.testing.assert_allclose(m.body("Foot").pos, leg.FOOT_POS * s, rtol=1e-12)
+    np.testing.assert_allclose(m.body("Shank").mass, base.body("Shank").mass * s, rtol=1e-12)
+    np.testing.assert_allclose(m.body("Foot").mass, base.body("Foot").mass * (0.028 / 0.02) ** 2, rtol=1e-12)
+    assert m.geom("foot").size[0] == 0.028
+    assert m.geom("shank").size[2] == pytest.approx(0.085 * s, rel=1e-12)
+    np.testing.assert_allclose(m.body("Front_Weight").pos, [0.24, 0, 0.08])
+    np.testing.assert_allclose(m.body("Back_Weight").pos, [-0.24, 0, 0.08])
+    assert m.body("Back_Weight").mass[0] == 0.3
+    assert (m.nq, m.nv, m.nu, m.nbody, m.nsensordata) == (base.nq, base.nv, base.nu, base.nbody, base.nsensordata)
+    np.testing.assert_allclose(m.actuator_gainprm[:2, 0], [40.0, 40.0])  # sim.configure applied
+    # the hardware morphology compiles to the XML's numbers, and its start is the facts' (offset 0)
+    hw = builder.model(leg.NOMINAL)
+    for name in ("Shank", "Foot", "Front_Weight", "Back_Weight"):
+        np.testing.assert_allclose(hw.body(name).pos, base.body(name).pos, atol=1e-15)
+        np.testing.assert_allclose(hw.body(name).mass, base.body(name).mass, rtol=1e-15)
+    assert leg.start_offsets([hw])[0] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_models_are_cached_by_value_but_every_row_gets_its_own_object():
+    builder = leg.LegModels(SimSettings())
+    rows = np.array([leg.NOMINAL, leg.NOMINAL, leg.NOMINAL * 1.1])
+    ms = builder.models(rows)
+    assert builder.compiled == 2 and len({id(m) for m in ms}) == 3
+
+
+def test_srb_mass_and_inertia_are_those_of_each_designs_model():
+    builder = leg.LegModels(SimSettings())
+    rng = np.random.default_rng(0)
+    for row in [leg.NOMINAL, *(rng.uniform(leg.LOWER, leg.UPPER, (5, 4)) * leg.NOMINAL)]:
+        M, inertia, _ = model_inertia_at_default_pose(builder.model(row))
+        tm, ti = leg.srb_mass_inertia(torch.tensor(row))
+        assert float(tm) == pytest.approx(M, rel=1e-13) and float(ti) == pytest.approx(inertia, rel=1e-12)
+    mass, inertia = leg.srb_mass_inertia(torch.tensor(leg.NOMINAL))
+    assert float(mass) == pytest.approx(C.TOTAL_MASS, abs=1e-3) and 0.05 < float(inertia) < 0.065
+
+
+@pytest.mark.parametrize("policy", [ReferencePolicy.from_task, _random_actor_policy], ids=["reference", "learned"])
+def test_state_alignment_and_autodiff_equals_fd_for_every_design_parameter(designs, policy):
+    obj = _leg(policy, n_steps=50)
+    tr = obj.rollout(designs)
+    res = surrogate_pass(obj.model, tr, designs)
+    ev = obj.evaluation_from(tr)
+    np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12, atol=0)  # state alignment
+    F = lambda Y: surrogate_pass(obj.model, tr, Y, anchor=designs, backward=False).detach().numpy()
+    h, fd = 1e-6, np.zeros_like(designs)
+    for i in range(8):
+        e = np.zeros(8)
+        e[i] = h
+        fd[:, i] = (F(designs + e) - F(designs - e)) / (2 * h)
+    np.testing.assert_allclose(res.grads, fd, rtol=1e-6, atol=1e-6)
+    live = ~tr.diverged
+    # the morphology reaches the surrogate: the shank length (L2, mass) always; with the learned
+    # policy every parameter through its privileged input
+    assert np.all(res.grads[live, 4] != 0)
+    if policy is _random_actor_policy:
+        assert np.all(res.grads[live] != 0)
+
+
+def test_srb_follows_the_design_in_the_pass():
+    obj = _leg(n_steps=5)
+    d = torch.tensor(np.array(X0) * np.array([1, 1, 1, 1, 1.1, 1.2, 1.3, 0.9]))[None]
+    srb = obj.model.srb_for(d)
+    mass, inertia = leg.srb_mass_inertia(d[..., 4:])
+    assert float(srb.mass) == float(mass) and float(srb.pitch_inertia) == float(inertia)
+    assert float(srb.shank_length) == pytest.approx(0.242)
+    original = MupsObjective(threads=1, parameters="leg", active=NAMES, x0_physical=X0, policy=ReferencePolicy.from_task,
+                             surrogate={"srb": "original"}).model.srb_for(d)
+    assert (original.mass, original.pitch_inertia) == (2.5, 0.05) and float(original.shank_length) == pytest.approx(0.242)
+
+
+def test_compiled_and_python_loops_agree_on_per_design_models(designs):
+    fast = _leg(n_steps=40).evaluate_detailed(designs)
+    slow = _leg(n_steps=40, sim={"compiled": False}).evaluate_detailed(designs)
+    np.testing.assert_allclose(slow.fitness, fast.fitness, rtol=1e-9)
+    assert list(slow.flagged) == list(fast.flagged)
+
+
+def test_box_corners_simulate_without_nan():
+    obj = _leg()
+    ps = parameter_set("leg")
+    corners = np.array(list(itertools.product(*zip(ps.lower, ps.upper))))
+    ev = obj.evaluate_detailed(corners)
+    assert corners.shape == (256, 8)
+    assert np.all(np.isfinite(ev.fitness))
+    diverged = [r for r in ev.reasons if r.startswith("diverged")]
+    assert all(ev.fitness[i] == obj.penalty for i, r in enumerate(ev.reasons) if r.startswith("diverged"))
+    assert len(diverged) == 0  # none of the 256 corners diverges (the reference policy; falls are flagged)
+
+
+def test_privileged_vector_appends_the_morphology():
+    d = np.array([[1.0, 1.0, 1.0, 1.0, 1.1, 0.9, 1.2, 0.8]])
+    p = privileged(d)
+    assert p.shape == (1, 17)
+    np.testing.assert_array_equal(p[:, :13], privileged(d[:, :4]))
+    np.testing.assert_array_equal(p[:, 13:], d[:, 4:])
+
+
+def test_a_4d_checkpoint_on_the_leg_problem_is_one_config_error():
+    obj = _leg(policy=lambda task: LearnedPolicy.from_task(task), n_steps=3)
+    with pytest.raises(ConfigError, match="trained for designs of 4 parameters, the problem's have 8"):
+        obj.evaluate(np.ones((1, 8)))
+
+
+def test_bad_parameter_set_and_a_payload_with_the_leg_are_config_errors():
+    with pytest.raises(ConfigError, match=r"objective.parameters: expected one of \['leg', 'spring'\], got 'arm'"):
+        MupsObjective(threads=1, parameters="arm", policy=ReferencePolicy.from_task)
+    with pytest.raises(ConfigError, match="objective.active: expected distinct names from"):
+        MupsObjective(threads=1, active=["k_s", "l_shank"], policy=ReferencePolicy.from_task)
+    with pytest.raises(ConfigError, match="a payload is not available with objective.parameters=leg"):
+        _leg(payload={"mass": 0.5, "x": 0.0, "z": 0.075})
