@@ -51,9 +51,10 @@ def _objective(cfg: DictConfig, name: str, **over):
 
 
 def _morphology(cfg: DictConfig) -> dict:
-    """The problem's morphology keys (``payload`` of mups_payload) for the slice objectives it composes."""
+    """The problem's morphology keys (``payload`` of mups_payload, ``parameters`` of mups_leg) for the slice
+    objective the gradquality measurement composes."""
     return {k: OmegaConf.to_container(cfg.objective[k]) if OmegaConf.is_config(cfg.objective[k]) else cfg.objective[k]
-            for k in ("payload",) if cfg.objective.get(k) is not None}
+            for k in ("payload", "parameters") if cfg.objective.get(k) is not None}
 
 
 def _med(v) -> float:

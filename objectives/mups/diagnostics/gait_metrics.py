@@ -211,6 +211,9 @@ def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> 
     policy fed the designs ``fed`` (D, 4)."""
     D = designs.shape[0]
     ws = objective.simulator.stepper(D)
+    models = objective.models_for(designs) if hasattr(objective, "models_for") else None  # mups_leg: each design's model
+    if models is not None or ws.models is not None:
+        ws.set_models(models)
     ws.reset(designs)
     ws.qpos[:] = state["qpos"]
     ws.qvel[:] = state["qvel"]
@@ -256,7 +259,9 @@ def one_step_leakage(objective, X: np.ndarray, n_states: int = LEAKAGE_STATES, s
     """Leakage of v_z and knee speed, stance and flight states apart, with its spread (module doc)."""
     tr = objective.rollout(X)
     designs = tr.design
-    nominal = np.repeat(np.asarray(NAMED_DESIGNS["nominal"])[None], designs.shape[0], axis=0)
+    ps = getattr(objective, "parameters", None)  # the counterfactual: the policy fed the hardware design (all its parameters)
+    hardware = NAMED_DESIGNS["nominal"] if ps is None or ps.key == "spring" else ps.nominal
+    nominal = np.repeat(np.asarray(hardware, dtype=float)[None], designs.shape[0], axis=0)
     rng = np.random.default_rng(seed)
     out = {}
     for phase, flag in (("stance", 1.0), ("flight", 0.0)):
