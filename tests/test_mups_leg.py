@@ -162,3 +162,18 @@ def test_bad_parameter_set_and_a_payload_with_the_leg_are_config_errors():
         MupsObjective(threads=1, active=["k_s", "l_shank"], policy=ReferencePolicy.from_task)
     with pytest.raises(ConfigError, match="a payload is not available with objective.parameters=leg"):
         _leg(payload={"mass": 0.5, "x": 0.0, "z": 0.075})
+
+
+def test_committed_report_bars_are_the_documented_ones():
+    """docs/objectives.md: mups_leg's policy meets survival and leakage; |ρ| against the spring alone is not met."""
+    import json
+    from pathlib import Path
+
+    from mups_tools.policy_bars import check
+
+    report = json.loads((Path(__file__).resolve().parents[1] / "docs/results/policy_report_leg.json").read_text())
+    rows = {r["name"]: r for r in check(report)}
+    assert rows["survival_4d"]["met"] and rows["leakage_min"]["met"] and rows["diverged"]["met"]
+    assert not rows["abs_rho_max"]["met"] and rows["abs_rho_max"]["value"] == pytest.approx(0.259, abs=1e-3)
+    assert report["problem"] == {"name": "mups_leg", "dim": 8, "names": NAMES}
+    assert not report["git_commit"].endswith("-dirty")

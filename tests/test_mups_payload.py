@@ -131,3 +131,17 @@ def test_bad_payload_is_one_config_error(cfg, match):
         MupsObjective(threads=1, policy=SHIPPED, payload=cfg)
     with pytest.raises(ConfigError, match="payload.mass: expected low <= high"):
         PayloadRange.from_config({"mass": [1.0, 0.5], "x": 0.0, "z": 0.075})
+
+
+def test_committed_report_meets_the_problems_bars():
+    """docs/objectives.md: mups_payload's policy meets survival ≥ 95 %, leakage ≥ 0.3 and |ρ| ≥ 0.5."""
+    import json
+    from pathlib import Path
+
+    from mups_tools.policy_bars import check
+
+    report = json.loads((Path(__file__).resolve().parents[1] / "docs/results/policy_report_payload.json").read_text())
+    rows = {r["name"]: r for r in check(report)}
+    assert all(rows[n]["met"] for n in ("survival_4d", "leakage_min", "abs_rho_max", "diverged"))
+    assert report["problem"]["name"] == "mups_payload" and report["problem"]["payload"] == PAYLOAD
+    assert not report["git_commit"].endswith("-dirty")
