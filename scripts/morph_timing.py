@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from hydra import compose, initialize_config_dir
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's packages, not an installed copy
 
-from objectives.mups import leg
-from surge_bench.run import instantiate_plugin
+import numpy as np  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+
+from objectives.mups import leg  # noqa: E402
+from surge_bench.run import instantiate_plugin  # noqa: E402
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
