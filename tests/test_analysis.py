@@ -303,7 +303,7 @@ def test_rank_sum_p_known_answer_and_nan_cases():
     assert np.isnan(metrics.rank_sum_p([1, 2], []))
 
 
-# Final BSF of CMA-ES on the 4-D mups problem, seeds 0-4 (docs/results/paper_table/finals.csv).
+# Final BSF of CMA-ES on the 4-D mups problem, seeds 0-4 (an early docs/results/paper_table/finals.csv, before the physics corrections).
 CMAES_FINALS = [18.74213082777748, 18.504036639080795, 18.7413088625458, 18.652475088284888, 18.683892582348818]
 
 
