@@ -5,7 +5,8 @@
   (the base of ``conf/hydra/launcher/slurm.yaml``), so a misspelt launcher key is refused at composition.
 - The class: Hydra instantiates only launchers it found by listing the ``hydra_plugins`` namespace,
   and that listing misses packages installed with ``pip install -e`` (setuptools' editable finder
-  cannot be listed), so the class is registered with Hydra's plugin registry here.
+  cannot be listed), so the class is registered with Hydra's plugin registry here, and handed the
+  run-folder functions it calls (``slurm_launcher.HOOKS``), so the shim imports nothing of the harness.
 
 Both happen on ``import surge_bench`` when the submitit plugin is installed (``pip install -e
 '.[cluster]'``); without it ``hydra/launcher=slurm`` fails to compose, naming the missing base.
@@ -24,7 +25,10 @@ def register() -> None:
     from hydra.core.config_store import ConfigStore
     from hydra.core.plugins import Plugins
 
-    from hydra_plugins.surge_bench_slurm.slurm_launcher import SlurmLauncher
+    from hydra_plugins.surge_bench_slurm import slurm_launcher
+    from hydra_plugins.surge_bench_slurm.slurm_launcher import RecordHooks, SlurmLauncher
+    from surge_bench.records import now_iso, write_json
+    from surge_bench.run_dir import complete_with, config_hash, read_summary
 
     @dataclass
     class SurgeSlurmConf(SlurmQueueConf):
@@ -35,3 +39,5 @@ def register() -> None:
     ConfigStore.instance().store(group="hydra/launcher", name="surge_slurm", node=SurgeSlurmConf,
                                  provider="surge_bench")
     Plugins.instance().register(SlurmLauncher)
+    slurm_launcher.HOOKS = RecordHooks(complete_with=complete_with, config_hash=config_hash, read_summary=read_summary,
+                                       write_json=write_json, now_iso=now_iso)

@@ -13,10 +13,16 @@ blocks in ``job.results()``. Two things are added here, because the plugin leave
   the job id, state and log file, and the sweep's summary line (``RunDirGuard``) counts it. A
   job that never started has no folder and is counted "without records".
 - **``resume=true`` submits only the jobs still to do.** A job whose folder is complete with the
-  same config hash (:func:`surge_bench.run_dir.complete_with`, the test each job applies to
+  same config hash (``surge_bench.run_dir.complete_with``, the test each job applies to
   itself) is not submitted at all; the array holds the others.
 
 Everything else (executor parameters, the array, the job function) is the plugin's.
+
+This module imports nothing of the harness: the run-folder functions it needs (is a folder complete
+with this config, read and rewrite its summary) are handed in as :data:`HOOKS` by
+``surge_bench.slurm_config.register`` when the harness package is imported, so the harness stays
+below its Hydra shim (the package must live in ``hydra_plugins``: Hydra instantiates no launcher
+class from anywhere else).
 """
 from __future__ import annotations
 
@@ -24,8 +30,9 @@ import copy
 import logging
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.singleton import Singleton
@@ -40,6 +47,27 @@ log = logging.getLogger(__name__)
 INTERRUPTED_STATES = ("CANCELLED", "PREEMPTED", "TIMEOUT", "DEADLINE", "REQUEUED")
 #: launcher settings of ours, not sbatch parameters
 OWN_KEYS = ("queue_poll_s", "result_grace_s")
+
+
+@dataclass(frozen=True)
+class RecordHooks:
+    """The harness's run-folder functions the launcher calls (``surge_bench.run_dir``, ``.records``)."""
+
+    complete_with: Callable  # (folder, config hash) -> the folder is complete with that config
+    config_hash: Callable  # (task config) -> its hash
+    read_summary: Callable  # (folder) -> summary.json as a dict, or None
+    write_json: Callable  # (path, dict) -> None, written atomically
+    now_iso: Callable  # () -> the time as ISO 8601
+
+
+HOOKS: RecordHooks | None = None  # set by surge_bench.slurm_config.register
+
+
+def _hooks() -> RecordHooks:
+    if HOOKS is None:
+        raise RuntimeError("hydra/launcher=slurm: the surge_bench package was not imported "
+                           "(it hands the launcher its record functions)")
+    return HOOKS
 
 
 class SlurmLauncher(_SubmititSlurmLauncher):
@@ -66,14 +94,13 @@ class SlurmLauncher(_SubmititSlurmLauncher):
 
     def _plan(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int):
         """[(idx, overrides, folder, skip?)]: under resume, jobs complete with the same config are skipped."""
-        from surge_bench.run_dir import complete_with, config_hash  # here: surge_bench imports this module
-
+        hooks = _hooks()
         saved = HydraConfig.instance().cfg
         plan = []
         try:
             for idx, overrides in enumerate(job_overrides, start=initial_job_idx):
                 task_cfg, folder = self._job_config(overrides, idx)
-                skip = task_cfg.get("resume") is True and complete_with(folder, config_hash(task_cfg))
+                skip = task_cfg.get("resume") is True and hooks.complete_with(folder, hooks.config_hash(task_cfg))
                 plan.append((idx, list(overrides), folder, skip))
         finally:
             if saved is not None:
@@ -109,10 +136,8 @@ class SlurmLauncher(_SubmititSlurmLauncher):
         for idx, overrides, folder, skip in plan:
             log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}" + ("  (complete; not submitted)" if skip else ""))
             if skip:
-                from surge_bench.run_dir import read_summary
-
                 returns[idx] = JobReturn(overrides=overrides, status=JobStatus.COMPLETED,
-                                         _return_value=(read_summary(folder) or {}).get("final_bsf"),
+                                         _return_value=(_hooks().read_summary(folder) or {}).get("final_bsf"),
                                          working_dir=str(folder))
             else:
                 todo.append((idx, overrides, folder))
@@ -166,16 +191,14 @@ class SlurmLauncher(_SubmititSlurmLauncher):
         """A job that left the queue without a result (or with submitit's error ``why``): record
         SLURM's verdict in its summary.json (``last_seen``: its last state in squeue, for a job
         that SLURM no longer knows, such as a pending array task that was cancelled)."""
-        from surge_bench.records import now_iso, write_json
-        from surge_bench.run_dir import read_summary
-
+        hooks = _hooks()
         state = end_state(job.job_id, last_seen)
         status = "interrupted" if state.split()[0] in INTERRUPTED_STATES else "failed"
         error = f"SLURM job {job.job_id} ended {state} " + (why or "without a result") + f"; log: {job.paths.stderr}"
-        summary = read_summary(folder)
+        summary = hooks.read_summary(folder)
         if summary is not None and summary.get("status") not in ("complete", "failed", "interrupted"):
-            write_json(folder / "summary.json", {**summary, "status": status, "error": error,
-                                                 "end_time": now_iso(), "slurm_state": state})
+            hooks.write_json(folder / "summary.json", {**summary, "status": status, "error": error,
+                                                       "end_time": hooks.now_iso(), "slurm_state": state})
         log.error(f"{folder.name}: {error}" + ("" if summary is not None else " (the job never started: no records)"))
         return JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=float("nan"),
                          working_dir=str(folder))
