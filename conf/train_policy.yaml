@@ -4,6 +4,7 @@
 # TensorBoard events, checkpoints/ and policy.pt into the run directory.
 defaults:
   - _self_
+  - recipe: default       # a named recipe (conf/recipe/): default (the shipped policy.pt) | forward (policy_forward.pt)
 
 seed: 0
 envs: 256                 # parallel environments (the paper: 4096, the code: 1024)
@@ -12,6 +13,15 @@ threads: 1                # simulator threads
 torch_threads: 1          # one torch thread was faster than two for these network sizes
 init_policy: null         # a co-design checkpoint (policy*.pt) to start PPO from, skipping the warm start
 resume: null              # a training checkpoint (checkpoints/model_<it>.pt) to continue PPO from
+
+commands:                 # velocity commands (objectives/mups/learned/commands.py, facts §9.5)
+  mode: zero              # zero: all 0 (the co-design task, the shipped policy) | paper: v_x ~ U[v_min, v_max],
+                          # |v_x| < deadband -> 0, zeroed with zero_probability, drawn at resets and every resample_s
+  v_min: -0.5             # m/s
+  v_max: 0.5              # m/s
+  deadband: 0.2           # m/s
+  zero_probability: 0.2
+  resample_s: 10.0        # s (episodes here last episode_length · 0.02 = 6 s, so only resets draw)
 
 reward:
   height_kernel: code     # code: exp(−(z − 0.5)² / 0.25) (facts §9.7) | paper: exp(−|z − 0.5| / 0.25²) (Table III)
@@ -67,7 +77,9 @@ hydra:
       (rsl-rl-lib, pip install -e '.[train]'). Writes progress.csv, tb/ (TensorBoard), checkpoints/ (model_<it>.pt
       to resume, policy_<it>.pt to evaluate: surge-bench-study checkpoints), policy_warm_start.pt and policy.pt
       into outputs/train_policy/<time>_s<seed>/. The defaults reproduce the shipped policy (≈ 3 min on 2 cores).
-      Usage: surge-bench-train-policy [envs=256] [ppo.iterations=200] [init_policy=<policy.pt>] [resume=<checkpoint>] [key=value ...]
+      Recipes (conf/recipe/): recipe=default (the shipped objectives/mups/learned/policy.pt) | recipe=forward
+      (mups_forward's policy_forward.pt: the original's velocity commands, facts §9.5).
+      Usage: surge-bench-train-policy [recipe=forward] [envs=256] [ppo.iterations=200] [init_policy=<policy.pt>] [resume=<checkpoint>] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds
       shared bases of objective configs, not a choice.

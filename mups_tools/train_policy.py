@@ -35,6 +35,7 @@ from omegaconf import DictConfig, OmegaConf
 from objectives.mups import constants as C
 from objectives.mups import policy as reference
 from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.env import HopperEnv
 from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
 from objectives.mups.learned.networks import PrivilegedActor
@@ -96,7 +97,8 @@ def make_env(cfg: DictConfig) -> HopperEnv:
     params = reference.PolicyParams(kp=kp, kd=kd, **OmegaConf.to_container(cfg.expert))
     return HopperEnv(cfg.envs, episode_length=cfg.episode_length, seed=cfg.seed, sim=sim, threads=cfg.threads,
                      expert=ReferencePolicy(params), height_kernel=cfg.reward.height_kernel,
-                     reward_scales=_plain(cfg.reward.get("scales")))
+                     reward_scales=_plain(cfg.reward.get("scales")),
+                     commands=CommandSettings(**_plain(cfg.get("commands"))))
 
 
 def actor_input(obs) -> torch.Tensor:

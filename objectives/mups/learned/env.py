@@ -4,7 +4,13 @@ through :meth:`sim.Simulator.stepper` (no second copy of any of them).
 
 Per env and episode (facts §9.5–9.7, deviations in the README):
 - a design drawn uniformly from the 4-D normalised box at every reset (the paper's text; the code
-  keeps one design per env), commands 0 (the co-design task), no domain randomisation;
+  keeps one design per env), no domain randomisation;
+- commands (:mod:`learned.commands`): 0 (the co-design task, the default ``mode: zero``, which draws
+  nothing and so is the environment before commands existed, bit for bit) or the original's training
+  distribution (``mode: paper``, facts §9.5), drawn per env at resets and every 10 s; the frame
+  observes them (entries 10–12, facts §9.1) and ``tracking_lin_vel`` / ``tracking_ang_vel`` reward
+  tracking them (facts §9.7); the teacher (:meth:`expert_action`) is the reference controller at
+  each env's commanded speed;
 - partial resets: an env that fails (the objective's failure rule: termination contact, pitch
   limit, divergence) or times out is reset alone; the first episode of each env starts at a random
   step counter (the original's random initial episode lengths), which also randomises the clock;
@@ -18,15 +24,18 @@ teacher, :mod:`mups_tools.train_policy`).
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 from tensordict import TensorDict
 
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action, pd_torque
+from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
-from objectives.mups.policy_api import Policy
+from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.trajectory import Observation, failure_tests
 from objectives.space import ConfigError
@@ -39,7 +48,8 @@ class HopperEnv:
 
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
                  threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
-                 height_kernel: str = "code", reward_scales: dict | None = None):
+                 height_kernel: str = "code", reward_scales: dict | None = None,
+                 commands: CommandSettings = CommandSettings()):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
@@ -59,7 +69,10 @@ class HopperEnv:
         self.last_action = np.zeros((B, 2))
         self.last_torque = np.zeros((B, 2))
         self.last_qd = np.zeros((B, 2))
-        self.commands = np.zeros((B, 3))
+        self.command_settings = commands
+        self.commands = np.zeros((B, 3))  # (v_x, v_y, ω_yaw) per env
+        self.command_x0 = np.zeros(B)  # hip x and step counter where each env's command was drawn
+        self.command_k0 = np.zeros(B, dtype=np.int64)
         self.history = History(B)
         self.warn0 = np.zeros(B)
         self.counter = np.zeros(B, dtype=np.int64)
@@ -69,6 +82,7 @@ class HopperEnv:
         self.finished_lengths: list[int] = []
         self._reset(np.arange(B))
         self.counter[:] = self.rng.integers(0, self.max_episode_length, B)  # random initial episode lengths
+        self.command_k0[:] = self.counter  # the teacher's moving position starts at the hip
         self._obs = self._observations()
 
     # ------------------------------------------------------------------ state
@@ -87,15 +101,29 @@ class HopperEnv:
         self.last_torque[ids] = 0.0
         self.last_qd[ids] = 0.0
         self.history.reset(ids)
+        self._draw_commands(ids, 0)
         self.counter[ids] = 0
         self.warn0[ids] = self.ws.warning[ids, :, 0].sum(axis=1)
         self.episode_return[ids] = 0.0
         if self.expert is not None:
             self.expert.reset(self.ws.design)
 
+    def _draw_commands(self, ids: np.ndarray, k0) -> None:
+        """New commands for envs ``ids`` (facts §9.5), remembering where each was drawn (hip x, counter)."""
+        self.commands[ids] = self.command_settings.sample(self.rng, ids.size)
+        self.command_x0[ids], self.command_k0[ids] = self.ws.qpos[ids, 0], k0
+
+    def _frame_commands(self):
+        """The frame's command entries: the co-design constants (0, 0, 0) in mode zero (the frame's own
+        default, so its arithmetic is unchanged), else each env's (v_x, v_y, ω_yaw)."""
+        if self.command_settings.mode == "zero":
+            return (0.0, 0.0, 0.0)
+        c = self.commands
+        return (c[:, 0], c[:, 1], c[:, 2])
+
     def _observations(self) -> TensorDict:
         obs = self.ws.obs
-        current = frame(obs, self.last_action, self.counter)
+        current = frame(obs, self.last_action, self.counter, self._frame_commands())
         history = self.history.block()
         self.history.push(current, self.counter)
         priv = privileged(self.x)
@@ -109,8 +137,19 @@ class HopperEnv:
         return self._obs
 
     def expert_action(self) -> np.ndarray:
-        """The teacher's (clipped) action for the current state of every env."""
-        return clip_action(np.asarray(self.expert.act(self.ws.obs, self.ws.design, None), dtype=float))
+        """The teacher's (clipped) action for the current state of every env. With drawn commands it
+        is the reference controller at each env's commanded speed (``PolicyParams.forward_speed`` = v_x),
+        its position hold taken about the point x0 + v_x (t − t0) that moves at that speed from where
+        the command was drawn (about the start, x = 0, it would pull the hopper back and cancel the
+        command within ≈ 1 m: ``position_k``, ``max_drift_speed``)."""
+        obs, expert = self.ws.obs, self.expert
+        if self.command_settings.mode != "zero":
+            v = self.commands[:, 0].copy()
+            expert = ReferencePolicy(replace(expert.params, forward_speed=v))
+            x_ref = self.command_x0 + v * (self.counter - self.command_k0) * C.CONTROL_DT
+            obs = replace(obs, base=obs.base.copy())
+            obs.base[:, 0] -= x_ref
+        return clip_action(np.asarray(expert.act(obs, self.ws.design, None), dtype=float))
 
     # ------------------------------------------------------------------ step
 
@@ -139,6 +178,9 @@ class HopperEnv:
             self.finished_returns.append(float(self.episode_return[i]))
             self.finished_lengths.append(int(self.counter[i]))
         self._reset(ids)
+        if self.command_settings.mode != "zero":  # the 10 s resample of the envs that carry on
+            due = np.flatnonzero(~done & (self.counter % self.command_settings.resample_steps == 0))
+            self._draw_commands(due, self.counter[due])
         self._obs = self._observations()
         self.episode_length_buf = torch.as_tensor(self.counter)
         extras = {"time_outs": torch.as_tensor(time_out), "log": {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}}
