@@ -6,7 +6,8 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - survival: the share of ``random_designs`` uniform 4-D designs and of the ``slice_grid``² mups_slice
   grid that complete the rollout without a fall, and how many diverged;
 - hopping (survivors of the random set): touchdowns in 2 s, median apex over hops 2+, stance and
-  flight time, lift-off height and knee angle, final |x|;
+  flight time, lift-off height and knee angle, final |x| (at a commanded speed ``cost.v_des``: the
+  distance from the path x = v_des·t) and the mean forward speed;
 - apex budget (:mod:`objectives.mups.diagnostics.apex_budget`): the highest apex a gait that follows the 0.4 s
   clock can reach in this model, and the flight the apex bar needs (at full extension and at the
   policy's own lift-off height);
@@ -17,7 +18,9 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs;
 - bars: every measurement above against the learned-policy issue's bars (:mod:`mups_tools.policy_bars`).
 Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
-signal, roughness, local noise) use the configured objective, ``objective.starts`` included.
+signal, roughness, local noise) use the configured objective, ``objective.starts`` included. Every
+measurement uses the configured objective's policy and cost (``objective=mups_forward``: its policy
+commanded ``cost.v_des``, its speed term); the slice is that objective with k_s and l_0 active.
 """
 from __future__ import annotations
 
@@ -41,13 +44,22 @@ from surge_bench.run import instantiate_plugin
 log = logging.getLogger("mups_tools.policy_report")
 
 
-def _objective(cfg: DictConfig, name: str, **over):
-    """The configured objective, as 'mups' or 'mups_slice' with the same policy and settings."""
+def _objective_config(cfg: DictConfig, name: str, **over) -> DictConfig:
+    """The configured objective's node (its policy, cost, simulator and surrogate settings: ``mups``,
+    ``mups_forward``, ...), as itself (``name`` 'mups') or as its 2-D hardware slice ('mups_slice':
+    k_s and l_0 active from the slice's start; named ``mups_slice`` for mups, ``<name>_slice`` else)."""
     oc = OmegaConf.to_container(cfg.objective, resolve=True)
     if name == "mups_slice":
-        oc.update(name="mups_slice", active=["k_s", "l_0"], x0_physical=list(C.X0_PHYSICAL_SLICE))
+        own = oc.get("name", "mups")
+        oc.update(name="mups_slice" if own == "mups" else f"{own}_slice", active=["k_s", "l_0"],
+                  x0_physical=list(C.X0_PHYSICAL_SLICE))
     oc.update(over)
-    return instantiate_plugin(OmegaConf.create(oc), "objective")
+    return OmegaConf.create(oc)
+
+
+def _objective(cfg: DictConfig, name: str, **over):
+    """:func:`_objective_config`, built."""
+    return instantiate_plugin(_objective_config(cfg, name, **over), "objective")
 
 
 def _med(v) -> float:
@@ -67,7 +79,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     rng = np.random.default_rng(cfg.seed)
     X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
     tr = obj.rollout(X)
-    hop = G.hop_metrics(tr)
+    v_des = float(obj.cost_settings.v_des)  # the commanded speed (mups_forward): the path the hops should follow
+    hop = G.hop_metrics(tr, v_des)
     ok = ~tr.failed
     n = int(cfg.slice_grid)
     lo, hi = sl.space.lower, sl.space.upper
@@ -75,6 +88,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     tr_slice = sl.rollout(np.stack([A.ravel(), B.ravel()], 1))
     report = {
         "policy": obj.model.policy.describe(),
+        "objective": {"name": str(cfg.objective.name), "v_des": v_des, "w_speed": float(obj.cost_settings.w_speed)},
         "starts": {"count": len(obj_f.model.starts), "offsets": list(obj_f.model.starts)},
         "survival": {"random_4d": float(ok.mean()), "random_4d_n": int(ok.size), "diverged_4d": int(tr.diverged.sum()),
                      "slice_grid": float(1 - tr_slice.failed.mean()), "slice_grid_n": int(tr_slice.failed.size),
@@ -82,6 +96,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         "hopping": {"touchdowns_median": _med(hop["touchdowns"][ok]),
                     "touchdowns_ge4_share": float((hop["touchdowns"][ok] >= 4).mean()) if ok.any() else float("nan"),
                     "apex_median": _med(hop["apex"][ok]), "final_abs_x_median": _med(hop["final_abs_x"][ok]),
+                    "mean_speed_median": _med(hop["mean_speed"][ok]),
                     "stance_time_median": _med(hop["stance_time"][ok]),
                     "flight_time_median": _med(hop["flight_time"][ok]),
                     "liftoff_height_median": _med(hop["liftoff_height"][ok]),
@@ -109,9 +124,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
 
         gq = compose("gradquality", overrides=[f"grid={int(cfg.gradquality_grid)}", "objective=mups_slice"])
         with open_dict(gq):
-            gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
-                                             "policy": OmegaConf.to_container(cfg.objective.policy),
-                                             "starts": OmegaConf.to_container(cfg.objective.starts)})
+            gq.objective = _objective_config(cfg, "mups_slice")  # the configured problem's slice: policy, cost, starts
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
@@ -124,6 +137,16 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     return report
 
 
+def _path_line(r: dict) -> str:
+    """Final |x| (hopping in place) or, at a commanded speed, the distance from the path x = v_des·t
+    and the mean speed (reports before commands existed lack both keys: final |x| alone)."""
+    h, v = r["hopping"], r.get("objective", {}).get("v_des", 0.0)
+    speed = f", mean forward speed {h['mean_speed_median']:+.3f} m/s" if "mean_speed_median" in h else ""
+    if v:
+        return f"final |x − v_des·t| {h['final_abs_x_median']:.3f} m (v_des {v:g} m/s){speed}"
+    return f"final |x| {h['final_abs_x_median']:.3f} m{speed}"
+
+
 def render(r: dict) -> str:
     """The policy report as Markdown."""
     s, h = r["survival"], r["hopping"]
@@ -134,7 +157,8 @@ def render(r: dict) -> str:
              f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
-             f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, final |x| {h['final_abs_x_median']:.3f} m"]
+             f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, "
+             + _path_line(r)]
     if "apex_budget" in r:
         b, c = r["apex_budget"], r["apex_budget"]["clock"]
         lines.append(f"- flight {h['flight_time_median']:.3f} s, lift-off at hip height {h['liftoff_height_median']:.3f} m "

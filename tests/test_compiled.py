@@ -13,6 +13,8 @@ replay of the recorded controls reproduces the trajectory.
 """
 from __future__ import annotations
 
+from functools import partial
+
 import mujoco
 import numpy as np
 import pytest
@@ -22,6 +24,7 @@ from numba import njit
 from objectives.mups import constants as C
 from objectives.mups import sim
 from objectives.mups.compiled_kernels import knee_kernel, learned_kernel, reference_kernel
+from objectives.mups.learned.checkpoint import FORWARD
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import FunctionPolicy, ReferencePolicy
@@ -83,9 +86,11 @@ def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
     assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12)
 
 
-def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
+@pytest.mark.parametrize("speed", [0.0, 0.3])
+def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
+    """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10)."""
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
-    policy = obj.policy
+    policy = LearnedPolicy(obj.policy.actor, forward_speed=speed)
     rng = np.random.default_rng(6)
     P = 32
     q, v, x = _states(rng, P)
@@ -93,7 +98,8 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
     last = rng.uniform(-6, 6, (P, 2))
     policy.reset(design)
     spec = policy.compiled_kernel()
-    kernel, width = learned_kernel(policy._np.body, policy._np.out)
+    assert spec.key[-1] == (speed, 0.0, 0.0)  # one kernel per command: it is compiled in
+    kernel, width = learned_kernel(policy._np.body, policy._np.out, policy.commands)
     aux = spec.aux(design)
     assert aux.shape == (P, width)
     for k in (0, 7, 19):
@@ -102,17 +108,22 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit():
         _rows(kernel)(q, v, x, design, aux, step, last, out)
         expected = policy.query(_obs(q, v, x), design, k, last)
         assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12, msg=str(k))
+    still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
+    assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
 
 
-@pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2)])
+@pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2),
+                                            ("learned_forward", 1)])
 def test_compiled_loop_equals_the_python_loop(policy, threads):
     """Every record and the fitness, a diverging (BROKEN) and random designs in the batch: bit for bit
     with the reference policy; with the learned one bit for bit except where numpy's matmul is not
     an FMA chain (OpenBLAS's kernel for the last row of an odd batch, and P = 1: ~1e-15 relative),
     so there within 1e-9 relative (the issue's bar)."""
-    factory = {"reference": ReferencePolicy.from_task, "learned": LearnedPolicy.from_task}[policy]
-    fast = MupsObjective(threads=threads, policy=factory, n_steps=60)
-    slow = MupsObjective(threads=threads, policy=factory, n_steps=60, sim={"compiled": False})
+    factory = {"reference": ReferencePolicy.from_task, "learned": LearnedPolicy.from_task,
+               "learned_forward": partial(LearnedPolicy.from_task, checkpoint=str(FORWARD))}[policy]
+    cost = {"v_des": 0.3, "w_speed": 1.0} if policy == "learned_forward" else None  # mups_forward's command
+    fast = MupsObjective(threads=threads, policy=factory, n_steps=60, cost=cost)
+    slow = MupsObjective(threads=threads, policy=factory, n_steps=60, cost=cost, sim={"compiled": False})
     rng = np.random.default_rng(7)
     X = np.vstack([rng.uniform(fast.space.lower, fast.space.upper, (5, 4)), BROKEN, [[0.2, 1.2, 0.8, 2.0]]])
     a, b = fast.rollout(X), slow.rollout(X)

@@ -189,3 +189,39 @@ def test_gradquality_random_designs_on_a_4d_synthetic_objective(tmp_path):
     frame = pd.read_csv(out / "gradquality.csv")
     assert len(frame) == 5
     np.testing.assert_allclose(frame["cos"], 1.0, atol=1e-6)
+
+
+# ---------------------------------------------------------------- mups_forward (issue 19 §2): the speed term
+
+def _forward(**cost):
+    """objective=mups_forward as composed (its forward policy commanded v_des), 60 steps, one thread."""
+    from conftest import compose_cfg
+    from omegaconf import OmegaConf
+
+    from surge_bench.run import instantiate_plugin
+
+    node = compose_cfg(["objective=mups_forward", "objective.threads=1", "objective.n_steps=60",
+                        *(f"objective.cost.{k}={v}" for k, v in cost.items())]).objective
+    return instantiate_plugin(OmegaConf.create(OmegaConf.to_container(node)), "objective")
+
+
+def test_mups_forward_value_equals_evaluate_and_the_speed_term_counts():
+    obj = _forward()
+    assert obj.cost_settings.w_speed > 0 and obj.cost_settings.v_des == 0.3 and obj.policy.commands == (0.3, 0.0, 0.0)
+    X = np.array([START_4D, [0.5, 1.1, 0.9, 1.8]])
+    res, ev = obj.surrogate_batch_detailed(X, detail=True)
+    np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12, atol=0)
+    assert np.all(np.isfinite(ev.fitness)) and np.all(ev.terms["speed"] > 0)
+    np.testing.assert_allclose(res.terms["speed"], ev.terms["speed"], rtol=1e-12)
+    assert np.all(np.isfinite(res.grad_terms["speed"])) and np.linalg.norm(res.grad_terms["speed"]) > 0
+
+
+def test_speed_term_gradient_equals_fd_of_the_surrogate():
+    """AD = FD of F(X; X₀) with only the speed term weighted: its SRB ẋ path and its policy path."""
+    obj = _forward(w_heat=0.0, w_height=0.0, w_speed=1.0)
+    X = np.array([START_4D, [0.5, 1.1, 0.9, 1.8], [2.1, 0.75, 1.35, 1.9]])
+    tr = obj.rollout(X)
+    res = surrogate_pass(obj.model, tr, X)
+    np.testing.assert_allclose(res.values, obj.evaluation_from(tr).fitness, rtol=1e-12)
+    assert np.all(np.abs(res.grad_paths["spring"]).sum(1) > 0) and np.all(np.abs(res.grad_paths["policy"]).sum(1) > 0)
+    np.testing.assert_allclose(res.grads, _fd_of_surrogate(obj, tr, X, 1e-6), rtol=1e-6, atol=1e-7)

@@ -162,11 +162,12 @@ def reference_kernel(p) -> object:
     return action
 
 
-def learned_kernel(body: list, out_layer: tuple) -> tuple:
+def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tuple:
     """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
     checkpoint's float64 weights compiled in as constants: the 21-value frame (:func:`learned.frame.frame`,
     same operations, clipped to ±50), [frame | latent | 0], the ELU body and the output layer, each
     ``x @ W + b`` as an FMA chain over the inputs in order (numpy's gemm here, see :func:`fma`).
+    ``commands`` (v_x, v_y, ω_yaw): the policy's constant command (frame entries 10–12), compiled in.
 
     Returns (kernel, aux width): the per-design row ``aux`` holds the latent (10, computed once per
     rollout by the numpy encoder itself, so it is the Python path's to the bit) then the scratch of
@@ -196,7 +197,7 @@ def learned_kernel(body: list, out_layer: tuple) -> tuple:
     s2 = s1 + n1
     aux_width = s2 + n2
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
-    c10, c11, c12 = COMMAND_SCALE[0] * 0.0, COMMAND_SCALE[1] * 0.0, COMMAND_SCALE[2] * 0.0
+    c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
 
     @njit(nogil=True, error_model="numpy")

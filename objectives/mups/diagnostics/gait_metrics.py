@@ -3,7 +3,8 @@ policy (definitions: docs/policies.md, "Measuring how much the design shapes the
 ``mups_tools.policy_bars``).
 
 - :func:`hop_metrics`: per design, touchdowns, apex over hops 2+, stance and flight time and the
-  lift-off height and knee angle over hops 2+, final |x| (read the apex against
+  lift-off height and knee angle over hops 2+, final distance from the commanded path (|x| at
+  v_des = 0), mean forward speed (read the apex against
   :mod:`objectives.mups.diagnostics.apex_budget`);
 - :func:`one_step_leakage`: from the same state, the spread over designs of the next-step v_z and knee
   speed, relative to a counterfactual in which the policy is fed one fixed (nominal) design while the
@@ -149,14 +150,15 @@ def survivor_hops(tr: Trajectory) -> np.ndarray:
     return np.concatenate(hops) if hops else np.zeros((0, 2))
 
 
-def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
+def hop_metrics(tr: Trajectory, v_des: float = 0.0) -> dict[str, np.ndarray]:
     """(P,) arrays: touchdowns in the rollout, median apex (hip height, m) over hops 2+, median
     stance time (s, interpolated foot-clearance crossings) over stances 2+, median flight time (s)
-    and hip height / knee angle at lift-off over flights 2+ (NaN without one), final |x| (m), and the
-    failure flag. Only real states count."""
+    and hip height / knee angle at lift-off over flights 2+ (NaN without one), the final distance
+    from the commanded path x = v_des·t (m; final |x| at the co-design task's v_des = 0), the mean
+    forward speed x / t over the real states (m/s), and the failure flag. Only real states count."""
     P = tr.design.shape[0]
     out = {k: np.full(P, np.nan) for k in ("touchdowns", "apex", "stance_time", "flight_time", "liftoff_height",
-                                           "liftoff_knee", "final_abs_x")}
+                                           "liftoff_knee", "final_abs_x", "mean_speed")}
     last = tr.last_real
     for i in range(P):
         c = tr.contact[i, :last[i] + 1] > 0.5
@@ -166,7 +168,9 @@ def hop_metrics(tr: Trajectory) -> dict[str, np.ndarray]:
         apexes = [z[a:b].max() for a, b in flights[1:] if b < len(c)]
         if apexes:
             out["apex"][i] = float(np.median(apexes))
-        out["final_abs_x"][i] = abs(tr.base[i, last[i], 0])
+        x, t = tr.base[i, last[i], 0], last[i] * C.CONTROL_DT
+        out["final_abs_x"][i] = abs(x - v_des * t)
+        out["mean_speed"][i] = x / t if t > 0 else np.nan
     _median_after_first(stance_times(tr), out["stance_time"])
     _median_after_first(flight_times(tr), out["flight_time"])
     lift = np.full((P, 2), np.nan)

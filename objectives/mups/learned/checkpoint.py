@@ -12,6 +12,7 @@ from objectives.mups.learned.networks import PrivilegedActor
 from objectives.space import ConfigError
 
 SHIPPED = Path(__file__).with_name("policy.pt")  # the checkpoint shipped with the repository
+FORWARD = Path(__file__).with_name("policy_forward.pt")  # mups_forward's (recipe=forward, docs/policies.md)
 FORMAT = "surge-bench/learned-policy/1"
 
 
@@ -26,9 +27,19 @@ def save(path: Path, actor: torch.nn.Module, meta: dict, extra: dict | None = No
     tmp.replace(path)
 
 
+def resolve(path) -> Path:
+    """The checkpoint file of a config's ``checkpoint``: the path as given (absolute, or relative to the
+    working directory) where that file exists, else a shipped checkpoint of that name next to this
+    module (``policy_forward.pt``), so configs name shipped files without an absolute path."""
+    path = Path(path)
+    if not path.is_absolute() and not path.exists() and (SHIPPED.parent / path).is_file():
+        return SHIPPED.parent / path
+    return path
+
+
 def load_blob(path: Path) -> dict:
     """Load a policy checkpoint's dict; ConfigError naming objective.policy.checkpoint when it is not one."""
-    path = Path(path)
+    path = resolve(path)
     if not path.is_file():
         raise ConfigError(f"objective.policy.checkpoint: no such file {str(path)!r} "
                           f"(train one with `python -m mups_tools.train_policy`, or leave it unset for the shipped one)")
@@ -52,5 +63,5 @@ def load_actor(path: Path) -> tuple[PrivilegedActor, dict]:
         raise ConfigError(f"objective.policy.checkpoint: {str(path)!r} does not fit the actor of facts §9.3 "
                           f"({exc})") from None
     meta = dict(blob.get("meta", {}))
-    meta["sha256"] = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    meta["sha256"] = hashlib.sha256(resolve(path).read_bytes()).hexdigest()[:16]
     return actor, meta

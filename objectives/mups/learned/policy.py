@@ -1,8 +1,11 @@
 """`objective/policy=learned`: the trained design-conditioned policy as a :class:`policy_api.Policy`.
 
 Co-design inference as the original (facts §9.3, §9.5): the mean action of the actor with the
-*privileged* encoder, zero commands, no noise, no randomisation. The actor observes the current
-21-value frame (:mod:`learned.frame`) — state, last applied action and the 0.4 s phase clock — and
+*privileged* encoder, no noise, no randomisation, and the command (v_x, 0, 0) with v_x the
+objective's commanded speed ``cost.v_des`` (the task's ``forward_speed``; 0 in the original's
+co-design). It must be a speed the checkpoint was trained on (:mod:`learned.commands`: the shipped
+policy only 0, ``recipe=forward``'s 0 and 0.2 ≤ |v| ≤ 0.5 m/s), else a ConfigError names
+``objective.cost.v_des`` and that range. The actor observes the current 21-value frame (:mod:`learned.frame`) — state, last applied action and the 0.4 s phase clock — and
 the privileged vector whose last 4 entries are the normalised design, so
 
 - ``act`` (simulator): one batched no-grad forward per control step, keeping the last clipped action
@@ -27,6 +30,7 @@ import torch
 from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.frame import clock, frame, privileged
 from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
 from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
@@ -72,8 +76,9 @@ class LearnedPolicy(Policy):
     name = "learned"
     traceable = False
 
-    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None):
+    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None, forward_speed: float = 0.0):
         self.actor = actor.double().eval()
+        self.commands = (float(forward_speed), 0.0, 0.0)  # (v_x, v_y, ω_yaw) the frame observes (facts §9.1)
         for p in self.actor.parameters():
             p.requires_grad_(False)
         self.source, self.meta = source, dict(meta or {})
@@ -84,15 +89,18 @@ class LearnedPolicy(Policy):
 
     @classmethod
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
-        """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one); the task
-        settings are the ones it was trained for (apex height 0.5 m, zero speed), so none is read."""
+        """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one), commanded
+        the task's ``forward_speed`` (``cost.v_des``), which its training must cover (module doc); the
+        apex height is the one it was trained for (0.5 m), so it is not read."""
         path = checkpoint or ckpt.SHIPPED
         actor, meta = ckpt.load_actor(Path(path))
-        return cls(actor, str(path), meta)
+        speed = CommandSettings.from_meta(meta).check_speed(float(task.get("forward_speed", 0.0)), str(path))
+        return cls(actor, str(path), meta, forward_speed=speed)
 
     def describe(self) -> dict:
-        return {"name": self.name, "checkpoint": self.source, **{k: self.meta[k] for k in ("commit", "sha256")
-                                                                   if k in self.meta}}
+        speed = {"command_vx": self.commands[0]} if self.commands[0] else {}  # 0: as before commands existed
+        return {"name": self.name, "checkpoint": self.source, **speed,
+                **{k: self.meta[k] for k in ("commit", "sha256") if k in self.meta}}
 
     def reset(self, design: np.ndarray) -> None:
         self._last = np.zeros((np.shape(design)[0], 2))
@@ -128,12 +136,12 @@ class LearnedPolicy(Policy):
 
                 layers = [*self._np.body, self._np.out]
                 digest = hashlib.sha256(b"".join(a.tobytes() for wb in layers for a in wb)).hexdigest()
-                self._kernel = (*learned_kernel(self._np.body, self._np.out), digest)  # the weights' own key
+                self._kernel = (*learned_kernel(self._np.body, self._np.out, self.commands), digest)  # the weights' own key
             except ValueError as exc:  # an actor of another shape: one line, not a traceback
                 raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
                                   f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
         kernel, width, digest = self._kernel
-        key = ("learned", digest, width)
+        key = ("learned", digest, width, self.commands)
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
@@ -150,7 +158,7 @@ class LearnedPolicy(Policy):
         [clipped frame | latent | 0] → actor, with the frame's constant entries and the latent
         depending on the design only (a compiled program computes them once per rollout)."""
         zero = design[:, 0] * 0.0
-        f = frame(obs, last, None, clock_values=clock_values, zero=zero)
+        f = frame(obs, last, None, self.commands, clock_values=clock_values, zero=zero)
         latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
         return self._np.action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
@@ -165,6 +173,6 @@ class LearnedPolicy(Policy):
     def forward(self, obs, actions, design):
         P, N = actions.shape[:2]
         last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
-        f = frame(obs, last, np.arange(1, N + 1))
+        f = frame(obs, last, np.arange(1, N + 1), self.commands)
         priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype))
         return self.actor(torch.cat([f, priv.expand(P, N, priv.shape[-1])], dim=-1))
