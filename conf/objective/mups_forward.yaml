@@ -8,5 +8,5 @@ defaults:
   - _self_
 name: mups_forward
 cost:
-  w_speed: 1.0  # placeholder
+  w_speed: 5.0  # = w_height: at the start design the two mean-square errors are alike (docs/objectives.md), so both terms count
   v_des: 0.3  # m/s, inside the policy's trained commands {0} ∪ [-0.5, -0.2] ∪ [0.2, 0.5]
