@@ -43,6 +43,10 @@ CASES = [
     (RUN, ["objective/policy=reference", "+objective.policy.foo=1"], "unknown key 'foo' for PolicyParams; allowed: apex_height"),
     (RUN, ["+objective.policy.foo=1"], "objective.policy: unknown key 'foo' for LearnedPolicy.from_task; allowed: checkpoint"),
     (RUN, ["objective.policy=learned"], "the policy is a config group now: objective/policy=learned"),
+    # issue 19 §2: a commanded speed the policy was not trained on (the shipped one: 0 only)
+    (RUN, ["objective.cost.v_des=0.3"], "objective.cost.v_des: 0.3 m/s is outside the commands the policy"),
+    (RUN, ["objective=mups_forward", "objective.cost.v_des=0.7"], "trained on ({0} ∪ [-0.5, -0.2] ∪ [0.2, 0.5] m/s)"),
+    (RUN, ["objective=mups_forward", "objective.cost.v_des=0.1"], "objective.cost.v_des: 0.1 m/s is outside"),
     (RUN, ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
     (RUN, ["objective.n_steps=1.5"], "objective.n_steps: must be an integer >= 1, got 1.5"),
     (RUN, ["objective.n_steps=0"], "objective.n_steps: must be an integer >= 1, got 0"),
@@ -332,6 +336,7 @@ def _one_line_no_traceback(res) -> str:
     ("surge_bench", ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings"),
     ("surge_bench", ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
     ("surge_bench", ["objective=flat_basin", "objective.width=1e-200"], "objective.width"),
+    ("surge_bench", ["objective=mups_forward", "objective.cost.v_des=0.7"], "objective.cost.v_des: 0.7 m/s is outside"),
     ("surge_bench.landscape", ["objective=sphere", "objective.dim=2", "fd.step=0", "grid=3"], "fd.step: must be"),
 ])
 def test_cli_config_error_is_one_line_exit_2(module, args, fragment, tmp_path):

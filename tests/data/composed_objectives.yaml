@@ -4,7 +4,7 @@
 # composed configs still equal these (key order aside).
 # Since then the MUPS nodes gained `policy`, `sim.compiled` and `sim.contact_solref: null`, `policy_checkpoint` (issues 8, 9, 12);
 # issue 22 made `policy`, `policy_params`, `policy_checkpoint` the group objective/policy (default: reference);
-# issue 19 made the learned policy the default.
+# issue 19 made the learned policy the default; issue 19 §2 added mups_forward (its node as first composed).
 sphere:
   _target_: objectives.synthetic_objective.SyntheticObjective
   name: sphere
@@ -175,6 +175,53 @@ mups_slice:
     _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
     _partial_: true
     checkpoint: null
+  surrogate:
+    srb: model
+    contact: sim
+    detail: false
+mups_forward:
+  policy:
+    _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
+    _partial_: true
+    checkpoint: policy_forward.pt
+  _target_: objectives.mups.objective.MupsObjective
+  _convert_: all
+  name: mups_forward
+  active:
+  - k_s
+  - l_0
+  - l_r
+  - l_c
+  fixed: nominal
+  x0_physical:
+  - 8000.0
+  - 0.11
+  - 0.13
+  - 0.02
+  threads: null
+  n_steps: 100
+  fall_penalty_per_step: 10.0
+  diverged_penalty: 10000.0
+  starts:
+    count: 1
+    height: 0.01
+  cost:
+    w_heat: 1.0
+    w_mech: 0.0
+    w_height: 5.0
+    w_speed: 5.0
+    z_des: 0.5
+    v_des: 0.3
+    use_log1p: true
+    torque: surrogate_pd
+    kp: 40.0
+    kd: 1.0
+  sim:
+    gains: consistent
+    integrator: implicitfast
+    pitch_limit: 1.0
+    contact_solref: null
+    compiled: true
   surrogate:
     srb: model
     contact: sim
