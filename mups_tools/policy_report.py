@@ -14,7 +14,8 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
   time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
-  :func:`surge_bench.gradquality.gradquality` on the slice grid;
+  :func:`surge_bench.gradquality.gradquality` on the slice grid (with a speed term, ``cost.w_speed`` > 0:
+  also ``norm_ratio_speed`` / ``cos_speed`` / ``fd_share_speed``, reported, not a bar);
 - smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs;
 - bars: every measurement above against the learned-policy issue's bars (:mod:`mups_tools.policy_bars`).
 Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
@@ -129,6 +130,9 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
                                       if k in frame}
+        if float(obj.cost_settings.w_speed) > 0:  # mups_forward: the speed term's gradient against its FD, and its FD share
+            report["surrogate_speed"] = {k: _med(frame[k]) for k in ("norm_ratio_speed", "cos_speed", "fd_share_speed")
+                                         if k in frame}
     report["bars"] = check(report)
     report.update(versions=versions(), git_commit=git_commit(), end_time=now_iso(), kind="policy_report")
     write_json(run_dir / "report.json", report)
@@ -185,6 +189,9 @@ def render(r: dict) -> str:
         lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:
         lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
+    if r.get("surrogate_speed"):
+        lines.append("- surrogate speed term (slice grid medians): "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_speed"].items()))
     ro = r["roughness"]
     lines.append(f"- roughness ({ro['grid']}² slice): {ro['fraction']:.3f} of neighbours differ by > {ro['threshold']} "
                  f"({ro['fraction_above_1']:.3f} by > 1)")
