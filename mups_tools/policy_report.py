@@ -6,18 +6,22 @@ Writes ``report.json`` and ``report.md`` into its run directory:
 - survival: the share of ``random_designs`` uniform 4-D designs and of the ``slice_grid``² mups_slice
   grid that complete the rollout without a fall, and how many diverged;
 - hopping (survivors of the random set): touchdowns in 2 s, median apex over hops 2+, stance and
-  flight time, lift-off height and knee angle, final |x|;
+  flight time, lift-off height and knee angle, final |x| (at a commanded speed ``cost.v_des``: the
+  distance from the path x = v_des·t) and the mean forward speed;
 - apex budget (:mod:`objectives.mups.diagnostics.apex_budget`): the highest apex a gait that follows the 0.4 s
   clock can reach in this model, and the flight the apex bar needs (at full extension and at the
   policy's own lift-off height);
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
   time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
-  :func:`surge_bench.gradquality.gradquality` on the slice grid;
+  :func:`surge_bench.gradquality.gradquality` on the slice grid (with a speed term, ``cost.w_speed`` > 0:
+  also ``norm_ratio_speed`` / ``cos_speed`` / ``fd_share_speed``, reported, not a bar);
 - smoothness: roughness of the ``roughness_grid``² slice and local noise at the ``noise.at`` designs;
 - bars: every measurement above against the learned-policy issue's bars (:mod:`mups_tools.policy_bars`).
 Gait metrics use one rollout per design from the facts' start; the objective values (surrogate height
-signal, roughness, local noise) use the configured objective, ``objective.starts`` included.
+signal, roughness, local noise) use the configured objective, ``objective.starts`` included. Every
+measurement uses the configured objective's policy and cost (``objective=mups_forward``: its policy
+commanded ``cost.v_des``, its speed term); the slice is that objective with k_s and l_0 active.
 """
 from __future__ import annotations
 
@@ -41,20 +45,22 @@ from surge_bench.run import instantiate_plugin
 log = logging.getLogger("mups_tools.policy_report")
 
 
-def _objective(cfg: DictConfig, name: str, **over):
-    """The configured objective, as 'mups' or 'mups_slice' with the same policy and settings."""
+def _objective_config(cfg: DictConfig, name: str, **over) -> DictConfig:
+    """The configured objective's node (its policy, cost, simulator and surrogate settings: ``mups``,
+    ``mups_forward``, ...), as itself (``name`` 'mups') or as its 2-D hardware slice ('mups_slice':
+    k_s and l_0 active from the slice's start; named ``mups_slice`` for mups, ``<name>_slice`` else)."""
     oc = OmegaConf.to_container(cfg.objective, resolve=True)
     if name == "mups_slice":
-        oc.update(name="mups_slice", active=["k_s", "l_0"], x0_physical=list(C.X0_PHYSICAL_SLICE))
+        own = oc.get("name", "mups")
+        oc.update(name="mups_slice" if own == "mups" else f"{own}_slice", active=["k_s", "l_0"],
+                  x0_physical=list(C.X0_PHYSICAL_SLICE))
     oc.update(over)
-    return instantiate_plugin(OmegaConf.create(oc), "objective")
+    return OmegaConf.create(oc)
 
 
-def _morphology(cfg: DictConfig) -> dict:
-    """The problem's morphology keys (``payload`` of mups_payload, ``parameters`` of mups_leg) for the slice
-    objective the gradquality measurement composes."""
-    return {k: OmegaConf.to_container(cfg.objective[k]) if OmegaConf.is_config(cfg.objective[k]) else cfg.objective[k]
-            for k in ("payload", "parameters") if cfg.objective.get(k) is not None}
+def _objective(cfg: DictConfig, name: str, **over):
+    """:func:`_objective_config`, built."""
+    return instantiate_plugin(_objective_config(cfg, name, **over), "objective")
 
 
 def _med(v) -> float:
@@ -75,7 +81,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     space = obj.space  # the problem's own box, any dimension (mups: the 4-D box of facts §4)
     X = rng.uniform(space.lower, space.upper, (int(cfg.random_designs), len(space.names)))
     tr = obj.rollout(X)
-    hop = G.hop_metrics(tr)
+    v_des = float(obj.cost_settings.v_des)  # the commanded speed (mups_forward): the path the hops should follow
+    hop = G.hop_metrics(tr, v_des)
     ok = ~tr.failed
     n = int(cfg.slice_grid)
     lo, hi = sl.space.lower, sl.space.upper
@@ -85,6 +92,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         "problem": {"name": str(cfg.objective.name), "dim": int(len(space.names)), "names": list(space.names),
                     **({"payload": obj.payload.as_dict()} if getattr(obj, "payload", None) is not None else {})},
         "policy": obj.model.policy.describe(),
+        "objective": {"name": str(cfg.objective.name), "v_des": v_des, "w_speed": float(obj.cost_settings.w_speed)},
         "starts": {"count": len(obj_f.model.starts), "offsets": list(obj_f.model.starts)},
         "survival": {"random_4d": float(ok.mean()), "random_4d_n": int(ok.size), "diverged_4d": int(tr.diverged.sum()),
                      "slice_grid": float(1 - tr_slice.failed.mean()), "slice_grid_n": int(tr_slice.failed.size),
@@ -92,6 +100,7 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
         "hopping": {"touchdowns_median": _med(hop["touchdowns"][ok]),
                     "touchdowns_ge4_share": float((hop["touchdowns"][ok] >= 4).mean()) if ok.any() else float("nan"),
                     "apex_median": _med(hop["apex"][ok]), "final_abs_x_median": _med(hop["final_abs_x"][ok]),
+                    "mean_speed_median": _med(hop["mean_speed"][ok]),
                     "stance_time_median": _med(hop["stance_time"][ok]),
                     "flight_time_median": _med(hop["flight_time"][ok]),
                     "liftoff_height_median": _med(hop["liftoff_height"][ok]),
@@ -119,14 +128,14 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
 
         gq = compose("gradquality", overrides=[f"grid={int(cfg.gradquality_grid)}", "objective=mups_slice"])
         with open_dict(gq):
-            gq.objective = OmegaConf.create({**OmegaConf.to_container(gq.objective),
-                                             "policy": OmegaConf.to_container(cfg.objective.policy),
-                                             "starts": OmegaConf.to_container(cfg.objective.starts),
-                                             **_morphology(cfg)})
+            gq.objective = _objective_config(cfg, "mups_slice")  # the configured problem's slice: policy, cost, starts
             gq.objective.surrogate.detail = True
         frame = gradquality(gq, run_dir / "gradquality")
         report["surrogate_height"] = {k: _med(frame[k]) for k in ("norm_ratio_height", "cos_height", "cos", "norm_ratio")
                                       if k in frame}
+        if float(obj.cost_settings.w_speed) > 0:  # mups_forward: the speed term's gradient against its FD, and its FD share
+            report["surrogate_speed"] = {k: _med(frame[k]) for k in ("norm_ratio_speed", "cos_speed", "fd_share_speed")
+                                         if k in frame}
     report["bars"] = check(report)
     report.update(versions=versions(), git_commit=git_commit(), end_time=now_iso(), kind="policy_report")
     write_json(run_dir / "report.json", report)
@@ -143,6 +152,16 @@ def _box(r: dict) -> str:
     return f"{p['dim']}-D designs of {p['name']}'s box" + (f" (payload {p['payload']})" if "payload" in p else "")
 
 
+def _path_line(r: dict) -> str:
+    """Final |x| (hopping in place) or, at a commanded speed, the distance from the path x = v_des·t
+    and the mean speed (reports before commands existed lack both keys: final |x| alone)."""
+    h, v = r["hopping"], r.get("objective", {}).get("v_des", 0.0)
+    speed = f", mean forward speed {h['mean_speed_median']:+.3f} m/s" if "mean_speed_median" in h else ""
+    if v:
+        return f"final |x − v_des·t| {h['final_abs_x_median']:.3f} m (v_des {v:g} m/s){speed}"
+    return f"final |x| {h['final_abs_x_median']:.3f} m{speed}"
+
+
 def render(r: dict) -> str:
     """The policy report as Markdown."""
     s, h = r["survival"], r["hopping"]
@@ -153,7 +172,8 @@ def render(r: dict) -> str:
              f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random {_box(r)} ({s['diverged_4d']} diverged), "
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
-             f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, final |x| {h['final_abs_x_median']:.3f} m"]
+             f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, "
+             + _path_line(r)]
     if "apex_budget" in r:
         b, c = r["apex_budget"], r["apex_budget"]["clock"]
         lines.append(f"- flight {h['flight_time_median']:.3f} s, lift-off at hip height {h['liftoff_height_median']:.3f} m "
@@ -180,6 +200,9 @@ def render(r: dict) -> str:
         lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:
         lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
+    if r.get("surrogate_speed"):
+        lines.append("- surrogate speed term (slice grid medians): "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_speed"].items()))
     ro = r["roughness"]
     lines.append(f"- roughness ({ro['grid']}² slice): {ro['fraction']:.3f} of neighbours differ by > {ro['threshold']} "
                  f"({ro['fraction_above_1']:.3f} by > 1)")

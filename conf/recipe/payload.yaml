@@ -1,5 +1,5 @@
 # @package _global_
-# python -m mups_tools.train_policy +recipe=payload   (recipe=payload once train_policy.yaml has the recipe group)
+# python -m mups_tools.train_policy recipe=payload
 # mups_payload's policy (objectives/mups/learned/policy_payload.pt, docs/objectives.md "mups_payload"): every env
 # carries its own torso payload (objectives/mups/payload.py), drawn once per env from this range, and observes it in
 # the privileged vector's mass/CoM entries (facts §9.2); designs, rewards and everything else as the default recipe.
