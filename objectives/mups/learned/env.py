@@ -4,7 +4,10 @@ through :meth:`sim.Simulator.stepper` (no second copy of any of them).
 
 Per env and episode (facts §9.5–9.7, deviations in the README):
 - a design drawn uniformly from the 4-D normalised box at every reset (the paper's text; the code
-  keeps one design per env), no domain randomisation;
+  keeps one design per env), no domain randomisation; with ``leg`` (recipe leg) from mups_leg's 8-D
+  box, each reset env stepping its design's own MjModel (objectives/mups/leg.py); with ``payload``
+  (recipe payload) each env carries its own torso payload, drawn once (objectives/mups/payload.py),
+  observed in the privileged vector's mass/CoM entries;
 - commands (:mod:`learned.commands`): 0 (the co-design task, the default ``mode: zero``, which draws
   nothing and so is the environment before commands existed, bit for bit) or the original's training
   distribution (``mode: paper``, facts §9.5), drawn per env at resets and every 10 s; the frame
