@@ -12,7 +12,9 @@ Writes ``report.json`` and ``report.md`` into its run directory:
   clock can reach in this model, and the flight the apex bar needs (at full extension and at the
   policy's own lift-off height);
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
-  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
+  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs (of the problem's
+  box; a problem with more than the spring's parameters, mups_leg, also gets the same correlation over
+  a spring-only hypercube with the others at their fixed values, reported, not a bar);
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
   :func:`surge_bench.gradquality.gradquality` on the slice grid (with a speed term, ``cost.w_speed`` > 0:
   also ``norm_ratio_speed`` / ``cos_speed`` / ``fd_share_speed``, reported, not a bar);
@@ -61,6 +63,22 @@ def _objective_config(cfg: DictConfig, name: str, **over) -> DictConfig:
 def _objective(cfg: DictConfig, name: str, **over):
     """:func:`_objective_config`, built."""
     return instantiate_plugin(_objective_config(cfg, name, **over), "objective")
+
+
+def _spring_only_designs(obj, n: int, seed: int):
+    """A Latin hypercube over the spring's 4-D box (facts §4) with every other active parameter at the
+    objective's fixed value (mups_leg: the hardware morphology), as the problem's normalised designs;
+    None when the problem has no parameter beyond the spring's."""
+    names = list(obj.space.names)
+    if not set(names) - set(C.PARAM_NAMES):
+        return None
+    L4 = G.latin_hypercube(n, seed)
+    base = obj.model.base_design[list(obj.model.active)] / obj.space.nominal
+    X = np.repeat(base[None], n, axis=0)
+    for j, name in enumerate(names):
+        if name in C.PARAM_NAMES:
+            X[:, j] = L4[:, C.PARAM_NAMES.index(name)]
+    return X
 
 
 def _med(v) -> float:
@@ -114,6 +132,9 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed), space.lower, space.upper)
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)
+    spring_only = _spring_only_designs(obj, int(cfg.lhs_designs), int(cfg.seed))
+    if spring_only is not None:  # mups_leg: the spring's share of the gait, the morphology at its fixed values (not a bar)
+        report["spring_correlation_spring_only"] = G.spring_correlation(obj, spring_only)
     F = G.grid_objective(sl_f, int(cfg.roughness_grid))
     report["roughness"] = {"grid": int(cfg.roughness_grid), "threshold": float(cfg.roughness_threshold),
                            "fraction": G.roughness(F, float(cfg.roughness_threshold)),
@@ -198,6 +219,9 @@ def render(r: dict) -> str:
         lines.append(line)
     for key, v in r["spring_correlation"].items():
         lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
+    for key, v in r.get("spring_correlation_spring_only", {}).items():
+        lines.append(f"- the same over a spring-only hypercube (the other parameters at their fixed values; not a bar): "
+                     f"{key} {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:
         lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
     if r.get("surrogate_speed"):
