@@ -176,4 +176,5 @@ def test_committed_report_bars_are_the_documented_ones():
     assert rows["survival_4d"]["met"] and rows["leakage_min"]["met"] and rows["diverged"]["met"]
     assert not rows["abs_rho_max"]["met"] and rows["abs_rho_max"]["value"] == pytest.approx(0.259, abs=1e-3)
     assert report["problem"] == {"name": "mups_leg", "dim": 8, "names": NAMES}
+    assert report["spring_correlation_spring_only"]["stance_time"]["rho"] == pytest.approx(-0.736, abs=1e-3)
     assert not report["git_commit"].endswith("-dirty")
