@@ -4,7 +4,7 @@
 # TensorBoard events, checkpoints/ and policy.pt into the run directory.
 defaults:
   - _self_
-  - recipe: default       # a named recipe (conf/recipe/): default (the shipped policy.pt) | forward (policy_forward.pt)
+  - recipe: default       # a named recipe (conf/recipe/): default (the shipped policy.pt) | forward (policy_forward.pt) | payload (policy_payload.pt) | leg (policy_leg.pt)
 
 seed: 0
 envs: 256                 # parallel environments (the paper: 4096, the code: 1024)
@@ -78,7 +78,8 @@ hydra:
       to resume, policy_<it>.pt to evaluate: surge-bench-study checkpoints), policy_warm_start.pt and policy.pt
       into outputs/train_policy/<time>_s<seed>/. The defaults reproduce the shipped policy (≈ 3 min on 2 cores).
       Recipes (conf/recipe/): recipe=default (the shipped objectives/mups/learned/policy.pt) | recipe=forward
-      (mups_forward's policy_forward.pt: the original's velocity commands, facts §9.5).
+      (mups_forward's policy_forward.pt: the original's velocity commands, facts §9.5) | recipe=payload
+      (mups_payload's policy_payload.pt: a torso payload per env) | recipe=leg (mups_leg's policy_leg.pt: the 8-D box).
       Usage: surge-bench-train-policy [recipe=forward] [envs=256] [ppo.iterations=200] [init_policy=<policy.pt>] [resume=<checkpoint>] [key=value ...]
     footer: |-
       Powered by Hydra (https://hydra.cc); --hydra-help lists Hydra's own options. objective_base/ holds

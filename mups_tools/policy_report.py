@@ -12,7 +12,9 @@ Writes ``report.json`` and ``report.md`` into its run directory:
   clock can reach in this model, and the flight the apex bar needs (at full extension and at the
   policy's own lift-off height);
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
-  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs;
+  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs (of the problem's
+  box; a problem with more than the spring's parameters, mups_leg, also gets the same correlation over
+  a spring-only hypercube with the others at their fixed values, reported, not a bar);
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
   :func:`surge_bench.gradquality.gradquality` on the slice grid (with a speed term, ``cost.w_speed`` > 0:
   also ``norm_ratio_speed`` / ``cos_speed`` / ``fd_share_speed``, reported, not a bar);
@@ -63,6 +65,22 @@ def _objective(cfg: DictConfig, name: str, **over):
     return instantiate_plugin(_objective_config(cfg, name, **over), "objective")
 
 
+def _spring_only_designs(obj, n: int, seed: int):
+    """A Latin hypercube over the spring's 4-D box (facts §4) with every other active parameter at the
+    objective's fixed value (mups_leg: the hardware morphology), as the problem's normalised designs;
+    None when the problem has no parameter beyond the spring's."""
+    names = list(obj.space.names)
+    if not set(names) - set(C.PARAM_NAMES):
+        return None
+    L4 = G.latin_hypercube(n, seed)
+    base = obj.model.base_design[list(obj.model.active)] / obj.space.nominal
+    X = np.repeat(base[None], n, axis=0)
+    for j, name in enumerate(names):
+        if name in C.PARAM_NAMES:
+            X[:, j] = L4[:, C.PARAM_NAMES.index(name)]
+    return X
+
+
 def _med(v) -> float:
     v = np.asarray(v, float)
     v = v[np.isfinite(v)]
@@ -78,7 +96,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     one_start = len(offsets_from(OmegaConf.to_container(starts) if starts else None)) == 1
     obj_f, sl_f = (obj, sl) if one_start else (_objective(cfg, "mups"), _objective(cfg, "mups_slice"))  # as configured
     rng = np.random.default_rng(cfg.seed)
-    X = rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (int(cfg.random_designs), 4))
+    space = obj.space  # the problem's own box, any dimension (mups: the 4-D box of facts §4)
+    X = rng.uniform(space.lower, space.upper, (int(cfg.random_designs), len(space.names)))
     tr = obj.rollout(X)
     v_des = float(obj.cost_settings.v_des)  # the commanded speed (mups_forward): the path the hops should follow
     hop = G.hop_metrics(tr, v_des)
@@ -88,6 +107,8 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     A, B = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
     tr_slice = sl.rollout(np.stack([A.ravel(), B.ravel()], 1))
     report = {
+        "problem": {"name": str(cfg.objective.name), "dim": int(len(space.names)), "names": list(space.names),
+                    **({"payload": obj.payload.as_dict()} if getattr(obj, "payload", None) is not None else {})},
         "policy": obj.model.policy.describe(),
         "objective": {"name": str(cfg.objective.name), "v_des": v_des, "w_speed": float(obj.cost_settings.w_speed)},
         "starts": {"count": len(obj_f.model.starts), "offsets": list(obj_f.model.starts)},
@@ -108,16 +129,19 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     report["apex_budget"] = {**budget, "flight_needed_at_liftoff_s": flight_for_apex(budget["apex_band"][0], lift)
                              if np.isfinite(lift) else float("nan"),
                              **hops_against_budget(G.survivor_hops(tr), budget)}
-    L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed))
+    L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed), space.lower, space.upper)
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
     report["spring_correlation"] = G.spring_correlation(obj, L)
+    spring_only = _spring_only_designs(obj, int(cfg.lhs_designs), int(cfg.seed))
+    if spring_only is not None:  # mups_leg: the spring's share of the gait, the morphology at its fixed values (not a bar)
+        report["spring_correlation_spring_only"] = G.spring_correlation(obj, spring_only)
     F = G.grid_objective(sl_f, int(cfg.roughness_grid))
     report["roughness"] = {"grid": int(cfg.roughness_grid), "threshold": float(cfg.roughness_threshold),
                            "fraction": G.roughness(F, float(cfg.roughness_threshold)),
                            "fraction_above_1": G.roughness(F, 1.0)}
     report["local_noise"] = []
     for d in cfg.noise.at:
-        x = np.asarray(d, float) / C.DESIGN_NOMINAL
+        x = np.asarray(d, float) / space.nominal
         report["local_noise"].append({"design": list(map(float, d)), "sigma": float(cfg.noise.sigma),
                                       **G.local_noise(obj_f, x, float(cfg.noise.sigma), int(cfg.noise.samples), int(cfg.seed))})
     if int(cfg.gradquality_grid) > 0:
@@ -141,6 +165,14 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
     return report
 
 
+def _box(r: dict) -> str:
+    """"4-D designs" (a report of mups), or the problem's: "4-D designs of mups_payload's box"."""
+    p = r.get("problem")
+    if p is None:
+        return "4-D designs"
+    return f"{p['dim']}-D designs of {p['name']}'s box" + (f" (payload {p['payload']})" if "payload" in p else "")
+
+
 def _path_line(r: dict) -> str:
     """Final |x| (hopping in place) or, at a commanded speed, the distance from the path x = v_des·t
     and the mean speed (reports before commands existed lack both keys: final |x| alone)."""
@@ -158,7 +190,7 @@ def render(r: dict) -> str:
     objective = "one start (facts §1.6)" if K == 1 else f"the mean over {K} starts (objective.starts)"
     lines = [f"# Policy report: {r['policy']}", "",
              f"- objective: {objective} for the surrogate, roughness and noise; gait metrics from one start",
-             f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random 4-D designs ({s['diverged_4d']} diverged), "
+             f"- survival: {s['random_4d']:.1%} of {s['random_4d_n']} random {_box(r)} ({s['diverged_4d']} diverged), "
              f"{s['slice_grid']:.1%} of the {s['slice_grid_n']}-point slice grid ({s['diverged_slice']} diverged)",
              f"- hopping: median {h['touchdowns_median']:.0f} touchdowns in 2 s ({h['touchdowns_ge4_share']:.0%} with ≥ 4), "
              f"apex over hops 2+ {h['apex_median']:.3f} m, stance {h['stance_time_median']:.3f} s, "
@@ -187,6 +219,9 @@ def render(r: dict) -> str:
         lines.append(line)
     for key, v in r["spring_correlation"].items():
         lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
+    for key, v in r.get("spring_correlation_spring_only", {}).items():
+        lines.append(f"- the same over a spring-only hypercube (the other parameters at their fixed values; not a bar): "
+                     f"{key} {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:
         lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
     if r.get("surrogate_speed"):

@@ -34,10 +34,11 @@ NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design se
 SPRING_PROBE_KNEE = -1.9  # rad
 
 
-def latin_hypercube(n: int, seed: int = 0) -> np.ndarray:
-    """n normalised 4-D designs from a seeded Latin hypercube over the box."""
-    u = stats.qmc.LatinHypercube(d=4, seed=seed).random(n)
-    return C.BOUNDS_LOWER + u * (C.BOUNDS_UPPER - C.BOUNDS_LOWER)
+def latin_hypercube(n: int, seed: int = 0, lower=C.BOUNDS_LOWER, upper=C.BOUNDS_UPPER) -> np.ndarray:
+    """n normalised designs from a seeded Latin hypercube over a box (default: the 4-D box of facts §4)."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    u = stats.qmc.LatinHypercube(d=lower.size, seed=seed).random(n)
+    return lower + u * (upper - lower)
 
 
 def _segments(flag: np.ndarray, value: int) -> list[tuple[int, int]]:
@@ -214,6 +215,9 @@ def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> 
     policy fed the designs ``fed`` (D, 4)."""
     D = designs.shape[0]
     ws = objective.simulator.stepper(D)
+    models = objective.models_for(designs) if hasattr(objective, "models_for") else None  # mups_leg: each design's model
+    if models is not None or ws.models is not None:
+        ws.set_models(models)
     ws.reset(designs)
     ws.qpos[:] = state["qpos"]
     ws.qvel[:] = state["qvel"]
@@ -259,7 +263,9 @@ def one_step_leakage(objective, X: np.ndarray, n_states: int = LEAKAGE_STATES, s
     """Leakage of v_z and knee speed, stance and flight states apart, with its spread (module doc)."""
     tr = objective.rollout(X)
     designs = tr.design
-    nominal = np.repeat(np.asarray(NAMED_DESIGNS["nominal"])[None], designs.shape[0], axis=0)
+    ps = getattr(objective, "parameters", None)  # the counterfactual: the policy fed the hardware design (all its parameters)
+    hardware = NAMED_DESIGNS["nominal"] if ps is None or ps.key == "spring" else ps.nominal
+    nominal = np.repeat(np.asarray(hardware, dtype=float)[None], designs.shape[0], axis=0)
     rng = np.random.default_rng(seed)
     out = {}
     for phase, flag in (("stance", 1.0), ("flight", 0.0)):

@@ -4,7 +4,10 @@ through :meth:`sim.Simulator.stepper` (no second copy of any of them).
 
 Per env and episode (facts §9.5–9.7, deviations in the README):
 - a design drawn uniformly from the 4-D normalised box at every reset (the paper's text; the code
-  keeps one design per env), no domain randomisation;
+  keeps one design per env), no domain randomisation; with ``leg`` (recipe leg) from mups_leg's 8-D
+  box, each reset env stepping its design's own MjModel (objectives/mups/leg.py); with ``payload``
+  (recipe payload) each env carries its own torso payload, drawn once (objectives/mups/payload.py),
+  observed in the privileged vector's mass/CoM entries;
 - commands (:mod:`learned.commands`): 0 (the co-design task, the default ``mode: zero``, which draws
   nothing and so is the environment before commands existed, bit for bit) or the original's training
   distribution (``mode: paper``, facts §9.5), drawn per env at resets and every 10 s; the frame
@@ -35,6 +38,7 @@ from objectives.mups.actuation import clip_action, pd_torque
 from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
+from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.trajectory import Observation, failure_tests
@@ -49,14 +53,18 @@ class HopperEnv:
     def __init__(self, num_envs: int, episode_length: int = 300, seed: int = 0, sim: SimSettings = SimSettings(),
                  threads: int = 1, expert: Policy | None = None, design_low=C.BOUNDS_LOWER, design_high=C.BOUNDS_UPPER,
                  height_kernel: str = "code", reward_scales: dict | None = None,
-                 commands: CommandSettings = CommandSettings()):
+                 commands: CommandSettings = CommandSettings(), payload=None, leg: bool = False):
         self.num_envs = B = int(num_envs)
         self.max_episode_length = int(episode_length)
         self.device = "cpu"
         self.cfg = {"num_envs": B, "episode_length": self.max_episode_length}
         self.rng = np.random.default_rng(seed)
-        self.sim = Simulator(sim, threads=threads)
+        self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
+        self.leg = _leg_builder(sim, leg, self._low.size)
+        self.sim, self.mass_com = _payload_simulator(sim, threads, payload, B, seed, self._low.size)
         self.ws = self.sim.stepper(B)
+        if self.mass_com is not None:
+            self.ws.set_models(self.sim.env_models)
         self.expert = expert
         if height_kernel not in HEIGHT_KERNELS:
             raise ConfigError(f"reward.height_kernel: expected one of {sorted(HEIGHT_KERNELS)}, got {height_kernel!r}")
@@ -64,8 +72,8 @@ class HopperEnv:
         self.reward_scales = scales_with(reward_scales)  # the facts' scales unless overridden (ablations)
         self.kp, self.kd = sim.kp_kd
         self.pitch_limit = sim.pitch_limit
-        self._low, self._high = np.asarray(design_low, float), np.asarray(design_high, float)
-        self.x = np.zeros((B, 4))  # normalised designs
+        self.nominal = nominal_of(self._low.size)
+        self.x = np.zeros((B, self._low.size))  # normalised designs (4, or 8 with the leg's morphology)
         self.last_action = np.zeros((B, 2))
         self.last_torque = np.zeros((B, 2))
         self.last_qd = np.zeros((B, 2))
@@ -95,8 +103,9 @@ class HopperEnv:
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0:
             return
-        self.x[ids] = self.rng.uniform(self._low, self._high, (ids.size, 4))
-        self.ws.reset_rows(ids, self.x[ids] * C.DESIGN_NOMINAL)
+        self.x[ids] = self.rng.uniform(self._low, self._high, (ids.size, self._low.size))
+        design = self.x[ids] * self.nominal
+        self.ws.reset_rows(ids, design, None if self.leg is None else self._leg_models(ids, design))
         self.last_action[ids] = 0.0
         self.last_torque[ids] = 0.0
         self.last_qd[ids] = 0.0
@@ -107,6 +116,16 @@ class HopperEnv:
         self.episode_return[ids] = 0.0
         if self.expert is not None:
             self.expert.reset(self.ws.design)
+
+    def _leg_models(self, ids: np.ndarray, design: np.ndarray) -> np.ndarray:
+        """mups_leg: the reset envs' own models (leg.LegModels, one MjSpec compile each) set on the batch
+        (the first reset is of every env); returns their start-height offsets (leg.start_offsets)."""
+        models = list(self.ws.models) if self.ws.models is not None else [None] * self.num_envs
+        new, offsets = self.leg.models_and_offsets(design[:, 4:])
+        for i, m in zip(ids, new):
+            models[int(i)] = m
+        self.ws.set_models(models)
+        return offsets
 
     def _draw_commands(self, ids: np.ndarray, k0) -> None:
         """New commands for envs ``ids`` (facts §9.5), remembering where each was drawn (hip x, counter)."""
@@ -126,7 +145,7 @@ class HopperEnv:
         current = frame(obs, self.last_action, self.counter, self._frame_commands())
         history = self.history.block()
         self.history.push(current, self.counter)
-        priv = privileged(self.x)
+        priv = privileged(self.x, mass_com=self.mass_com)
         B = self.num_envs
         return TensorDict({"frame": torch.as_tensor(current, dtype=torch.float32),
                            "privileged": torch.as_tensor(priv, dtype=torch.float32),
@@ -205,3 +224,33 @@ class HopperEnv:
             reward, terms = total_reward(state, self.height_kernel, self.reward_scales)
         reward = np.where(diverged | ~np.isfinite(reward), 0.0, reward)
         return reward, terms
+
+
+def _leg_builder(sim: SimSettings, leg: bool, ndesign: int):
+    """leg.LegModels for a training env over mups_leg's 8-D box (``leg``), else None."""
+    if not leg:
+        if ndesign != 4:
+            raise ConfigError(f"HopperEnv: a {ndesign}-D design box needs leg=True (the 4-D box of facts §4 otherwise)")
+        return None
+    if ndesign != 8:
+        raise ConfigError(f"HopperEnv: leg=True needs the 8-D box of mups_leg, got {ndesign}-D")
+    from objectives.mups.leg import LegModels
+
+    return LegModels(sim)
+
+
+def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: int, ndesign: int = 4):
+    """(Simulator, per-env privileged payload entries (B, 3) or None) for a training range
+    (:class:`objectives.mups.payload.PayloadRange` or its config; None: no payload, the XML's model).
+    Each env gets its own payload, drawn once at creation as the original's mass randomisation
+    (facts §9.6), and its own model (``Simulator.env_models``); the draws use their own stream, so
+    the design draws are those of a run without payload."""
+    from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
+
+    payload = payload if isinstance(payload, PayloadRange) or payload is None else PayloadRange.from_config(payload)
+    if payload is None:
+        return Simulator(sim, threads=threads, ndesign=ndesign), None
+    drawn = payload.draw(np.random.default_rng([int(seed), 19]), B)
+    simulator = Simulator(sim, threads=threads, model=payload_model(sim, payload.centre()))
+    simulator.env_models = payload_models(sim, drawn)
+    return simulator, np.array([privileged_entries(p) for p in drawn])

@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from objectives.mups import constants as C
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.commands import CommandSettings
-from objectives.mups.learned.frame import clock, frame, privileged
+from objectives.mups.learned.frame import PRIVILEGED_SIZE, clock, frame, privileged
 from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
+from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
 from objectives.space import ConfigError
 
@@ -76,7 +76,9 @@ class LearnedPolicy(Policy):
     name = "learned"
     traceable = False
 
-    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None, forward_speed: float = 0.0):
+    def __init__(self, actor: torch.nn.Module, source: str = "", meta: dict | None = None, forward_speed: float = 0.0,
+                 mass_com=None):
+        self.mass_com = None if mass_com is None else tuple(float(v) for v in mass_com)  # payload entries (frame.privileged)
         self.actor = actor.double().eval()
         self.commands = (float(forward_speed), 0.0, 0.0)  # (v_x, v_y, ω_yaw) the frame observes (facts §9.1)
         for p in self.actor.parameters():
@@ -91,18 +93,31 @@ class LearnedPolicy(Policy):
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
         """``objective/policy=learned``: the actor of ``checkpoint`` (None: the shipped one), commanded
         the task's ``forward_speed`` (``cost.v_des``), which its training must cover (module doc); the
-        apex height is the one it was trained for (0.5 m), so it is not read."""
+        apex height is the one it was trained for (0.5 m), so it is not read; a problem with a payload
+        (mups_payload) gives its privileged entries (:func:`objectives.mups.payload.privileged_entries`)."""
         path = checkpoint or ckpt.SHIPPED
         actor, meta = ckpt.load_actor(Path(path))
         speed = CommandSettings.from_meta(meta).check_speed(float(task.get("forward_speed", 0.0)), str(path))
-        return cls(actor, str(path), meta, forward_speed=speed)
+        return cls(actor, str(path), meta, forward_speed=speed, mass_com=task.get("payload"))
 
     def describe(self) -> dict:
         speed = {"command_vx": self.commands[0]} if self.commands[0] else {}  # 0: as before commands existed
-        return {"name": self.name, "checkpoint": self.source, **speed,
+        payload = {"payload_entries": list(self.mass_com)} if self.mass_com is not None else {}
+        return {"name": self.name, "checkpoint": self.source, **speed, **payload,
                 **{k: self.meta[k] for k in ("commit", "sha256") if k in self.meta}}
 
+    def _normalised(self, design):
+        """design / nominal over its columns (facts §9.2: the spring's 4; mups_leg: + the morphology's)."""
+        nominal = nominal_of(design.shape[-1])
+        if isinstance(design, torch.Tensor):
+            return design / torch.as_tensor(nominal, dtype=design.dtype)
+        return design / nominal
+
     def reset(self, design: np.ndarray) -> None:
+        extra = self.actor.privileged_size - PRIVILEGED_SIZE
+        if np.shape(design)[-1] != 4 + extra:
+            raise ConfigError(f"objective.policy.checkpoint: {self.source!r} was trained for designs of {4 + extra} "
+                              f"parameters, the problem's have {np.shape(design)[-1]} (mups_leg: policy_leg.pt)")
         self._last = np.zeros((np.shape(design)[0], 2))
 
     def compiled_step(self) -> CompiledStep:
@@ -145,7 +160,7 @@ class LearnedPolicy(Policy):
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
-            rows[:, :_LATENT] = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+            rows[:, :_LATENT] = self._np.latent(privileged(self._normalised(design), mass_com=self.mass_com))
             return rows
 
         def step(N):
@@ -159,7 +174,7 @@ class LearnedPolicy(Policy):
         depending on the design only (a compiled program computes them once per rollout)."""
         zero = design[:, 0] * 0.0
         f = frame(obs, last, None, self.commands, clock_values=clock_values, zero=zero)
-        latent = self._np.latent(privileged(design / C.DESIGN_NOMINAL))
+        latent = self._np.latent(privileged(self._normalised(design), mass_com=self.mass_com))
         return self._np.action(np.concatenate([f, latent, zero[:, None]], axis=1))
 
     def act(self, obs, design, k):
@@ -174,5 +189,5 @@ class LearnedPolicy(Policy):
         P, N = actions.shape[:2]
         last = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
         f = frame(obs, last, np.arange(1, N + 1), self.commands)
-        priv = privileged(design / torch.as_tensor(C.DESIGN_NOMINAL, dtype=design.dtype))
+        priv = privileged(self._normalised(design), mass_com=self.mass_com)
         return self.actor(torch.cat([f, priv.expand(P, N, priv.shape[-1])], dim=-1))
