@@ -15,6 +15,8 @@ large: 256          # designs of the throughput batch
 generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
 breakdown: true     # time the parts of one single-thread evaluate
 policies: true      # also time floor and 1-thread evaluate with every policy of conf/objective/policy/, side by side
+compared_policies: [reference, learned]  # the policies of conf/objective/policy/ that `policies` and `c_floor` time (the
+                    # problem-specific checkpoints learned_forward, learned_payload, learned_leg belong to their problems)
 policy_targets:     # single-thread evaluate / floor target of a policy (a policy not listed: 1.25)
   reference: 1.25
   learned: 1.5      # the learned-policy issue's bar

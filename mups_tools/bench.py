@@ -160,7 +160,7 @@ def evaluate_over_c_floor(cfg: DictConfig, X: np.ndarray, repeats: int) -> dict:
     {"ratios": {policy: {"1": r, "2": r}}, "times": {policy: {"1": {"floor_s", "evaluate_s"}, ...}}}."""
     ratios, times = {}, {}
     configured = OmegaConf.select(cfg, "objective.policy._target_")
-    for name, policy_node in policy_configs().items():
+    for name, policy_node in policy_configs(cfg.get("compared_policies")).items():
         variant = copy.deepcopy(cfg)
         if policy_node.get("_target_") != configured:  # another policy of the group, with its defaults
             with open_dict(variant):
@@ -352,11 +352,19 @@ def target_1(cfg: DictConfig, policy: str) -> float:
     return float((cfg.get("policy_targets") or {}).get(policy, TARGET_RATIO_1))
 
 
-def policy_configs() -> dict:
-    """{name: config} of the project's policy group, conf/objective/policy/<name>.yaml."""
+def policy_configs(names=None) -> dict:
+    """{name: config} of the project's policy group, conf/objective/policy/<name>.yaml; ``names``
+    (conf/bench.yaml ``compared_policies``) selects and orders them, an unknown one is one line."""
     folder = importlib.resources.files("surge_bench.conf") / "objective" / "policy"
-    return {f.name.removesuffix(".yaml"): OmegaConf.create(f.read_text())
-            for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".yaml")}
+    group = {f.name.removesuffix(".yaml"): OmegaConf.create(f.read_text())
+             for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".yaml")}
+    if names is None:
+        return group
+    names = list(names)
+    unknown = [n for n in names if n not in group]
+    if unknown or not names:
+        raise ConfigError(f"compared_policies: unknown {unknown or names}; allowed: {sorted(group)} (at least one)")
+    return {n: group[n] for n in names}
 
 
 def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tuple, policy: str) -> dict:
@@ -366,7 +374,7 @@ def compare_policies(cfg: DictConfig, X: np.ndarray, repeats: int, current: tupl
     policy is timed on the same objective config with its default settings."""
     probe, floor0, t0 = current
     out = {}
-    for name, node in policy_configs().items():
+    for name, node in policy_configs(cfg.get("compared_policies")).items():
         if name == policy:
             floor, t1 = floor0, t0
         else:

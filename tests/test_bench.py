@@ -26,6 +26,7 @@ from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import clipped_action, knee_command
 from objectives.mups.trajectory import Observation
+from objectives.space import ConfigError
 
 TINY = ["repeats=1", "designs=2", "large=3", "objective.n_steps=5", "threads=2", "generations=2", "env_envs=4",
         "env_steps=2"]
@@ -94,6 +95,14 @@ def test_bench_cli_writes_under_outputs_bench_and_rejects_other_objectives(tmp_p
     res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="mups_tools.bench")
     assert res.returncode == 2 and "config error: objective: the bench times MuJoCo rollouts" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_compared_policies_select_the_group_and_refuse_unknown_names():
+    assert list(bench.policy_configs(["learned", "reference"])) == ["learned", "reference"]
+    assert {"reference", "learned", "learned_leg"} <= set(bench.policy_configs())
+    with pytest.raises(ConfigError, match=r"^compared_policies: unknown \['nope'\]; allowed: \[") as err:
+        bench.policy_configs(["reference", "nope"])
+    assert "\n" not in str(err.value)
 
 
 def test_floor_replays_the_rollout_controls():

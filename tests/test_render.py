@@ -44,8 +44,10 @@ def test_render_writes_a_moving_gif_a_timeseries_and_a_summary(tmp_path):
 
 
 def test_a_fall_ends_the_gif_and_is_reported(tmp_path):
-    # a pitch limit below the start design's peak pitch (0.14 rad) makes it fall at step 36
-    res, out = render_cli(["objective=mups", "steps=50", "objective.sim.pitch_limit=0.1", *SMALL], tmp_path)
+    # with the reference controller a pitch limit below the start design's peak pitch (0.14 rad) makes it
+    # fall at step 36
+    res, out = render_cli(["objective=mups", "objective/policy=reference", "steps=50", "objective.sim.pitch_limit=0.1",
+                           *SMALL], tmp_path)
     require_ok(res)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["fell"] and summary["fail_step"] == 36 and "pitch" in summary["reason"]

@@ -28,7 +28,7 @@ class ParameterSet:
 
     def presets(self) -> dict[str, dict[str, float]]:
         """``objective.fixed`` presets: nominal (the hardware) and centre (of the box), physical."""
-        centre = 0.5 * (self.lower + self.upper) * self.nominal
+        centre = 0.5 * (self.lower * self.nominal + self.upper * self.nominal)  # the physical box's centre, as before
         return {"nominal": dict(zip(self.names, map(float, self.nominal))),
                 "centre": dict(zip(self.names, map(float, centre)))}
 
