@@ -1,7 +1,7 @@
 # @package _global_
 # The co-design suite (issue 19): every problem x two budgets x the paper's methods, the peers and
 # the random-search floor x ten seeds, in one command (resume=true makes it safe to split):
-#   python -m surge_bench -m +experiment=suite                       # 2 x 2 x 8 x 10 = 320 runs
+#   python -m surge_bench -m +experiment=suite                       # 5 x 2 x 8 x 10 = 800 runs
 #   python -m surge_bench.robustness outputs/experiments/suite      # the noise floor at the optima
 #   python -m analysis outputs/experiments/suite --out docs/results/suite   # suite_table.md, suite_ecdf*.png
 # A new problem is one more name in `objective` below (its conf/objective/<name>.yaml); any list can
@@ -17,7 +17,7 @@ hydra:
     subdir: ${hydra.job.num}_${hydra:runtime.choices.optimizer}_${hydra:runtime.choices.objective}_G${generations}_s${seed}
   sweeper:
     params:
-      objective: mups,mups_slice
+      objective: mups,mups_slice,mups_forward,mups_payload,mups_leg   # each with its own policy (conf/objective/<name>.yaml)
       generations: 10,50   # a small budget, where a gradient should pay off most, and the paper's G 50
       optimizer: cmaes,surge,surge_nodecay,gd,guided_es,ng_de,ng_ngopt,random_search
       seed: range(10)
