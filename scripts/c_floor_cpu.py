@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument("--designs", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=15)
     args = ap.parse_args()
-    for policy, node in bench.policy_configs().items():  # every policy of conf/objective/policy/
+    for policy, node in bench.policy_configs(["reference", "learned"]).items():  # conf/bench.yaml's compared_policies
         obj = MupsObjective(threads=1, policy=hydra.utils.instantiate(node))
         X = bench.bench_designs(obj.space, args.designs, 1)
         obj.evaluate(X)
