@@ -209,7 +209,7 @@ mups_forward:
     w_heat: 1.0
     w_mech: 0.0
     w_height: 5.0
-    w_speed: 5.0
+    w_speed: 2.5
     z_des: 0.5
     v_des: 0.3
     use_log1p: true
