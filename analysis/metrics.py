@@ -49,6 +49,32 @@ def _with_groups(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     return frame.merge(with_problem(runs)[["run_id"] + GROUP], on="run_id", how="inner")
 
 
+def _budgets(runs: pd.DataFrame) -> dict:
+    """run_id -> the run's budget: planned generations (generations done where none was planned)."""
+    planned = pd.to_numeric(runs["generations_planned"], errors="coerce") if "generations_planned" in runs \
+        else pd.Series(np.nan, index=runs.index)
+    done = pd.to_numeric(runs["generations_done"], errors="coerce") if "generations_done" in runs else planned
+    return dict(zip(runs["run_id"], planned.fillna(done)))
+
+
+def baseline_runs(f: pd.DataFrame, group: dict, ids, baseline: str, budgets: dict) -> pd.DataFrame:
+    """The baseline's rows a group is compared with, on the group's problem: the baseline's variant
+    of the same name if it has one; else, when the group's runs share one budget and the baseline
+    ran that budget as one variant, that variant (SurGE's "generations=50, optimizer.generations=50"
+    against CMA-ES's "generations=50", never its G 10 runs); else the baseline's first variant."""
+    base = f[(f["problem"] == group["problem"]) & (f["method"] == baseline)]
+    if base.empty:
+        return base
+    variants = set(base["variant"])
+    if group["variant"] in variants:
+        return base[base["variant"] == group["variant"]]
+    mine = {budgets.get(r) for r in ids}
+    same = base[base["run_id"].map(budgets).isin(mine)] if len(mine) == 1 else base.iloc[0:0]
+    if not same.empty and same["variant"].nunique() == 1:
+        return same
+    return base[base["variant"] == sorted(variants)[0]]
+
+
 # ---------------------------------------------------------------- small statistics
 
 
@@ -220,12 +246,10 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     if "uses_gradient" not in f:
         f = f.assign(uses_gradient=f["time_grad_s"].fillna(0) > 0)
     rows = []
+    budgets = _budgets(runs)
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = f[(f["problem"] == g["problem"]) & (f["method"] == baseline)]
-        if not base.empty:  # a baseline with variants: the same variant if it has one, else its first
-            variants = set(base["variant"])
-            base = base[base["variant"] == (g["variant"] if g["variant"] in variants else sorted(variants)[0])]
+        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
         is_base = g["method"] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()
@@ -526,9 +550,10 @@ def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFram
         return pd.DataFrame(columns=cols)
     f = _with_groups(finals[["run_id", "final_bsf"]].merge(robust, on="run_id", how="inner"), runs)
     rows = []
+    budgets = _budgets(runs)
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = f[(f["problem"] == g["problem"]) & (f["method"] == baseline)]
+        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
         rows.append(dict(
             g, seeds=int(part["robust_mean"].notna().sum()),
             bsf_mean=part["final_bsf"].mean(), bsf_std=sample_std(part["final_bsf"]),

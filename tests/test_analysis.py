@@ -297,6 +297,29 @@ def test_p_value_compares_with_the_baseline_of_the_same_variant():
     assert s.loc["SurGE (angle_deg=90)", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
 
 
+def test_p_value_compares_with_the_baseline_at_the_same_budget():
+    """A suite sweep: CMA-ES's variants are its budgets ("generations=10"), SurGE's also name the
+    schedule's horizon ("generations=50, optimizer.generations=50"): SurGE at G 50 is compared with
+    CMA-ES at G 50, in the main table and in the robust table, never with CMA-ES's first variant."""
+    g = [10, 10, 50, 50] * 2
+    runs = pd.DataFrame({"run_id": list("abcdefgh"), "objective": ["f"] * 8,
+                         "method": ["cmaes"] * 4 + ["surge"] * 4, "generations_planned": g,
+                         "variant": [f"generations={b}" for b in g[:4]]
+                         + [f"generations={b}, optimizer.generations={b}" for b in g[4:]]})
+    runs["label"] = [style.run_label(m, v) for m, v in zip(runs["method"], runs["variant"])]
+    finals = pd.DataFrame({"run_id": list("abcdefgh"), "final_bsf": [5, 6, 1, 2, 3, 4, 3, 4],
+                           "final_gap": 1.0, "time_s": 1.0, "time_grad_s": 0.0, "time_eval_s": 1.0,
+                           "evaluations": 10.0})
+    s = metrics.summarise(runs, finals, n_boot=100).set_index("variant")
+    assert s.loc["generations=10, optimizer.generations=10", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [5, 6]))
+    assert s.loc["generations=50, optimizer.generations=50", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
+    robust = pd.DataFrame({"run_id": list("abcdefgh"), "robust_mean": [5, 6, 1, 2, 3, 4, 3, 4],
+                           "robust_std": 0.1, "robust_worst": 7.0, "robust_raw": [5, 6, 1, 2, 3, 4, 3, 4],
+                           "robust_raw_matches_record": True})
+    r = metrics.robust_summary(runs, finals, robust).set_index("variant")
+    assert r.loc["generations=50, optimizer.generations=50", "p_robust"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
+
+
 def test_rank_sum_p_known_answer_and_nan_cases():
     assert metrics.rank_sum_p([1, 2, 3], [4, 5, 6]) == pytest.approx(0.1)  # exact two-sided: 2/20
     assert np.isnan(metrics.rank_sum_p([1.0], [4, 5, 6]))

@@ -138,7 +138,8 @@ def test_the_suite_preset_sweeps_problems_budgets_methods_and_seeds():
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["+experiment=suite"], return_hydra_config=True)
     params = cfg.hydra.sweeper.params
-    assert params.objective.split(",") == ["mups", "mups_slice"] and params.generations.split(",") == ["10", "50"]
+    assert params.objective.split(",") == ["mups", "mups_slice", "mups_forward", "mups_payload", "mups_leg"]
+    assert params.generations.split(",") == ["10", "50"]
     assert params.optimizer.split(",") == ["cmaes", "surge", "surge_nodecay", "gd", "guided_es", "ng_de", "ng_ngopt",
                                            "random_search"]
     assert params.seed == "range(10)" and "experiments/suite" in cfg.hydra.sweep.dir
