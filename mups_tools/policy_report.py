@@ -218,7 +218,9 @@ def render(r: dict) -> str:
                 for k, name in (("vz", "v_z"), ("knee_speed", "knee")))
         lines.append(line)
     for key, v in r["spring_correlation"].items():
-        lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
+        lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})"
+                     + (f"; with the other design parameters held (partial, not a bar) {v['rho_partial']:+.2f} "
+                        f"(p {v['p_partial']:.2g})" if "rho_partial" in v else ""))
     for key, v in r.get("spring_correlation_spring_only", {}).items():
         lines.append(f"- the same over a spring-only hypercube (the other parameters at their fixed values; not a bar): "
                      f"{key} {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")

@@ -193,3 +193,23 @@ def test_one_step_leakage_of_real_states(policy, blind):
                 np.testing.assert_allclose([lo, hi, *q], 1.0, atol=1e-12)
             else:
                 assert 0.0 <= v[key] < 0.5  # the reference cancels most of the spring (its report: < 0.07)
+
+
+def test_partial_spearman_holds_the_other_parameters():
+    """y rises with x but far more with z: the plain ρ(x, y) is diluted, the partial one (z held) is
+    not; a w unrelated to y has no partial correlation either."""
+    rng = np.random.default_rng(0)
+    x, z, noise = rng.uniform(size=400), rng.uniform(size=400), rng.normal(0, 0.02, 400)
+    y = 0.2 * x + 2.0 * z + noise
+    plain = stats_spearman(x, y)
+    rho, p = G.partial_spearman(x, y, z[:, None])
+    assert plain < 0.3 and rho > 0.8 and p < 1e-10
+    w = rng.uniform(size=400)
+    rho_none, p_none = G.partial_spearman(w, 2.0 * z + noise, z[:, None])
+    assert abs(rho_none) < 0.15 and p_none > 0.01
+
+
+def stats_spearman(a, b):
+    from scipy import stats
+
+    return float(stats.spearmanr(a, b).statistic)

@@ -194,17 +194,39 @@ def spring_probe(design_physical: np.ndarray) -> np.ndarray:
     return spring_torque(np.full(design_physical.shape[0], SPRING_PROBE_KNEE), design_physical)
 
 
+def partial_spearman(x: np.ndarray, y: np.ndarray, Z: np.ndarray) -> tuple[float, float]:
+    """(ρ, p): Spearman ρ of x and y with the columns of Z (n, k) held — the Pearson correlation of the
+    residuals of rank(x) and rank(y) after a least-squares fit on a constant and the ranks of Z's
+    columns — and its two-sided p from Student's t with n − 2 − k degrees of freedom."""
+    n, k = Z.shape
+    ranks = np.column_stack([np.ones(n)] + [stats.rankdata(z) for z in Z.T])
+    res = [r - ranks @ np.linalg.lstsq(ranks, r, rcond=None)[0] for r in (stats.rankdata(x), stats.rankdata(y))]
+    rho = float(np.corrcoef(*res)[0, 1])
+    dof = n - 2 - k
+    if dof < 1 or not np.isfinite(rho):
+        return rho, float("nan")
+    t = rho * np.sqrt(dof / max(1.0 - rho * rho, 1e-300))
+    return rho, float(2.0 * stats.t.sf(abs(t), dof))
+
+
 def spring_correlation(objective, X: np.ndarray) -> dict:
-    """Spearman ρ (and p) of stance time and apex against the spring probe over designs X (P, n)."""
+    """Spearman ρ (and p) of stance time and apex against the spring probe over designs X (P, n).
+    Where the designs have more than the spring's four parameters (mups_leg), also ``rho_partial``,
+    ``p_partial``: the same with the other parameters held (:func:`partial_spearman`), the spring's
+    share of the gait over the whole box (reported, not a bar)."""
     tr = objective.rollout(X)
     m = hop_metrics(tr)
     tau = spring_probe(tr.design)
+    others = np.asarray(tr.design)[:, 4:]
     out = {}
     for key in ("stance_time", "apex"):
         ok = np.isfinite(m[key]) & ~m["failed"]
         if ok.sum() >= 3 and np.ptp(m[key][ok]) > 0:
             r = stats.spearmanr(tau[ok], m[key][ok])
             out[key] = {"rho": float(r.statistic), "p": float(r.pvalue), "n": int(ok.sum())}
+            if others.shape[1]:
+                rho, p = partial_spearman(tau[ok], m[key][ok], others[ok])
+                out[key].update(rho_partial=rho, p_partial=p)
         else:
             out[key] = {"rho": float("nan"), "p": float("nan"), "n": int(ok.sum())}
     return out
