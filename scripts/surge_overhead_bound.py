@@ -1,0 +1,53 @@
+"""What a SurGE generation must cost more than a CMA-ES one, on ``mups`` at 2 threads (issue 20's bar).
+
+    python scripts/surge_overhead_bound.py [--repeats 30]
+
+A SurGE generation is a CMA-ES generation (one batched evaluate of 16 candidates) plus the surrogate
+gradient at the mean (Algorithm 1): one rollout of the mean, which cannot join the batch (the shift
+is applied before the candidates are sampled), and the SRB's torch pass. Timing the three on the
+same objective (best of ``--repeats``) bounds SurGE/CMA-ES from below without any optimizer overhead:
+(evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free SRB pass; it prints
+the pass time a ratio of 1.15 would allow.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from objectives.mups.objective import MupsObjective
+
+
+def best_ms(fn, repeats: int) -> float:
+    """Fastest of ``repeats`` calls, in ms."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return 1e3 * best
+
+
+def main() -> None:
+    """Print the three times and the bounds."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    args = ap.parse_args()
+    obj = MupsObjective(threads=2)
+    x = obj.space.x0
+    X = np.clip(x + np.random.default_rng(0).normal(0.0, 0.05, (16, x.size)), obj.space.lower, obj.space.upper)
+    obj.surrogate(x)  # compile and warm up
+    obj.evaluate(X)
+    obj.rollout(x[None])
+    e16 = best_ms(lambda: obj.evaluate(X), args.repeats)
+    r1 = best_ms(lambda: obj.rollout(x[None]), args.repeats)
+    s = best_ms(lambda: obj.surrogate(x), args.repeats)
+    print(f"evaluate of 16 (2 threads) {e16:.2f} ms; rollout of the mean {r1:.2f} ms; surrogate (rollout + SRB pass) "
+          f"{s:.2f} ms, so the pass {s - r1:.2f} ms")
+    print(f"SurGE/CMA-ES >= {(e16 + s) / e16:.3f} with this surrogate; >= {(e16 + r1) / e16:.3f} with a free SRB pass; "
+          f"1.15 allows a pass of {0.15 * e16 - r1:.2f} ms")
+
+
+if __name__ == "__main__":
+    main()
