@@ -28,6 +28,27 @@ def test_same_design_same_fitness_in_any_batch_position_size_and_thread_count(ob
         assert v[0] == batch.terms[term][2]
 
 
+def test_learned_policy_fitness_ignores_batch_order_size_and_threads():
+    """The default (learned) policy: a design's fitness is the same bits in any position of any even-sized
+    batch and at 1 or 2 threads. The last row of an odd batch and a batch of one differ by rounding only
+    (the privileged encoder's latent is one numpy matmul per rollout, and OpenBLAS computes those rows with
+    another kernel): within 1e-13 relative."""
+    from objectives.mups.learned.policy import LearnedPolicy
+
+    one, two = (MupsObjective(threads=t, policy=LearnedPolicy.from_task, n_steps=40) for t in (1, 2))
+    rng = np.random.default_rng(1)
+    X = rng.uniform(one.space.lower, one.space.upper, (8, 4))
+    ref = one.evaluate(X)
+    perm = rng.permutation(8)
+    shuffled = np.empty(8)
+    shuffled[perm] = one.evaluate(X[perm])
+    assert ref.tobytes() == shuffled.tobytes() == two.evaluate(X).tobytes()
+    assert ref.tobytes() == one.evaluate(np.vstack([X, X[:2]]))[:8].tobytes()
+    odd = one.evaluate(X[:7])
+    np.testing.assert_allclose(odd, ref[:7], rtol=1e-13, atol=0)
+    np.testing.assert_allclose(one.evaluate(X[3:4]), ref[3:4], rtol=1e-13, atol=0)
+
+
 def test_short_rollout_is_finite_and_hops(objective):
     objective_short = MupsObjective(threads=1, n_steps=60)
     tr = objective_short.rollout(np.stack([NOMINAL, OTHER]))
