@@ -49,12 +49,18 @@ def _with_groups(frame: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     return frame.merge(with_problem(runs)[["run_id"] + GROUP], on="run_id", how="inner")
 
 
-def _budgets(runs: pd.DataFrame) -> dict:
-    """run_id -> the run's budget: planned generations (generations done where none was planned)."""
+def run_budgets(runs: pd.DataFrame) -> pd.Series:
+    """Each run's budget (aligned with ``runs``): planned generations, generations done where none was
+    planned (records without a plan: what they ran); NaN where a record has neither."""
     planned = pd.to_numeric(runs["generations_planned"], errors="coerce") if "generations_planned" in runs \
         else pd.Series(np.nan, index=runs.index)
     done = pd.to_numeric(runs["generations_done"], errors="coerce") if "generations_done" in runs else planned
-    return dict(zip(runs["run_id"], planned.fillna(done)))
+    return planned.fillna(done)
+
+
+def _budgets(runs: pd.DataFrame) -> dict:
+    """run_id -> the run's budget (:func:`run_budgets`)."""
+    return dict(zip(runs["run_id"], run_budgets(runs)))
 
 
 def baseline_runs(f: pd.DataFrame, group: dict, ids, baseline: str, budgets: dict) -> pd.DataFrame:

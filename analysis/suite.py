@@ -89,9 +89,7 @@ def with_cells(runs: pd.DataFrame) -> pd.DataFrame:
     """runs plus ``budget`` (planned generations; generations done where none is recorded), ``cell``
     ("mups, G 10") and ``entrant``."""
     runs = metrics.with_problem(runs).copy()
-    planned = pd.to_numeric(runs["generations_planned"], errors="coerce")
-    done = pd.to_numeric(runs.get("generations_done", planned), errors="coerce")
-    runs["budget"] = planned.fillna(done).fillna(0).astype(int)  # records without a plan: what they ran
+    runs["budget"] = metrics.run_budgets(runs).fillna(0).astype(int)
     runs["cell"] = [f"{p}, G {b}" for p, b in zip(runs["problem"], runs["budget"])]
     variants = [suite_variant(v) for v in runs["variant"]]
     runs["entrant"] = [naming.run_label(m, v) for m, v in zip(runs["method"], variants)]

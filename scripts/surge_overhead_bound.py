@@ -5,28 +5,18 @@
 A SurGE generation is a CMA-ES generation (one batched evaluate of 16 candidates) plus the surrogate
 gradient at the mean (Algorithm 1): one rollout of the mean, which cannot join the batch (the shift
 is applied before the candidates are sampled), and the SRB's torch pass. Timing the three on the
-same objective (best of ``--repeats``) bounds SurGE/CMA-ES from below without any optimizer overhead:
+same objective (best of ``--repeats``, in turns: the bench's round-robin minimum) bounds SurGE/CMA-ES from below without any optimizer overhead:
 (evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free SRB pass; it prints
 the pass time a ratio of 1.15 would allow.
 """
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
+from mups_tools.bench import _round_robin_min
 from objectives.mups.objective import MupsObjective
-
-
-def best_ms(fn, repeats: int) -> float:
-    """Fastest of ``repeats`` calls, in ms."""
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
 
 
 def main() -> None:
@@ -40,9 +30,9 @@ def main() -> None:
     obj.surrogate(x)  # compile and warm up
     obj.evaluate(X)
     obj.rollout(x[None])
-    e16 = best_ms(lambda: obj.evaluate(X), args.repeats)
-    r1 = best_ms(lambda: obj.rollout(x[None]), args.repeats)
-    s = best_ms(lambda: obj.surrogate(x), args.repeats)
+    best = _round_robin_min({"evaluate": lambda: obj.evaluate(X), "rollout": lambda: obj.rollout(x[None]),
+                             "surrogate": lambda: obj.surrogate(x)}, args.repeats)  # in turns, as the bench
+    e16, r1, s = (1e3 * best[k] for k in ("evaluate", "rollout", "surrogate"))
     print(f"evaluate of 16 (2 threads) {e16:.2f} ms; rollout of the mean {r1:.2f} ms; surrogate (rollout + SRB pass) "
           f"{s:.2f} ms, so the pass {s - r1:.2f} ms")
     print(f"SurGE/CMA-ES >= {(e16 + s) / e16:.3f} with this surrogate; >= {(e16 + r1) / e16:.3f} with a free SRB pass; "

@@ -284,14 +284,23 @@ def test_bsf_at_generations_known_answer():
     assert "| CMA-ES | 4.000 ± 1.4 | 2.000 ± 1.4 |" in text and f"(p {table.fmt_p(p2)}, BH " in text
 
 
-def test_p_value_compares_with_the_baseline_of_the_same_variant():
+FINAL_BSF = [5, 6, 1, 2, 3, 4, 3, 4]  # CMA-ES runs a-d, SurGE runs e-h, two per variant
+
+
+def _two_method_runs(variants: list[str], **columns) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(runs, finals) of 4 CMA-ES and 4 SurGE runs on one objective with the given 8 variants and
+    final BSFs :data:`FINAL_BSF`; ``columns``: more runs columns (e.g. generations_planned)."""
     runs = pd.DataFrame({"run_id": list("abcdefgh"), "objective": ["f"] * 8,
-                         "method": ["cmaes"] * 4 + ["surge"] * 4,
-                         "variant": ["angle_deg=0", "angle_deg=0", "angle_deg=90", "angle_deg=90"] * 2})
+                         "method": ["cmaes"] * 4 + ["surge"] * 4, "variant": variants, **columns})
     runs["label"] = [style.run_label(m, v) for m, v in zip(runs["method"], runs["variant"])]
-    finals = pd.DataFrame({"run_id": list("abcdefgh"), "final_bsf": [5, 6, 1, 2, 3, 4, 3, 4],
+    finals = pd.DataFrame({"run_id": list("abcdefgh"), "final_bsf": FINAL_BSF,
                            "final_gap": 1.0, "time_s": 1.0, "time_grad_s": 0.0, "time_eval_s": 1.0,
                            "evaluations": 10.0})
+    return runs, finals
+
+
+def test_p_value_compares_with_the_baseline_of_the_same_variant():
+    runs, finals = _two_method_runs(["angle_deg=0", "angle_deg=0", "angle_deg=90", "angle_deg=90"] * 2)
     s = metrics.summarise(runs, finals, n_boot=100).set_index("label")
     assert s.loc["SurGE (angle_deg=0)", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [5, 6]))
     assert s.loc["SurGE (angle_deg=90)", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
@@ -302,19 +311,14 @@ def test_p_value_compares_with_the_baseline_at_the_same_budget():
     schedule's horizon ("generations=50, optimizer.generations=50"): SurGE at G 50 is compared with
     CMA-ES at G 50, in the main table and in the robust table, never with CMA-ES's first variant."""
     g = [10, 10, 50, 50] * 2
-    runs = pd.DataFrame({"run_id": list("abcdefgh"), "objective": ["f"] * 8,
-                         "method": ["cmaes"] * 4 + ["surge"] * 4, "generations_planned": g,
-                         "variant": [f"generations={b}" for b in g[:4]]
-                         + [f"generations={b}, optimizer.generations={b}" for b in g[4:]]})
-    runs["label"] = [style.run_label(m, v) for m, v in zip(runs["method"], runs["variant"])]
-    finals = pd.DataFrame({"run_id": list("abcdefgh"), "final_bsf": [5, 6, 1, 2, 3, 4, 3, 4],
-                           "final_gap": 1.0, "time_s": 1.0, "time_grad_s": 0.0, "time_eval_s": 1.0,
-                           "evaluations": 10.0})
+    runs, finals = _two_method_runs([f"generations={b}" for b in g[:4]]
+                                    + [f"generations={b}, optimizer.generations={b}" for b in g[4:]],
+                                    generations_planned=g)
     s = metrics.summarise(runs, finals, n_boot=100).set_index("variant")
     assert s.loc["generations=10, optimizer.generations=10", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [5, 6]))
     assert s.loc["generations=50, optimizer.generations=50", "p_value"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))
-    robust = pd.DataFrame({"run_id": list("abcdefgh"), "robust_mean": [5, 6, 1, 2, 3, 4, 3, 4],
-                           "robust_std": 0.1, "robust_worst": 7.0, "robust_raw": [5, 6, 1, 2, 3, 4, 3, 4],
+    robust = pd.DataFrame({"run_id": list("abcdefgh"), "robust_mean": FINAL_BSF,
+                           "robust_std": 0.1, "robust_worst": 7.0, "robust_raw": FINAL_BSF,
                            "robust_raw_matches_record": True})
     r = metrics.robust_summary(runs, finals, robust).set_index("variant")
     assert r.loc["generations=50, optimizer.generations=50", "p_robust"] == pytest.approx(metrics.rank_sum_p([3, 4], [1, 2]))

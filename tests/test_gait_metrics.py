@@ -172,7 +172,9 @@ class _DesignBlind(Policy):
         return self.inner.act(obs, np.broadcast_to(self.nominal, np.shape(design)).copy(), k)
 
     def forward(self, obs, actions, design):
-        raise NotImplementedError
+        import torch
+
+        return self.inner.forward(obs, actions, torch.as_tensor(self.nominal, dtype=design.dtype).expand_as(design))
 
 
 @pytest.mark.parametrize("policy,blind", [(ReferencePolicy.from_task, False), (_DesignBlind, True)])

@@ -86,6 +86,15 @@ def _find(table, n, key):
     return -1
 
 
+def distinct_models(models, n: int, what: str) -> list:
+    """``models`` as a list, refused (one ConfigError naming ``what``) unless n distinct objects: the
+    callback finds a design or env by its model's address, so two rows must never share one."""
+    models = list(models)
+    if len(models) != n or len({id(m) for m in models}) != n:
+        raise ConfigError(f"{what}: expected {n} distinct models, got {len(models)}")
+    return models
+
+
 def model_table(models) -> np.ndarray:
     """(P, 2) int64 [address, index] of the models, sorted by address (for :func:`_find`)."""
     t = np.array([[m._address, i] for i, m in enumerate(models)], dtype=np.int64).reshape(-1, 2)
@@ -438,9 +447,7 @@ class CompiledBatch:
 
     def _own(self, models) -> tuple[list, np.ndarray]:
         """(models, their pointer table) of per-design models, refused unless P distinct objects."""
-        models = list(models)
-        if len(models) != self.P or len({id(m) for m in models}) != self.P:
-            raise ConfigError(f"objective.sim.compiled: expected {self.P} distinct per-design models, got {len(models)}")
+        models = distinct_models(models, self.P, "objective.sim.compiled")
         return models, model_table(models)
 
     def replay(self, ctrl: np.ndarray, start_height=None, record: bool = False) -> np.ndarray | None:

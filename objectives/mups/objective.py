@@ -32,13 +32,6 @@ from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_para
 from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace, as_floats
 
-PHYSICAL_LOWER = C.BOUNDS_LOWER * C.DESIGN_NOMINAL
-PHYSICAL_UPPER = C.BOUNDS_UPPER * C.DESIGN_NOMINAL
-FIXED_PRESETS = {
-    "nominal": dict(zip(C.PARAM_NAMES, C.DESIGN_NOMINAL)),  # the original code and the hardware
-    "centre": dict(zip(C.PARAM_NAMES, 0.5 * (PHYSICAL_LOWER + PHYSICAL_UPPER))),  # the paper's figure
-}
-
 
 class MupsObjective(Objective):
     has_surrogate = True

@@ -27,7 +27,8 @@ class ParameterSet:
     srb_for: Callable | None = None  # (SrbParams, physical designs (..., ndesign) torch, surrogate.srb) -> their SrbParams
 
     def presets(self) -> dict[str, dict[str, float]]:
-        """``objective.fixed`` presets: nominal (the hardware) and centre (of the box), physical."""
+        """``objective.fixed`` presets, physical: nominal (the original code and the hardware) and centre
+        (of the box: the paper's slice figure)."""
         centre = 0.5 * (self.lower * self.nominal + self.upper * self.nominal)  # the physical box's centre, as before
         return {"nominal": dict(zip(self.names, map(float, self.nominal))),
                 "centre": dict(zip(self.names, map(float, centre)))}

@@ -117,7 +117,7 @@ def load_model(settings: SimSettings = SimSettings()) -> mujoco.MjModel:
 
 def configure(model: mujoco.MjModel, settings: SimSettings) -> mujoco.MjModel:
     """Apply the settings' gains, integrator and contact softness to a compiled model of mups_v2.xml
-    (the XML's own, or one an MjSpec edit compiled: :mod:`morphology`); returns it."""
+    (the XML's own, or one an MjSpec edit compiled: :mod:`payload`, :mod:`leg`); returns it."""
     kp, kd = settings.kp_kd
     for name in ("hip_pd", "knee_pd"):
         a = model.actuator(name).id
@@ -154,7 +154,7 @@ class Simulator:
         route_mujoco_warnings()
         self.settings = settings
         self.ndesign = int(ndesign)  # columns of a physical design: the spring's 4 (facts §4) + morphology (leg.py)
-        # ``model``: a configured model of another morphology (morphology.py: a payload); None: the XML's
+        # ``model``: a configured model of another body (payload.py: a torso payload); None: the XML's
         self.model = load_model(settings) if model is None else model
         self.threads = int(threads) if threads else (os.cpu_count() or 1)
         if self.threads < 1:
@@ -384,10 +384,9 @@ class _Workspace:
             self.batch.set_models(None)
             self._stepper = None
             return
-        models = list(models)
-        if len(models) != self.P or len({id(m) for m in models}) != self.P:
-            raise ConfigError(f"set_models: expected {self.P} distinct models, got {len(models)}")
-        self.models = models
+        from objectives.mups.compiled import distinct_models
+
+        self.models = models = distinct_models(models, self.P, "set_models")
         self.batch.set_models(models)
         self._stepper = None
 
