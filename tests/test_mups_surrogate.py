@@ -225,3 +225,33 @@ def test_speed_term_gradient_equals_fd_of_the_surrogate():
     np.testing.assert_allclose(res.values, obj.evaluation_from(tr).fitness, rtol=1e-12)
     assert np.all(np.abs(res.grad_paths["spring"]).sum(1) > 0) and np.all(np.abs(res.grad_paths["policy"]).sum(1) > 0)
     np.testing.assert_allclose(res.grads, _fd_of_surrogate(obj, tr, X, 1e-6), rtol=1e-6, atol=1e-7)
+
+
+def test_the_pass_runs_on_one_torch_thread_and_gives_the_callers_setting_back(obj4, monkeypatch):
+    """OpenMP threads left spinning by a pass slowed the next evaluate by a third (surrogate.torch_single_thread):
+    inside the pass torch has one thread, afterwards the caller's count, also when the pass raises."""
+    import torch
+
+    from objectives.mups import surrogate as S
+
+    seen = []
+    real_step = S.srb_step
+
+    def spy(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real_step(*args, **kwargs)
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        monkeypatch.setattr(S, "srb_step", spy)
+        value = obj4.surrogate_detailed(obj4.space.x0).value
+        assert seen == [1] and torch.get_num_threads() == 2
+        assert value == pytest.approx(obj4.evaluate(obj4.space.x0[None])[0], rel=1e-12)
+        with pytest.raises(RuntimeError, match="inside"):
+            with S.torch_single_thread():
+                assert torch.get_num_threads() == 1
+                raise RuntimeError("inside")
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
