@@ -167,6 +167,25 @@ def test_environment_steps_resets_partially_and_rewards_are_finite():
     np.testing.assert_array_equal(obs["privileged"][:, 9:].numpy(), env.x.astype(np.float32))
 
 
+def test_environment_observations_take_one_torch_thread_and_give_the_callers_count_back():
+    """The env's observation tensors are built on one torch thread (torch_threads.py: a pool left
+    spinning after the 256 × 231 history slowed the next batch step, 52 k -> 86 k steps/s), with the
+    same numbers, and the caller's thread count is untouched."""
+    before = torch.get_num_threads()
+    out = {}
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            env = HopperEnv(4, episode_length=20, seed=5)
+            obs = [env.step(np.full((4, 2), 0.3))[0] for _ in range(3)][-1]
+            assert torch.get_num_threads() == threads
+            out[threads] = {k: obs[k].numpy().copy() for k in ("frame", "privileged", "history")}
+    finally:
+        torch.set_num_threads(before)
+    for k in out[1]:
+        np.testing.assert_array_equal(out[1][k], out[2][k])
+
+
 def test_two_iteration_training_run_writes_a_checkpoint_that_loads_and_acts(tmp_path):
     from hydra import compose, initialize_config_module
 

@@ -233,6 +233,7 @@ def test_the_pass_runs_on_one_torch_thread_and_gives_the_callers_setting_back(ob
     import torch
 
     from objectives.mups import surrogate as S
+    from objectives.mups.torch_threads import torch_single_thread
 
     seen = []
     real_step = S.srb_step
@@ -249,7 +250,7 @@ def test_the_pass_runs_on_one_torch_thread_and_gives_the_callers_setting_back(ob
         assert seen == [1] and torch.get_num_threads() == 2
         assert value == pytest.approx(obj4.evaluate(obj4.space.x0[None])[0], rel=1e-12)
         with pytest.raises(RuntimeError, match="inside"):
-            with S.torch_single_thread():
+            with torch_single_thread():
                 assert torch.get_num_threads() == 1
                 raise RuntimeError("inside")
         assert torch.get_num_threads() == 2

@@ -46,7 +46,6 @@ a finite difference of F checks the autograd result exactly.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -56,6 +55,7 @@ import torch
 from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
+from objectives.mups.torch_threads import torch_single_thread
 from objectives.mups.trajectory import Observation, Trajectory
 from objectives.space import ConfigError
 
@@ -118,24 +118,6 @@ class SurrogatePass:
 def _t(a: np.ndarray) -> torch.Tensor:
     # frozen failed candidates are finite already; nan_to_num only guards the masked-out steps
     return torch.from_numpy(np.nan_to_num(np.ascontiguousarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
-
-
-@contextlib.contextmanager
-def torch_single_thread():
-    """Run the enclosed torch ops on one intra-op thread, then restore the caller's setting.
-
-    A pass holds a few thousand numbers (P × N × a few), far below what torch splits across threads,
-    yet an op that does enter OpenMP's pool leaves its threads spinning afterwards (OpenMP's wait
-    policy), and they take the cores from the ``mujoco.rollout`` threads of the next evaluate: on
-    2 cores a 16-design evaluate right after a pass took 16.6 ms instead of 12.7 ms (bench,
-    2026-12-24). One thread removes that and changes no result (the ops are the same, in the same
-    order)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 @torch_single_thread()

@@ -41,6 +41,7 @@ from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_
 from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
+from objectives.mups.torch_threads import torch_single_thread
 from objectives.mups.trajectory import Observation, failure_tests
 from objectives.space import ConfigError
 
@@ -140,6 +141,7 @@ class HopperEnv:
         c = self.commands
         return (c[:, 0], c[:, 1], c[:, 2])
 
+    @torch_single_thread()  # the history (B × 231) is above torch's grain; no pool left spinning (torch_threads.py)
     def _observations(self) -> TensorDict:
         obs = self.ws.obs
         current = frame(obs, self.last_action, self.counter, self._frame_commands())
