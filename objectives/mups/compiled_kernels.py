@@ -207,10 +207,18 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         n = W.shape[1]
         for j in range(n):
             aux[dst + j] = 0.0
-        for i in range(n_src):
+        i = 0
+        while i + 4 <= n_src:  # four inputs per pass over the outputs: the same chain, a quarter of the loads/stores
+            x0, x1, x2, x3 = aux[src + i], aux[src + i + 1], aux[src + i + 2], aux[src + i + 3]
+            for j in range(n):
+                acc = fma(x1, W[i + 1, j], fma(x0, W[i, j], aux[dst + j]))
+                aux[dst + j] = fma(x3, W[i + 3, j], fma(x2, W[i + 2, j], acc))
+            i += 4
+        while i < n_src:
             xi = aux[src + i]
             for j in range(n):
                 aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
+            i += 1
         for j in range(n):
             y = aux[dst + j] + b[j]
             if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
