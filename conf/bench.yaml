@@ -12,7 +12,7 @@ repeats: 9          # timed rounds per measurement (the minimum is kept; floor a
 threads: null       # threads of the multi-thread measurements (null: all cores)
 designs: 16         # designs of one generation
 large: 256          # designs of the throughput batch
-generations: 10     # generations of the method-vs-baseline comparison (also SurGE's schedule length)
+generations: 30     # generations of the method-vs-baseline comparison (also SurGE's schedule length; 10 gave 1.28-1.50, 30 steadies the median)
 breakdown: true     # time the parts of one single-thread evaluate
 policies: true      # also time floor and 1-thread evaluate with every policy of conf/objective/policy/, side by side
 compared_policies: [reference, learned]  # the policies of conf/objective/policy/ that `policies` and `c_floor` time (the
