@@ -1,30 +1,36 @@
 """What a SurGE generation must cost more than a CMA-ES one, on ``mups`` at 2 threads (issue 20's bar).
 
-    python scripts/surge_overhead_bound.py [--repeats 30]
+    python scripts/surge_overhead_bound.py [--repeats 30] [override ...]
 
 A SurGE generation is a CMA-ES generation (one batched evaluate of 16 candidates) plus the surrogate
 gradient at the mean (Algorithm 1): one rollout of the mean, which cannot join the batch (the shift
 is applied before the candidates are sampled), and the SRB's torch pass. Timing the three on the
 same objective (best of ``--repeats``, in turns: the bench's round-robin minimum) bounds SurGE/CMA-ES from below without any optimizer overhead:
 (evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free SRB pass; it prints
-the pass time a ratio of 1.15 would allow.
+the pass time a ratio of 1.15 would allow. The objective is ``conf/``'s ``objective=mups`` (its default
+policy, as the bench), Hydra overrides after the options (e.g. ``objective/policy=reference``).
 """
 from __future__ import annotations
 
 import argparse
 
 import numpy as np
+from hydra import compose, initialize_config_module
 
 from mups_tools.bench import _round_robin_min
-from objectives.mups.objective import MupsObjective
+from surge_bench.run import instantiate_plugin
+from surge_bench.seeding import generators
 
 
 def main() -> None:
     """Print the three times and the bounds."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the objective (conf/objective)")
     args = ap.parse_args()
-    obj = MupsObjective(threads=2)
+    with initialize_config_module("surge_bench.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["objective=mups", "objective.threads=2", *args.overrides])
+    obj = instantiate_plugin(cfg.objective, "objective", rng=generators(0)["objective"])
     x = obj.space.x0
     X = np.clip(x + np.random.default_rng(0).normal(0.0, 0.05, (16, x.size)), obj.space.lower, obj.space.upper)
     obj.surrogate(x)  # compile and warm up
