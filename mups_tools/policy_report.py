@@ -12,7 +12,8 @@ Writes ``report.json`` and ``report.md`` into its run directory:
   clock can reach in this model, and the flight the apex bar needs (at full extension and at the
   policy's own lift-off height);
 - design dependence: one-step leakage (v_z, knee speed; stance and flight) and Spearman ρ of stance
-  time and apex against τ_s(q = −1.9) over ``lhs_designs`` Latin-hypercube designs (of the problem's
+  time and apex (above each design's standing height) against τ_s(q = −1.9), with its bootstrap
+  interval, over ``lhs_designs`` Latin-hypercube designs (of the problem's
   box; a problem with more than the spring's parameters, mups_leg, also gets the same correlation over
   a spring-only hypercube with the others at their fixed values, reported, not a bar);
 - surrogate height signal: ``norm_ratio_height`` / ``cos_height`` medians of
@@ -45,6 +46,11 @@ from surge_bench.records import now_iso, write_json
 from surge_bench.run import instantiate_plugin
 
 log = logging.getLogger("mups_tools.policy_report")
+
+
+def _gait_name(key: str) -> str:
+    """How the report names a gait measure of gait_metrics.spring_correlation."""
+    return "apex above the standing height" if key == "apex" else key
 
 
 def _objective_config(cfg: DictConfig, name: str, **over) -> DictConfig:
@@ -131,10 +137,10 @@ def policy_report(cfg: DictConfig, run_dir: Path) -> dict:
                              **hops_against_budget(G.survivor_hops(tr), budget)}
     L = G.latin_hypercube(int(cfg.lhs_designs), int(cfg.seed), space.lower, space.upper)
     report["leakage"] = G.one_step_leakage(obj, L, int(cfg.leakage_states), int(cfg.seed))
-    report["spring_correlation"] = G.spring_correlation(obj, L)
+    report["spring_correlation"] = G.spring_correlation(obj, L, int(cfg.seed))
     spring_only = _spring_only_designs(obj, int(cfg.lhs_designs), int(cfg.seed))
     if spring_only is not None:  # mups_leg: the spring's share of the gait, the morphology at its fixed values (not a bar)
-        report["spring_correlation_spring_only"] = G.spring_correlation(obj, spring_only)
+        report["spring_correlation_spring_only"] = G.spring_correlation(obj, spring_only, int(cfg.seed))
     F = G.grid_objective(sl_f, int(cfg.roughness_grid))
     report["roughness"] = {"grid": int(cfg.roughness_grid), "threshold": float(cfg.roughness_threshold),
                            "fraction": G.roughness(F, float(cfg.roughness_threshold)),
@@ -217,13 +223,18 @@ def render(r: dict) -> str:
                 f"per-state quartiles {'/'.join(format(q, '.2f') for q in sp[k]['per_state_quartiles'])}"
                 for k, name in (("vz", "v_z"), ("knee_speed", "knee")))
         lines.append(line)
+    names = r.get("problem", {}).get("names", [])[4:]
     for key, v in r["spring_correlation"].items():
-        lines.append(f"- Spearman ρ of {key} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})"
+        lines.append(f"- Spearman ρ of {_gait_name(key)} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']}"
+                     + (f", bootstrap 5–95 % [{v['rho_5_95'][0]:+.2f}, {v['rho_5_95'][1]:+.2f}]" if "rho_5_95" in v else "")
+                     + ")"
                      + (f"; with the other design parameters held (partial, not a bar) {v['rho_partial']:+.2f} "
-                        f"(p {v['p_partial']:.2g})" if "rho_partial" in v else ""))
+                        f"(p {v['p_partial']:.2g})" if "rho_partial" in v else "")
+                     + ("; each other parameter's own ρ: " + ", ".join(f"{n} {x:+.2f}" for n, x in zip(names, v["rho_others"]))
+                        if v.get("rho_others") else ""))
     for key, v in r.get("spring_correlation_spring_only", {}).items():
         lines.append(f"- the same over a spring-only hypercube (the other parameters at their fixed values; not a bar): "
-                     f"{key} {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
+                     f"{_gait_name(key)} {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']})")
     if "surrogate_height" in r:
         lines.append("- surrogate (slice grid medians): " + ", ".join(f"{k} {v:.3f}" for k, v in r["surrogate_height"].items()))
     if r.get("surrogate_speed"):

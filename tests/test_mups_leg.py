@@ -164,6 +164,31 @@ def test_bad_parameter_set_and_a_payload_with_the_leg_are_config_errors():
         _leg(payload={"mass": 0.5, "x": 0.0, "z": 0.075})
 
 
+def test_gait_correlation_takes_the_apex_above_each_designs_standing_height():
+    """The spring's ρ with the apex is the hop's (gait_metrics.spring_correlation): a longer shank stands higher,
+    and its standing height is taken off the hip apex; a 4-D objective's offsets are all 0."""
+    from scipy import stats
+
+    from objectives.mups.diagnostics import gait_metrics as G
+
+    obj = _leg()
+    X = G.latin_hypercube(12, 0, obj.space.lower, obj.space.upper)
+    tr = obj.rollout(X)
+    offsets = obj.standing_offsets(tr.design)
+    shank = np.asarray(tr.design)[:, 4]
+    assert np.ptp(offsets) > 0.02 and stats.spearmanr(shank, offsets).statistic > 0.9  # (and the foot radius)
+    r = G.spring_correlation(obj, X)
+    m = G.hop_metrics(tr)
+    ok = np.isfinite(m["apex"]) & ~m["failed"]
+    assert ok.sum() >= 6
+    want = stats.spearmanr(G.spring_probe(tr.design)[ok], (m["apex"] - offsets)[ok]).statistic
+    assert r["apex"]["rho"] == pytest.approx(want, abs=1e-12)
+    lo, hi = r["apex"]["rho_5_95"]
+    assert -1 <= lo <= hi <= 1 and len(r["apex"]["rho_others"]) == 4
+    flat = MupsObjective(threads=1, policy=ReferencePolicy.from_task)
+    assert np.array_equal(flat.standing_offsets(np.tile(C.X0_PHYSICAL_4D, (3, 1))), np.zeros(3))
+
+
 def test_committed_report_bars_are_the_documented_ones():
     """docs/objectives.md: mups_leg's policy meets survival and leakage; |ρ| against the spring alone is not met."""
     import json

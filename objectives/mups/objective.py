@@ -107,6 +107,14 @@ class MupsObjective(Objective):
             heights = offsets if heights is None else heights + offsets
         return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights, models)
 
+    def standing_offsets(self, design: np.ndarray) -> np.ndarray:
+        """(P,) standing hip height of each physical design (P, ndesign) minus the hardware's (m): mups_leg's
+        morphology moves it (leg.start_offsets), every other problem's is 0."""
+        design = np.asarray(design, dtype=float)
+        if self.leg_models is None:
+            return np.zeros(design.shape[0])
+        return self.leg_models.models_and_offsets(design[:, 4:])[1]
+
     def models_for(self, design: np.ndarray):
         """Per-design MjModels of physical designs (P, ndesign) (mups_leg), None where every design has the
         simulator's model."""

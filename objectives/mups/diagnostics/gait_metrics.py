@@ -13,11 +13,18 @@ policy (definitions: docs/policies.md, "Measuring how much the design shapes the
   quartiles of the per-state ratios; 8 states were too few (a 40-state sample moved the flight leakage
   of the learned policy from 1.63 / 1.13 to ≈ 0.5 / 0.8), so the default is 40 per phase;
 - :func:`spring_correlation`: Spearman ρ of stance time and apex against τ_s(q_knee = −1.9; d)
-  (``scipy.stats.spearmanr``) over a Latin hypercube of designs (``scipy.stats.qmc``);
+  (``scipy.stats.spearmanr``) over a Latin hypercube of designs (``scipy.stats.qmc``), with its paired
+  bootstrap 5–95 % interval (``scipy.stats.bootstrap``). The apex is taken above each design's standing
+  hip height: the hop, not the leg. Where the morphology is fixed that is the hip apex less a constant
+  (the same ρ); with mups_leg's shank length the standing height moves by ±4 cm, and the hip apex's
+  ρ with the spring mostly measured the leg (Spearman of the hip apex with l_shank +0.89 over the 48
+  report designs, of the hop's +0.15);
 - :func:`roughness`: the fraction of neighbouring cells of a 2-D grid whose objective differs by more than
   a threshold; :func:`local_noise`: std of f(x + σ ε), ε ~ N(0, I), at a design.
 """
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 from scipy import stats
@@ -209,27 +216,45 @@ def partial_spearman(x: np.ndarray, y: np.ndarray, Z: np.ndarray) -> tuple[float
     return rho, float(2.0 * stats.t.sf(abs(t), dof))
 
 
-def spring_correlation(objective, X: np.ndarray) -> dict:
-    """Spearman ρ (and p) of stance time and apex against the spring probe over designs X (P, n).
-    Where the designs have more than the spring's four parameters (mups_leg), also ``rho_partial``,
-    ``p_partial``: the same with the other parameters held (:func:`partial_spearman`), the spring's
-    share of the gait over the whole box (reported, not a bar)."""
+def spring_correlation(objective, X: np.ndarray, seed: int = 0) -> dict:
+    """Spearman ρ (p, n, and the paired bootstrap 5–95 % ``rho_5_95``, 1000 resamples seeded by ``seed``)
+    of stance time and apex above the standing height (module doc) against the spring probe over
+    designs X (P, n). Where the designs have more than the spring's four parameters (mups_leg), also
+    ``rho_partial``, ``p_partial``: the same with the other parameters held (:func:`partial_spearman`),
+    and ``rho_others``: each other parameter's own ρ with the gait measure (by column of the design
+    beyond the spring's four); reported, not bars."""
     tr = objective.rollout(X)
     m = hop_metrics(tr)
     tau = spring_probe(tr.design)
-    others = np.asarray(tr.design)[:, 4:]
+    design = np.asarray(tr.design)
+    others = design[:, 4:]
+    gait = {"stance_time": m["stance_time"], "apex": m["apex"] - objective.standing_offsets(design)}
     out = {}
-    for key in ("stance_time", "apex"):
-        ok = np.isfinite(m[key]) & ~m["failed"]
-        if ok.sum() >= 3 and np.ptp(m[key][ok]) > 0:
-            r = stats.spearmanr(tau[ok], m[key][ok])
-            out[key] = {"rho": float(r.statistic), "p": float(r.pvalue), "n": int(ok.sum())}
+    for key, y in gait.items():
+        ok = np.isfinite(y) & ~m["failed"]
+        if ok.sum() >= 3 and np.ptp(y[ok]) > 0:
+            r = stats.spearmanr(tau[ok], y[ok])
+            out[key] = {"rho": float(r.statistic), "p": float(r.pvalue), "n": int(ok.sum()),
+                        "rho_5_95": _bootstrap_rho(tau[ok], y[ok], seed)}
             if others.shape[1]:
-                rho, p = partial_spearman(tau[ok], m[key][ok], others[ok])
-                out[key].update(rho_partial=rho, p_partial=p)
+                rho, p = partial_spearman(tau[ok], y[ok], others[ok])
+                out[key].update(rho_partial=rho, p_partial=p,
+                                rho_others=[float(stats.spearmanr(z[ok], y[ok]).statistic) for z in others.T])
         else:
             out[key] = {"rho": float("nan"), "p": float("nan"), "n": int(ok.sum())}
     return out
+
+
+def _bootstrap_rho(x: np.ndarray, y: np.ndarray, seed: int) -> list[float]:
+    """The 5–95 % percentile interval of Spearman ρ(x, y) over 1000 paired bootstrap resamples (NaN where
+    the sample is too small for one: a resample of a few designs can be constant)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", stats.ConstantInputWarning)
+        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        res = stats.bootstrap((x, y), lambda a, b: stats.spearmanr(a, b).statistic, paired=True, vectorized=False,
+                              n_resamples=1000, confidence_level=0.9, method="percentile",
+                              rng=np.random.default_rng(seed))
+    return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
 
 
 def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> np.ndarray:
