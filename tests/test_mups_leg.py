@@ -190,16 +190,23 @@ def test_gait_correlation_takes_the_apex_above_each_designs_standing_height():
 
 
 def test_committed_report_bars_are_the_documented_ones():
-    """docs/objectives.md: mups_leg's policy meets survival and leakage; |ρ| against the spring alone is not met."""
+    """docs/objectives.md: mups_leg's policy meets every bar on the report's 48 designs (ρ of the hop above the
+    standing height +0.60), and |ρ| misses 0.5 on an independent 256-design check (+0.45)."""
     import json
     from pathlib import Path
 
     from mups_tools.policy_bars import check
 
-    report = json.loads((Path(__file__).resolve().parents[1] / "docs/results/policy_report_leg.json").read_text())
+    results = Path(__file__).resolve().parents[1] / "docs/results"
+    report = json.loads((results / "policy_report_leg.json").read_text())
     rows = {r["name"]: r for r in check(report)}
-    assert rows["survival_4d"]["met"] and rows["leakage_min"]["met"] and rows["diverged"]["met"]
-    assert not rows["abs_rho_max"]["met"] and rows["abs_rho_max"]["value"] == pytest.approx(0.259, abs=1e-3)
+    assert all(r["met"] for r in rows.values() if r["kind"] == "bar"), [r for r in rows.values() if not r["met"]]
+    assert rows["abs_rho_max"]["value"] == pytest.approx(0.602, abs=1e-3)
     assert report["problem"] == {"name": "mups_leg", "dim": 8, "names": NAMES}
     assert report["spring_correlation_spring_only"]["stance_time"]["rho"] == pytest.approx(-0.736, abs=1e-3)
-    assert not report["git_commit"].endswith("-dirty")
+    check256 = json.loads((results / "policy_report_leg_lhs256.json").read_text())
+    rho256 = {r["name"]: r for r in check(check256)}["abs_rho_max"]
+    assert not rho256["met"] and rho256["value"] == pytest.approx(0.446, abs=1e-3)
+    assert check256["spring_correlation"]["apex"]["n"] == 249
+    for r in (report, check256):
+        assert not r["git_commit"].endswith("-dirty")
