@@ -238,8 +238,9 @@ def spring_correlation(objective, X: np.ndarray, seed: int = 0) -> dict:
                         "rho_5_95": _bootstrap_rho(tau[ok], y[ok], seed)}
             if others.shape[1]:
                 rho, p = partial_spearman(tau[ok], y[ok], others[ok])
-                out[key].update(rho_partial=rho, p_partial=p,
-                                rho_others=[float(stats.spearmanr(z[ok], y[ok]).statistic) for z in others.T])
+                out[key].update(rho_partial=rho, p_partial=p,  # (a column held fixed, the spring-only hypercube: NaN)
+                                rho_others=[float(stats.spearmanr(z[ok], y[ok]).statistic) if np.ptp(z[ok]) > 0
+                                            else float("nan") for z in others.T])
         else:
             out[key] = {"rho": float("nan"), "p": float("nan"), "n": int(ok.sum())}
     return out
