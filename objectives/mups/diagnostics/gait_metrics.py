@@ -249,13 +249,19 @@ def spring_correlation(objective, X: np.ndarray, seed: int = 0) -> dict:
 def _bootstrap_rho(x: np.ndarray, y: np.ndarray, seed: int) -> list[float]:
     """The 5–95 % percentile interval of Spearman ρ(x, y) over 1000 paired bootstrap resamples (NaN where
     the sample is too small for one: a resample of a few designs can be constant)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", stats.ConstantInputWarning)
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
         warnings.simplefilter("ignore", stats.DegenerateDataWarning)
-        res = stats.bootstrap((x, y), lambda a, b: stats.spearmanr(a, b).statistic, paired=True, vectorized=False,
-                              n_resamples=1000, confidence_level=0.9, method="percentile",
-                              rng=np.random.default_rng(seed))
+        res = stats.bootstrap((x, y), _spearman_along, paired=True, vectorized=True, n_resamples=1000,
+                              confidence_level=0.9, method="percentile", rng=np.random.default_rng(seed))
     return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
+
+
+def _spearman_along(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Spearman ρ of a and b along ``axis`` for a batch of resamples at once: the Pearson correlation of
+    their average ranks (``scipy.stats.spearmanr``'s definition; NaN for a constant resample)."""
+    ra, rb = (stats.rankdata(v, axis=axis) for v in (a, b))
+    ra, rb = (r - r.mean(axis=axis, keepdims=True) for r in (ra, rb))
+    return (ra * rb).sum(axis=axis) / np.sqrt((ra * ra).sum(axis=axis) * (rb * rb).sum(axis=axis))
 
 
 def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> np.ndarray:
