@@ -195,8 +195,7 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
     s0 = s_in + n_in
     s1 = s0 + n0
     s2 = s1 + n1
-    s_neg = s2 + n2  # scratch: the indices (as floats) of a layer's outputs that take the ELU's expm1
-    aux_width = s_neg + max(n0, n1, n2)
+    aux_width = s2 + n2
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
@@ -208,33 +207,15 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         n = W.shape[1]
         for j in range(n):
             aux[dst + j] = 0.0
-        i = 0
-        while i + 4 <= n_src:  # four inputs per pass over the outputs: the same chain, a quarter of the loads/stores
-            x0, x1, x2, x3 = aux[src + i], aux[src + i + 1], aux[src + i + 2], aux[src + i + 3]
-            for j in range(n):
-                acc = fma(x1, W[i + 1, j], fma(x0, W[i, j], aux[dst + j]))
-                aux[dst + j] = fma(x3, W[i + 3, j], fma(x2, W[i + 2, j], acc))
-            i += 4
-        while i < n_src:
+        for i in range(n_src):
             xi = aux[src + i]
             for j in range(n):
                 aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
-            i += 1
-        # + b, then the ELU on the outputs that are not > 0 (y > 0 is its own ELU bit for bit: expm1(0) = 0 < y).
-        # Their indices are gathered without a branch (always written, counted by the test) and expm1 runs
-        # on them alone, so no branch per output is mispredicted: 1.8 vs 2.6 us per step on random inputs
-        # alone, 1 % of an evaluate in the loop (consecutive steps' signs are mostly predicted there)
-        count = 0
         for j in range(n):
             y = aux[dst + j] + b[j]
+            if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
+                y = np_max(y, math.expm1(np_min(y, 0.0)))
             aux[dst + j] = y
-            aux[s_neg + count] = j
-            count += 0 if y > 0.0 else 1
-        if elu:
-            for k in range(count):
-                j = int(aux[s_neg + k])
-                y = aux[dst + j]
-                aux[dst + j] = np_max(y, math.expm1(np_min(y, 0.0)))
 
     @njit(**JIT)
     def action(q, v, x, d, aux, step, last, out):
