@@ -13,7 +13,8 @@ tracer (:mod:`numpy_program`)? It would be the better route for many formulas; f
 transcription and its bitwise test were the shorter safe path.
 
 Division by zero follows numpy (``error_model="numpy"``: inf/NaN, never an exception in a C thread).
-Every kernel is ``@njit(inline="always")`` so the control callback is one function.
+The kernels are closures over their constants (gains, weights), compiled with the callback in every
+process; :func:`dense_layer`, the learned actor's loop, reads no closure and is cached on disk by numba.
 """
 from __future__ import annotations
 
@@ -162,6 +163,36 @@ def reference_kernel(p) -> object:
     return action
 
 
+@njit(nogil=True, error_model="numpy", cache=True)
+def dense_layer(aux, src, n_src, dst, W, b, elu):
+    """aux[dst:dst+n] = ELU?(aux[src:src+n_src] @ W + b), each output's sum an FMA chain over the inputs in
+    order (:func:`fma`: numpy's gemm here). Inputs i outer, outputs j inner (independent chains, contiguous
+    in W's row: vectorised), four inputs per pass over the outputs (the same chains, a quarter of the
+    accumulator loads and stores: a 16-design evaluate 24.4 -> 23.9 ms at 1 thread). It takes the weights as
+    arguments and reads no closure, so numba caches it on disk (``cache=True``): written inside
+    :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
+    n = W.shape[1]
+    for j in range(n):
+        aux[dst + j] = 0.0
+    i = 0
+    while i + 4 <= n_src:
+        x0, x1, x2, x3 = aux[src + i], aux[src + i + 1], aux[src + i + 2], aux[src + i + 3]
+        for j in range(n):
+            acc = fma(x1, W[i + 1, j], fma(x0, W[i, j], aux[dst + j]))
+            aux[dst + j] = fma(x3, W[i + 3, j], fma(x2, W[i + 2, j], acc))
+        i += 4
+    while i < n_src:
+        xi = aux[src + i]
+        for j in range(n):
+            aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
+        i += 1
+    for j in range(n):
+        y = aux[dst + j] + b[j]
+        if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
+            y = np_max(y, math.expm1(np_min(y, 0.0)))
+        aux[dst + j] = y
+
+
 def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tuple:
     """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
     checkpoint's float64 weights compiled in as constants: the 21-value frame (:func:`learned.frame.frame`,
@@ -200,23 +231,6 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
 
-    @njit(nogil=True, error_model="numpy")
-    def layer(aux, src, n_src, dst, W, b, elu):
-        # i outer, j inner: each output's sum still runs over the inputs in order (the same FMA chain),
-        # and the n outputs are independent chains, contiguous in W's row (vectorised)
-        n = W.shape[1]
-        for j in range(n):
-            aux[dst + j] = 0.0
-        for i in range(n_src):
-            xi = aux[src + i]
-            for j in range(n):
-                aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
-        for j in range(n):
-            y = aux[dst + j] + b[j]
-            if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
-                y = np_max(y, math.expm1(np_min(y, 0.0)))
-            aux[dst + j] = y
-
     @njit(**JIT)
     def action(q, v, x, d, aux, step, last, out):
         zero = d[0] * 0.0
@@ -250,9 +264,9 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         for i in range(latent_size):
             f[21 + i] = aux[i]
         f[21 + latent_size] = zero
-        layer(aux, s_in, n_in, s0, w0, b0, True)
-        layer(aux, s0, n0, s1, w1, b1, True)
-        layer(aux, s1, n1, s2, w2, b2, True)
+        dense_layer(aux, s_in, n_in, s0, w0, b0, True)
+        dense_layer(aux, s0, n0, s1, w1, b1, True)
+        dense_layer(aux, s1, n1, s2, w2, b2, True)
         for j in range(2):
             acc = 0.0
             for i in range(n2):
