@@ -87,43 +87,55 @@ def edit(spec: mujoco.MjSpec, morph) -> mujoco.MjSpec:
 
 class LegModels:
     """Configured models (sim.configure) per morphology, from one spec of mups_v2.xml edited and
-    compiled per design, cached by the design's values; every call returns distinct objects (the
-    compiled loop finds a simulation's row by its model pointer)."""
+    compiled per design, cached by the design's values with their start-height offsets; every call
+    returns distinct objects (the compiled loop finds a simulation's row by its model pointer)."""
 
     def __init__(self, settings, cache_size: int = 4096):
         self.settings, self.cache_size = settings, int(cache_size)
         self.spec = mujoco.MjSpec.from_file(str(C.MODEL_XML))
         for name in ("Shank", "Foot", "Front_Weight", "Back_Weight"):
             self.spec.body(name).explicitinertial = True
-        self._cache: dict[tuple, mujoco.MjModel] = {}
+        self._cache: dict[tuple, tuple[mujoco.MjModel, float]] = {}
+        self._data = None  # one MjData for the standing heights: every design's model has the XML's layout
         self.compiled = 0  # models compiled so far (a cache miss each)
 
-    def model(self, morph) -> mujoco.MjModel:
-        """The cached configured model of one morphology (physical (4,)); shared: copy before stepping."""
+    def _entry(self, morph) -> tuple[mujoco.MjModel, float]:
+        """(the cached configured model, its start-height offset) of one morphology (physical (4,))."""
         from objectives.mups.sim import configure
 
         key = tuple(float(v) for v in morph)
-        m = self._cache.get(key)
-        if m is None:
+        entry = self._cache.get(key)
+        if entry is None:
             if len(self._cache) >= self.cache_size:
                 self._cache.clear()
-            m = self._cache[key] = configure(edit(self.spec, key).compile(), self.settings)
+            m = configure(edit(self.spec, key).compile(), self.settings)
+            if self._data is None:
+                self._data = mujoco.MjData(m)
+            entry = self._cache[key] = (m, standing_height(m, self._data) - _hardware_standing())
             self.compiled += 1
-        return m
+        return entry
+
+    def model(self, morph) -> mujoco.MjModel:
+        """The cached configured model of one morphology (physical (4,)); shared: copy before stepping."""
+        return self._entry(morph)[0]
 
     def models(self, morph_rows) -> list[mujoco.MjModel]:
         """One distinct model per row of physical morphologies (P, 4)."""
         return [copy.copy(self.model(row)) for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)]
 
+    def offsets(self, morph_rows) -> np.ndarray:
+        """(P,) start-height offsets of physical morphologies (P, 4) (:func:`start_offsets`)."""
+        return np.array([self._entry(row)[1] for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)])
+
     def models_and_offsets(self, morph_rows) -> tuple[list[mujoco.MjModel], np.ndarray]:
-        """:meth:`models` and their start-height offsets (:func:`start_offsets`)."""
-        models = self.models(morph_rows)
-        return models, start_offsets(models)
+        """:meth:`models` and their start-height offsets (:func:`start_offsets`, cached with the models)."""
+        return self.models(morph_rows), self.offsets(morph_rows)
 
 
-def standing_height(model: mujoco.MjModel) -> float:
-    """Hip height at which the foot touches flat ground at the default pose (facts §1.6)."""
-    data = mujoco.MjData(model)
+def standing_height(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> float:
+    """Hip height at which the foot touches flat ground at the default pose (facts §1.6); ``data``: an
+    MjData of the model's layout to reuse (its kinematics are overwritten)."""
+    data = mujoco.MjData(model) if data is None else data
     data.qpos[:] = (*C.BASE0, *C.Q0)
     mujoco.mj_kinematics(model, data)
     return float(data.xpos[model.body("Torso").id][2] - data.xpos[model.body("Foot").id][2]
@@ -133,13 +145,18 @@ def standing_height(model: mujoco.MjModel) -> float:
 _HW_STANDING = None
 
 
-def start_offsets(models) -> np.ndarray:
-    """(P,) initial hip-height offsets: each design's standing height minus the hardware's, so every
-    design drops as far as the hardware does at reset."""
+def _hardware_standing() -> float:
+    """The hardware model's standing height (computed once)."""
     global _HW_STANDING
     if _HW_STANDING is None:
         _HW_STANDING = standing_height(mujoco.MjModel.from_xml_path(str(C.MODEL_XML)))
-    return np.array([standing_height(m) - _HW_STANDING for m in models])
+    return _HW_STANDING
+
+
+def start_offsets(models) -> np.ndarray:
+    """(P,) initial hip-height offsets: each design's standing height minus the hardware's, so every
+    design drops as far as the hardware does at reset."""
+    return np.array([standing_height(m) - _hardware_standing() for m in models])
 
 
 def _rot(q, x, z):

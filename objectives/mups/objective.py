@@ -113,7 +113,7 @@ class MupsObjective(Objective):
         design = np.asarray(design, dtype=float)
         if self.leg_models is None:
             return np.zeros(design.shape[0])
-        return self.leg_models.models_and_offsets(design[:, 4:])[1]
+        return self.leg_models.offsets(design[:, 4:])
 
     def models_for(self, design: np.ndarray):
         """Per-design MjModels of physical designs (P, ndesign) (mups_leg), None where every design has the
