@@ -259,9 +259,9 @@ def _bootstrap_rho(x: np.ndarray, y: np.ndarray, seed: int) -> list[float]:
 def _spearman_along(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     """Spearman ρ of a and b along ``axis`` for a batch of resamples at once: the Pearson correlation of
     their average ranks (``scipy.stats.spearmanr``'s definition; NaN for a constant resample)."""
-    ra, rb = (stats.rankdata(v, axis=axis) for v in (a, b))
-    ra, rb = (r - r.mean(axis=axis, keepdims=True) for r in (ra, rb))
-    return (ra * rb).sum(axis=axis) / np.sqrt((ra * ra).sum(axis=axis) * (rb * rb).sum(axis=axis))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", stats.ConstantInputWarning)
+        return stats.pearsonr(stats.rankdata(a, axis=axis), stats.rankdata(b, axis=axis), axis=axis).statistic
 
 
 def _step_from(objective, state: dict, designs: np.ndarray, fed: np.ndarray) -> np.ndarray:
@@ -318,7 +318,7 @@ def one_step_leakage(objective, X: np.ndarray, n_states: int = LEAKAGE_STATES, s
     tr = objective.rollout(X)
     designs = tr.design
     ps = getattr(objective, "parameters", None)  # the counterfactual: the policy fed the hardware design (all its parameters)
-    hardware = NAMED_DESIGNS["nominal"] if ps is None or ps.key == "spring" else ps.nominal
+    hardware = NAMED_DESIGNS["nominal"] if ps is None else ps.nominal
     nominal = np.repeat(np.asarray(hardware, dtype=float)[None], designs.shape[0], axis=0)
     rng = np.random.default_rng(seed)
     out = {}
