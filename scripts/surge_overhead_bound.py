@@ -7,7 +7,8 @@ gradient at the mean (Algorithm 1): one rollout of the mean, which cannot join t
 is applied before the candidates are sampled), and the SRB's torch pass. Timing the three on the
 same objective (best of ``--repeats``, in turns: the bench's round-robin minimum) bounds SurGE/CMA-ES from below without any optimizer overhead:
 (evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free SRB pass; it prints
-the pass time a ratio of 1.15 would allow. The objective is ``conf/``'s ``objective=mups`` (its default
+the pass time a ratio of 1.15 would allow, and what the pass is made of: the aten ops one pass of the
+mean runs (``torch.profiler``) and its forward alone against forward + backward. The objective is ``conf/``'s ``objective=mups`` (its default
 policy, as the bench), Hydra overrides after the options (e.g. ``objective/policy=reference``).
 """
 from __future__ import annotations
@@ -43,6 +44,26 @@ def main() -> None:
           f"{s:.2f} ms, so the pass {s - r1:.2f} ms")
     print(f"SurGE/CMA-ES >= {(e16 + s) / e16:.3f} with this surrogate; >= {(e16 + r1) / e16:.3f} with a free SRB pass; "
           f"1.15 allows a pass of {0.15 * e16 - r1:.2f} ms")
+    print(_pass_anatomy(obj, x, args.repeats))
+
+
+def _pass_anatomy(obj, x: np.ndarray, repeats: int) -> str:
+    """The aten ops of one SRB pass of the mean and its forward / forward + backward times (best of repeats)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    from objectives.mups.starts import expand
+    from objectives.mups.surrogate import surrogate_pass
+
+    X = obj.space.check_batch(x[None])
+    tr = obj.rollout(X)
+    rows, _ = expand(X, obj.model.starts)
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        surrogate_pass(obj.model, tr, rows)
+    ops = sum(1 for e in prof.events() if e.name.startswith("aten::"))
+    best = _round_robin_min({"forward": lambda: surrogate_pass(obj.model, tr, rows, backward=False),
+                             "full": lambda: surrogate_pass(obj.model, tr, rows)}, repeats)
+    return (f"the pass: {ops} aten ops; forward {1e3 * best['forward']:.2f} ms, forward + backward "
+            f"{1e3 * best['full']:.2f} ms (P = 1, N = {tr.action.shape[1]})")
 
 
 if __name__ == "__main__":
