@@ -189,6 +189,39 @@ def test_gait_correlation_takes_the_apex_above_each_designs_standing_height():
     assert np.array_equal(flat.standing_offsets(np.tile(C.X0_PHYSICAL_4D, (3, 1))), np.zeros(3))
 
 
+def test_foot_clearance_is_each_designs_foot_in_mujoco():
+    """gait_metrics.foot_clearance (stance and flight times, lift-offs) follows each design's shank and foot: on
+    recorded mups_leg states it is MuJoCo's own foot cylinder (its centre's height less its radius, mj_kinematics
+    of the design's model) to 1e-5 m, where the hardware's equal-link formula was up to 3 cm off; every design then
+    has its stances. A spring-only trajectory keeps the hardware formula bit for bit."""
+    import mujoco
+
+    from objectives.mups.diagnostics import gait_metrics as G
+    from objectives.mups.policy import leg_length
+
+    obj = _leg()
+    X = G.latin_hypercube(8, 3, obj.space.lower, obj.space.upper)
+    tr = obj.rollout(X)
+    h = G.foot_clearance(tr)
+    errors = []
+    for i, m in enumerate(obj.models_for(tr.design)):
+        d, foot = mujoco.MjData(m), mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "foot")
+        for k in range(0, tr.last_real[i] + 1, 9):
+            d.qpos[:] = np.concatenate([tr.base[i, k], tr.q[i, k]])
+            mujoco.mj_kinematics(m, d)
+            errors.append(h[i, k] - (d.geom_xpos[foot][2] - m.geom_size[foot][0]))
+    assert np.max(np.abs(errors)) < 1e-5 and len(errors) > 50
+    assert np.ptp(np.asarray(tr.design)[:, 4]) > 0.03  # shanks of several lengths
+    stance = G.hop_metrics(tr)["stance_time"]
+    assert np.isfinite(stance[~tr.failed]).all()
+
+    flat = MupsObjective(threads=1, policy=ReferencePolicy.from_task)
+    tr4 = flat.rollout(G.latin_hypercube(3, 0)[:, :flat.space.dim])
+    ell, _ = leg_length(tr4.q[:, :, 1], np)
+    psi = tr4.base[:, :, 2] + tr4.q[:, :, 0] + 0.5 * (tr4.q[:, :, 1] + C.FOOT_OFFSET_ANGLE)
+    assert np.array_equal(G.foot_clearance(tr4), tr4.base[:, :, 1] - ell * np.cos(psi) - C.FOOT_RADIUS)
+
+
 def test_committed_report_bars_are_the_documented_ones():
     """docs/objectives.md: mups_leg's policy meets every bar on the report's 48 designs (ρ of the hop above the
     standing height +0.60), and |ρ| misses 0.5 on an independent 256-design check (+0.45)."""

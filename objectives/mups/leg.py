@@ -85,6 +85,16 @@ def edit(spec: mujoco.MjSpec, morph) -> mujoco.MjSpec:
     return spec
 
 
+def shank_and_foot(design) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) shank length l_shank (knee → foot centre, m) and foot radius r_foot (m) of physical designs
+    (P, ndesign): columns 4 and 5 of a mups_leg design (spring's four, then :data:`NAMES`), the
+    hardware's (facts §1.2) for the spring-only designs of every other problem."""
+    design = np.asarray(design, dtype=float).reshape(-1, np.shape(design)[-1])
+    if design.shape[1] >= 4 + len(NAMES):
+        return design[:, 4].copy(), design[:, 5].copy()
+    return np.full(design.shape[0], C.SHANK_FOOT_LENGTH), np.full(design.shape[0], C.FOOT_RADIUS)
+
+
 class LegModels:
     """Configured models (sim.configure) per morphology, from one spec of mups_v2.xml edited and
     compiled per design, cached by the design's values with their start-height offsets; every call

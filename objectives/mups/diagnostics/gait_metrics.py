@@ -18,7 +18,9 @@ policy (definitions: docs/policies.md, "Measuring how much the design shapes the
   hip height: the hop, not the leg. Where the morphology is fixed that is the hip apex less a constant
   (the same ρ); with mups_leg's shank length the standing height moves by ±4 cm, and the hip apex's
   ρ with the spring mostly measured the leg (Spearman of the hip apex with l_shank +0.89 over the 48
-  report designs, of the hop's +0.15);
+  report designs, of the hop's +0.15). Stances, flights and lift-offs are the crossings of
+  :func:`foot_clearance`, which follows each design's shank and foot (the hardware's equal-link
+  formula was up to 3 cm off for mups_leg and lost the stances of 20 of the 48 report designs);
 - :func:`roughness`: the fraction of neighbouring cells of a 2-D grid whose objective differs by more than
   a threshold; :func:`local_noise`: std of f(x + σ ε), ε ~ N(0, I), at a design.
 """
@@ -64,13 +66,23 @@ def _segments(flag: np.ndarray, value: int) -> list[tuple[int, int]]:
 
 def foot_clearance(tr: Trajectory) -> np.ndarray:
     """(P, N+1) height of the foot's lowest point above the ground (m; negative: penetration), from
-    the recorded pose: the foot centre sits at −ℓ(q_knee)(sin ψ, cos ψ) from the hip, ψ the leg angle."""
+    the recorded pose and each design's leg: the foot centre sits at −ℓ(q_knee)(sin ψ, cos ψ) from the
+    hip for equal links (ψ the leg angle; the hardware's thigh and shank are both 0.22 m), and a
+    mups_leg shank of another length l_shank adds (l_shank − 0.22 m) along the knee → foot-centre
+    direction θ₂ = pitch + q_hip + q_knee + the foot's offset angle; less the design's foot radius.
+    (The equal-link leg is the hardware's formula to the bit: its shank term is not added.)"""
+    from objectives.mups.leg import shank_and_foot
     from objectives.mups.policy import leg_length
 
     pitch, q1, q2 = tr.base[:, :, 2], tr.q[:, :, 0], tr.q[:, :, 1]
     ell, _ = leg_length(q2, np)
     psi = pitch + q1 + 0.5 * (q2 + C.FOOT_OFFSET_ANGLE)
-    return tr.base[:, :, 1] - ell * np.cos(psi) - C.FOOT_RADIUS
+    foot_z = tr.base[:, :, 1] - ell * np.cos(psi)
+    l_shank, r_foot = shank_and_foot(tr.design)
+    extra = l_shank - C.SHANK_FOOT_LENGTH
+    if np.any(extra != 0.0):
+        foot_z = foot_z - extra[:, None] * np.cos(pitch + q1 + q2 + C.FOOT_OFFSET_ANGLE)
+    return foot_z - r_foot[:, None]
 
 
 def _crossings(h: np.ndarray) -> tuple[list[float], list[float]]:
