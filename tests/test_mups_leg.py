@@ -224,7 +224,8 @@ def test_foot_clearance_is_each_designs_foot_in_mujoco():
 
 def test_committed_report_bars_are_the_documented_ones():
     """docs/objectives.md: mups_leg's policy meets every bar on the report's 48 designs (ρ of the hop above the
-    standing height +0.60), and |ρ| misses 0.5 on an independent 256-design check (+0.45)."""
+    standing height +0.60, of the stance time −0.58) and on an independent 256-design check (stance time −0.705;
+    every design's stance measured with its own shank and foot)."""
     import json
     from pathlib import Path
 
@@ -238,8 +239,12 @@ def test_committed_report_bars_are_the_documented_ones():
     assert report["problem"] == {"name": "mups_leg", "dim": 8, "names": NAMES}
     assert report["spring_correlation_spring_only"]["stance_time"]["rho"] == pytest.approx(-0.736, abs=1e-3)
     check256 = json.loads((results / "policy_report_leg_lhs256.json").read_text())
-    rho256 = {r["name"]: r for r in check(check256)}["abs_rho_max"]
-    assert not rho256["met"] and rho256["value"] == pytest.approx(0.446, abs=1e-3)
-    assert check256["spring_correlation"]["apex"]["n"] == 249
+    assert report["spring_correlation"]["stance_time"]["rho"] == pytest.approx(-0.578, abs=1e-3)
+    assert report["spring_correlation"]["stance_time"]["n"] == 48
+    rows256 = {r["name"]: r for r in check(check256)}
+    assert all(r["met"] for r in rows256.values() if r["kind"] == "bar")
+    assert rows256["abs_rho_max"]["value"] == pytest.approx(0.705, abs=1e-3)
+    assert check256["spring_correlation"]["stance_time"]["rho_5_95"][1] < -0.5  # the interval clears the bar
+    assert check256["spring_correlation"]["apex"]["n"] == check256["spring_correlation"]["stance_time"]["n"] == 249
     for r in (report, check256):
         assert not r["git_commit"].endswith("-dirty")
