@@ -120,24 +120,28 @@ def _t(a: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.nan_to_num(np.ascontiguousarray(a, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
 
 
-@torch_single_thread()
-@torch.enable_grad()  # also when a caller is inside torch.no_grad()
-def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
-                   anchor: np.ndarray | None = None, backward: bool = True):
-    """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
+@dataclass
+class PassForward:
+    """The forward half of :func:`surrogate_pass` (torch tensors of the graph from the two design leaves)."""
 
-    ``model`` is the objective's :class:`model.MupsModel` (cost, policy, SRB and surrogate settings,
-    design mapping, penalties); X is the checked (P, n) float array the rollout was made from.
-    Returns a :class:`SurrogatePass`; with ``backward=False`` returns the (P,) value tensor instead
-    (for finite differences of F(X; anchor), see the module doc).
-    """
-    P, N = tr.action.shape[:2]
-    if X.shape[0] != P:
-        raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")
+    values: torch.Tensor  # (P,) penalised surrogate value
+    objective_sum: torch.Tensor  # (P,) the summed step costs (what the backward differentiates)
+    totals: dict[str, torch.Tensor]  # per-term totals (P,)
+    counted: torch.Tensor  # (P, N) bool: the steps the simulator took
+    action_error: torch.Tensor  # (P, N, 2) |π(o_k, d) − ā_k|, detached: the action recomputation check
+    srb_z: torch.Tensor  # (P, N) the SRB's one-step height, detached
+    z_sim: torch.Tensor  # (P, N) the simulator's next height
+
+
+def pass_forward(model, tr: Trajectory, x_pol: torch.Tensor, x_spr: torch.Tensor,
+                 anchor: np.ndarray | None = None) -> PassForward:
+    """The surrogate's forward pass (module doc) from the two leaves holding the designs: ``x_pol`` (the
+    policy's design input) and ``x_spr`` (the design in the SRB dynamics), both (P, n) float64. Everything
+    else is a constant of the recorded rollout ``tr``. :func:`surrogate_pass` makes the leaves and
+    differentiates; a caller may hand in its own tensors (for example to trace the pass)."""
     cs = model.cost
     settings = model.surrogate
-    counted_np = tr.counted
-    counted = torch.from_numpy(counted_np)
+    counted = torch.from_numpy(tr.counted)
 
     # constants from the simulator (P, N, ...): observation / state at the start of each step
     obs = Observation(*(_t(getattr(tr, f)[:, :-1]) for f in ("base", "base_vel", "q", "qd", "contact",
@@ -148,9 +152,6 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
                      vz=obs.base_vel[..., 1], pitch_rate=obs.base_vel[..., 2], q=obs.q, qd=obs.qd)
     contact = obs.contact if settings.contact == "sim" else None
 
-    # two leaves holding the same X: the policy's design input and the SRB's spring
-    x_pol = torch.tensor(X, dtype=F64, requires_grad=backward)
-    x_spr = torch.tensor(X, dtype=F64, requires_grad=backward)
     d_pol = model.physical(x_pol)[:, None, :]
     d_spr = model.physical(x_spr)[:, None, :]
     sim_gains = tuple(tr.kp_kd)
@@ -189,12 +190,37 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
     objective_sum = sum(totals.values())
     values = model.penalised(objective_sum, torch.from_numpy(model.fall_penalty(tr).astype(float)),
                              np.asarray(tr.diverged, bool))
+    return PassForward(values=values, objective_sum=objective_sum, totals=totals, counted=counted,
+                       action_error=(pi.detach() - a_sim).abs(), srb_z=nxt.z.detach(), z_sim=z_sim)
+
+
+@torch_single_thread()
+@torch.enable_grad()  # also when a caller is inside torch.no_grad()
+def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
+                   anchor: np.ndarray | None = None, backward: bool = True):
+    """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
+
+    ``model`` is the objective's :class:`model.MupsModel` (cost, policy, SRB and surrogate settings,
+    design mapping, penalties); X is the checked (P, n) float array the rollout was made from.
+    Returns a :class:`SurrogatePass`; with ``backward=False`` returns the (P,) value tensor instead
+    (for finite differences of F(X; anchor), see the module doc).
+    """
+    P, N = tr.action.shape[:2]
+    if X.shape[0] != P:
+        raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")
+    cs = model.cost
+    # two leaves holding the same X: the policy's design input and the SRB's spring
+    x_pol = torch.tensor(X, dtype=F64, requires_grad=backward)
+    x_spr = torch.tensor(X, dtype=F64, requires_grad=backward)
+    fw = pass_forward(model, tr, x_pol, x_spr, anchor)
+    counted, totals, objective_sum, values = fw.counted, fw.totals, fw.objective_sum, fw.values
     if not backward:
         return values
 
+    zero = torch.zeros((), dtype=F64)
     diagnostics = {}
     with torch.no_grad():
-        mismatch = torch.where(counted[..., None], (pi.detach() - a_sim).abs(), zero)
+        mismatch = torch.where(counted[..., None], fw.action_error, zero)
         diagnostics["action_recompute_max_err"] = float(mismatch.max()) if mismatch.numel() else 0.0
 
     leaves = [x_pol, x_spr]
@@ -208,7 +234,7 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
                              grad_paths=paths, terms={k: v.detach().numpy().copy() for k, v in totals.items()},
                              diagnostics=diagnostics)
 
-    active_terms = [k for k in per_step if _weight(cs, k) != 0.0]
+    active_terms = [k for k in totals if _weight(cs, k) != 0.0]
     grad_terms, term_paths = {}, {}
     for i, k in enumerate(active_terms):
         g_pol, g_spr = torch.autograd.grad(totals[k].sum(), leaves, allow_unused=True,
@@ -217,7 +243,7 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
         grad_terms[k] = term_paths[f"{k}/policy"] + term_paths[f"{k}/spring"]
     paths = {p: sum((term_paths[f"{k}/{p}"] for k in active_terms), zeros()) for p in PATHS}
     with torch.no_grad():
-        err = torch.where(counted, (nxt.z - z_sim).abs(), zero).sum(1) / counted.sum(1).clamp(min=1)
+        err = torch.where(counted, (fw.srb_z - fw.z_sim).abs(), zero).sum(1) / counted.sum(1).clamp(min=1)
         diagnostics["srb_z_abs_err_mean"] = float(err.mean())
     return SurrogatePass(values=values.detach().numpy().copy(), grads=paths["spring"] + paths["policy"],
                          grad_paths=paths, grad_terms=grad_terms, grad_term_paths=term_paths,
