@@ -348,7 +348,7 @@ def _one_line_no_traceback(res) -> str:
     ("surge_bench.landscape", ["objective=sphere", "objective.dim=2", "fd.step=0", "grid=3"], "fd.step: must be"),
 ])
 def test_cli_config_error_is_one_line_exit_2(module, args, fragment, tmp_path):
-    res = run_cli([*args, f"hydra.run.dir={tmp_path / 'out'}"], cwd=tmp_path, module=module)
+    res = run_cli([*args, f"hydra.run.dir={tmp_path / 'out'}"], cwd=tmp_path, module=module, in_process=True)
     assert res.returncode == 2
     line = _one_line_no_traceback(res)
     assert line.startswith("surge-bench: config error:") and fragment in line
@@ -385,7 +385,7 @@ def test_hydra_composition_errors_are_one_line_and_exit_2(tmp_path, args, fragme
                                     "mups_tools.bench", "mups_tools.survey", "mups_tools.train_policy",
                                     "mups_tools.policy_report"])
 def test_every_tool_entry_turns_hydra_errors_into_one_line(tmp_path, module):
-    res = run_cli(["objective=nope"], cwd=tmp_path, module=module)
+    res = run_cli(["objective=nope"], cwd=tmp_path, module=module, in_process=True)  # each entry's process: test_entries
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("surge-bench: config error: ") and "objective" in lines[0]

@@ -43,19 +43,19 @@ def test_overwrite_of_the_working_directory_or_a_user_folder_changes_no_byte(tmp
     (tmp_path / "notes" / "thesis.tex").write_text("\\chapter{One}")
     before = tree(tmp_path)
     for target in (".", "notes"):  # the empty name is a table case (tests/test_bad_inputs.py)
-        res = run_cli([*FAST, f"hydra.run.dir={target}", "overwrite=true"], cwd=tmp_path)
+        res = run_cli([*FAST, f"hydra.run.dir={target}", "overwrite=true"], cwd=tmp_path, in_process=True)
         assert res.returncode == 2
         assert "config error: hydra.run.dir" in one_line(res) or "config error: overwrite" in one_line(res)
         assert tree(tmp_path) == before, target
     # a harness run folder with a user's file in it: refused, untouched; without it: replaced
-    assert run_cli([*FAST, "hydra.run.dir=run"], cwd=tmp_path).returncode == 0
+    assert run_cli([*FAST, "hydra.run.dir=run"], cwd=tmp_path, in_process=True).returncode == 0
     (tmp_path / "run" / "precious.txt").write_text("mine too")
     before = tree(tmp_path)
-    res = run_cli([*FAST, "hydra.run.dir=run", "overwrite=true", "optimizer.sigma0=0.5"], cwd=tmp_path)
+    res = run_cli([*FAST, "hydra.run.dir=run", "overwrite=true", "optimizer.sigma0=0.5"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "holds files surge-bench did not write (precious.txt)" in one_line(res)
     assert tree(tmp_path) == before
     (tmp_path / "run" / "precious.txt").unlink()
-    res = run_cli([*FAST, "hydra.run.dir=run", "overwrite=true", "optimizer.sigma0=0.5"], cwd=tmp_path)
+    res = run_cli([*FAST, "hydra.run.dir=run", "overwrite=true", "optimizer.sigma0=0.5"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["config"]["optimizer.sigma0"] == 0.5
@@ -74,7 +74,7 @@ def test_a_folder_whose_owner_is_starting_up_is_never_taken_over(tmp_path):
         assert owner.stdout.readline().strip() == "claimed"
         before = tree(tmp_path)
         for switch in ("overwrite=true", "resume=true"):
-            res = run_cli([*FAST, f"hydra.run.dir={folder}", switch], cwd=tmp_path)
+            res = run_cli([*FAST, f"hydra.run.dir={folder}", switch], cwd=tmp_path, in_process=True)
             assert res.returncode == 2
             assert f"is being written by a live process (pid {owner.pid} on" in one_line(res)
             assert tree(tmp_path) == before
@@ -118,16 +118,16 @@ def test_sigterm_to_a_sweep_stops_its_workers_and_records_them_interrupted(tmp_p
 def test_bad_worker_count_is_refused_before_anything_is_written(tmp_path):
     sweep = tmp_path / "sweep"
     args = ["-m", *FAST, "seed=0,1", f"hydra.sweep.dir={sweep}"]
-    res = run_cli([*args, "hydra.launcher.n_jobs=0"], cwd=tmp_path)
+    res = run_cli([*args, "hydra.launcher.n_jobs=0"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "hydra.launcher.n_jobs: must be an integer >= 1" in one_line(res)
     assert not sweep.exists()  # no claim.json, no multirun.yaml: the identical rerun is not refused
-    assert run_cli([*args, "hydra.launcher.n_jobs=1"], cwd=tmp_path).returncode == 0
+    assert run_cli([*args, "hydra.launcher.n_jobs=1"], cwd=tmp_path, in_process=True).returncode == 0
 
 
 def test_unquoted_non_ascii_folder_gets_a_hint_to_quote_it(tmp_path):
-    res = run_cli([*FAST, "hydra.run.dir=outputs/é"], cwd=tmp_path)
+    res = run_cli([*FAST, "hydra.run.dir=outputs/é"], cwd=tmp_path, in_process=True)
     assert res.returncode == 2 and "quote a value that holds non-ASCII" in one_line(res)
-    res = run_cli([*FAST, "hydra.run.dir='outputs/é'"], cwd=tmp_path)
+    res = run_cli([*FAST, "hydra.run.dir='outputs/é'"], cwd=tmp_path, in_process=True)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "outputs" / "é" / "summary.json").is_file()
 
@@ -165,7 +165,7 @@ def test_disk_full_ends_the_run_with_whole_rows_and_its_status(small_disk):
 
 
 def test_disk_full_on_the_command_line_is_one_line(small_disk, tmp_path):
-    res = run_cli(["objective=rosenbrock", "generations=100000", f"hydra.run.dir={small_disk / 'run'}"], cwd=tmp_path)
+    res = run_cli(["objective=rosenbrock", "generations=100000", f"hydra.run.dir={small_disk / 'run'}"], cwd=tmp_path)  # a fresh process: exit 2, one line
     assert res.returncode == 2
     assert one_line(res).startswith("surge-bench: filesystem error: cannot write") and "No space left" in res.stderr
 
@@ -173,7 +173,7 @@ def test_disk_full_on_the_command_line_is_one_line(small_disk, tmp_path):
 def test_read_only_filesystem_is_one_line_and_nothing_is_written(small_disk, tmp_path):
     subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
     for args in ([*FAST, f"hydra.run.dir={small_disk / 'run'}"], ["-m", *FAST, "seed=0,1", f"hydra.sweep.dir={small_disk / 's'}"]):
-        res = run_cli(args, cwd=tmp_path)
+        res = run_cli(args, cwd=tmp_path, in_process=True)
         assert res.returncode == 2
         assert "cannot write" in one_line(res) and "Read-only file system" in res.stderr
     assert list(small_disk.iterdir()) == []

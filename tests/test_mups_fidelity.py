@@ -97,15 +97,16 @@ def test_overshoot_is_the_distance_beyond_the_range():
 
 def test_cli_writes_the_report_and_rejects_bad_input(tmp_path):
     out = tmp_path / "fidelity.json"
-    proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.diagnostics.fidelity")
+    proc = run_cli(["--random", "3", "--threads", "1", "--json", str(out)], tmp_path, module="objectives.mups.diagnostics.fidelity",
+                   in_process=True)
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(out.read_text())
     assert rep["n_designs"] == 3 and "knee_overshoot_rad" in rep["physics_steps"]
     assert rep["replay_max_dq"] == 0.0 if NUMPY_MATCHES_LIBM else rep["replay_max_dq"] < 1e-10
     assert "foot_penetration_mm" in proc.stdout
-    bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.diagnostics.fidelity")
+    bad = run_cli(["--random", "0"], tmp_path, module="objectives.mups.diagnostics.fidelity", in_process=True)
     assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "--random" in bad.stderr
-    bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.diagnostics.fidelity")
+    bad = run_cli(["--variant", "hard"], tmp_path, module="objectives.mups.diagnostics.fidelity", in_process=True)
     assert bad.returncode == 2 and "--variant" in bad.stderr and "soft_limits" in bad.stderr
 
 
@@ -186,7 +187,7 @@ def test_deviation_measurements():
 def test_cli_deviations_writes_json(tmp_path):
     out = tmp_path / "dev.json"
     proc = run_cli(["--deviations", "--random", "2", "--threads", "1", "--json", str(out)], tmp_path,
-                   module="objectives.mups.diagnostics.fidelity")
+                   module="objectives.mups.diagnostics.fidelity", in_process=True)
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(out.read_text())
     assert {"standing", "gains", "fixed", "srb", "gait_period_s"} <= set(rep) and rep["variant"] == "model"
