@@ -87,12 +87,12 @@ def test_bench_times_the_problem_a_run_solves(tmp_path):
 
 
 def test_bench_cli_writes_under_outputs_bench_and_rejects_other_objectives(tmp_path):
-    res = run_cli([*TINY, "breakdown=false"], cwd=tmp_path, module="mups_tools.bench")
+    res = run_cli([*TINY, "breakdown=false"], cwd=tmp_path, module="mups_tools.bench", in_process=True)  # fresh process: test_entries
     assert res.returncode == 0, res.stderr
     assert os.listdir(tmp_path) == ["outputs"]  # nothing written into the cwd itself
     files = list((tmp_path / "outputs" / "bench").glob("*/bench.json"))
     assert len(files) == 1 and json.loads(files[0].read_text())["breakdown_s"] is None
-    res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="mups_tools.bench")
+    res = run_cli(["objective=sphere", "repeats=1"], cwd=tmp_path, module="mups_tools.bench", in_process=True)
     assert res.returncode == 2 and "config error: objective: the bench times MuJoCo rollouts" in res.stderr
     assert "Traceback" not in res.stderr
 
