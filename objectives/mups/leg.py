@@ -91,7 +91,7 @@ def shank_and_foot(design) -> tuple[np.ndarray, np.ndarray]:
     hardware's (facts §1.2) for the spring-only designs of every other problem."""
     design = np.asarray(design, dtype=float).reshape(-1, np.shape(design)[-1])
     if design.shape[1] >= 4 + len(NAMES):
-        return design[:, 4].copy(), design[:, 5].copy()
+        return design[:, 4 + NAMES.index("l_shank")].copy(), design[:, 4 + NAMES.index("r_foot")].copy()
     return np.full(design.shape[0], C.SHANK_FOOT_LENGTH), np.full(design.shape[0], C.FOOT_RADIUS)
 
 
@@ -138,8 +138,10 @@ class LegModels:
         return np.array([self._entry(row)[1] for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)])
 
     def models_and_offsets(self, morph_rows) -> tuple[list[mujoco.MjModel], np.ndarray]:
-        """:meth:`models` and their start-height offsets (:func:`start_offsets`, cached with the models)."""
-        return self.models(morph_rows), self.offsets(morph_rows)
+        """:meth:`models` and their start-height offsets (:func:`start_offsets`, cached with the models),
+        from one cache lookup per row."""
+        entries = [self._entry(row) for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)]
+        return [copy.copy(m) for m, _ in entries], np.array([offset for _, offset in entries])
 
 
 def standing_height(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> float:
