@@ -19,7 +19,7 @@ from numba import njit
 
 from objectives.mups.compiled_kernels import dense_layer
 from objectives.mups.learned.checkpoint import load_actor
-from objectives.mups.learned.policy import _NumpyActor
+from objectives.mups.learned.policy import _elu, _NumpyActor
 
 
 def _layers_loop(widths):
@@ -68,7 +68,7 @@ def main() -> None:
     for w, b in body:
         y = h @ w + b
         negative += int((y <= 0).sum())
-        h = np.maximum(y, np.expm1(np.minimum(y, 0.0)))
+        h = _elu(y)
     macs = int(sum(w.size for w, _ in body))
     print(f"{args.checkpoint}: hidden layers {' -> '.join(str(v) for v in widths)} ({macs} multiply-adds, "
           f"{8 * macs / 1024:.0f} KB of float64 weights)")

@@ -3,7 +3,7 @@
     python scripts/pass_compilers.py [--repeats 200] [--no-inductor] [override ...]
 
 Times the surrogate's forward + backward at the mean of ``conf``'s ``objective=mups`` (its default policy,
-as the bench; P = 1, N = 100, one torch thread) three ways, each best of ``--repeats``:
+as the bench; P = 1, N = 100, one torch thread) three ways, each best of ``--repeats`` (taking turns, as the bench):
 eager (what :func:`surrogate.surrogate_pass` runs), ``torch.jit.trace`` of :func:`surrogate.pass_forward`
 as a function of its two design leaves, and ``torch.compile`` (inductor) of the same function. Prints
 each one's time, its compile time (the first call's, in this process: torch.compile's cache on disk
@@ -20,19 +20,11 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_module
 
+from mups_tools.bench import _round_robin_min
 from objectives.mups.starts import expand
 from objectives.mups.surrogate import pass_forward
 from surge_bench.run import instantiate_plugin
 from surge_bench.seeding import generators
-
-
-def _best_ms(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return 1e3 * best
 
 
 def main() -> None:
@@ -75,11 +67,10 @@ def main() -> None:
     ref = [v.numpy().copy() for v in grads_of(loss)()]
     print(f"surrogate pass at the mean, forward + backward (P = 1, N = {tr.action.shape[1]}, 1 torch thread, "
           f"best of {args.repeats}):")
+    best = _round_robin_min({name: grads_of(f) for name, (f, _) in ways.items()}, args.repeats)  # in turns, as the bench
     for name, (f, compile_s) in ways.items():
-        run = grads_of(f)
-        diff = max(float(np.abs(a.numpy() - b).max()) for a, b in zip(run(), ref))
-        print(f"  {name:26s} {_best_ms(run, args.repeats):6.3f} ms; compile {compile_s:6.2f} s; "
-              f"max |grad - eager| {diff:.1e}")
+        diff = max(float(np.abs(a.numpy() - b).max()) for a, b in zip(grads_of(f)(), ref))
+        print(f"  {name:26s} {1e3 * best[name]:6.3f} ms; compile {compile_s:6.2f} s; max |grad - eager| {diff:.1e}")
 
 
 if __name__ == "__main__":
