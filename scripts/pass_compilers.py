@@ -8,7 +8,7 @@ eager (what :func:`surrogate.surrogate_pass` runs), ``torch.jit.trace`` of :func
 as a function of its two design leaves, and ``torch.compile`` (inductor) of the same function. Prints
 each one's time, its compile time (the first call's, in this process: torch.compile's cache on disk
 makes a second process faster) and its largest gradient difference from eager (0: the same bits, so
-the same records), and the graphs torch.compile splits the pass into. ``scripts/surge_overhead_bound.py`` gives the pass time the bar allows.
+the same records), the graphs torch.compile splits the pass into, and whether TorchScript's CPU fuser could run (it needs LLVM). ``scripts/surge_overhead_bound.py`` gives the pass time the bar allows.
 """
 from __future__ import annotations
 
@@ -65,6 +65,7 @@ def main() -> None:
         ex = torch._dynamo.explain(loss)(*leaves)
         print(f"torch.compile traces the pass as {ex.graph_count} graphs ({ex.graph_break_count} graph breaks)")
     ref = [v.numpy().copy() for v in grads_of(loss)()]
+    print(f"TorchScript's CPU fuser (NNC) needs LLVM; this torch build has it: {torch._C._llvm_enabled()}")
     print(f"surrogate pass at the mean, forward + backward (P = 1, N = {tr.action.shape[1]}, 1 torch thread, "
           f"best of {args.repeats}):")
     best = _round_robin_min({name: grads_of(f) for name, (f, _) in ways.items()}, args.repeats)  # in turns, as the bench
