@@ -24,7 +24,7 @@ from objectives.mups.learned.policy import _elu, _NumpyActor
 
 def _layers_loop(widths):
     """The three layers in a loop, with the widths and scratch offsets compiled in as constants, as
-    ``compiled_kernels.learned_kernel`` compiles them (runtime offsets make the same loop ≈ 1.7× slower)."""
+    ``compiled_kernels.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
     n_in, n0, n1 = (int(v) for v in widths[:3])
     s0, s1, s2 = n_in, n_in + n0, n_in + n0 + n1
 
