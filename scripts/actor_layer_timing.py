@@ -7,7 +7,7 @@ compiled callback calls; 32 → 128 → 64 → 32 for the shipped policies) ``--
 loop on the hidden state of a recorded step, with the ELU as shipped and without it, and prints the
 time per step of each and how many hidden units took the ELU's ``expm1`` branch (the negative ones).
 The difference is the ELU's ``math.expm1`` calls (the C library's, which the records depend on: glibc's
-expm1 is an IFUNC with an FMA variant, so an inlined copy would not be a safe route to the same bits).
+expm1 is an IFUNC, a CPU-specific variant picked at load, so an inlined copy would not be a safe route to the same bits).
 """
 from __future__ import annotations
 
