@@ -1,79 +1,124 @@
-"""What the learned actor's hidden layers cost per control step in the C loop, and the ELU's share (issue 20).
+"""What the learned actor costs per control step in the C loop, and the ELU's share (issue 20).
 
-    python scripts/actor_layer_timing.py [--steps 200000] [--checkpoint policy.pt]
+    python scripts/actor_layer_timing.py [--repeats 20]
 
-Runs the three hidden layers of a shipped checkpoint (``compiled_kernels.dense_layer``, the loop the
-compiled callback calls; 32 → 128 → 64 → 32 for the shipped policies) ``--steps`` times in one numba
-loop on the hidden state of a recorded step, with the ELU as shipped and without it, and prints the
-time per step of each and how many hidden units took the ELU's ``expm1`` branch (the negative ones).
-The difference is the ELU's ``math.expm1`` calls (the C library's, which the records depend on: glibc's
-expm1 is an IFUNC, a CPU-specific variant picked at load, so an inlined copy would not be a safe route to the same bits).
+Records the shipped learned policy's (``objective/policy=learned`` on ``mups``) actor inputs of one 16-design evaluate (``mups_tools.bench.bench_designs``, seed 1, 1 thread;
+the compiled kernel run on the recorded states, which reproduces the recorded actions bit for bit), then
+times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` passes):
+
+- the whole kernel step (frame, the three hidden layers, the output layer), as the callback calls it;
+- the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU and without.
+
+It prints the time per step of each and how many hidden units took the ELU's ``expm1`` on average (the
+units that are not > 0). The difference of the last two is the ELU: glibc's ``expm1``, which the records
+depend on (an IFUNC, a CPU-specific variant picked at load, so an inlined copy would not be a safe route
+to the same bits), and the bookkeeping around it.
 """
 from __future__ import annotations
 
 import argparse
 import time
 
+import hydra.utils
 import numpy as np
 from numba import njit
 
-from objectives.mups.compiled_kernels import dense_layer
-from objectives.mups.learned.checkpoint import load_actor
-from objectives.mups.learned.policy import _elu, _NumpyActor
+from mups_tools import bench
+from objectives.mups.compiled_kernels import dense_layer, weight_storage
+from objectives.mups.learned.networks import LATENT_SIZE
+from objectives.mups.learned.policy import _elu
+from objectives.mups.objective import MupsObjective
+from objectives.mups.starts import expand
+
+
+def _recorded_inputs():
+    """(actor inputs (steps, n_in), policy, kernel-step timer) of a 16-design evaluate."""
+    node = bench.policy_configs(["learned"])["learned"]
+    obj = MupsObjective(threads=1, policy=hydra.utils.instantiate(node))
+    X = bench.bench_designs(obj.space, 16, 1)
+    design, heights = expand(obj.model.physical(obj.space.check_batch(X)), obj.model.starts)
+    pol = obj.model.policy
+    rec, _ = obj.simulator.compiled_records(design, pol, obj.n_steps, heights)
+    kernel = pol.compiled_kernel()
+    action = kernel.build()
+    aux, clock = kernel.aux(design), kernel.step(obj.n_steps)
+    q, v, x, a = rec["q"], rec["v"], rec["x"], rec["a"]
+    n_in = pol._np.body[0][0].shape[0]
+
+    @njit(nogil=True)
+    def steps(q, v, x, a, design, aux, clock, out, inputs, repeats):
+        for _ in range(repeats):
+            for p in range(a.shape[0]):
+                last = np.zeros(2)
+                for k in range(a.shape[1]):
+                    if k > 0:
+                        last[0], last[1] = a[p, k - 1, 0], a[p, k - 1, 1]
+                    action(q[p, k], v[p, k], x[p, k], design[p], aux[p], clock[k], last, out[p, k])
+                    inputs[p, k] = aux[p, LATENT_SIZE:LATENT_SIZE + n_in]
+
+    out, inputs = np.zeros(a.shape), np.zeros(a.shape[:2] + (n_in,))
+    steps(q, v, x, a, design, aux, clock, out, inputs, 1)
+    if not np.array_equal(np.clip(out, -6.0, 6.0), a):
+        raise SystemExit("the kernel on the recorded states does not reproduce the recorded actions")
+    return inputs.reshape(-1, n_in), pol, lambda r: steps(q, v, x, a, design, aux, clock, out, inputs, r)
 
 
 def _layers_loop(widths):
-    """The three layers in a loop, with the widths and scratch offsets compiled in as constants, as
+    """The three layers over a table of inputs, widths and scratch offsets compiled in as constants, as
     ``compiled_kernels.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
-    n_in, n0, n1 = (int(v) for v in widths[:3])
+    n_in, n0, n1, n2 = (int(v) for v in widths)
     s0, s1, s2 = n_in, n_in + n0, n_in + n0 + n1
+    s_neg = s2 + n2
 
     @njit(nogil=True, cache=False)
-    def loop(aux, W0, b0, W1, b1, W2, b2, elu, steps):
-        for _ in range(steps):
-            dense_layer(aux, 0, n_in, s0, W0, b0, elu)
-            dense_layer(aux, s0, n0, s1, W1, b1, elu)
-            dense_layer(aux, s1, n1, s2, W2, b2, elu)
+    def loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, repeats):
+        for _ in range(repeats):
+            for s in range(xs.shape[0]):
+                buf[:n_in] = xs[s]
+                dense_layer(buf, 0, n_in, s0, W0, b0, elu, s_neg)
+                dense_layer(buf, s0, n0, s1, W1, b1, elu, s_neg)
+                dense_layer(buf, s1, n1, s2, W2, b2, elu, s_neg)
 
-    return loop
+    return loop, s_neg + 3 * max(n0, n1, n2)
+
+
+def _best(fn, repeats: int, steps: int) -> float:
+    """Best of 7 rounds of fn(repeats), in µs per step."""
+    fn(1)
+    best = float("inf")
+    for _ in range(7):
+        t = time.perf_counter()
+        fn(repeats)
+        best = min(best, time.perf_counter() - t)
+    return 1e6 * best / (repeats * steps)
 
 
 def main() -> None:
-    """Print the per-step time of the layers with and without the ELU."""
+    """Print the per-step time of the kernel step and of the layers with and without the ELU."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=200_000)
-    ap.add_argument("--checkpoint", default="policy.pt", help="a checkpoint shipped in objectives/mups/learned/")
+    ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
-    actor, _ = load_actor(args.checkpoint)
-    body = [(np.ascontiguousarray(w, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64))
-            for w, b in _NumpyActor(actor).body]  # as compiled_kernels.learned_kernel compiles them in
+    xs, pol, kernel_steps = _recorded_inputs()
+    body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in pol._np.body]
     (W0, b0), (W1, b1), (W2, b2) = body
-    widths = np.array([W0.shape[0], W0.shape[1], W1.shape[1], W2.shape[1]])
-    x = np.random.default_rng(0).normal(0.0, 0.5, W0.shape[0])  # an input of the frame's scale
-    aux = np.zeros(int(widths.sum()))
-    times = {}
-    _layers = _layers_loop(widths)
-    for elu in (True, False):
-        aux[:widths[0]] = x
-        _layers(aux, W0, b0, W1, b1, W2, b2, elu, 10)  # compile
-        best = float("inf")
-        for _ in range(5):
-            aux[:widths[0]] = x
-            t = time.perf_counter()
-            _layers(aux, W0, b0, W1, b1, W2, b2, elu, args.steps)
-            best = min(best, time.perf_counter() - t)
-        times[elu] = 1e6 * best / args.steps
-    h = x
-    negative = 0
-    for w, b in body:
+    widths = (W0.shape[0], W0.shape[1], W1.shape[1], W2.shape[1])
+    loop, width = _layers_loop(widths)
+    buf = np.zeros(width)
+    n = xs.shape[0]
+    kernel_us = _best(kernel_steps, args.repeats, n)
+    times = {elu: _best(lambda r, elu=elu: loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, r), args.repeats, n)
+             for elu in (True, False)}
+    h, negative = xs, 0
+    for w, b in pol._np.body:
         y = h @ w + b
-        negative += int((y <= 0).sum())
+        negative += (y <= 0).sum(axis=1)
         h = _elu(y)
     macs = int(sum(w.size for w, _ in body))
-    print(f"{args.checkpoint}: hidden layers {' -> '.join(str(v) for v in widths)} ({macs} multiply-adds, "
-          f"{8 * macs / 1024:.0f} KB of float64 weights)")
-    print(f"  with the ELU {times[True]:.3f} us per step, without {times[False]:.3f} us: the ELU "
-          f"{times[True] - times[False]:.3f} us ({negative} of {int(widths[1:].sum())} units negative at this input)")
+    print(f"{pol.source}: hidden layers {' -> '.join(str(v) for v in widths)} ({macs} multiply-adds, "
+          f"{sum(w.nbytes for w, _ in body) / 1024:.0f} KB of weights as stored), {n} recorded steps")
+    print(f"  kernel step {kernel_us:.3f} us; hidden layers with the ELU {times[True]:.3f} us, without "
+          f"{times[False]:.3f} us: the ELU {times[True] - times[False]:.3f} us "
+          f"({negative.mean():.1f} of {sum(widths[1:])} units not > 0 per step)")
 
 
 if __name__ == "__main__":

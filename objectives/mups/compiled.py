@@ -109,6 +109,21 @@ H_NDESIGN = 27  # columns of a design row: the spring's 4 (facts §4), then any 
 HEADER_SIZE = 32
 D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
 SCRATCH = 8  # per design: action (2), PD targets (2), motor torque sums (2), spring sum (1), spare
+CACHE_LINE = 64  # bytes (x86-64, aarch64)
+COUNT_STRIDE = CACHE_LINE // 8  # int64 slots per design's counter row: one line each, only slot 0 used
+
+
+def line_rows(n: int, width: int, dtype=np.float64) -> np.ndarray:
+    """Zeros (n, width) whose every row starts on its own cache line (width rounded up to whole lines,
+    the base aligned): the per-design rows the callback writes at every physics step. Two MuJoCo threads
+    work on neighbouring designs (``chunk_size=1``); rows sharing a line would bounce it between the
+    cores at every step (false sharing)."""
+    item = np.dtype(dtype).itemsize
+    per_line = CACHE_LINE // item
+    stride = -(-int(width) // per_line) * per_line
+    raw = np.zeros(n * stride + per_line, dtype=dtype)
+    skip = (-raw.ctypes.data % CACHE_LINE) // item
+    return raw[skip:skip + n * stride].reshape(n, stride)
 
 _HEADER = np.zeros(HEADER_SIZE, dtype=np.int64)  # lives as long as the process: its address is compiled in
 _HEADER_ADDR = int(_HEADER.ctypes.data)
@@ -149,11 +164,11 @@ def make_callback(knee, action):
         if r < 0:
             return
         N = h[H_N]
-        count = carray(_ptr(h[H_COUNT]), (P,), np.int64)
-        t = count[p]
+        count = carray(_ptr(h[H_COUNT]), (P, COUNT_STRIDE), np.int64)[p]  # a cache line per design (line_rows)
+        t = count[0]
         if t >= dec * (N + warm) + 1:
             return  # a second forward in one step (MuJoCo's reset after a bad acceleration): nothing to add
-        count[p] = t + 1
+        count[0] = t + 1
         qpos = carray(_ptr(datas[r, D_QPOS]), (5,), np.float64)
         qvel = carray(_ptr(datas[r, D_QVEL]), (5,), np.float64)
         ctrl = carray(_ptr(datas[r, D_CTRL]), (3,), np.float64)
@@ -312,7 +327,7 @@ class CompiledStepper:
                 or design.dtype != np.float64 or not (action.flags.c_contiguous and design.flags.c_contiguous):
             raise ConfigError(f"objective.sim.compiled: env buffers {action.shape}/{design.shape} do not fit {B} envs")
         self.action, self.design = action, design
-        self.scratch = np.zeros((B, ENV_SCRATCH))
+        self.scratch = line_rows(B, ENV_SCRATCH)
 
     def step(self, stage: int) -> None:
         """DECIMATION physics steps of every env, then the stages up to ``stage`` of the new state."""
@@ -362,8 +377,8 @@ class CompiledBatch:
         self.sensors = sensors
         self.nsensordata = model.nsensordata
         self.design = np.zeros((P, int(ndesign)))
-        self.count = np.zeros(P, dtype=np.int64)
-        self.scratch = np.zeros((P, SCRATCH))
+        self.count = line_rows(P, COUNT_STRIDE, np.int64)  # the callback's step counter, slot 0 of each row
+        self.scratch = line_rows(P, SCRATCH)
         self.runner = mujoco.rollout.Rollout(nthread=self.threads if self.threads > 1 else 0)
         data = mujoco.MjData(model)
         data.qpos[:] = (*C.BASE0, *C.Q0)
@@ -381,7 +396,7 @@ class CompiledBatch:
             P, nterm = self.P, self.sensors["nterm"]
             b = {"q": np.zeros((P, N + 1, 5)), "v": np.zeros((P, N + 1, 5)), "x": np.zeros((P, N + 1, 4)),
                  "a": np.zeros((P, N, 2)), "s": np.zeros((P, N, 3)), "t": np.zeros((P, N, nterm)),
-                 "aux": np.zeros((P, max(1, naux))), "step": np.zeros((N, max(1, nstep))),
+                 "aux": line_rows(P, max(1, naux)), "step": np.zeros((N, max(1, nstep))),
                  "ctrl": np.zeros((P, physics_steps(N), 3)) if record_ctrl else None}
             if len(self._buffers) > 4:
                 self._buffers.clear()
@@ -410,7 +425,7 @@ class CompiledBatch:
         if aux is not None:
             if aux.shape != (P, naux):
                 raise ConfigError(f"objective.sim.compiled: policy rows {aux.shape}, expected ({P}, {naux})")
-            np.copyto(b["aux"], aux)
+            np.copyto(b["aux"][:, :naux], aux)  # rows padded to whole cache lines (line_rows)
         if step is not None:
             if step.shape != (N, nstep):
                 raise ConfigError(f"objective.sim.compiled: policy step rows {step.shape}, expected ({N}, {nstep})")
@@ -443,7 +458,7 @@ class CompiledBatch:
             finally:
                 mujoco.set_mjcb_control(None)
                 _HEADER[H_NMODEL] = 0
-        return {**b, "count": self.count.copy()}
+        return {**b, "count": self.count[:, 0].copy()}
 
     def _own(self, models) -> tuple[list, np.ndarray]:
         """(models, their pointer table) of per-design models, refused unless P distinct objects."""

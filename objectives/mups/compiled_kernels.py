@@ -163,46 +163,94 @@ def reference_kernel(p) -> object:
     return action
 
 
+_EXPM1_NO_REDUCTION = -0.5 * math.log(2.0)  # fdlibm's expm1: no argument reduction for |x| <= ½ ln 2
+_EXPM1_K_MINUS_ONE = -1.5 * math.log(2.0)  # k = -1 for ½ ln 2 < |x| < 1.5 ln 2, k <= -2 beyond
+
+
 @njit(nogil=True, error_model="numpy", cache=True)
-def dense_layer(aux, src, n_src, dst, W, b, elu):
+def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
     """aux[dst:dst+n] = ELU?(aux[src:src+n_src] @ W + b), each output's sum an FMA chain over the inputs in
     order (:func:`fma`: numpy's gemm here). Inputs i outer, outputs j inner (independent chains, contiguous
-    in W's row: vectorised), four inputs per pass over the outputs (the same chains, a quarter of the
-    accumulator loads and stores: a 16-design evaluate 24.4 -> 23.9 ms at 1 thread). It takes the weights as
-    arguments and reads no closure, so numba caches it on disk (``cache=True``): written inside
-    :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
+    in W's row), eight inputs per pass over the outputs (the same chains, an eighth of the accumulator
+    loads and stores).
+
+    ``W`` may be float32 (:func:`weight_storage`): each weight is widened to float64 exactly before its
+    FMA, so the sums are the float64 weights' bit for bit with half the bytes to read (the 32 -> 128 ->
+    64 -> 32 body's 112 KB of float64 weights do not fit the 48 KB L1 cache here).
+
+    The ELU calls libm's ``expm1`` for the units that are not > 0 only (for y > 0 the ELU is y bit for
+    bit: expm1(0) = 0 < y). Which units those are, and how negative, changes from step to step, and a
+    mispredicted branch costs about as much as the call. So a first pass sorts the units without a
+    branch into three index lists in ``aux[neg:neg+3n]`` (float64, exact): the positive ones are left out,
+    the others go by the path that fdlibm's expm1 (glibc's) takes for them: |y| ≤ ½ ln 2 (no argument
+    reduction), ½ ln 2 < |y| < 1.5 ln 2 (k = −1) and beyond (k ≤ −2); NaN goes with the first. A second
+    pass calls ``expm1`` on each list in turn, so the branch at each unit and the branches inside
+    ``expm1`` see runs of the same outcome. The calls and their arguments are the same, only their order
+    changes: the same bits. Measured on the shipped checkpoint's three layers, inputs recorded in a
+    16-design evaluate: a branch per unit 2.04 µs per actor step, the lists 1.62, by path 1.42 (the layers
+    without any ELU 0.67).
+
+    It takes the weights as arguments and reads no closure, so numba caches it on disk (``cache=True``):
+    written inside :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
     n = W.shape[1]
     for j in range(n):
         aux[dst + j] = 0.0
     i = 0
-    while i + 4 <= n_src:
+    while i + 8 <= n_src:
         x0, x1, x2, x3 = aux[src + i], aux[src + i + 1], aux[src + i + 2], aux[src + i + 3]
+        x4, x5, x6, x7 = aux[src + i + 4], aux[src + i + 5], aux[src + i + 6], aux[src + i + 7]
         for j in range(n):
-            acc = fma(x1, W[i + 1, j], fma(x0, W[i, j], aux[dst + j]))
-            aux[dst + j] = fma(x3, W[i + 3, j], fma(x2, W[i + 2, j], acc))
-        i += 4
+            acc = fma(x1, np.float64(W[i + 1, j]), fma(x0, np.float64(W[i, j]), aux[dst + j]))
+            acc = fma(x3, np.float64(W[i + 3, j]), fma(x2, np.float64(W[i + 2, j]), acc))
+            acc = fma(x5, np.float64(W[i + 5, j]), fma(x4, np.float64(W[i + 4, j]), acc))
+            aux[dst + j] = fma(x7, np.float64(W[i + 7, j]), fma(x6, np.float64(W[i + 6, j]), acc))
+        i += 8
     while i < n_src:
         xi = aux[src + i]
         for j in range(n):
-            aux[dst + j] = fma(xi, W[i, j], aux[dst + j])
+            aux[dst + j] = fma(xi, np.float64(W[i, j]), aux[dst + j])
         i += 1
+    m0 = m1 = m2 = 0
     for j in range(n):
         y = aux[dst + j] + b[j]
-        if elu and not y > 0.0:  # ELU of y > 0 is y bit for bit (expm1(0) = 0 < y): skip the libm call
-            y = np_max(y, math.expm1(np_min(y, 0.0)))
         aux[dst + j] = y
+        aux[neg + m0] = j
+        aux[neg + n + m1] = j
+        aux[neg + 2 * n + m2] = j
+        beyond_half = 1 if y < _EXPM1_NO_REDUCTION else 0
+        beyond_one_and_half = 1 if y < _EXPM1_K_MINUS_ONE else 0
+        m0 += (0 if y > 0.0 else 1) - beyond_half  # NaN counts here: its ELU is NaN, as numpy's
+        m1 += beyond_half - beyond_one_and_half
+        m2 += beyond_one_and_half
+    if elu:
+        for g in range(3):
+            m = m0 if g == 0 else (m1 if g == 1 else m2)
+            for k in range(m):
+                j = dst + int(aux[neg + g * n + k])
+                y = aux[j]
+                aux[j] = np_max(y, math.expm1(np_min(y, 0.0)))
+
+
+def weight_storage(w) -> np.ndarray:
+    """A layer's weights as the compiled actor stores them: float32 where every weight is a float32 value
+    (a checkpoint trained in float32: the shipped ones), else float64. Widening float32 to float64 is exact,
+    so :func:`dense_layer` computes the same float64 sums either way."""
+    w64 = np.ascontiguousarray(w, dtype=np.float64)
+    w32 = w64.astype(np.float32)
+    return np.ascontiguousarray(w32) if np.array_equal(w32.astype(np.float64), w64) else w64
 
 
 def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tuple:
     """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
-    checkpoint's float64 weights compiled in as constants: the 21-value frame (:func:`learned.frame.frame`,
+    checkpoint's weights compiled in as constants (float32 storage of float32 values, :func:`weight_storage`;
+    float64 arithmetic): the 21-value frame (:func:`learned.frame.frame`,
     same operations, clipped to ±50), [frame | latent | 0], the ELU body and the output layer, each
     ``x @ W + b`` as an FMA chain over the inputs in order (numpy's gemm here, see :func:`fma`).
     ``commands`` (v_x, v_y, ω_yaw): the policy's constant command (frame entries 10–12), compiled in.
 
     Returns (kernel, aux width): the per-design row ``aux`` holds the latent (10, computed once per
     rollout by the numpy encoder itself, so it is the Python path's to the bit) then the scratch of
-    the hidden layers; the per-step row ``step`` holds the clock (sin 2πφ, cos 2πφ) of that step."""
+    the hidden layers and the ELU's index lists; the per-step row ``step`` holds the clock (sin 2πφ, cos 2πφ) of that step."""
     from objectives.mups.learned.frame import (
         ANG_VEL_SCALE,
         COMMAND_SCALE,
@@ -212,7 +260,7 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         OBS_CLIP,
     )
 
-    weights = tuple(np.ascontiguousarray(w, dtype=np.float64) for w, _ in body) + (np.ascontiguousarray(out_layer[0]),)
+    weights = tuple(weight_storage(w) for w, _ in body) + (weight_storage(out_layer[0]),)
     biases = tuple(np.ascontiguousarray(b, dtype=np.float64) for _, b in body) + (np.ascontiguousarray(out_layer[1]),)
     n_in = weights[0].shape[0]
     latent_size = n_in - FRAME_SIZE - 1
@@ -226,7 +274,8 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
     s0 = s_in + n_in
     s1 = s0 + n0
     s2 = s1 + n1
-    aux_width = s2 + n2
+    s_neg = s2 + n2  # the ELU's three index lists (dense_layer), each as long as the widest layer
+    aux_width = s_neg + 3 * max(n0, n1, n2)
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
@@ -264,13 +313,15 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         for i in range(latent_size):
             f[21 + i] = aux[i]
         f[21 + latent_size] = zero
-        dense_layer(aux, s_in, n_in, s0, w0, b0, True)
-        dense_layer(aux, s0, n0, s1, w1, b1, True)
-        dense_layer(aux, s1, n1, s2, w2, b2, True)
-        for j in range(2):
-            acc = 0.0
-            for i in range(n2):
-                acc = fma(aux[s2 + i], w3[i, j], acc)
-            out[j] = acc + b3[j]
+        dense_layer(aux, s_in, n_in, s0, w0, b0, True, s_neg)
+        dense_layer(aux, s0, n0, s1, w1, b1, True, s_neg)
+        dense_layer(aux, s1, n1, s2, w2, b2, True, s_neg)
+        acc0 = acc1 = 0.0  # the two outputs' chains side by side (each still over the inputs in order)
+        for i in range(n2):
+            xi = aux[s2 + i]
+            acc0 = fma(xi, np.float64(w3[i, 0]), acc0)
+            acc1 = fma(xi, np.float64(w3[i, 1]), acc1)
+        out[0] = acc0 + b3[0]
+        out[1] = acc1 + b3[1]
 
     return action, aux_width
