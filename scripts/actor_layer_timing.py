@@ -1,6 +1,6 @@
 """What the learned actor costs per control step in the C loop, and the ELU's share (issue 20).
 
-    python scripts/actor_layer_timing.py [--repeats 20]
+    python scripts/actor_layer_timing.py [--repeats 20] [--kernel-only]
 
 Records the shipped learned policy's (``objective/policy=learned`` on ``mups``) actor inputs of one 16-design evaluate (``mups_tools.bench.bench_designs``, seed 1, 1 thread;
 the compiled kernel run on the recorded states, which reproduces the recorded actions bit for bit), then
@@ -10,7 +10,10 @@ times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` pas
 - the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU and without.
 
 It prints the time per step of each and how many hidden units took the ELU's ``expm1`` on average (the
-units that are not > 0). The difference of the last two is the ELU: glibc's ``expm1``, which the records
+units that are not > 0). ``--kernel-only`` times the kernel step alone, using nothing but the policy's
+``compiled_kernel()``, so it also runs on older trees of the project (their kernels had other layer
+loops): ``git worktree add /tmp/base <commit> && cd /tmp/base && PYTHONPATH=. python
+<this checkout>/scripts/actor_layer_timing.py --kernel-only``. The difference of the last two is the ELU: glibc's ``expm1``, which the records
 depend on (an IFUNC, a CPU-specific variant picked at load, so an inlined copy would not be a safe route
 to the same bits), and the bookkeeping around it.
 """
@@ -24,7 +27,6 @@ import numpy as np
 from numba import njit
 
 from mups_tools import bench
-from objectives.mups.compiled_kernels import dense_layer, weight_storage
 from objectives.mups.learned.networks import LATENT_SIZE
 from objectives.mups.learned.policy import _elu
 from objectives.mups.objective import MupsObjective
@@ -66,6 +68,8 @@ def _recorded_inputs():
 def _layers_loop(widths):
     """The three layers over a table of inputs, widths and scratch offsets compiled in as constants, as
     ``compiled_kernels.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
+    from objectives.mups.compiled_kernels import dense_layer  # here: --kernel-only runs on trees without it
+
     n_in, n0, n1, n2 = (int(v) for v in widths)
     s0, s1, s2 = n_in, n_in + n0, n_in + n0 + n1
     s_neg = s2 + n2
@@ -97,8 +101,15 @@ def main() -> None:
     """Print the per-step time of the kernel step and of the layers with and without the ELU."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--kernel-only", action="store_true", help="time the kernel step alone (any tree of the project)")
     args = ap.parse_args()
     xs, pol, kernel_steps = _recorded_inputs()
+    if args.kernel_only:
+        print(f"{pol.source}: kernel step {_best(kernel_steps, args.repeats, xs.shape[0]):.3f} us "
+              f"({xs.shape[0]} recorded steps)")
+        return
+    from objectives.mups.compiled_kernels import weight_storage
+
     body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in pol._np.body]
     (W0, b0), (W1, b1), (W2, b2) = body
     widths = (W0.shape[0], W0.shape[1], W1.shape[1], W2.shape[1])

@@ -23,7 +23,7 @@ from numba import njit
 
 from objectives.mups import constants as C
 from objectives.mups import sim
-from objectives.mups.compiled_kernels import knee_kernel, learned_kernel, reference_kernel
+from objectives.mups.compiled_kernels import knee_kernel, learned_kernel, reference_kernel, weight_storage
 from objectives.mups.learned.checkpoint import FORWARD
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
@@ -86,11 +86,19 @@ def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
     assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("speed", [0.0, 0.3])
-def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
-    """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10)."""
+@pytest.mark.parametrize("speed,weights", [(0.0, "checkpoint"), (0.3, "checkpoint"), (0.0, "float64")])
+def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed, weights):
+    """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10); with
+    the checkpoint's weights (float32 values: the kernel stores them as float32) and with weights that are
+    not float32 values (stored as float64): the same float64 arithmetic either way."""
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     policy = LearnedPolicy(obj.policy.actor, forward_speed=speed)
+    if weights == "float64":  # every weight moved off the float32 grid (relative 2^-30 ≈ 1e-9)
+        scale = 1.0 + 2.0 ** -30
+        policy._np.body = [(w.astype(float) * scale, b) for w, b in policy._np.body]
+        policy._np.out = (policy._np.out[0].astype(float) * scale, policy._np.out[1])
+    stored = {weight_storage(w).dtype for w, _ in [*policy._np.body, policy._np.out]}
+    assert stored == ({np.dtype(np.float32)} if weights == "checkpoint" else {np.dtype(np.float64)})
     rng = np.random.default_rng(6)
     P = 32
     q, v, x = _states(rng, P)
@@ -108,8 +116,9 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
         _rows(kernel)(q, v, x, design, aux, step, last, out)
         expected = policy.query(_obs(q, v, x), design, k, last)
         assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12, msg=str(k))
-    still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
-    assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
+    if weights == "checkpoint":
+        still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
+        assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
 
 
 @pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2),
