@@ -15,7 +15,7 @@ of every control step, actions, substep-mean motor and spring torques, terminati
 Why this route (and not a MuJoCo plugin): the callback needs no C toolchain and no shared library
 to build and load, it is compiled from the same Python constants (gains, policy parameters,
 checkpoint weights), and ``mujoco.rollout`` already gives native threads, per-thread MjData and
-per-design MjModel; measured cost of the callback itself: see the README's speed section.
+per-design MjModel; measured cost of the callback itself: docs/objectives.md, "The control loop in MuJoCo's C threads".
 
 Timing inside one physics step t (4 per control step, control step c = t // 4, c = 0 the warm-up):
 the callback at t sees the state reached after step t − 1 with its position/velocity sensors

@@ -21,7 +21,7 @@ Public API: :func:`compile_formula` (trace + compile, None where it cannot), :cl
 (``prepare()`` once per rollout, ``run()`` per call) and :class:`Symbol` (the traced array type).
 ``objective.sim.compiled: false`` switches the tracer off (every formula called per step). The numpy
 subset a compiled formula must keep to is written down in :mod:`arraymath`. Measured gain (``python
--m mups_tools.bench``, evaluate of 16 designs, 1 thread): see the README's speed section. Numbers on one evaluate of
+-m mups_tools.bench``, evaluate of 16 designs, 1 thread): see docs/objectives.md, "Compiled numpy programs". Numbers on one evaluate of
 16 designs: the knee command is 33 numpy calls per physics step, the reference policy 124 per control
 step (the learned one 52 with its matmuls: ``Policy.compiled_step``), ~0.3 µs each; the rollout's
 ~25 000 calls are most of what evaluate adds to mj_step.
