@@ -267,6 +267,9 @@ def _mujoco_function(name: str, argtypes):
 
 
 ENV_SCRATCH = 16  # per env: qpos (5), qvel (5), ctrl (3), spare
+# The callbacks index these rows with their widths as strides, so each width must be whole cache lines
+# (line_rows pads a width that is not, which would shift every row after the first).
+assert all(w * 8 % CACHE_LINE == 0 for w in (SCRATCH, COUNT_STRIDE, ENV_SCRATCH))
 
 
 def make_env_callback(knee):
