@@ -13,6 +13,7 @@ replay of the recorded controls reproduces the trajectory.
 """
 from __future__ import annotations
 
+import math
 from functools import partial
 
 import mujoco
@@ -23,7 +24,16 @@ from numba import njit
 
 from objectives.mups import constants as C
 from objectives.mups import sim
-from objectives.mups.compiled_kernels import knee_kernel, learned_kernel, reference_kernel, weight_storage
+from objectives.mups.compiled_kernels import (
+    dense_layer,
+    fma,
+    knee_kernel,
+    learned_kernel,
+    np_max,
+    np_min,
+    reference_kernel,
+    weight_storage,
+)
 from objectives.mups.learned.checkpoint import FORWARD
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
@@ -86,19 +96,11 @@ def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
     assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("speed,weights", [(0.0, "checkpoint"), (0.3, "checkpoint"), (0.0, "float64")])
-def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed, weights):
-    """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10); with
-    the checkpoint's weights (float32 values: the kernel stores them as float32) and with weights that are
-    not float32 values (stored as float64): the same float64 arithmetic either way."""
+@pytest.mark.parametrize("speed", [0.0, 0.3])
+def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
+    """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10)."""
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     policy = LearnedPolicy(obj.policy.actor, forward_speed=speed)
-    if weights == "float64":  # every weight moved off the float32 grid (relative 2^-30 ≈ 1e-9)
-        scale = 1.0 + 2.0 ** -30
-        policy._np.body = [(w.astype(float) * scale, b) for w, b in policy._np.body]
-        policy._np.out = (policy._np.out[0].astype(float) * scale, policy._np.out[1])
-    stored = {weight_storage(w).dtype for w, _ in [*policy._np.body, policy._np.out]}
-    assert stored == ({np.dtype(np.float32)} if weights == "checkpoint" else {np.dtype(np.float64)})
     rng = np.random.default_rng(6)
     P = 32
     q, v, x = _states(rng, P)
@@ -116,9 +118,62 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed, weights):
         _rows(kernel)(q, v, x, design, aux, step, last, out)
         expected = policy.query(_obs(q, v, x), design, k, last)
         assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12, msg=str(k))
-    if weights == "checkpoint":
-        still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
-        assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
+    still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
+    assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
+
+
+@njit(nogil=True, error_model="numpy")
+def _plain_layer(x, W, b):
+    """ELU(x @ W + b) as the learned kernel computed it before its ELU lists: each output an FMA chain over
+    the inputs in order, then one branch per unit (the reference the lists must equal bit for bit)."""
+    out = np.zeros(W.shape[1])
+    for j in range(W.shape[1]):
+        acc = 0.0
+        for i in range(W.shape[0]):
+            acc = fma(x[i], np.float64(W[i, j]), acc)
+        y = acc + b[j]
+        if not y > 0.0:
+            y = np_max(y, math.expm1(np_min(y, 0.0)))
+        out[j] = y
+    return out
+
+
+def test_dense_layer_float32_storage_and_elu_lists_are_the_plain_layers_bits():
+    """The shipped body's layers (float32 values, stored float32 by weight_storage) and the same layers moved
+    off the float32 grid (stored float64): dense_layer equals the plain FMA-chain layer with a branch per unit
+    bit for bit, on inputs whose pre-activations fall in every class of the ELU's lists (positive, each of
+    expm1's three paths, NaN, ±inf, -0.0), and numpy's `x @ W + b` ELU to rounding."""
+    from objectives.mups.learned.checkpoint import load_actor
+    from objectives.mups.learned.policy import _elu, _NumpyActor
+
+    body = _NumpyActor(load_actor("policy.pt")[0]).body
+    rng = np.random.default_rng(11)
+    for w, b in body:
+        W32 = weight_storage(w)
+        off_grid = np.asarray(w, dtype=float) * (1.0 + 2.0 ** -30)
+        assert W32.dtype == np.float32 and weight_storage(off_grid).dtype == np.float64
+        n_in, n = W32.shape
+        X = rng.normal(0.0, 1.5, (32, n_in))
+        X[0, 0], X[1, 1], X[2, :], X[3, 0] = np.nan, np.inf, 0.0, -np.inf
+        for W in (W32, weight_storage(off_grid)):
+            bias = np.asarray(b, dtype=float)
+            pre = X @ W.astype(float) + bias
+            assert (pre > 0).any() and (pre < -1.5 * np.log(2)).any() and ((pre < 0) & (pre > -0.5 * np.log(2))).any()
+            aux = np.zeros(n_in + n + 3 * n)
+            for r in range(X.shape[0]):
+                aux[:n_in] = X[r]
+                dense_layer(aux, 0, n_in, n_in, W, bias, True, n_in + n)
+                plain = _plain_layer(X[r], W, bias)
+                assert aux[n_in:n_in + n].tobytes() == plain.tobytes(), r
+                if W.dtype == np.float32:  # widening is exact: the float64 copy of the same values, same bits
+                    aux64 = aux.copy()
+                    dense_layer(aux64, 0, n_in, n_in, W.astype(float), bias, True, n_in + n)
+                    assert aux64[n_in:n_in + n].tobytes() == plain.tobytes(), r
+            with np.errstate(invalid="ignore"):
+                expected = _elu(X @ W.astype(float) + bias)
+            aux[:n_in] = X[-1]
+            dense_layer(aux, 0, n_in, n_in, W, bias, True, n_in + n)
+            assert_same_bits_or_rounding(aux[n_in:n_in + n], expected[-1], rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2),
