@@ -187,9 +187,9 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
     pass calls ``expm1`` on each list in turn, so the branch at each unit and the branches inside
     ``expm1`` see runs of the same outcome. The calls and their arguments are the same, only their order
     changes: the same bits. On the recorded inputs of a 16-design evaluate (``python
-    scripts/actor_layer_timing.py``) the learned kernel's step is 1.63 µs (2.01 µs at 55fa021: float64
-    weights, four inputs per pass, a branch per unit), its three layers 1.46-1.53 µs with the ELU and
-    0.90-0.99 µs without.
+    scripts/actor_layer_timing.py``) the learned kernel's step is 1.61-1.64 µs (2.01-2.02 µs at 55fa021:
+    float64 weights, four inputs per pass, a branch per unit), its three layers 1.42-1.53 µs with the ELU
+    and 0.87-0.99 µs without.
 
     It takes the weights as arguments and reads no closure, so numba caches it on disk (``cache=True``):
     written inside :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
