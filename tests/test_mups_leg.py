@@ -67,7 +67,7 @@ def test_compiled_model_follows_the_design():
     for name in ("Shank", "Foot", "Front_Weight", "Back_Weight"):
         np.testing.assert_allclose(hw.body(name).pos, base.body(name).pos, atol=1e-15)
         np.testing.assert_allclose(hw.body(name).mass, base.body(name).mass, rtol=1e-15)
-    assert leg.start_offsets([hw])[0] == pytest.approx(0.0, abs=1e-15)
+    assert leg.start_offset(hw) == pytest.approx(0.0, abs=1e-15)
 
 
 def test_models_are_cached_by_value_but_every_row_gets_its_own_object():

@@ -24,7 +24,7 @@ torch over the bodies above so it is differentiable in the design; tests check i
 numbers of each design's model) and the leg's L2 = l_shank.
 
 Every design starts at the same height above its standing height as the hardware (facts §1.6: the
-robot drops ≈ 2 cm at reset), :func:`start_offsets`.
+robot drops ≈ 2 cm at reset), :func:`start_offset`.
 """
 from __future__ import annotations
 
@@ -121,7 +121,7 @@ class LegModels:
             m = configure(edit(self.spec, key).compile(), self.settings)
             if self._data is None:
                 self._data = mujoco.MjData(m)
-            entry = self._cache[key] = (m, standing_height(m, self._data) - _hardware_standing())
+            entry = self._cache[key] = (m, start_offset(m, self._data))
             self.compiled += 1
         return entry
 
@@ -134,11 +134,11 @@ class LegModels:
         return [copy.copy(self.model(row)) for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)]
 
     def offsets(self, morph_rows) -> np.ndarray:
-        """(P,) start-height offsets of physical morphologies (P, 4) (:func:`start_offsets`)."""
+        """(P,) start-height offsets of physical morphologies (P, 4) (:func:`start_offset`)."""
         return np.array([self._entry(row)[1] for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)])
 
     def models_and_offsets(self, morph_rows) -> tuple[list[mujoco.MjModel], np.ndarray]:
-        """:meth:`models` and their start-height offsets (:func:`start_offsets`, cached with the models),
+        """:meth:`models` and their start-height offsets (:func:`start_offset`, cached with the models),
         from one cache lookup per row."""
         entries = [self._entry(row) for row in np.asarray(morph_rows, dtype=float).reshape(-1, 4)]
         return [copy.copy(m) for m, _ in entries], np.array([offset for _, offset in entries])
@@ -165,10 +165,10 @@ def _hardware_standing() -> float:
     return _HW_STANDING
 
 
-def start_offsets(models) -> np.ndarray:
-    """(P,) initial hip-height offsets: each design's standing height minus the hardware's, so every
-    design drops as far as the hardware does at reset."""
-    return np.array([standing_height(m) - _hardware_standing() for m in models])
+def start_offset(model: mujoco.MjModel, data: mujoco.MjData | None = None) -> float:
+    """Initial hip-height offset of a design's model: its standing height minus the hardware's, so every
+    design drops as far as the hardware does at reset (``data``: as :func:`standing_height`)."""
+    return standing_height(model, data) - _hardware_standing()
 
 
 def _rot(q, x, z):

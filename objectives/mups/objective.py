@@ -109,7 +109,7 @@ class MupsObjective(Objective):
 
     def standing_offsets(self, design: np.ndarray) -> np.ndarray:
         """(P,) standing hip height of each physical design (P, ndesign) minus the hardware's (m): mups_leg's
-        morphology moves it (leg.start_offsets), every other problem's is 0."""
+        morphology moves it (leg.start_offset), every other problem's is 0."""
         design = np.asarray(design, dtype=float)
         if self.leg_models is None:
             return np.zeros(design.shape[0])

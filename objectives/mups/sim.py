@@ -463,7 +463,7 @@ class _Workspace:
     def reset_rows(self, ids: np.ndarray, design_rows: np.ndarray, start_height=None) -> None:
         """Reset the simulations ``ids`` alone (facts §1.6) to new physical designs (len(ids), ndesign):
         the partial reset of a vectorised training environment; ``start_height`` (len(ids),) offsets
-        their initial hip height (mups_leg: leg.start_offsets)."""
+        their initial hip height (mups_leg: leg.start_offset)."""
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0:
             return

@@ -120,7 +120,7 @@ class HopperEnv:
 
     def _leg_models(self, ids: np.ndarray, design: np.ndarray) -> np.ndarray:
         """mups_leg: the reset envs' own models (leg.LegModels, one MjSpec compile each) set on the batch
-        (the first reset is of every env); returns their start-height offsets (leg.start_offsets)."""
+        (the first reset is of every env); returns their start-height offsets (leg.start_offset)."""
         models = list(self.ws.models) if self.ws.models is not None else [None] * self.num_envs
         new, offsets = self.leg.models_and_offsets(design[:, 4:])
         for i, m in zip(ids, new):
