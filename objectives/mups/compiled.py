@@ -309,6 +309,34 @@ def make_env_callback(knee):
     return control
 
 
+def store_trajectory(tr, rec: dict) -> None:
+    """The callback's design-major buffers (q, v, x, a, s of :meth:`CompiledBatch.run`) into the
+    Trajectory's arrays, in one compiled pass (numpy's ten strided copies cost five times as much)."""
+    _copy_records(rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], tr.base, tr.q, tr.base_vel, tr.qd, tr.contact,
+                  tr.angmom, tr.com, tr.action, tr.tau_motor_sim, tr.tau_spring_sim)
+
+
+@njit(cache=True, nogil=True)
+def _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring):
+    """Copies only: q = (base 3, joints 2), v likewise, x = (contact, angmom, com 2), s = (motor 2, spring)."""
+    for p in range(q.shape[0]):
+        for k in range(q.shape[1]):
+            for j in range(3):
+                base[p, k, j] = q[p, k, j]
+                base_vel[p, k, j] = v[p, k, j]
+            for j in range(2):
+                joint[p, k, j] = q[p, k, 3 + j]
+                qd[p, k, j] = v[p, k, 3 + j]
+                com[p, k, j] = x[p, k, 2 + j]
+            contact[p, k] = x[p, k, 0]
+            angmom[p, k] = x[p, k, 1]
+        for k in range(a.shape[1]):
+            for j in range(2):
+                action[p, k, j] = a[p, k, j]
+                tau_motor[p, k, j] = s[p, k, j]
+            tau_spring[p, k] = s[p, k, 2]
+
+
 class CompiledStepper:
     """The training environment's control step in MuJoCo's threads: a ``mujoco.batch.Batch`` with one
     MjModel per env (``set_models``), stepped ``DECIMATION`` physics steps per call with the env
@@ -391,6 +419,7 @@ class CompiledBatch:
         mujoco.mj_getState(model, data, self.state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         self.z_index = 1 + 1  # FULLPHYSICS starts with time, then qpos (x, z, ...)
         self._buffers: dict[int, dict] = {}
+        self._state0_rows: np.ndarray | None = None
 
     def buffers(self, N: int, naux: int, nstep: int, record_ctrl: bool) -> dict:
         key = (N, naux, nstep, record_ctrl)
@@ -407,9 +436,15 @@ class CompiledBatch:
         return b
 
     def initial_states(self, start_height) -> np.ndarray:
+        """(P, nstate) initial states, every row the facts' start, the hip raised by ``start_height`` (P,);
+        without one, the same read-only array every call (mujoco.rollout only reads it)."""
+        if start_height is None:
+            if self._state0_rows is None:
+                self._state0_rows = np.repeat(self.state0[None], self.P, axis=0)
+                self._state0_rows.flags.writeable = False
+            return self._state0_rows
         s = np.repeat(self.state0[None], self.P, axis=0)
-        if start_height is not None:
-            s[:, self.z_index] += start_height
+        s[:, self.z_index] += start_height
         return s
 
     def run(self, callback, design: np.ndarray, N: int, aux: np.ndarray | None, step: np.ndarray | None,
@@ -437,23 +472,14 @@ class CompiledBatch:
         self.count.fill(0)
         self.scratch.fill(0.0)
         state0 = self.initial_states(start_height)
-        s = self.sensors
-        values = {H_NMODEL: P, H_MODELS: table.ctypes.data, H_NDESIGN: self.design.shape[1], H_NDATA: self.threads,
-                  H_DATAS: self.data_rows.ctypes.data, H_N: N, H_DESIGN: self.design.ctypes.data,
-                  H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
-                  H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
-                  H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_T: b["t"].ctypes.data,
-                  H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
-                  H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
-                  H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
-                  H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata, H_MODE: 0}
+        header = self._header(b)
+        header[H_MODELS] = table.ctypes.data
         with _LOCK:
             installed = mujoco.get_mjcb_control()
             if installed is not None:
                 raise ConfigError("objective.sim.compiled: another mjcb_control callback is installed in this "
                                   "process; set objective.sim.compiled=false to use the Python loop")
-            for slot, v in values.items():
-                _HEADER[slot] = int(v)
+            np.copyto(_HEADER, header)
             mujoco.set_mjcb_control(callback.ctypes)
             try:
                 self.runner.rollout(models, self.datas, state0, None, nstep=physics_steps(N),
@@ -462,6 +488,26 @@ class CompiledBatch:
                 mujoco.set_mjcb_control(None)
                 _HEADER[H_NMODEL] = 0
         return {**b, "count": self.count[:, 0].copy()}
+
+    def _header(self, b: dict) -> np.ndarray:
+        """The header of a rollout into the buffers ``b`` (H_MODELS left to the caller): built once per
+        buffer set, since every address and size in it is fixed with the buffers."""
+        header = b.get("header")
+        if header is None:
+            s, P = self.sensors, self.P
+            values = {H_NMODEL: P, H_NDESIGN: self.design.shape[1], H_NDATA: self.threads,
+                      H_DATAS: self.data_rows.ctypes.data, H_N: b["q"].shape[1] - 1, H_DESIGN: self.design.ctypes.data,
+                      H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
+                      H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
+                      H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_T: b["t"].ctypes.data,
+                      H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
+                      H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
+                      H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
+                      H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata, H_MODE: 0}
+            header = b["header"] = np.zeros(HEADER_SIZE, dtype=np.int64)
+            for slot, v in values.items():
+                header[slot] = int(v)
+        return header
 
     def _own(self, models) -> tuple[list, np.ndarray]:
         """(models, their pointer table) of per-design models, refused unless P distinct objects."""

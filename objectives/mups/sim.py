@@ -244,14 +244,13 @@ class Simulator:
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
                          start_height: np.ndarray | None = None, models=None) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
+        from objectives.mups.compiled import physics_steps, store_trajectory
+
         rec, _ = self._run_compiled(design, kernel, N, start_height, models=models)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
-        with np.errstate(invalid="ignore", over="ignore"):
-            steps = _compiled_step_records(rec, N, self._term_idx.shape)
-            _store_records(tr, steps)
-            detect_failures(tr, steps, self.settings.pitch_limit)
+        store_trajectory(tr, rec)
+        detect_failures(tr, _compiled_step_records(rec, N, self._term_idx.shape), self.settings.pitch_limit)
         freeze_failed(tr)
-        from objectives.mups.compiled import physics_steps
 
         stopped = np.flatnonzero(rec["count"] < physics_steps(N))
         if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not

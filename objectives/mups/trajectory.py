@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from objectives.mups import constants as C
 
@@ -119,26 +120,45 @@ def failure_tests(q_end, v_end, forces, counts, counts0, pitch_limit: float):
     """The failure rule's tests on states after control steps, leading dims (N, P): q_end, v_end
     (N, P, 5), termination-body contact forces (N, P, bodies, 3), MuJoCo warning counters (N, P, w)
     against their values before the rollout counts0 (P,). Returns (failed, diverged, hit, warned):
-    (N, P), (N, P), (N, P, bodies) and (N, P) bool. Each test is skipped where a cheap one shows it
-    cannot fire."""
+    (N, P), (N, P), (N, P, bodies) and (N, P) bool. One compiled pass (:func:`_failure_pass`)."""
     N, P = forces.shape[:2]
-    hit = np.zeros(forces.shape[:3], bool)
-    touched = forces.reshape(N, -1).any(axis=1)
-    if touched.any():
-        f = forces[touched]
-        hit[touched] = (f * f).sum(axis=3) > C.TERMINATION_FORCE ** 2
-    if np.isfinite(q_end.sum() + v_end.sum()):
-        state_ok = np.ones((N, P), bool)
-    else:
-        state_ok = np.isfinite(q_end).all(axis=2) & np.isfinite(v_end).all(axis=2)
-    if counts.any() or counts0.any():
-        warned = counts.sum(axis=2) > counts0
-    else:
-        warned = np.zeros((N, P), bool)
-    diverged = ~state_ok | warned
-    with np.errstate(invalid="ignore"):
-        failed = diverged | hit.any(axis=2) | (np.abs(q_end[:, :, 2]) > pitch_limit)
-    return failed, diverged, hit, warned
+    out = (np.empty((N, P), bool), np.empty((N, P), bool), np.empty(forces.shape[:3], bool), np.empty((N, P), bool))
+    _failure_pass(q_end, v_end, forces, counts, np.asarray(counts0), float(pitch_limit),
+                  float(C.TERMINATION_FORCE) ** 2, *out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _failure_pass(q_end, v_end, forces, counts, counts0, pitch_limit, force_sq, failed, diverged, hit, warned):
+    """The tests of :func:`failure_tests` at every (k, i), written into its four outputs. Written as one
+    numba loop because numpy needs a dozen calls on these small arrays, each costing more than the
+    arithmetic; the values are numpy's: a body's force hits when (f_x² + f_y²) + f_z² (numpy's
+    order for a sum over three) exceeds the termination force squared, and every comparison with a
+    NaN is false, as in numpy."""
+    N, P, B = forces.shape[0], forces.shape[1], forces.shape[2]
+    for k in range(N):
+        for i in range(P):
+            finite = True
+            for j in range(q_end.shape[2]):
+                if not np.isfinite(q_end[k, i, j]):
+                    finite = False
+            for j in range(v_end.shape[2]):
+                if not np.isfinite(v_end[k, i, j]):
+                    finite = False
+            n = 0
+            for j in range(counts.shape[2]):
+                n += counts[k, i, j]
+            warn = n > counts0[i]
+            touched = False
+            for b in range(B):
+                f0, f1, f2 = forces[k, i, b, 0], forces[k, i, b, 1], forces[k, i, b, 2]
+                h = (f0 * f0 + f1 * f1) + f2 * f2 > force_sq
+                hit[k, i, b] = h
+                touched = touched or h
+            div = warn or not finite
+            warned[k, i] = warn
+            diverged[k, i] = div
+            failed[k, i] = div or touched or abs(q_end[k, i, 2]) > pitch_limit
 
 
 def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
@@ -167,11 +187,33 @@ def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
 def freeze_failed(tr: Trajectory) -> None:
     """From a failure on, repeat the last state before the failure and zero the actions, so that
     nothing downstream sees the motion after a fall or any diverged (possibly NaN) state."""
-    last_real = tr.last_real
-    for i in np.flatnonzero(tr.fail_step >= 0):
-        k, last = tr.fail_step[i], last_real[i]  # a fall's landing state is real and finite
-        for arr in (tr.base, tr.base_vel, tr.q, tr.qd, tr.contact, tr.angmom, tr.com):
-            arr[i, last + 1:] = arr[i, last]
-        tr.action[i, k + 1:] = 0.0
-        tr.tau_motor_sim[i, k + 1:] = 0.0
-        tr.tau_spring_sim[i, k + 1:] = 0.0
+    if (tr.fail_step >= 0).any():
+        _freeze_rows(tr.fail_step, tr.last_real, tr.base, tr.base_vel, tr.q, tr.qd, tr.com, tr.contact, tr.angmom,
+                     tr.action, tr.tau_motor_sim, tr.tau_spring_sim)
+
+
+@njit(cache=True, nogil=True)
+def _freeze_rows(fail_step, last_real, base, base_vel, q, qd, com, contact, angmom, action, tau_motor, tau_spring):
+    """:func:`freeze_failed`'s copies and zeros, one compiled pass (numpy: ten calls per failed row)."""
+    N = action.shape[1]
+    for i in range(fail_step.shape[0]):
+        k = fail_step[i]
+        if k < 0:
+            continue
+        last = last_real[i]
+        for t in range(last + 1, N + 1):
+            for j in range(3):
+                base[i, t, j] = base[i, last, j]
+                base_vel[i, t, j] = base_vel[i, last, j]
+            for j in range(2):
+                q[i, t, j] = q[i, last, j]
+                qd[i, t, j] = qd[i, last, j]
+                com[i, t, j] = com[i, last, j]
+            contact[i, t] = contact[i, last]
+            angmom[i, t] = angmom[i, last]
+        for t in range(k + 1, N):
+            action[i, t, 0] = 0.0
+            action[i, t, 1] = 0.0
+            tau_motor[i, t, 0] = 0.0
+            tau_motor[i, t, 1] = 0.0
+            tau_spring[i, t] = 0.0

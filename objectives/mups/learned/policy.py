@@ -88,6 +88,7 @@ class LearnedPolicy(Policy):
         self._last = np.zeros((0, 2))
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
         self._kernel = None  # (numba kernel, aux width) of compiled_kernel, built on first use
+        self._clock_rows: dict[int, np.ndarray] = {}  # the compiled step's clock rows per rollout length
 
     @classmethod
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
@@ -164,7 +165,11 @@ class LearnedPolicy(Policy):
             return rows
 
         def step(N):
-            return np.array([clock(k + 1) for k in range(N)], dtype=float).reshape(N, 2)
+            rows = self._clock_rows.get(N)
+            if rows is None:  # the same N every rollout: built once (the batch copies them in)
+                rows = self._clock_rows[N] = np.array([clock(k + 1) for k in range(N)], dtype=float).reshape(N, 2)
+                rows.flags.writeable = False
+            return rows
 
         return CompiledKernel(key, lambda: kernel, aux, step)
 
