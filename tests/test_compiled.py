@@ -207,6 +207,27 @@ def test_compiled_loop_equals_the_python_loop(policy, threads):
     assert mujoco.get_mjcb_control() is None  # uninstalled after every rollout
 
 
+def test_contact_falls_and_the_pitch_limit_are_the_python_loops():
+    """The callback's failure codes (trajectory.step_failure, pitch limit through the header): with a
+    pitch limit of 3 rad the tipped robot falls on a weight's contact, or beyond the pitch, at the
+    Python loop's step with its reason; and a 0.05-rad limit fails both loops at the same early step."""
+    X = np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5]])
+    reasons = []
+    for limit, gains in ((3.0, (-40.0, -80.0)), (0.05, (40.0,))):
+        fast = MupsObjective(threads=1, sim={"pitch_limit": limit})
+        slow = MupsObjective(threads=1, sim={"compiled": False, "pitch_limit": limit})
+        for kp in gains:
+            bad = ReferencePolicy(fast.policy.params.__class__(**{**fast.policy.params.__dict__, "pitch_kp": kp}))
+            a = fast.simulator.rollout(fast.full_design(X), bad, 100)
+            b = slow.simulator.rollout(slow.full_design(X), bad, 100)
+            assert a.reason == b.reason and a.fell.all()
+            for field in DISCRETE:
+                assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+            reasons += a.reason
+    assert any("contact on Back_Weight" in r for r in reasons) and any("contact on Front_Weight" in r for r in reasons)
+    assert any("pitch +3." in r for r in reasons) and any("pitch -0.06" in r for r in reasons)
+
+
 def test_fall_is_the_python_loops(objective):
     """A policy that collapses the leg falls at the same step with the same reason in both loops."""
     slow = MupsObjective(threads=1, sim={"compiled": False})

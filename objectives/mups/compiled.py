@@ -10,7 +10,9 @@ data pointer), both through tables of raw addresses in one preallocated int64 he
 is compiled in (numba freezes global arrays as read-only constants, so all per-step state lives
 behind raw addresses). The callback writes everything the cost, the failure rule and the
 surrogate need into preallocated arrays: states, contact flag, angular momentum, CoM at the start
-of every control step, actions, substep-mean motor and spring torques, termination forces.
+of every control step, actions, substep-mean motor and spring torques, and the failure rule's code of
+every control step (:func:`trajectory.step_failure`, the rule's one statement, on the state after the
+step and its termination contacts), so that after the rollout only the first failure is looked up.
 
 Why this route (and not a MuJoCo plugin): the callback needs no C toolchain and no shared library
 to build and load, it is compiled from the same Python constants (gains, policy parameters,
@@ -47,6 +49,14 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from objectives.mups import constants as C
+from objectives.mups.trajectory import (
+    TERMINATION_FORCE_SQ,
+    first_failures,
+    freeze_rows,
+    last_real_rows,
+    step_failure,
+    write_reasons,
+)
 from objectives.space import ConfigError
 
 # --- raw addresses --------------------------------------------------------------------------------
@@ -103,8 +113,9 @@ def model_table(models) -> np.ndarray:
 
 # Header slots (int64); the buffers they point to are owned by a CompiledBatch.
 H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(8)
-H_Q, H_V, H_X, H_A, H_S, H_T, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
+H_Q, H_V, H_X, H_A, H_S, H_F, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
 H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS, H_MODE = range(19, 27)
+H_PITCH = 28  # the pitch limit of the failure rule, a float64 in its int64 slot
 H_NDESIGN = 27  # columns of a design row: the spring's 4 (facts §4), then any morphology (leg.py)
 HEADER_SIZE = 32
 D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
@@ -143,6 +154,7 @@ def make_callback(knee, action):
     aclip, scale = float(C.ACTION_CLIP), float(C.ACTION_SCALE)
     q0_hip, q0_knee = float(C.Q0[0]), float(C.Q0[1])
     foot_force = float(C.FOOT_CONTACT_FORCE)
+    force_sq = TERMINATION_FORCE_SQ
 
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
     def control(m, d):
@@ -150,6 +162,7 @@ def make_callback(knee, action):
         P = h[H_NMODEL]
         if P == 0 or h[H_MODE] != 0:
             return
+        hf = carray(_ptr(header_addr), (HEADER_SIZE,), np.float64)  # the same header, its float slots
         p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
         if p < 0:
             return  # not one of ours: leave the model's controls alone
@@ -189,11 +202,6 @@ def make_callback(knee, action):
                 s[0] = sc[4] / dec
                 s[1] = sc[5] / dec
                 s[2] = sc[6] / dec
-                nterm = h[H_NTERM]
-                term = carray(_ptr(h[H_T]), (P, N, nterm), np.float64)[p, kp]
-                t0 = h[H_TERM]
-                for i in range(nterm):
-                    term[i] = sens[t0 + i]
             if k >= 0:
                 qr = carray(_ptr(h[H_Q]), (P, N + 1, 5), np.float64)[p, k]
                 vr = carray(_ptr(h[H_V]), (P, N + 1, 5), np.float64)[p, k]
@@ -206,6 +214,10 @@ def make_callback(knee, action):
                 xr[1] = sens[h[H_ANGMOM]]
                 xr[2] = sens[h[H_COMX]] - qpos[0]
                 xr[3] = sens[h[H_COMZ]] - qpos[1]
+                if kp >= 0:  # the failure rule on the state after step kp and its termination contacts
+                    forces = carray(_ptr(datas[r, D_SENSOR] + 8 * h[H_TERM]), (h[H_NTERM] // 3, 3), np.float64)
+                    codes = carray(_ptr(h[H_F]), (P, N), np.int64)[p]
+                    codes[kp] = step_failure(qr, vr, forces, False, hf[H_PITCH], force_sq)
                 if k < N:
                     ar = carray(_ptr(h[H_A]), (P, N, 2), np.float64)[p]
                     naux = h[H_NAUX]
@@ -309,11 +321,27 @@ def make_env_callback(knee):
     return control
 
 
-def store_trajectory(tr, rec: dict) -> None:
-    """The callback's design-major buffers (q, v, x, a, s of :meth:`CompiledBatch.run`) into the
-    Trajectory's arrays, in one compiled pass (numpy's ten strided copies cost five times as much)."""
-    _copy_records(rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], tr.base, tr.q, tr.base_vel, tr.qd, tr.contact,
-                  tr.angmom, tr.com, tr.action, tr.tau_motor_sim, tr.tau_spring_sim)
+def finish_trajectory(tr, rec: dict) -> None:
+    """The Trajectory of a compiled rollout from its buffers (:meth:`CompiledBatch.run`): the records,
+    each design's first failure (the callback's codes, :func:`trajectory.step_failure`) and the freeze
+    after it, in one compiled pass, then the failed designs' reasons. Right after ``mujoco.rollout`` the
+    caches hold the simulator's data, not Python's, and every numpy call costs 5-10x its warm time
+    (measured in docs/objectives.md), so these steps are one call instead of about twenty."""
+    _finish(rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], rec["f"], tr.base, tr.q, tr.base_vel, tr.qd, tr.contact,
+            tr.angmom, tr.com, tr.action, tr.tau_motor_sim, tr.tau_spring_sim, tr.fail_step, tr.fell, tr.diverged)
+    write_reasons(tr, rec["f"], rec["q"][:, 1:, 2])
+
+
+@njit(cache=True, nogil=True)
+def _finish(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring,
+            fail_step, fell, diverged):
+    """:func:`finish_trajectory`'s compiled pass: the same functions as the Python loop's path
+    (first_failures, last_real_rows, the freeze of trajectory.freeze_failed)."""
+    _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring)
+    first_failures(codes, fail_step, fell, diverged)
+    last = np.empty(fail_step.shape[0], np.int64)
+    last_real_rows(fail_step, diverged, a.shape[1], last)
+    freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
 
 
 @njit(cache=True, nogil=True)
@@ -397,8 +425,9 @@ def callback_for(key, build):
 class CompiledBatch:
     """P per-design MjModel copies, one MjData per thread and the record buffers of one batch size."""
 
-    def __init__(self, model: mujoco.MjModel, P: int, threads: int, sensors: dict, ndesign: int = 4):
+    def __init__(self, model: mujoco.MjModel, P: int, threads: int, sensors: dict, ndesign: int, pitch_limit: float):
         self.P, self.threads = P, max(1, min(int(threads), P))
+        self.pitch_limit = float(pitch_limit)
         self.models = [copy.copy(model) for _ in range(P)]
         self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
         self.model_ptrs = model_table(self.models)
@@ -425,9 +454,9 @@ class CompiledBatch:
         key = (N, naux, nstep, record_ctrl)
         b = self._buffers.get(key)
         if b is None:
-            P, nterm = self.P, self.sensors["nterm"]
+            P = self.P
             b = {"q": np.zeros((P, N + 1, 5)), "v": np.zeros((P, N + 1, 5)), "x": np.zeros((P, N + 1, 4)),
-                 "a": np.zeros((P, N, 2)), "s": np.zeros((P, N, 3)), "t": np.zeros((P, N, nterm)),
+                 "a": np.zeros((P, N, 2)), "s": np.zeros((P, N, 3)), "f": np.zeros((P, N), np.int64),
                  "aux": line_rows(P, max(1, naux)), "step": np.zeros((N, max(1, nstep))),
                  "ctrl": np.zeros((P, physics_steps(N), 3)) if record_ctrl else None}
             if len(self._buffers) > 4:
@@ -470,6 +499,7 @@ class CompiledBatch:
             np.copyto(b["step"], step)
         np.copyto(self.design, design)
         self.count.fill(0)
+        b["f"].fill(0)  # a design that mujoco.rollout stops early keeps no code of an earlier rollout
         self.scratch.fill(0.0)
         state0 = self.initial_states(start_height)
         header = self._header(b)
@@ -499,7 +529,7 @@ class CompiledBatch:
                       H_DATAS: self.data_rows.ctypes.data, H_N: b["q"].shape[1] - 1, H_DESIGN: self.design.ctypes.data,
                       H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
                       H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
-                      H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_T: b["t"].ctypes.data,
+                      H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_F: b["f"].ctypes.data,
                       H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
                       H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
                       H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
@@ -507,6 +537,7 @@ class CompiledBatch:
             header = b["header"] = np.zeros(HEADER_SIZE, dtype=np.int64)
             for slot, v in values.items():
                 header[slot] = int(v)
+            header[H_PITCH:H_PITCH + 1].view(np.float64)[0] = self.pitch_limit
         return header
 
     def _own(self, models) -> tuple[list, np.ndarray]:

@@ -194,30 +194,36 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
     It takes the weights as arguments and reads no closure, so numba caches it on disk (``cache=True``):
     written inside :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
     n = W.shape[1]
+    out = aux[dst:dst + n]  # views: indices from 0 let LLVM vectorise the loops over the outputs
+    x = aux[src:src + n_src]
+    lists = aux[neg:neg + 3 * n]
     for j in range(n):
-        aux[dst + j] = 0.0
+        out[j] = 0.0
     i = 0
     while i + 8 <= n_src:
-        x0, x1, x2, x3 = aux[src + i], aux[src + i + 1], aux[src + i + 2], aux[src + i + 3]
-        x4, x5, x6, x7 = aux[src + i + 4], aux[src + i + 5], aux[src + i + 6], aux[src + i + 7]
+        x0, x1, x2, x3 = x[i], x[i + 1], x[i + 2], x[i + 3]
+        x4, x5, x6, x7 = x[i + 4], x[i + 5], x[i + 6], x[i + 7]
+        w0, w1, w2, w3 = W[i], W[i + 1], W[i + 2], W[i + 3]
+        w4, w5, w6, w7 = W[i + 4], W[i + 5], W[i + 6], W[i + 7]
         for j in range(n):
-            acc = fma(x1, np.float64(W[i + 1, j]), fma(x0, np.float64(W[i, j]), aux[dst + j]))
-            acc = fma(x3, np.float64(W[i + 3, j]), fma(x2, np.float64(W[i + 2, j]), acc))
-            acc = fma(x5, np.float64(W[i + 5, j]), fma(x4, np.float64(W[i + 4, j]), acc))
-            aux[dst + j] = fma(x7, np.float64(W[i + 7, j]), fma(x6, np.float64(W[i + 6, j]), acc))
+            acc = fma(x1, np.float64(w1[j]), fma(x0, np.float64(w0[j]), out[j]))
+            acc = fma(x3, np.float64(w3[j]), fma(x2, np.float64(w2[j]), acc))
+            acc = fma(x5, np.float64(w5[j]), fma(x4, np.float64(w4[j]), acc))
+            out[j] = fma(x7, np.float64(w7[j]), fma(x6, np.float64(w6[j]), acc))
         i += 8
     while i < n_src:
-        xi = aux[src + i]
+        xi = x[i]
+        wi = W[i]
         for j in range(n):
-            aux[dst + j] = fma(xi, np.float64(W[i, j]), aux[dst + j])
+            out[j] = fma(xi, np.float64(wi[j]), out[j])
         i += 1
     m0 = m1 = m2 = 0
     for j in range(n):
-        y = aux[dst + j] + b[j]
-        aux[dst + j] = y
-        aux[neg + m0] = j
-        aux[neg + n + m1] = j
-        aux[neg + 2 * n + m2] = j
+        y = out[j] + b[j]
+        out[j] = y
+        lists[m0] = j
+        lists[n + m1] = j
+        lists[2 * n + m2] = j
         beyond_half = 1 if y < _EXPM1_NO_REDUCTION else 0
         beyond_one_and_half = 1 if y < _EXPM1_K_MINUS_ONE else 0
         m0 += (0 if y > 0.0 else 1) - beyond_half  # NaN counts here: its ELU is NaN, as numpy's
@@ -227,9 +233,9 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
         for g in range(3):
             m = m0 if g == 0 else (m1 if g == 1 else m2)
             for k in range(m):
-                j = dst + int(aux[neg + g * n + k])
-                y = aux[j]
-                aux[j] = np_max(y, math.expm1(np_min(y, 0.0)))
+                j = int(lists[g * n + k])
+                y = out[j]
+                out[j] = np_max(y, math.expm1(np_min(y, 0.0)))
 
 
 def weight_storage(w) -> np.ndarray:

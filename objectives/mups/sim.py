@@ -43,7 +43,13 @@ from objectives.mups.actuation import clip_action, clip_torque, pd_target, pd_to
 from objectives.mups.numpy_program import Program, Symbol, compile_formula
 from objectives.mups.policy_api import Policy
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
-from objectives.mups.trajectory import Observation, Trajectory, detect_failures, empty_trajectory, freeze_failed
+from objectives.mups.trajectory import (
+    Observation,
+    Trajectory,
+    detect_failures,
+    empty_trajectory,
+    freeze_failed,
+)
 from objectives.space import ConfigError
 
 _LOG = logging.getLogger(__name__)
@@ -211,7 +217,8 @@ class Simulator:
         if P not in self._compiled:
             from objectives.mups.compiled import CompiledBatch
 
-            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors, self.ndesign)
+            self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors, self.ndesign,
+                                              self.settings.pitch_limit)
         return self._compiled[P]
 
     def compiled_callback(self, kernel):
@@ -244,13 +251,11 @@ class Simulator:
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
                          start_height: np.ndarray | None = None, models=None) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
-        from objectives.mups.compiled import physics_steps, store_trajectory
+        from objectives.mups.compiled import finish_trajectory, physics_steps
 
         rec, _ = self._run_compiled(design, kernel, N, start_height, models=models)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
-        store_trajectory(tr, rec)
-        detect_failures(tr, _compiled_step_records(rec, N, self._term_idx.shape), self.settings.pitch_limit)
-        freeze_failed(tr)
+        finish_trajectory(tr, rec)
 
         stopped = np.flatnonzero(rec["count"] < physics_steps(N))
         if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not
@@ -492,17 +497,6 @@ class _Workspace:
         np.greater(self._abs, self._contact_force, self._contact)  # bool into float64: 1.0 / 0.0
         np.copyto(self._angmom, self.angmom_y)
         np.subtract(self.com_xz, self.hip_xz, self._com)
-
-
-def _compiled_step_records(rec: dict, N: int, term_shape: tuple) -> dict:
-    """The compiled loop's design-major buffers as the step-major records of :meth:`Simulator._loop`
-    (no MuJoCo warning in them: a design that raised one is rerun by the Python loop)."""
-    q, v, x, a, s, t = (rec[k] for k in "qvxast")
-    P = q.shape[0]
-    return {"q": q.transpose(1, 0, 2), "v": v.transpose(1, 0, 2), "x": x.transpose(1, 0, 2),
-            "a": a.transpose(1, 0, 2), "s": s.transpose(1, 0, 2),
-            "t": t.reshape(P, N, *term_shape).transpose(1, 0, 2, 3), "w": np.zeros((N, P, 1), dtype=np.int32),
-            "w0": np.zeros(P, dtype=np.int32)}
 
 
 def _copy_rows(tr: Trajectory, rows: np.ndarray, sub: Trajectory) -> None:

@@ -95,8 +95,9 @@ class Trajectory:
         """(P,) index of the last real recorded state: N without a failure, the landing state
         (fail_step + 1) after a fall, the state before the failing step (fail_step) after a
         divergence; the states after it are frozen copies (see freeze_failed)."""
-        k = self.fail_step
-        return np.where(k < 0, self.n_steps, np.where(self.diverged, k, np.minimum(k + 1, self.n_steps)))
+        out = np.empty(self.fail_step.shape[0], np.int64)
+        last_real_rows(self.fail_step, self.diverged, self.n_steps, out)
+        return out
 
     def observation(self, k: slice | int = slice(None, -1)) -> Observation:
         """The controller's inputs at the recorded steps (default: all N steps, (P, N, ...))."""
@@ -116,49 +117,69 @@ def empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
                       reason=[""] * P, kp_kd=tuple(kp_kd))
 
 
-def failure_tests(q_end, v_end, forces, counts, counts0, pitch_limit: float):
-    """The failure rule's tests on states after control steps, leading dims (N, P): q_end, v_end
-    (N, P, 5), termination-body contact forces (N, P, bodies, 3), MuJoCo warning counters (N, P, w)
-    against their values before the rollout counts0 (P,). Returns (failed, diverged, hit, warned):
-    (N, P), (N, P), (N, P, bodies) and (N, P) bool. One compiled pass (:func:`_failure_pass`)."""
-    N, P = forces.shape[:2]
-    out = (np.empty((N, P), bool), np.empty((N, P), bool), np.empty(forces.shape[:3], bool), np.empty((N, P), bool))
-    _failure_pass(q_end, v_end, forces, counts, np.asarray(counts0), float(pitch_limit),
-                  float(C.TERMINATION_FORCE) ** 2, *out)
-    return out
+# Bits of a failure code (:func:`step_failure`): failed, diverged, MuJoCo warning, then one bit per
+# termination body whose contact force exceeded the limit (HIT_SHIFT + its index in TERMINATION_BODIES).
+FAILED, DIVERGED, WARNED, HIT_SHIFT = 1, 2, 4, 3
 
 
 @njit(cache=True, nogil=True)
-def _failure_pass(q_end, v_end, forces, counts, counts0, pitch_limit, force_sq, failed, diverged, hit, warned):
-    """The tests of :func:`failure_tests` at every (k, i), written into its four outputs. Written as one
-    numba loop because numpy needs a dozen calls on these small arrays, each costing more than the
-    arithmetic; the values are numpy's: a body's force hits when (f_x² + f_y²) + f_z² (numpy's
-    order for a sum over three) exceeds the termination force squared, and every comparison with a
-    NaN is false, as in numpy."""
-    N, P, B = forces.shape[0], forces.shape[1], forces.shape[2]
-    for k in range(N):
-        for i in range(P):
-            finite = True
-            for j in range(q_end.shape[2]):
-                if not np.isfinite(q_end[k, i, j]):
-                    finite = False
-            for j in range(v_end.shape[2]):
-                if not np.isfinite(v_end[k, i, j]):
-                    finite = False
+def step_failure(q, v, forces, warned, pitch_limit, force_sq):
+    """The failure rule (facts §1.4) at the end of one control step of one design: state q, v (5,),
+    termination-body contact forces (bodies, 3), whether a MuJoCo warning came; returns its code
+    (the bits above, 0: no failure). The one statement of the rule: the compiled loop's callback calls
+    it at every control step, :func:`failure_codes` on recorded steps. A body hits when
+    (f_x² + f_y²) + f_z² (numpy's order for a sum over three) exceeds the termination force squared;
+    a comparison with NaN is false, as in numpy; a non-finite state or a warning is a divergence."""
+    finite = True
+    for j in range(q.shape[0]):
+        if not np.isfinite(q[j]):
+            finite = False
+    for j in range(v.shape[0]):
+        if not np.isfinite(v[j]):
+            finite = False
+    code = 0
+    for b in range(forces.shape[0]):
+        f0, f1, f2 = forces[b, 0], forces[b, 1], forces[b, 2]
+        if (f0 * f0 + f1 * f1) + f2 * f2 > force_sq:
+            code |= 1 << (HIT_SHIFT + b)
+    if warned:
+        code |= WARNED | DIVERGED
+    if not finite:
+        code |= DIVERGED
+    if code != 0 or abs(q[2]) > pitch_limit:
+        code |= FAILED
+    return code
+
+
+def failure_codes(q_end, v_end, forces, counts, counts0, pitch_limit: float) -> np.ndarray:
+    """(N, P) int64 failure codes (:func:`step_failure`) of states after control steps, leading dims
+    (N, P): q_end, v_end (N, P, 5), termination-body contact forces (N, P, bodies, 3), MuJoCo warning
+    counters (N, P, w) against their values before the rollout counts0 (P,)."""
+    codes = np.empty(forces.shape[:2], np.int64)
+    _codes_pass(q_end, v_end, forces, counts, np.asarray(counts0), float(pitch_limit), TERMINATION_FORCE_SQ, codes)
+    return codes
+
+
+TERMINATION_FORCE_SQ = float(C.TERMINATION_FORCE) ** 2
+
+
+@njit(cache=True, nogil=True)
+def _codes_pass(q_end, v_end, forces, counts, counts0, pitch_limit, force_sq, codes):
+    """:func:`step_failure` at every (k, i), in one numba loop (numpy needs a dozen calls per test)."""
+    for k in range(forces.shape[0]):
+        for i in range(forces.shape[1]):
             n = 0
             for j in range(counts.shape[2]):
                 n += counts[k, i, j]
-            warn = n > counts0[i]
-            touched = False
-            for b in range(B):
-                f0, f1, f2 = forces[k, i, b, 0], forces[k, i, b, 1], forces[k, i, b, 2]
-                h = (f0 * f0 + f1 * f1) + f2 * f2 > force_sq
-                hit[k, i, b] = h
-                touched = touched or h
-            div = warn or not finite
-            warned[k, i] = warn
-            diverged[k, i] = div
-            failed[k, i] = div or touched or abs(q_end[k, i, 2]) > pitch_limit
+            codes[k, i] = step_failure(q_end[k, i], v_end[k, i], forces[k, i], n > counts0[i], pitch_limit, force_sq)
+
+
+def failure_tests(q_end, v_end, forces, counts, counts0, pitch_limit: float):
+    """The failure rule's tests (:func:`failure_codes`, same inputs) as (failed, diverged, hit, warned):
+    (N, P), (N, P), (N, P, bodies) and (N, P) bool."""
+    codes = failure_codes(q_end, v_end, forces, counts, counts0, pitch_limit)
+    hit = (codes[:, :, None] >> (HIT_SHIFT + np.arange(forces.shape[2]))) & 1 == 1
+    return (codes & FAILED) != 0, (codes & DIVERGED) != 0, hit, (codes & WARNED) != 0
 
 
 def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
@@ -170,30 +191,62 @@ def detect_failures(tr: Trajectory, rec: dict, pitch_limit: float) -> None:
     forces, counts = rec["t"], rec["w"]  # (N, P, bodies, 3), (N, P, warnings)
     if forces.shape[0] == 0:
         return
-    bad, diverged, hit, warned = failure_tests(q_end, v_end, forces, counts, rec["w0"], pitch_limit)
-    for i in np.flatnonzero(bad.any(axis=0)):
-        k = int(np.argmax(bad[:, i]))
-        tr.fail_step[i] = k
-        if diverged[k, i]:
-            tr.diverged[i] = True
-            tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if warned[k, i] else " (non-finite state)")
+    codes = failure_codes(q_end, v_end, forces, counts, rec["w0"], pitch_limit)
+    flag_failures(tr, codes.T, q_end[:, :, 2].T)
+
+
+def flag_failures(tr: Trajectory, codes: np.ndarray, pitch: np.ndarray) -> None:
+    """Each candidate's first failing control step, its kind and reason, into ``tr``, from the failure
+    codes (P, N) of :func:`step_failure` and the pitch after each step (P, N)."""
+    first_failures(codes, tr.fail_step, tr.fell, tr.diverged)
+    write_reasons(tr, codes, pitch)
+
+
+@njit(cache=True, nogil=True)
+def first_failures(codes, fail_step, fell, diverged):
+    """fail_step (P,) := the first control step whose code fails (-1: none), and fell / diverged (P,) by
+    that step's code."""
+    for i in range(codes.shape[0]):
+        for k in range(codes.shape[1]):
+            if codes[i, k] & FAILED:
+                fail_step[i] = k
+                diverged[i] = (codes[i, k] & DIVERGED) != 0
+                fell[i] = not diverged[i]
+                break
+
+
+def write_reasons(tr: Trajectory, codes: np.ndarray, pitch: np.ndarray) -> None:
+    """The reason of every failed candidate of ``tr`` (its fail_step set) from its failing step's code."""
+    for i in np.flatnonzero(tr.fail_step >= 0):
+        k = int(tr.fail_step[i])
+        code = int(codes[i, k])
+        if code & DIVERGED:
+            tr.reason[i] = f"diverged at step {k}" + (" (MuJoCo warning)" if code & WARNED else " (non-finite state)")
         else:
-            tr.fell[i] = True
-            bodies = [C.TERMINATION_BODIES[j] for j in np.flatnonzero(hit[k, i])]
-            what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {q_end[k, i, 2]:+.2f} rad beyond the limit"
+            bodies = [name for j, name in enumerate(C.TERMINATION_BODIES) if code >> (HIT_SHIFT + j) & 1]
+            what = f"contact on {'+'.join(bodies)}" if bodies else f"pitch {pitch[i, k]:+.2f} rad beyond the limit"
             tr.reason[i] = f"fell at step {k}: {what}"
+
+
+@njit(cache=True, nogil=True)
+def last_real_rows(fail_step, diverged, N, out):
+    """:attr:`Trajectory.last_real` into ``out`` (P,): N without a failure, the state before the failing
+    step after a divergence (fail_step), the landing state after a fall (fail_step + 1, at most N)."""
+    for i in range(fail_step.shape[0]):
+        k = fail_step[i]
+        out[i] = N if k < 0 else (k if diverged[i] else min(k + 1, N))
 
 
 def freeze_failed(tr: Trajectory) -> None:
     """From a failure on, repeat the last state before the failure and zero the actions, so that
     nothing downstream sees the motion after a fall or any diverged (possibly NaN) state."""
     if (tr.fail_step >= 0).any():
-        _freeze_rows(tr.fail_step, tr.last_real, tr.base, tr.base_vel, tr.q, tr.qd, tr.com, tr.contact, tr.angmom,
+        freeze_rows(tr.fail_step, tr.last_real, tr.base, tr.base_vel, tr.q, tr.qd, tr.com, tr.contact, tr.angmom,
                      tr.action, tr.tau_motor_sim, tr.tau_spring_sim)
 
 
 @njit(cache=True, nogil=True)
-def _freeze_rows(fail_step, last_real, base, base_vel, q, qd, com, contact, angmom, action, tau_motor, tau_spring):
+def freeze_rows(fail_step, last_real, base, base_vel, q, qd, com, contact, angmom, action, tau_motor, tau_spring):
     """:func:`freeze_failed`'s copies and zeros, one compiled pass (numpy: ten calls per failed row)."""
     N = action.shape[1]
     for i in range(fail_step.shape[0]):
