@@ -7,15 +7,15 @@ the compiled kernel run on the recorded states, which reproduces the recorded ac
 times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` passes):
 
 - the whole kernel step (frame, the three hidden layers, the output layer), as the callback calls it;
-- the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU and without.
+- the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU the kernel
+  uses in this process (``compiled_kernels.elu_mode``: the inlined ``expm1_nonpositive`` where it returns the C
+  library's ``expm1`` bit for bit, else the C library's calls) and without it.
 
-It prints the time per step of each and how many hidden units took the ELU's ``expm1`` on average (the
-units that are not > 0). ``--kernel-only`` times the kernel step alone, using nothing but the policy's
+It prints the time per step of each and how many hidden units are not > 0 on average (the units whose ELU
+is expm1). ``--kernel-only`` times the kernel step alone, using nothing but the policy's
 ``compiled_kernel()``, so it also runs on older trees of the project (their kernels had other layer
 loops): ``git worktree add /tmp/base <commit> && cd /tmp/base && PYTHONPATH=. python
-<this checkout>/scripts/actor_layer_timing.py --kernel-only``. The difference of the last two is the ELU: glibc's ``expm1``, which the records
-depend on (an IFUNC, a CPU-specific variant picked at load, so an inlined copy would not be a safe route
-to the same bits), and the bookkeeping around it.
+<this checkout>/scripts/actor_layer_timing.py --kernel-only``. The difference of the last two is the ELU.
 """
 from __future__ import annotations
 
@@ -117,8 +117,11 @@ def main() -> None:
     buf = np.zeros(width)
     n = xs.shape[0]
     kernel_us = _best(kernel_steps, args.repeats, n)
+    from objectives.mups.compiled_kernels import ELU_NONE, elu_mode
+
+    mode = elu_mode()  # the ELU the kernel uses in this process (the inlined expm1 where it matches libm)
     times = {elu: _best(lambda r, elu=elu: loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, r), args.repeats, n)
-             for elu in (True, False)}
+             for elu in (mode, ELU_NONE)}
     h, negative = xs, 0
     for w, b in pol._np.body:
         y = h @ w + b
@@ -127,8 +130,9 @@ def main() -> None:
     macs = int(sum(w.size for w, _ in body))
     print(f"{pol.source}: hidden layers {' -> '.join(str(v) for v in widths)} ({macs} multiply-adds, "
           f"{sum(w.nbytes for w, _ in body) / 1024:.0f} KB of weights as stored), {n} recorded steps")
-    print(f"  kernel step {kernel_us:.3f} us; hidden layers with the ELU {times[True]:.3f} us, without "
-          f"{times[False]:.3f} us: the ELU {times[True] - times[False]:.3f} us "
+    how = "inlined expm1" if mode != 1 else "the C library's expm1"
+    print(f"  kernel step {kernel_us:.3f} us; hidden layers with the ELU ({how}) {times[mode]:.3f} us, without "
+          f"{times[ELU_NONE]:.3f} us: the ELU {times[mode] - times[ELU_NONE]:.3f} us "
           f"({negative.mean():.1f} of {sum(widths[1:])} units not > 0 per step)")
 
 

@@ -13,7 +13,9 @@ replay of the recorded controls reproduces the trajectory.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 from functools import partial
 
 import mujoco
@@ -25,10 +27,16 @@ from numba import njit
 from objectives.mups import constants as C
 from objectives.mups import sim
 from objectives.mups.compiled_kernels import (
+    ELU_INLINE,
+    ELU_LIBM,
+    check_set,
     dense_layer,
+    elu_mode,
+    expm1_nonpositive,
     fma,
     knee_kernel,
     learned_kernel,
+    matches_libm,
     np_max,
     np_min,
     reference_kernel,
@@ -138,11 +146,15 @@ def _plain_layer(x, W, b):
     return out
 
 
-def test_dense_layer_float32_storage_and_elu_lists_are_the_plain_layers_bits():
+@pytest.mark.parametrize("elu", [ELU_LIBM, ELU_INLINE])
+def test_dense_layer_float32_storage_and_elu_are_the_plain_layers_bits(elu):
     """The shipped body's layers (float32 values, stored float32 by weight_storage) and the same layers moved
     off the float32 grid (stored float64): dense_layer equals the plain FMA-chain layer with a branch per unit
-    bit for bit, on inputs whose pre-activations fall in every class of the ELU's lists (positive, each of
-    expm1's three paths, NaN, ±inf, -0.0), and numpy's `x @ W + b` ELU to rounding."""
+    and the C library's expm1 bit for bit, with either ELU (the sorted libm calls, and the inlined expm1
+    where it matches this process's libm), on inputs whose pre-activations fall in every class of the
+    ELU (positive, each of expm1's three paths, NaN, ±inf, -0.0), and numpy's `x @ W + b` ELU to rounding."""
+    if elu == ELU_INLINE and not matches_libm():
+        pytest.skip("expm1_nonpositive does not match this C library's expm1: the kernel uses its calls")
     from objectives.mups.learned.checkpoint import load_actor
     from objectives.mups.learned.policy import _elu, _NumpyActor
 
@@ -162,18 +174,48 @@ def test_dense_layer_float32_storage_and_elu_lists_are_the_plain_layers_bits():
             aux = np.zeros(n_in + n + 3 * n)
             for r in range(X.shape[0]):
                 aux[:n_in] = X[r]
-                dense_layer(aux, 0, n_in, n_in, W, bias, True, n_in + n)
+                dense_layer(aux, 0, n_in, n_in, W, bias, elu, n_in + n)
                 plain = _plain_layer(X[r], W, bias)
                 assert aux[n_in:n_in + n].tobytes() == plain.tobytes(), r
                 if W.dtype == np.float32:  # widening is exact: the float64 copy of the same values, same bits
                     aux64 = aux.copy()
-                    dense_layer(aux64, 0, n_in, n_in, W.astype(float), bias, True, n_in + n)
+                    dense_layer(aux64, 0, n_in, n_in, W.astype(float), bias, elu, n_in + n)
                     assert aux64[n_in:n_in + n].tobytes() == plain.tobytes(), r
             with np.errstate(invalid="ignore"):
                 expected = _elu(X @ W.astype(float) + bias)
             aux[:n_in] = X[-1]
-            dense_layer(aux, 0, n_in, n_in, W, bias, True, n_in + n)
+            dense_layer(aux, 0, n_in, n_in, W, bias, elu, n_in + n)
             assert_same_bits_or_rounding(aux[n_in:n_in + n], expected[-1], rtol=1e-12, atol=1e-12)
+
+
+@njit
+def _inline_and_libm_expm1(xs):
+    out = np.empty((2, xs.shape[0]))
+    for i in range(xs.shape[0]):
+        out[0, i], out[1, i] = expm1_nonpositive(xs[i]), math.expm1(xs[i])
+    return out
+
+
+def test_inline_expm1_is_the_c_librarys_where_the_kernel_uses_it():
+    """expm1_nonpositive against the C library's expm1 on arguments the check set does not hold (another
+    seed, 10x as many, a log-uniform sweep of every binade from 1e-320 to 800): the same bits (NaN for NaN)
+    wherever matches_libm() says so, and then the actor's ELU is the inlined one; where the check fails,
+    the kernel calls the C library (elu_mode)."""
+    rng = np.random.default_rng(2026)
+    xs = np.concatenate([check_set(seed=99, n=600_000), -np.exp(rng.uniform(np.log(1e-320), np.log(800.0), 10 ** 6))])
+    got, libm = _inline_and_libm_expm1(xs)
+    same = (got.view(np.int64) == libm.view(np.int64)) | (np.isnan(got) & np.isnan(libm))
+    import platform
+
+    with open("/proc/cpuinfo") if os.path.exists("/proc/cpuinfo") else contextlib.nullcontext(None) as f:
+        fma_cpu = f is not None and " fma " in f.read()
+    if platform.machine() == "x86_64" and platform.libc_ver() == ("glibc", "2.36") and fma_cpu:
+        assert matches_libm()  # the build it was transcribed from (this project's CI machines): it must match
+    if matches_libm():
+        assert same.all(), xs[~same][:5]
+        assert elu_mode() == ELU_INLINE
+    else:
+        assert elu_mode() == ELU_LIBM
 
 
 @pytest.mark.parametrize("policy,threads", [("reference", 1), ("reference", 2), ("learned", 1), ("learned", 2),
@@ -208,24 +250,23 @@ def test_compiled_loop_equals_the_python_loop(policy, threads):
 
 
 def test_contact_falls_and_the_pitch_limit_are_the_python_loops():
-    """The callback's failure codes (trajectory.step_failure, pitch limit through the header): with a
-    pitch limit of 3 rad the tipped robot falls on a weight's contact, or beyond the pitch, at the
-    Python loop's step with its reason; and a 0.05-rad limit fails both loops at the same early step."""
-    X = np.stack([np.ones(4), [1.5, 0.9, 1.2, 1.5]])
+    """The callback's failure codes (trajectory.step_failure, the pitch limit through the header), with the
+    default policy (no other callback to compile): with a 3-rad pitch limit one design falls on a
+    shank contact at the Python loop's step with its reason and the other does not fall; with a 0.05-rad
+    limit both fail beyond the pitch at the Python loop's steps."""
+    X = np.array([[1.44, 1.198, 1.369, 1.46], [1.0, 1.0, 1.0, 1.0]])
     reasons = []
-    for limit, gains in ((3.0, (-40.0, -80.0)), (0.05, (40.0,))):
+    for limit in (3.0, 0.05):
         fast = MupsObjective(threads=1, sim={"pitch_limit": limit})
         slow = MupsObjective(threads=1, sim={"compiled": False, "pitch_limit": limit})
-        for kp in gains:
-            bad = ReferencePolicy(fast.policy.params.__class__(**{**fast.policy.params.__dict__, "pitch_kp": kp}))
-            a = fast.simulator.rollout(fast.full_design(X), bad, 100)
-            b = slow.simulator.rollout(slow.full_design(X), bad, 100)
-            assert a.reason == b.reason and a.fell.all()
-            for field in DISCRETE:
-                assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
-            reasons += a.reason
-    assert any("contact on Back_Weight" in r for r in reasons) and any("contact on Front_Weight" in r for r in reasons)
-    assert any("pitch +3." in r for r in reasons) and any("pitch -0.06" in r for r in reasons)
+        a = fast.simulator.rollout(fast.full_design(X), fast.policy, 100)
+        b = slow.simulator.rollout(slow.full_design(X), slow.policy, 100)
+        assert a.reason == b.reason
+        for field in DISCRETE:
+            assert getattr(a, field).tobytes() == getattr(b, field).tobytes(), field
+        reasons += a.reason
+    assert reasons[0].endswith("contact on Shank") and reasons[1] == ""
+    assert all("pitch -0.0" in r or "pitch +0.0" in r for r in reasons[2:]), reasons
 
 
 def test_fall_is_the_python_loops(objective):

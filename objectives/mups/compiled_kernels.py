@@ -14,11 +14,16 @@ transcription and its bitwise test were the shorter safe path.
 
 Division by zero follows numpy (``error_model="numpy"``: inf/NaN, never an exception in a C thread).
 The kernels are closures over their constants (gains, weights), compiled with the callback in every
-process; :func:`dense_layer`, the learned actor's loop, reads no closure and is cached on disk by numba.
+process; :func:`dense_layer`, the learned actor's loop, reads no closure and is cached on disk by numba
+(everything it calls lives in this file, so that numba's cache, which watches the file of the cached
+function only, is never stale). The ELU's expm1 is written out too (:func:`expm1_nonpositive`: a copy of
+the C library's function, used only where it returns that function's bits, the section below).
 """
 from __future__ import annotations
 
+import functools
 import math
+import struct
 
 import numpy as np
 from llvmlite import ir
@@ -163,6 +168,113 @@ def reference_kernel(p) -> object:
     return action
 
 
+# --- expm1 of x <= 0 without a branch (the learned actor's ELU) ------------------------------------
+#
+# expm1(x) for x ≤ 0 as straight-line code (no branch), for the learned actor's ELU in the C loop (issue 20).
+#
+# The compiled actor's ELU is expm1 of the hidden units that are not > 0, about 110 calls per control step
+# (facts §9.3: ELU(y) = y for y > 0, eʸ − 1 otherwise). Each call to the C library costs about as much as
+# the rest of the ELU's unit, and a call cannot be vectorised. :func:`expm1_nonpositive` is the same
+# function as arithmetic that LLVM vectorises over a layer's units: fdlibm's ``s_expm1.c`` algorithm (the
+# one glibc ships: argument reduction k = round(x / ln 2) split in ln2_hi + ln2_lo, the rational
+# approximation with Q1..Q5 evaluated as glibc's ``sysdeps/ieee754/dbl-64/s_expm1.c`` does (R1 + h²R2 +
+# h⁴R3), the reconstruction for k = 0, −1 and k ≤ −2), with a fused multiply-add exactly where glibc's
+# x86-64 build for CPUs with FMA (the variant its ``expm1`` IFUNC selects on such CPUs) fuses, so that it
+# returns that function's bits. The branches of the C code become selects: every path is computed and
+# the one the C code would take is kept.
+#
+# Why not just trust it: the C library's ``expm1`` is picked at load time among builds for different
+# CPUs, and another C library or build can round differently. So the compiled actor uses this copy only
+# where it returns the process's own ``expm1`` bit for bit on a check set (:func:`matches_libm`: about
+# half a million arguments over every path, both sides of every threshold to within a few thousand
+# ulps, zeros, subnormals, −inf and NaN); anywhere else it calls the C library as before
+# (:func:`dense_layer`). Records are the same either way on a machine where the check
+# passes (``scripts/check_identical_records.py``).
+
+
+def _double(bits: int) -> float:
+    return struct.unpack("<d", struct.pack("<Q", bits))[0]
+
+
+# |x| below these: the C code's tests on the high word of |x| (hx <= 0x3c8fffff, 0x3fd62e42, 0x3ff0a2b1,
+# 0x40436879), as doubles whose high word is one more and low word zero
+_TINY = _double(0x3C90000000000000)  # 2^-54: expm1(x) = x
+_NO_REDUCTION = _double(0x3FD62E4300000000)  # ≈ ½ ln 2: k = 0
+_K_MINUS_ONE = _double(0x3FF0A2B200000000)  # ≈ 1.5 ln 2: k = −1
+_SATURATED = _double(0x4043687A00000000)  # ≈ 56 ln 2: expm1(x) = −1 for x ≤ −this
+_INVLN2 = _double(0x3FF71547652B82FE)
+_LN2_HI, _LN2_LO = _double(0x3FE62E42FEE00000), _double(0x3DEA39EF35793C76)
+_Q1, _Q2, _Q3 = _double(0xBFA11111111110F4), _double(0x3F5A01A019FE5585), _double(0xBF14CE199EAADBB7)
+_Q4, _Q5 = _double(0x3ED0CFCA86E65239), _double(0xBE8AFDB76E09C32D)
+
+
+@njit(nogil=True, error_model="numpy", cache=True, inline="always")
+def expm1_nonpositive(x):
+    """expm1(x) of x ≤ 0 (or NaN), without a branch: the C code's three reductions and reconstructions
+    all computed, the one for x's range kept (module doc)."""
+    a = -x
+    near = a < _NO_REDUCTION  # k = 0
+    mid = a < _K_MINUS_ONE  # k = −1
+    k_far = int(max(x * _INVLN2 - 0.5, -64.0))  # (int)(x/ln2 − ½): truncation, as the C cast; clamped
+    k = 0 if near else (-1 if mid else k_far)
+    t = float(k)
+    hi = x if near else (x + _LN2_HI if mid else fma(-t, _LN2_HI, x))
+    lo = 0.0 if near else (-_LN2_LO if mid else t * _LN2_LO)
+    xr = hi - lo
+    c = (hi - xr) - lo
+    hfx = xr * 0.5
+    hxs = xr * hfx
+    r1 = fma(hxs * hxs * (hxs * hxs), fma(hxs, _Q5, _Q4), fma(hxs * hxs, fma(hxs, _Q3, _Q2), fma(hxs, _Q1, 1.0)))
+    t3 = fma(-r1, hfx, 3.0)
+    e = ((r1 - t3) / fma(-xr, t3, 6.0)) * hxs
+    at_zero = xr - fma(e, xr, -hxs)  # k = 0
+    e = fma(e - c, xr, -c) - hxs
+    at_minus_one = fma(xr - e, 0.5, -0.5)  # k = −1
+    m = -k  # k ≤ −2: (1 − (e − x)) · 2^k − 1, 2^k from the bits of −k (exact products of powers of two)
+    p = (2.0 ** -32 if m & 32 else 1.0) * (2.0 ** -16 if m & 16 else 1.0)
+    p = p * ((2.0 ** -8 if m & 8 else 1.0) * (2.0 ** -4 if m & 4 else 1.0))
+    p = p * ((2.0 ** -2 if m & 2 else 1.0) * (0.5 if m & 1 else 1.0))
+    far = (1.0 - (e - xr)) * p - 1.0
+    r = at_zero if near else (at_minus_one if mid else far)
+    r = x if a < _TINY else r
+    return -1.0 if a >= _SATURATED else r  # NaN fails every test above and stays NaN through ``far``
+
+
+@njit(nogil=True, error_model="numpy", cache=True)
+def _mismatches(xs) -> int:
+    """How many of xs (all ≤ 0 or NaN) :func:`expm1_nonpositive` and the C library's expm1 disagree on
+    (bits; any NaN equals any NaN)."""
+    n = 0
+    for i in range(xs.shape[0]):
+        a, b = expm1_nonpositive(xs[i]), math.expm1(xs[i])
+        if a != b and not (a != a and b != b):
+            n += 1
+        elif a == 0.0 and math.copysign(1.0, a) != math.copysign(1.0, b):
+            n += 1
+    return n
+
+
+def check_set(seed: int = 0, n: int = 60_000) -> np.ndarray:
+    """Arguments ≤ 0 over every path of the C code: uniform in each range, log-uniform from 1e-300 to
+    800, ±2000 ulps around each threshold and around 2 ln 2 and 3 ln 2 (where k changes), and the
+    special values."""
+    rng = np.random.default_rng(seed)
+    parts = [-rng.uniform(0.0, _NO_REDUCTION, n), -rng.uniform(_NO_REDUCTION, _K_MINUS_ONE, n),
+             -rng.uniform(_K_MINUS_ONE, _SATURATED, n), -np.exp(rng.uniform(np.log(1e-300), np.log(800.0), n))]
+    for edge in (_TINY, _NO_REDUCTION, _K_MINUS_ONE, _SATURATED, 2 * math.log(2.0), 3 * math.log(2.0)):
+        parts.append(-edge * (1.0 + np.arange(-2000, 2001) * 2.0 ** -52))
+    parts.append(np.array([0.0, -0.0, -np.inf, np.nan, -5e-324, -1e-310, -2.2250738585072014e-308, -709.8,
+                           -1e308, -np.finfo(float).max]))
+    return np.concatenate(parts)
+
+
+@functools.cache
+def matches_libm() -> bool:
+    """Whether :func:`expm1_nonpositive` returns this process's C library expm1 bit for bit on
+    :func:`check_set` (once per process, a few milliseconds once numba's cache holds both loops)."""
+    return _mismatches(check_set()) == 0
+
+
 _EXPM1_NO_REDUCTION = -0.5 * math.log(2.0)  # fdlibm's expm1: no argument reduction for |x| <= ½ ln 2
 _EXPM1_K_MINUS_ONE = -1.5 * math.log(2.0)  # k = -1 for ½ ln 2 < |x| < 1.5 ln 2, k <= -2 beyond
 
@@ -178,18 +290,20 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
     FMA, so the sums are the float64 weights' bit for bit with half the bytes to read (the 32 -> 128 ->
     64 -> 32 body's 112 KB of float64 weights do not fit the 48 KB L1 cache here).
 
-    The ELU calls libm's ``expm1`` for the units that are not > 0 only (for y > 0 the ELU is y bit for
-    bit: expm1(0) = 0 < y). Which units those are, and how negative, changes from step to step, and a
-    mispredicted branch costs about as much as the call. So a first pass sorts the units without a
-    branch into three index lists in ``aux[neg:neg+3n]`` (float64, exact): the positive ones are left out,
-    the others go by the path that fdlibm's expm1 (glibc's) takes for them: |y| ≤ ½ ln 2 (no argument
-    reduction), ½ ln 2 < |y| < 1.5 ln 2 (k = −1) and beyond (k ≤ −2); NaN goes with the first. A second
-    pass calls ``expm1`` on each list in turn, so the branch at each unit and the branches inside
-    ``expm1`` see runs of the same outcome. The calls and their arguments are the same, only their order
-    changes: the same bits. On the recorded inputs of a 16-design evaluate (``python
-    scripts/actor_layer_timing.py``) the learned kernel's step is 1.61-1.64 µs (2.01-2.02 µs at 55fa021:
-    float64 weights, four inputs per pass, a branch per unit), its three layers 1.42-1.53 µs with the ELU
-    and 0.87-0.99 µs without.
+    ``elu`` (:data:`ELU_NONE`, :data:`ELU_LIBM`, :data:`ELU_INLINE`; the kernel's choice is :func:`elu_mode`):
+    ELU(y) = max(y, expm1(min(y, 0))), the same bits either way. ELU_INLINE computes it for every unit in
+    one vectorised loop with :func:`expm1_nonpositive`, used where that returns the C library's expm1 bit
+    for bit. ELU_LIBM calls the C library's ``expm1`` for the units that are not > 0 only (for y > 0 the
+    ELU is y: expm1(0) = 0 < y). Which units those are, and how negative, changes from step to step, and a
+    mispredicted branch costs about as much as the call, so a first pass sorts the units without a branch
+    into three index lists in ``aux[neg:neg+3n]`` (float64, exact) by the path fdlibm's expm1 takes for
+    them: |y| ≤ ½ ln 2 (no argument reduction), ½ ln 2 < |y| < 1.5 ln 2 (k = −1) and beyond (k ≤ −2); NaN
+    goes with the first. A second pass calls ``expm1`` on each list in turn.
+
+    On the recorded inputs of a 16-design evaluate (``python scripts/actor_layer_timing.py``) the learned
+    kernel's step is 0.97-1.07 µs with ELU_INLINE, against 1.65-1.71 µs at 1cf040f (the index lists and
+    the C library's calls; 2.01-2.02 µs at 55fa021: float64 weights, four inputs per pass, a branch per
+    unit); its three layers 0.91-0.96 µs with the ELU and 0.64-0.71 µs without.
 
     It takes the weights as arguments and reads no closure, so numba caches it on disk (``cache=True``):
     written inside :func:`learned_kernel`, the same loop cost every process 1 s more of compile (2.0 -> 3.1 s)."""
@@ -217,7 +331,16 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
         for j in range(n):
             out[j] = fma(xi, np.float64(wi[j]), out[j])
         i += 1
-    m0 = m1 = m2 = 0
+    if elu == ELU_INLINE:  # bias and ELU in one loop over the units, vectorised (expm1_nonpositive)
+        for j in range(n):
+            y = out[j] + b[j]
+            out[j] = np_max(y, expm1_nonpositive(np_min(y, 0.0)))
+        return
+    if elu == ELU_NONE:
+        for j in range(n):
+            out[j] = out[j] + b[j]
+        return
+    m0 = m1 = m2 = 0  # ELU_LIBM: the C library's expm1 on the units not > 0, sorted by its path
     for j in range(n):
         y = out[j] + b[j]
         out[j] = y
@@ -229,13 +352,21 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
         m0 += (0 if y > 0.0 else 1) - beyond_half  # NaN counts here: its ELU is NaN, as numpy's
         m1 += beyond_half - beyond_one_and_half
         m2 += beyond_one_and_half
-    if elu:
-        for g in range(3):
-            m = m0 if g == 0 else (m1 if g == 1 else m2)
-            for k in range(m):
-                j = int(lists[g * n + k])
-                y = out[j]
-                out[j] = np_max(y, math.expm1(np_min(y, 0.0)))
+    for g in range(3):
+        m = m0 if g == 0 else (m1 if g == 1 else m2)
+        for k in range(m):
+            j = int(lists[g * n + k])
+            y = out[j]
+            out[j] = np_max(y, math.expm1(np_min(y, 0.0)))
+
+
+ELU_NONE, ELU_LIBM, ELU_INLINE = 0, 1, 2  # dense_layer's ``elu``: none, the C library's expm1, expm1_nonpositive
+
+
+def elu_mode() -> int:
+    """The ELU the compiled actor uses in this process: :func:`expm1_nonpositive` where it returns the C
+    library's expm1 bit for bit (:func:`matches_libm`), the C library's calls elsewhere."""
+    return ELU_INLINE if matches_libm() else ELU_LIBM
 
 
 def weight_storage(w) -> np.ndarray:
@@ -286,6 +417,7 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
+    elu = elu_mode()
 
     @njit(**JIT)
     def action(q, v, x, d, aux, step, last, out):
@@ -320,9 +452,9 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
         for i in range(latent_size):
             f[21 + i] = aux[i]
         f[21 + latent_size] = zero
-        dense_layer(aux, s_in, n_in, s0, w0, b0, True, s_neg)
-        dense_layer(aux, s0, n0, s1, w1, b1, True, s_neg)
-        dense_layer(aux, s1, n1, s2, w2, b2, True, s_neg)
+        dense_layer(aux, s_in, n_in, s0, w0, b0, elu, s_neg)
+        dense_layer(aux, s0, n0, s1, w1, b1, elu, s_neg)
+        dense_layer(aux, s1, n1, s2, w2, b2, elu, s_neg)
         acc0 = acc1 = 0.0  # the two outputs' chains side by side (each still over the inputs in order)
         for i in range(n2):
             xi = aux[s2 + i]
