@@ -24,14 +24,16 @@ the callback at t sees the state reached after step t − 1 with its position/ve
 (CoM, angular momentum) already computed, and still holds the acceleration-stage sensors (contact
 forces) and ``actuator_force`` of step t − 1, exactly what the Python loop reads after each
 ``Batch.step`` (:class:`sim._Workspace`). So at t = 4(k + 1) it closes control step k − 1 (torque
-means, termination forces), records state k and computes action k. The rollout runs one extra
+means), records state k, the failure code of step k − 1 (that state and step k − 1's termination
+contacts) and computes action k. The rollout runs one extra
 physics step (4(N + 1) + 1 in all) whose callback records the final state N.
 
 ``mujoco.rollout`` stops stepping a trajectory at its first MuJoCo warning (it fills the rest of
 its own outputs with the last state): the callback count then says at which physics step it
 happened, which is the control step the Python loop's warning counters flag (rule of
-:func:`trajectory.detect_failures`); the unreached records repeat the last written ones, and the
-failure rule freezes them anyway. ``mjcb_control`` is process-global: rollouts are serialised by a
+:func:`trajectory.detect_failures`); its unreached records are never written (its failure codes
+are zeroed before every rollout), and the design is rerun through the Python loop, whose rows replace
+all of its rows (:meth:`sim.Simulator.compiled_rollout`). ``mjcb_control`` is process-global: rollouts are serialised by a
 lock, the callback is installed only while one runs (and restored to None after, even on an error),
 another component's callback is refused with one clear line, and the callback ignores any model it
 does not know (any other MuJoCo user in the process steps as if it were not there).
