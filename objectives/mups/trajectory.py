@@ -8,8 +8,14 @@
   original does), a pitch beyond the limit, or a diverged state (non-finite, or a MuJoCo warning)
   fails a candidate at that step; its recorded states then repeat the last real one
   (:attr:`Trajectory.last_real`), so nothing downstream sees motion after a fall or a NaN.
+  :func:`step_failure` states the rule for one step of one design, as a code; the compiled loop's
+  callback calls it inside ``mujoco.rollout``, :func:`failure_codes` on recorded steps (the Python
+  loop, the training env).
 
 The simulator (:mod:`sim`) writes these; the objective, the surrogate and the renderer read them.
+The passes over the records are numba loops (``cache=True``, their callees in this file, so numba's
+disk cache, which watches the cached function's own file, stays valid): numpy needs a dozen calls for
+each, and right after a rollout every numpy call costs several times its warm time (docs/objectives.md).
 """
 from __future__ import annotations
 
@@ -120,6 +126,7 @@ def empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
 # Bits of a failure code (:func:`step_failure`): failed, diverged, MuJoCo warning, then one bit per
 # termination body whose contact force exceeded the limit (HIT_SHIFT + its index in TERMINATION_BODIES).
 FAILED, DIVERGED, WARNED, HIT_SHIFT = 1, 2, 4, 3
+assert HIT_SHIFT + len(C.TERMINATION_BODIES) < 63, "the bodies' bits must fit an int64 code"
 
 
 @njit(cache=True, nogil=True)
