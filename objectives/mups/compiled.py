@@ -51,14 +51,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from objectives.mups import constants as C
-from objectives.mups.trajectory import (
-    TERMINATION_FORCE_SQ,
-    first_failures,
-    freeze_rows,
-    last_real_rows,
-    step_failure,
-    write_reasons,
-)
+from objectives.mups.trajectory import TERMINATION_FORCE_SQ, fill_from_design_major, step_failure, write_reasons
 from objectives.space import ConfigError
 
 # --- raw addresses --------------------------------------------------------------------------------
@@ -326,45 +319,12 @@ def make_env_callback(knee):
 def finish_trajectory(tr, rec: dict) -> None:
     """The Trajectory of a compiled rollout from its buffers (:meth:`CompiledBatch.run`): the records,
     each design's first failure (the callback's codes, :func:`trajectory.step_failure`) and the freeze
-    after it, in one compiled pass, then the failed designs' reasons. Right after ``mujoco.rollout`` the
-    caches hold the simulator's data, not Python's, and every numpy call costs 5-10x its warm time
-    (measured in docs/objectives.md), so these steps are one call instead of about twenty."""
-    _finish(rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], rec["f"], tr.base, tr.q, tr.base_vel, tr.qd, tr.contact,
-            tr.angmom, tr.com, tr.action, tr.tau_motor_sim, tr.tau_spring_sim, tr.fail_step, tr.fell, tr.diverged)
+    after it, in one compiled pass (:func:`trajectory.fill_from_design_major`), then the failed designs'
+    reasons. Right after ``mujoco.rollout`` the caches hold the simulator's data, not Python's, and
+    every numpy call costs several times its warm time (measured in docs/objectives.md), so these
+    steps are one call instead of about twenty."""
+    fill_from_design_major(tr, rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], rec["f"])
     write_reasons(tr, rec["f"], rec["q"][:, 1:, 2])
-
-
-@njit(cache=True, nogil=True)
-def _finish(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring,
-            fail_step, fell, diverged):
-    """:func:`finish_trajectory`'s compiled pass: the same functions as the Python loop's path
-    (first_failures, last_real_rows, the freeze of trajectory.freeze_failed)."""
-    _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring)
-    first_failures(codes, fail_step, fell, diverged)
-    last = np.empty(fail_step.shape[0], np.int64)
-    last_real_rows(fail_step, diverged, a.shape[1], last)
-    freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
-
-
-@njit(cache=True, nogil=True)
-def _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring):
-    """Copies only: q = (base 3, joints 2), v likewise, x = (contact, angmom, com 2), s = (motor 2, spring)."""
-    for p in range(q.shape[0]):
-        for k in range(q.shape[1]):
-            for j in range(3):
-                base[p, k, j] = q[p, k, j]
-                base_vel[p, k, j] = v[p, k, j]
-            for j in range(2):
-                joint[p, k, j] = q[p, k, 3 + j]
-                qd[p, k, j] = v[p, k, 3 + j]
-                com[p, k, j] = x[p, k, 2 + j]
-            contact[p, k] = x[p, k, 0]
-            angmom[p, k] = x[p, k, 1]
-        for k in range(a.shape[1]):
-            for j in range(2):
-                action[p, k, j] = a[p, k, j]
-                tau_motor[p, k, j] = s[p, k, j]
-            tau_spring[p, k] = s[p, k, 2]
 
 
 class CompiledStepper:

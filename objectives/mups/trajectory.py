@@ -277,3 +277,40 @@ def freeze_rows(fail_step, last_real, base, base_vel, q, qd, com, contact, angmo
             tau_motor[i, t, 0] = 0.0
             tau_motor[i, t, 1] = 0.0
             tau_spring[i, t] = 0.0
+
+
+def fill_from_design_major(tr: Trajectory, q, v, x, a, s, codes) -> None:
+    """``tr``'s records, failures and freeze from design-major arrays (the compiled loop's buffers):
+    q, v (P, N+1, 5) = (base x, z, pitch, hip, knee) and their rates, x (P, N+1, 4) = (contact,
+    angmom, CoM − hip x, z), a (P, N, 2) actions, s (P, N, 3) = (motor torques, spring torque), codes
+    (P, N) failure codes (:func:`step_failure`). One compiled pass; the reasons are left to
+    :func:`write_reasons`."""
+    _fill(q, v, x, a, s, codes, tr.base, tr.q, tr.base_vel, tr.qd, tr.contact, tr.angmom, tr.com, tr.action,
+          tr.tau_motor_sim, tr.tau_spring_sim, tr.fail_step, tr.fell, tr.diverged)
+
+
+@njit(cache=True, nogil=True)
+def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring,
+          fail_step, fell, diverged):
+    """:func:`fill_from_design_major`: copies, then the functions the Python loop's path uses
+    (first_failures, last_real_rows, freeze_rows)."""
+    for p in range(q.shape[0]):
+        for k in range(q.shape[1]):
+            for j in range(3):
+                base[p, k, j] = q[p, k, j]
+                base_vel[p, k, j] = v[p, k, j]
+            for j in range(2):
+                joint[p, k, j] = q[p, k, 3 + j]
+                qd[p, k, j] = v[p, k, 3 + j]
+                com[p, k, j] = x[p, k, 2 + j]
+            contact[p, k] = x[p, k, 0]
+            angmom[p, k] = x[p, k, 1]
+        for k in range(a.shape[1]):
+            for j in range(2):
+                action[p, k, j] = a[p, k, j]
+                tau_motor[p, k, j] = s[p, k, j]
+            tau_spring[p, k] = s[p, k, 2]
+    first_failures(codes, fail_step, fell, diverged)
+    last = np.empty(fail_step.shape[0], np.int64)
+    last_real_rows(fail_step, diverged, a.shape[1], last)
+    freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
