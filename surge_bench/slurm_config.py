@@ -1,12 +1,15 @@
 """``hydra/launcher=slurm`` wired into Hydra: its schema and its launcher class.
 
 - The schema: Hydra's ``SlurmQueueConf`` plus the bounded-wait settings of
-  :mod:`hydra_plugins.surge_bench_slurm.slurm_launcher`, stored as ``hydra/launcher/surge_slurm``
+  :mod:`hydra_plugins.surge_bench_slurm._slurm_launcher`, stored as ``hydra/launcher/surge_slurm``
   (the base of ``conf/hydra/launcher/slurm.yaml``), so a misspelt launcher key is refused at composition.
 - The class: Hydra instantiates only launchers it found by listing the ``hydra_plugins`` namespace,
   and that listing misses packages installed with ``pip install -e`` (setuptools' editable finder
   cannot be listed), so the class is registered with Hydra's plugin registry here, and handed the
-  run-folder functions it calls (``slurm_launcher.HOOKS``), so the shim imports nothing of the harness.
+  run-folder functions it calls (``_slurm_launcher.HOOKS``), so the shim imports nothing of the harness.
+  Its module's name starts with ``_`` so that Hydra's listing, where it does see the package, skips it:
+  without the submitit plugin its import fails, and Hydra printed a "plugin is incompatible or buggy"
+  warning on every run of a base install (``pip install -e .``).
 
 Both happen on ``import surge_bench`` when the submitit plugin is installed (``pip install -e
 '.[cluster]'``); without it ``hydra/launcher=slurm`` fails to compose, naming the missing base.
@@ -25,8 +28,8 @@ def register() -> None:
     from hydra.core.config_store import ConfigStore
     from hydra.core.plugins import Plugins
 
-    from hydra_plugins.surge_bench_slurm import slurm_launcher
-    from hydra_plugins.surge_bench_slurm.slurm_launcher import RecordHooks, SlurmLauncher
+    from hydra_plugins.surge_bench_slurm import _slurm_launcher as slurm_launcher
+    from hydra_plugins.surge_bench_slurm._slurm_launcher import RecordHooks, SlurmLauncher
     from surge_bench.records import now_iso, write_json
     from surge_bench.run_dir import complete_with, config_hash, read_summary
 

@@ -66,7 +66,7 @@ def test_slurm_launcher_config_follows_the_objective_threads_and_refuses_unknown
         assert launcher().cpus_per_task == 2 and launcher("objective=sphere").cpus_per_task == 2
         assert launcher("objective.threads=3").cpus_per_task == 3  # the simulator threads' allocation
         assert launcher("objective.threads=3", "hydra.launcher.cpus_per_task=4").cpus_per_task == 4
-        assert launcher()._target_ == "hydra_plugins.surge_bench_slurm.slurm_launcher.SlurmLauncher"
+        assert launcher()._target_ == "hydra_plugins.surge_bench_slurm._slurm_launcher.SlurmLauncher"
     res = run_cli(["-m", "hydra/launcher=slurm", "hydra.launcher.partiton=x", "objective=sphere"], cwd=tmp_path)
     assert res.returncode == 2 and "hydra.launcher.partiton" in res.stderr and "Traceback" not in res.stderr
 

@@ -1,7 +1,7 @@
 # SLURM through submitit (pip install -e '.[cluster]'), one job array per sweep (docs/cluster.md):
 #   python -m surge_bench -m hydra/launcher=slurm hydra.launcher.partition=<p> 'seed=range(20)' ...
 # Hydra's submitit_slurm launcher plus a bounded wait for jobs that die without a result and, under
-# resume=true, only the unfinished jobs in the array (hydra_plugins/surge_bench_slurm/slurm_launcher.py).
+# resume=true, only the unfinished jobs in the array (hydra_plugins/surge_bench_slurm/_slurm_launcher.py).
 # Each array task is one job with its own allocation: the simulator gets SLURM_CPUS_PER_TASK threads
 # (objective.threads: null; surge_bench/resources.py), so cpus_per_task follows objective.threads when set.
 defaults:
