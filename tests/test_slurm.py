@@ -55,6 +55,17 @@ needs_cluster = pytest.mark.skipif(NO_CLUSTER is not None, reason=str(NO_CLUSTER
 
 
 @needs_plugin
+def test_hydra_plugin_scan_imports_nothing_that_needs_the_cluster_extra():
+    """Hydra imports every module of the hydra_plugins namespace whose name does not start with a single
+    underscore, and prints a 'plugin is incompatible or buggy' warning for each one that fails: the
+    modules it would import must not need the submitit plugin, which a base install lacks (the launcher
+    class lives in _slurm_launcher.py and surge_bench.slurm_config registers it)."""
+    root = Path(__file__).resolve().parents[1] / "hydra_plugins"
+    scanned = [p for p in root.rglob("*.py") if not (p.stem.startswith("_") and not p.stem.startswith("__"))]
+    assert scanned and all("hydra_submitit_launcher" not in p.read_text() for p in scanned), scanned
+    assert "hydra_submitit_launcher" in (root / "surge_bench_slurm" / "_slurm_launcher.py").read_text()
+
+
 def test_slurm_launcher_config_follows_the_objective_threads_and_refuses_unknown_keys(tmp_path):
     from conftest import CONF
     from hydra import compose, initialize_config_dir
