@@ -185,9 +185,9 @@ def reference_kernel(p) -> object:
 #
 # Why not just trust it: the C library's ``expm1`` is picked at load time among builds for different
 # CPUs, and another C library or build can round differently. So the compiled actor uses this copy only
-# where it returns the process's own ``expm1`` bit for bit on a check set (:func:`matches_libm`: about
-# half a million arguments over every path, both sides of every threshold to within a few thousand
-# ulps, zeros, subnormals, −inf and NaN); anywhere else it calls the C library as before
+# where it returns the process's own ``expm1`` bit for bit on a check set (:func:`check_set`, ≈ 278 k
+# arguments over every path, both sides of every threshold and of every change of k to within a few
+# hundred to a few thousand ulps, zeros, subnormals, −inf and NaN); anywhere else it calls the C library as before
 # (:func:`dense_layer`). Records are the same either way on a machine where the check
 # passes (``scripts/check_identical_records.py``).
 
@@ -211,7 +211,7 @@ _Q4, _Q5 = _double(0x3ED0CFCA86E65239), _double(0xBE8AFDB76E09C32D)
 @njit(nogil=True, error_model="numpy", cache=True, inline="always")
 def expm1_nonpositive(x):
     """expm1(x) of x ≤ 0 (or NaN), without a branch: the C code's three reductions and reconstructions
-    all computed, the one for x's range kept (module doc)."""
+    all computed, the one for x's range kept (the comment above)."""
     a = -x
     near = a < _NO_REDUCTION  # k = 0
     mid = a < _K_MINUS_ONE  # k = −1
@@ -256,13 +256,15 @@ def _mismatches(xs) -> int:
 
 def check_set(seed: int = 0, n: int = 60_000) -> np.ndarray:
     """Arguments ≤ 0 over every path of the C code: uniform in each range, log-uniform from 1e-300 to
-    800, ±2000 ulps around each threshold and around 2 ln 2 and 3 ln 2 (where k changes), and the
-    special values."""
+    800, ±2000 ulps around each of the C code's thresholds, ±200 ulps around each (m + ½) ln 2, m = 1..56
+    (where k = (int)(x/ln 2 − ½) changes), and the special values (≈ 278 k in all)."""
     rng = np.random.default_rng(seed)
     parts = [-rng.uniform(0.0, _NO_REDUCTION, n), -rng.uniform(_NO_REDUCTION, _K_MINUS_ONE, n),
              -rng.uniform(_K_MINUS_ONE, _SATURATED, n), -np.exp(rng.uniform(np.log(1e-300), np.log(800.0), n))]
-    for edge in (_TINY, _NO_REDUCTION, _K_MINUS_ONE, _SATURATED, 2 * math.log(2.0), 3 * math.log(2.0)):
+    for edge in (_TINY, _NO_REDUCTION, _K_MINUS_ONE, _SATURATED):
         parts.append(-edge * (1.0 + np.arange(-2000, 2001) * 2.0 ** -52))
+    for m in range(1, 57):
+        parts.append(-(m + 0.5) * math.log(2.0) * (1.0 + np.arange(-200, 201) * 2.0 ** -52))
     parts.append(np.array([0.0, -0.0, -np.inf, np.nan, -5e-324, -1e-310, -2.2250738585072014e-308, -709.8,
                            -1e308, -np.finfo(float).max]))
     return np.concatenate(parts)
