@@ -120,14 +120,42 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
     kernel, width = learned_kernel(policy._np.body, policy._np.out, policy.commands)
     aux = spec.aux(design)
     assert aux.shape == (P, width)
+    rows = _rows(kernel)  # one numba wrapper for the three steps
     for k in (0, 7, 19):
         step = spec.step(20)[k]
         out = np.zeros((P, 2))
-        _rows(kernel)(q, v, x, design, aux, step, last, out)
+        rows(q, v, x, design, aux, step, last, out)
         expected = policy.query(_obs(q, v, x), design, k, last)
         assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12, msg=str(k))
     still = LearnedPolicy(obj.policy.actor).query(_obs(q, v, x), design, 19, last)
     assert np.array_equal(still, expected) == (speed == 0.0)  # the command reaches the actor
+
+
+def test_learned_kernel_with_either_elu_gives_the_same_actions():
+    """The whole learned kernel step (frame, three layers, output) with the inlined expm1 and with the C
+    library's calls: the same actions bit for bit on random states (where the inlined one is used), so a
+    machine whose check fails (the kernel falls back, elu_mode) computes what this one does."""
+    if not matches_libm():
+        pytest.skip("expm1_nonpositive does not match this C library's expm1: only the C library's calls are used")
+    obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
+    policy = obj.policy
+    rng = np.random.default_rng(16)
+    P = 32
+    q, v, x = _states(rng, P)
+    design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
+    last = rng.uniform(-6, 6, (P, 2))
+    policy.reset(design)
+    spec = policy.compiled_kernel()
+    assert spec.key[3] == elu_mode() == ELU_INLINE  # the ELU is part of the kernel's key (one callback each)
+    outs = []
+    for elu in (ELU_LIBM, ELU_INLINE):
+        kernel = spec.build() if elu == ELU_INLINE else learned_kernel(policy._np.body, policy._np.out,
+                                                                       policy.commands, elu=elu)[0]
+        rows, out = _rows(kernel), np.zeros((3, P, 2))
+        for i, k in enumerate((0, 7, 19)):
+            rows(q, v, x, design, spec.aux(design), spec.step(20)[k], last, out[i])
+        outs.append(out)
+    assert outs[0].tobytes() == outs[1].tobytes()
 
 
 @njit(nogil=True, error_model="numpy")

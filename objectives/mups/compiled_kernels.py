@@ -380,13 +380,14 @@ def weight_storage(w) -> np.ndarray:
     return np.ascontiguousarray(w32) if np.array_equal(w32.astype(np.float64), w64) else w64
 
 
-def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tuple:
+def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0), elu: int | None = None) -> tuple:
     """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
     checkpoint's weights compiled in as constants (float32 storage of float32 values, :func:`weight_storage`;
     float64 arithmetic): the 21-value frame (:func:`learned.frame.frame`,
     same operations, clipped to ±50), [frame | latent | 0], the ELU body and the output layer, each
     ``x @ W + b`` as an FMA chain over the inputs in order (numpy's gemm here, see :func:`fma`).
     ``commands`` (v_x, v_y, ω_yaw): the policy's constant command (frame entries 10–12), compiled in.
+    ``elu``: the ELU's expm1 (:data:`ELU_LIBM` or :data:`ELU_INLINE`; None: :func:`elu_mode`), compiled in.
 
     Returns (kernel, aux width): the per-design row ``aux`` holds the latent (10, computed once per
     rollout by the numpy encoder itself, so it is the Python path's to the bit) then the scratch of
@@ -419,7 +420,7 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0)) -> tu
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]
-    elu = elu_mode()
+    elu = elu_mode() if elu is None else int(elu)
 
     @njit(**JIT)
     def action(q, v, x, d, aux, step, last, out):

@@ -144,7 +144,7 @@ class LearnedPolicy(Policy):
         compiled in (:func:`compiled_kernels.learned_kernel`, one cfunc per checkpoint and process),
         the latent of each design computed once per rollout by the numpy encoder (the Python path's
         very call), the clock of step k from the counter k + 1 (facts §10.10)."""
-        from objectives.mups.compiled_kernels import learned_kernel
+        from objectives.mups.compiled_kernels import elu_mode, learned_kernel
 
         if self._kernel is None:
             try:
@@ -157,7 +157,7 @@ class LearnedPolicy(Policy):
                 raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
                                   f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
         kernel, width, digest = self._kernel
-        key = ("learned", digest, width, self.commands)
+        key = ("learned", digest, width, elu_mode(), self.commands)  # the ELU's expm1 is compiled in too
 
         def aux(design):
             rows = np.zeros((design.shape[0], width))
