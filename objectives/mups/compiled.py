@@ -157,7 +157,6 @@ def make_callback(knee, action):
         P = h[H_NMODEL]
         if P == 0 or h[H_MODE] != 0:
             return
-        hf = carray(_ptr(header_addr), (HEADER_SIZE,), np.float64)  # the same header, its float slots
         p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
         if p < 0:
             return  # not one of ours: leave the model's controls alone
@@ -212,7 +211,8 @@ def make_callback(knee, action):
                 if kp >= 0:  # the failure rule on the state after step kp and its termination contacts
                     forces = carray(_ptr(datas[r, D_SENSOR] + 8 * h[H_TERM]), (h[H_NTERM] // 3, 3), np.float64)
                     codes = carray(_ptr(h[H_F]), (P, N), np.int64)[p]
-                    codes[kp] = step_failure(qr, vr, forces, False, hf[H_PITCH], force_sq)
+                    pitch_limit = carray(_ptr(header_addr + 8 * H_PITCH), (1,), np.float64)[0]  # a float slot
+                    codes[kp] = step_failure(qr, vr, forces, False, pitch_limit, force_sq)
                 if k < N:
                     ar = carray(_ptr(h[H_A]), (P, N, 2), np.float64)[p]
                     naux = h[H_NAUX]

@@ -277,10 +277,6 @@ def matches_libm() -> bool:
     return _mismatches(check_set()) == 0
 
 
-_EXPM1_NO_REDUCTION = -0.5 * math.log(2.0)  # fdlibm's expm1: no argument reduction for |x| <= ½ ln 2
-_EXPM1_K_MINUS_ONE = -1.5 * math.log(2.0)  # k = -1 for ½ ln 2 < |x| < 1.5 ln 2, k <= -2 beyond
-
-
 @njit(nogil=True, error_model="numpy", cache=True)
 def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
     """aux[dst:dst+n] = ELU?(aux[src:src+n_src] @ W + b), each output's sum an FMA chain over the inputs in
@@ -349,8 +345,8 @@ def dense_layer(aux, src, n_src, dst, W, b, elu, neg):
         lists[m0] = j
         lists[n + m1] = j
         lists[2 * n + m2] = j
-        beyond_half = 1 if y < _EXPM1_NO_REDUCTION else 0
-        beyond_one_and_half = 1 if y < _EXPM1_K_MINUS_ONE else 0
+        beyond_half = 1 if -y >= _NO_REDUCTION else 0  # the C code's own thresholds (above)
+        beyond_one_and_half = 1 if -y >= _K_MINUS_ONE else 0
         m0 += (0 if y > 0.0 else 1) - beyond_half  # NaN counts here: its ELU is NaN, as numpy's
         m1 += beyond_half - beyond_one_and_half
         m2 += beyond_one_and_half

@@ -49,6 +49,7 @@ from objectives.mups.trajectory import (
     detect_failures,
     empty_trajectory,
     freeze_failed,
+    store_records,
 )
 from objectives.space import ConfigError
 
@@ -277,7 +278,7 @@ class Simulator:
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging candidate is flagged below
             rec = self._loop(ws, ws.controller_program(policy), N)
-            _store_records(tr, rec)
+            store_records(tr, *(rec[k].swapaxes(0, 1) for k in "qvxas"))  # step-major -> design-major views
             detect_failures(tr, rec, self.settings.pitch_limit)
         freeze_failed(tr)
         return tr
@@ -506,18 +507,3 @@ def _copy_rows(tr: Trajectory, rows: np.ndarray, sub: Trajectory) -> None:
             value[rows] = getattr(sub, name)
     for i, r in enumerate(rows):
         tr.reason[int(r)] = sub.reason[i]
-
-
-def _store_records(tr: Trajectory, rec: dict) -> None:
-    """Step-major records (N+1, P, ...) into the Trajectory's candidate-major arrays."""
-    q, v, x = rec["q"], rec["v"], rec["x"]
-    tr.base[:] = q[:, :, 0:3].transpose(1, 0, 2)
-    tr.q[:] = q[:, :, 3:5].transpose(1, 0, 2)
-    tr.base_vel[:] = v[:, :, 0:3].transpose(1, 0, 2)
-    tr.qd[:] = v[:, :, 3:5].transpose(1, 0, 2)
-    tr.contact[:] = x[:, :, 0].T
-    tr.angmom[:] = x[:, :, 1].T
-    tr.com[:] = x[:, :, 2:4].transpose(1, 0, 2)
-    tr.action[:] = rec["a"].transpose(1, 0, 2)
-    tr.tau_motor_sim[:] = rec["s"][:, :, 0:2].transpose(1, 0, 2)
-    tr.tau_spring_sim[:] = rec["s"][:, :, 2].T

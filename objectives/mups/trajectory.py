@@ -127,6 +127,7 @@ def empty_trajectory(design: np.ndarray, N: int, kp_kd) -> Trajectory:
 # termination body whose contact force exceeded the limit (HIT_SHIFT + its index in TERMINATION_BODIES).
 FAILED, DIVERGED, WARNED, HIT_SHIFT = 1, 2, 4, 3
 assert HIT_SHIFT + len(C.TERMINATION_BODIES) < 63, "the bodies' bits must fit an int64 code"
+TERMINATION_FORCE_SQ = float(C.TERMINATION_FORCE) ** 2
 
 
 @njit(cache=True, nogil=True)
@@ -165,9 +166,6 @@ def failure_codes(q_end, v_end, forces, counts, counts0, pitch_limit: float) -> 
     codes = np.empty(forces.shape[:2], np.int64)
     _codes_pass(q_end, v_end, forces, counts, np.asarray(counts0), float(pitch_limit), TERMINATION_FORCE_SQ, codes)
     return codes
-
-
-TERMINATION_FORCE_SQ = float(C.TERMINATION_FORCE) ** 2
 
 
 @njit(cache=True, nogil=True)
@@ -279,21 +277,26 @@ def freeze_rows(fail_step, last_real, base, base_vel, q, qd, com, contact, angmo
             tau_spring[i, t] = 0.0
 
 
+def store_records(tr: Trajectory, q, v, x, a, s) -> None:
+    """Records into ``tr``'s arrays from design-major arrays (views of step-major ones too): q, v
+    (P, N+1, 5) = (base x, z, pitch, hip, knee) and their rates, x (P, N+1, 4) = (contact, angmom,
+    CoM − hip x, z), a (P, N, 2) actions, s (P, N, 3) = (motor torques, spring torque). One compiled pass
+    (numpy's ten strided copies cost five times as much)."""
+    _copy_records(q, v, x, a, s, tr.base, tr.q, tr.base_vel, tr.qd, tr.contact, tr.angmom, tr.com, tr.action,
+                  tr.tau_motor_sim, tr.tau_spring_sim)
+
+
 def fill_from_design_major(tr: Trajectory, q, v, x, a, s, codes) -> None:
-    """``tr``'s records, failures and freeze from design-major arrays (the compiled loop's buffers):
-    q, v (P, N+1, 5) = (base x, z, pitch, hip, knee) and their rates, x (P, N+1, 4) = (contact,
-    angmom, CoM − hip x, z), a (P, N, 2) actions, s (P, N, 3) = (motor torques, spring torque), codes
-    (P, N) failure codes (:func:`step_failure`). One compiled pass; the reasons are left to
-    :func:`write_reasons`."""
+    """``tr``'s records (as :func:`store_records`), failures and freeze from the compiled loop's
+    design-major buffers and its failure codes (P, N) (:func:`step_failure`), in one compiled pass; the
+    reasons are left to :func:`write_reasons`."""
     _fill(q, v, x, a, s, codes, tr.base, tr.q, tr.base_vel, tr.qd, tr.contact, tr.angmom, tr.com, tr.action,
           tr.tau_motor_sim, tr.tau_spring_sim, tr.fail_step, tr.fell, tr.diverged)
 
 
 @njit(cache=True, nogil=True)
-def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring,
-          fail_step, fell, diverged):
-    """:func:`fill_from_design_major`: copies, then the functions the Python loop's path uses
-    (first_failures, last_real_rows, freeze_rows)."""
+def _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring):
+    """:func:`store_records`'s copies."""
     for p in range(q.shape[0]):
         for k in range(q.shape[1]):
             for j in range(3):
@@ -310,6 +313,14 @@ def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com,
                 action[p, k, j] = a[p, k, j]
                 tau_motor[p, k, j] = s[p, k, j]
             tau_spring[p, k] = s[p, k, 2]
+
+
+@njit(cache=True, nogil=True)
+def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring,
+          fail_step, fell, diverged):
+    """:func:`fill_from_design_major`: the functions the Python loop's path uses too (_copy_records,
+    first_failures, last_real_rows, freeze_rows), in one call."""
+    _copy_records(q, v, x, a, s, base, joint, base_vel, qd, contact, angmom, com, action, tau_motor, tau_spring)
     first_failures(codes, fail_step, fell, diverged)
     last = np.empty(fail_step.shape[0], np.int64)
     last_real_rows(fail_step, diverged, a.shape[1], last)
