@@ -104,18 +104,24 @@ def test_kernels_equal_the_numpy_formulas_bit_for_bit(objective):
     assert_same_bits_or_rounding(out, np.ascontiguousarray(expected), rtol=1e-12, atol=1e-12)
 
 
+def _learned_inputs(obj, policy, seed: int, P: int = 32):
+    """Random states, ``obj``'s designs and last actions of P rows for a learned kernel, the policy reset to
+    the designs; returns (q, v, x, design, last, the policy's CompiledKernel)."""
+    rng = np.random.default_rng(seed)
+    q, v, x = _states(rng, P)
+    design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
+    last = rng.uniform(-6, 6, (P, 2))
+    policy.reset(design)
+    return q, v, x, design, last, policy.compiled_kernel()
+
+
 @pytest.mark.parametrize("speed", [0.0, 0.3])
 def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
     """With the co-design command 0 and with a forward command (mups_forward's v_des: frame entry 10)."""
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     policy = LearnedPolicy(obj.policy.actor, forward_speed=speed)
-    rng = np.random.default_rng(6)
-    P = 32
-    q, v, x = _states(rng, P)
-    design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
-    last = rng.uniform(-6, 6, (P, 2))
-    policy.reset(design)
-    spec = policy.compiled_kernel()
+    q, v, x, design, last, spec = _learned_inputs(obj, policy, 6)
+    P = design.shape[0]
     assert spec.key[-1] == (speed, 0.0, 0.0)  # one kernel per command: it is compiled in
     kernel, width = learned_kernel(policy._np.body, policy._np.out, policy.commands)
     aux = spec.aux(design)
@@ -139,13 +145,8 @@ def test_learned_kernel_with_either_elu_gives_the_same_actions():
         pytest.skip("expm1_nonpositive does not match this C library's expm1: only the C library's calls are used")
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1)
     policy = obj.policy
-    rng = np.random.default_rng(16)
-    P = 32
-    q, v, x = _states(rng, P)
-    design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
-    last = rng.uniform(-6, 6, (P, 2))
-    policy.reset(design)
-    spec = policy.compiled_kernel()
+    q, v, x, design, last, spec = _learned_inputs(obj, policy, 16)
+    P = design.shape[0]
     assert spec.key[3] == elu_mode() == ELU_INLINE  # the ELU is part of the kernel's key (one callback each)
     outs = []
     for elu in (ELU_LIBM, ELU_INLINE):
