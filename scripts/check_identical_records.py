@@ -10,7 +10,8 @@ of `mups_slice` — and compares `generations.csv` (timing columns cut off with
 when all are identical, 1 otherwise (the first differing line is printed). Takes ~1 minute.
 ``--generations G`` runs G generations instead of 50; ``--rtol R`` (default 0: byte for byte) accepts
 a file whose every CSV cell is equal as text or, as numbers, within R relative (the line structure,
-the header and every non-numeric cell must still match); the report says which files needed it.
+the header and every non-numeric cell must still match); the report says which files needed it, and
+for a file beyond it, which columns and by how much.
 ``--set`` adds a Hydra override to every job on both sides (e.g. ``objective/policy=reference`` when the
 default changed between the commits); ``--now-set`` only to the working tree's side (a setting the base
 does not have, e.g. ``objective.sim.compiled=false``).
@@ -70,28 +71,39 @@ def _number(cell: str) -> float | None:
 
 def within(x: bytes, y: bytes, rtol: float) -> tuple[bool, float]:
     """(every CSV cell equal as text or as numbers within rtol relative, the largest relative difference)."""
+    worst = column_differences(x, y)
+    largest = max(worst.values(), default=0.0)
+    return largest <= rtol, largest
+
+
+def column_differences(x: bytes, y: bytes) -> dict[str, float]:
+    """{column (the header's name): largest relative difference of its numeric cells} over the cells that
+    differ; inf for a column whose differing cells are not both numbers, and under "(shape)" when the
+    files' rows or widths differ."""
     import csv
     import io
     import math
 
     rx, ry = (list(csv.reader(io.StringIO(v.decode()))) for v in (x, y))
-    if len(rx) != len(ry):
-        return False, math.inf
-    worst = 0.0
+    if len(rx) != len(ry) or not rx:
+        return {"(shape)": math.inf}
+    header = rx[0]
+    worst: dict[str, float] = {}
     for a, b in zip(rx, ry):
         if len(a) != len(b):
-            return False, math.inf
-        for u, v in zip(a, b):
+            return {"(shape)": math.inf}
+        for i, (u, v) in enumerate(zip(a, b)):
             if u == v:
                 continue
+            name = header[i] if i < len(header) else str(i)
             fu, fv = _number(u), _number(v)
             if fu is None or fv is None:
-                return False, math.inf
+                worst[name] = math.inf
+                continue
             if math.isnan(fu) and math.isnan(fv):
                 continue
-            rel = abs(fu - fv) / max(abs(fu), abs(fv))
-            worst = max(worst, rel)
-    return worst <= rtol, worst
+            worst[name] = max(worst.get(name, 0.0), abs(fu - fv) / max(abs(fu), abs(fv)))
+    return worst
 
 
 def compare(a: Path, b: Path, jobs: list[str], rtol: float = 0.0) -> bool:
@@ -110,6 +122,10 @@ def compare(a: Path, b: Path, jobs: list[str], rtol: float = 0.0) -> bool:
                     print(f"within rtol {rtol:g}  {job}/{name} (not byte-identical; largest relative difference {worst:.3g})")
                     continue
             same = False
+            if rtol > 0:
+                over = {k: v for k, v in column_differences(x, y).items() if v > rtol}
+                print(f"beyond rtol {rtol:g}  {job}/{name}: " + ", ".join(f"{k} {v:.3g}" for k, v in
+                                                                        sorted(over.items(), key=lambda kv: -kv[1])))
             for i, (lx, ly) in enumerate(zip(x.splitlines(), y.splitlines())):
                 if lx != ly:
                     print(f"DIFFERENT  {job}/{name} line {i + 1}:\n  base: {lx[:200]!r}\n  now:  {ly[:200]!r}")

@@ -37,3 +37,4 @@ surrogate:  # SurGE / GD surrogate gradient (objectives/mups/surrogate.py, SURRO
   srb: model  # model: mass and pitch inertia of the MjModel (1.95 kg, 0.059 kg·m²) | original: 2.5 kg, 0.05 kg·m²
   contact: sim  # sim: the simulator's foot-contact flag at the start of the step | srb: the SRB's 8 mm rule
   detail: false  # per-term gradients in SurrogateResult.info (one extra backward per term)
+  compiled: true  # the hand-written compiled adjoint (objectives/mups/surrogate_adjoint.py) where it applies; false: the torch pass

@@ -111,6 +111,7 @@ H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(
 H_Q, H_V, H_X, H_A, H_S, H_F, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
 H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS, H_MODE = range(19, 27)
 H_PITCH = 28  # the pitch limit of the failure rule, a float64 in its int64 slot
+H_ACTS, H_NACTS, H_ACTS_OFF = 29, 30, 31  # where a policy's per-step activations go (0: nowhere), how many, from where in aux
 H_NDESIGN = 27  # columns of a design row: the spring's 4 (facts §4), then any morphology (leg.py)
 HEADER_SIZE = 32
 D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
@@ -227,6 +228,12 @@ def make_callback(knee, action):
                         last[0] = ar[k - 1, 0]
                         last[1] = ar[k - 1, 1]
                     action(qr, vr, xr, design, aux, step, last, sc[0:2])
+                    if h[H_ACTS] != 0:  # the kernel's activations of this step, for the surrogate's pass
+                        nact = h[H_NACTS]
+                        acts = carray(_ptr(h[H_ACTS]), (P, N, nact), np.float64)[p, k]
+                        off = h[H_ACTS_OFF]
+                        for i in range(nact):
+                            acts[i] = aux[off + i]
                     for i in range(2):
                         a = sc[i]
                         a = -aclip if a < -aclip else a
@@ -439,10 +446,13 @@ class CompiledBatch:
         return s
 
     def run(self, callback, design: np.ndarray, N: int, aux: np.ndarray | None, step: np.ndarray | None,
-            start_height=None, record_ctrl: bool = False, models=None) -> dict:
+            start_height=None, record_ctrl: bool = False, models=None, activations: tuple | None = None) -> dict:
         """One rollout of the P designs through ``callback``; returns the filled buffers and the
         callback counts (P,). ``models``: one MjModel per design (distinct objects of the batch model's
-        layout: mups_leg's, leg.py), None: the copies of the simulator's model."""
+        layout: mups_leg's, leg.py), None: the copies of the simulator's model. ``activations`` (offset,
+        count): also keep, at every control step, that slice of the design's aux row after the policy's
+        step (the learned actor's hidden activations, :attr:`policy_api.CompiledKernel.activations`), in
+        the returned ``acts`` (P, N, count)."""
         P = self.P
         models, table = (self.models, self.model_ptrs) if models is None else self._own(models)
         if design.shape != self.design.shape or design.dtype != np.float64:
@@ -466,6 +476,13 @@ class CompiledBatch:
         state0 = self.initial_states(start_height)
         header = self._header(b)
         header[H_MODELS] = table.ctypes.data
+        acts = None
+        if activations is not None:
+            off, nact = (int(v) for v in activations)
+            if not (0 <= off and nact > 0 and off + nact <= b["aux"].shape[1]):
+                raise ConfigError(f"objective.sim.compiled: activations {activations} outside the policy rows")
+            acts = np.zeros((P, N, nact))
+        header[H_ACTS], header[H_NACTS], header[H_ACTS_OFF] = (0, 0, 0) if acts is None else (acts.ctypes.data, nact, off)
         with _LOCK:
             installed = mujoco.get_mjcb_control()
             if installed is not None:
@@ -479,7 +496,7 @@ class CompiledBatch:
             finally:
                 mujoco.set_mjcb_control(None)
                 _HEADER[H_NMODEL] = 0
-        return {**b, "count": self.count[:, 0].copy()}
+        return {**b, "count": self.count[:, 0].copy(), "acts": acts}
 
     def _header(self, b: dict) -> np.ndarray:
         """The header of a rollout into the buffers ``b`` (H_MODELS left to the caller): built once per

@@ -376,6 +376,18 @@ def weight_storage(w) -> np.ndarray:
     return np.ascontiguousarray(w32) if np.array_equal(w32.astype(np.float64), w64) else w64
 
 
+def learned_layout(n_in: int, widths: list, latent_size: int) -> tuple[int, ...]:
+    """The learned kernel's aux row: offsets of the actor's input (n_in), its three hidden layers'
+    activations and the ELU's index lists (each as long as the widest layer), and the row's width."""
+    n0, n1, n2 = widths[:3]
+    s_in = latent_size
+    s0 = s_in + n_in
+    s1 = s0 + n0
+    s2 = s1 + n1
+    s_neg = s2 + n2
+    return s_in, s0, s1, s2, s_neg, s_neg + 3 * max(n0, n1, n2)
+
+
 def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0), elu: int | None = None) -> tuple:
     """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
     checkpoint's weights compiled in as constants (float32 storage of float32 values, :func:`weight_storage`;
@@ -407,12 +419,7 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0), elu: 
     w0, w1, w2, w3 = weights
     b0, b1, b2, b3 = biases
     n0, n1, n2 = widths[:3]
-    s_in = latent_size  # scratch offsets in the aux row: input (n_in), then the three hidden layers
-    s0 = s_in + n_in
-    s1 = s0 + n0
-    s2 = s1 + n1
-    s_neg = s2 + n2  # the ELU's three index lists (dense_layer), each as long as the widest layer
-    aux_width = s_neg + 3 * max(n0, n1, n2)
+    s_in, s0, s1, s2, s_neg, aux_width = learned_layout(n_in, widths, latent_size)
     lin, ang, dof, clip = LIN_VEL_SCALE, ANG_VEL_SCALE, DOF_VEL_SCALE, OBS_CLIP
     c10, c11, c12 = (COMMAND_SCALE[i] * float(commands[i]) for i in range(3))
     q0_hip, q0_knee = C.Q0[0], C.Q0[1]

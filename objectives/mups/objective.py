@@ -29,6 +29,7 @@ from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
 from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
+from objectives.mups.surrogate_adjoint import supported
 from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace, as_floats
 
@@ -98,14 +99,15 @@ class MupsObjective(Objective):
         """The rollouts of designs X (P, n): P rows, or P·K design-major rows with ``starts.count`` K > 1."""
         return self._rollout(self.space.check_batch(X))
 
-    def _rollout(self, X: np.ndarray) -> Trajectory:
-        """Rollout of checked designs X (P, n), one row per design and start (starts.py)."""
+    def _rollout(self, X: np.ndarray, activations: bool = False) -> Trajectory:
+        """Rollout of checked designs X (P, n), one row per design and start (starts.py); ``activations``:
+        keep the policy's per-step activations (Simulator.rollout) for the surrogate's pass."""
         design, heights = expand(self.model.physical(X), self.model.starts)
         models = None
         if self.leg_models is not None:  # mups_leg: one model per design row (leg.py), each starting as high above its standing height
             models, offsets = self.leg_models.models_and_offsets(design[:, 4:])
             heights = offsets if heights is None else heights + offsets
-        return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights, models)
+        return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights, models, activations)
 
     def standing_offsets(self, design: np.ndarray) -> np.ndarray:
         """(P,) standing hip height of each physical design (P, ndesign) minus the hardware's (m): mups_leg's
@@ -148,8 +150,8 @@ class MupsObjective(Objective):
         Returns the pass (values (P,), grads (P, n), per-path and, with detail, per-term gradients)
         and the rollout's Evaluation (identical to ``evaluate_detailed(X)``)."""
         X = self.space.check_batch(X)  # the one input check of a surrogate call
-        tr = self._rollout(X)
         detail = self.model.surrogate.detail if detail is None else bool(detail)
+        tr = self._rollout(X, activations=not detail and supported(self.model) is None)  # the compiled pass's
         rows, _ = expand(X, self.model.starts)  # the rollout's rows: each design once per start
         return (average_pass(surrogate_pass(self.model, tr, rows, detail=detail), len(self.model.starts)),
                 self.evaluation_from(tr))

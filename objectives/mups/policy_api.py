@@ -49,12 +49,14 @@ class CompiledKernel:
     """How the C loop (:mod:`compiled`) runs a policy: ``key`` names the compiled kernel (one cfunc per
     key and process), ``build()`` returns the numba kernel (:mod:`compiled_kernels` calling convention);
     ``aux(design)`` gives the per-design rows (P, w) of a rollout (or None) and ``step(N)`` the per-step
-    rows (N, w) (or None)."""
+    rows (N, w) (or None); ``activations`` (offset, count): the slice of a design's aux row that holds the
+    policy's activations after its step, which a rollout may keep for the surrogate (or None)."""
 
     key: tuple
     build: Callable
     aux: Callable | None = None
     step: Callable | None = None
+    activations: tuple[int, int] | None = None
 
 
 class Policy(ABC):

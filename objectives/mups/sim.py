@@ -199,18 +199,20 @@ class Simulator:
         return self._space(P).batch
 
     def rollout(self, design: np.ndarray, policy: Policy, n_steps: int = C.N_STEPS,
-                start_height: np.ndarray | None = None, models=None) -> Trajectory:
+                start_height: np.ndarray | None = None, models=None, activations: bool = False) -> Trajectory:
         """Reset (facts §1.6), one zero-action control step, then n_steps closed-loop steps of the
         policy (:class:`policy_api.Policy`) on the physical designs (P, ndesign); ``start_height`` (P,)
         offsets each row's initial hip height (None: the facts' start for all); ``models``: one
-        MjModel per design (mups_leg, leg.py; distinct objects), None: the simulator's model for all."""
+        MjModel per design (mups_leg, leg.py; distinct objects), None: the simulator's model for all.
+        ``activations``: keep the policy's per-step activations in ``Trajectory.activations`` where the
+        compiled loop can (:attr:`policy_api.CompiledKernel.activations`; the surrogate's pass reads them)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign))
         N = int(n_steps)
         if self.settings.compiled:
             policy.reset(design)
             kernel = policy.compiled_kernel()
             if kernel is not None:
-                return self.compiled_rollout(design, policy, kernel, N, start_height, models)
+                return self.compiled_rollout(design, policy, kernel, N, start_height, models, activations)
         return self.python_rollout(design, policy, N, start_height, models)
 
     def compiled_batch(self, P: int):
@@ -243,20 +245,23 @@ class Simulator:
             return None
         return self._run_compiled(design, kernel, int(n_steps), start_height, record_ctrl)
 
-    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False, models=None):
+    def _run_compiled(self, design, kernel, N: int, start_height, record_ctrl: bool = False, models=None,
+                      activations: bool = False):
         batch = self.compiled_batch(design.shape[0])
         rec = batch.run(self.compiled_callback(kernel), design, N, kernel.aux(design) if kernel.aux else None,
-                        kernel.step(N) if kernel.step else None, start_height, record_ctrl, models)
+                        kernel.step(N) if kernel.step else None, start_height, record_ctrl, models,
+                        kernel.activations if activations else None)
         return rec, batch
 
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
-                         start_height: np.ndarray | None = None, models=None) -> Trajectory:
+                         start_height: np.ndarray | None = None, models=None, activations: bool = False) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
         from objectives.mups.compiled import finish_trajectory, physics_steps
 
-        rec, _ = self._run_compiled(design, kernel, N, start_height, models=models)
+        rec, _ = self._run_compiled(design, kernel, N, start_height, models=models, activations=activations)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         finish_trajectory(tr, rec)
+        tr.activations = rec["acts"]
 
         stopped = np.flatnonzero(rec["count"] < physics_steps(N))
         if stopped.size:  # mujoco.rollout stops a design at its first MuJoCo warning; the Python loop does not
@@ -264,6 +269,7 @@ class Simulator:
                                       else np.asarray(start_height)[stopped],
                                       None if models is None else [models[i] for i in stopped])
             _copy_rows(tr, stopped, sub)
+            tr.activations = None  # the Python loop's rows keep none
         return tr
 
     def python_rollout(self, design: np.ndarray, policy: Policy, N: int,
@@ -503,7 +509,7 @@ class _Workspace:
 def _copy_rows(tr: Trajectory, rows: np.ndarray, sub: Trajectory) -> None:
     """Rows ``rows`` of ``tr`` := the rows of ``sub`` (every array field, and the reasons)."""
     for name, value in vars(tr).items():
-        if isinstance(value, np.ndarray) and name != "design":
+        if isinstance(value, np.ndarray) and name not in ("design", "activations"):
             value[rows] = getattr(sub, name)
     for i, r in enumerate(rows):
         tr.reason[int(r)] = sub.reason[i]

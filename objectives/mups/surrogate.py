@@ -55,6 +55,7 @@ import torch
 from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
+from objectives.mups.surrogate_adjoint import adjoint_pass, supported
 from objectives.mups.torch_threads import torch_single_thread
 from objectives.mups.trajectory import Observation, Trajectory
 from objectives.space import ConfigError
@@ -72,6 +73,7 @@ class SurrogateSettings:
     srb: str = "model"  # model | original
     contact: str = "sim"  # sim | srb
     detail: bool = False  # per-term gradients in SurrogateResult.info (one extra backward per term)
+    compiled: bool = True  # the compiled adjoint (surrogate_adjoint.py) where it applies; false: always torch
 
     def __post_init__(self):
         if self.srb not in SRB_CHOICES:
@@ -79,8 +81,9 @@ class SurrogateSettings:
         if self.contact not in CONTACT_CHOICES:
             raise ConfigError(f"objective.surrogate.contact: expected one of {list(CONTACT_CHOICES)}, "
                               f"got {self.contact!r}")
-        if not isinstance(self.detail, bool):
-            raise ConfigError(f"objective.surrogate.detail: expected true or false, got {self.detail!r}")
+        for name in ("detail", "compiled"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"objective.surrogate.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 def srb_params_for(choice: str, model, spring: SpringParams = DEFAULT_SPRING) -> SrbParams:
@@ -194,8 +197,6 @@ def pass_forward(model, tr: Trajectory, x_pol: torch.Tensor, x_spr: torch.Tensor
                        action_error=(pi.detach() - a_sim).abs(), srb_z=nxt.z.detach(), z_sim=z_sim)
 
 
-@torch_single_thread()
-@torch.enable_grad()  # also when a caller is inside torch.no_grad()
 def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
                    anchor: np.ndarray | None = None, backward: bool = True):
     """The surrogate of the P designs X (P, n) over their recorded rollout tr: one batched pass.
@@ -203,8 +204,22 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
     ``model`` is the objective's :class:`model.MupsModel` (cost, policy, SRB and surrogate settings,
     design mapping, penalties); X is the checked (P, n) float array the rollout was made from.
     Returns a :class:`SurrogatePass`; with ``backward=False`` returns the (P,) value tensor instead
-    (for finite differences of F(X; anchor), see the module doc).
+    (for finite differences of F(X; anchor), see the module doc). The compiled adjoint
+    (:mod:`surrogate_adjoint`) computes it where :func:`surrogate_adjoint.supported` allows and neither
+    ``detail`` nor ``anchor`` is asked for; :func:`torch_pass` everywhere else.
     """
+    if X.shape[0] != tr.action.shape[0]:
+        raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {tr.action.shape[0]}")
+    if backward and not detail and anchor is None and supported(model) is None:
+        return adjoint_pass(model, tr, X)
+    return torch_pass(model, tr, X, detail=detail, anchor=anchor, backward=backward)
+
+
+@torch_single_thread()
+@torch.enable_grad()  # also when a caller is inside torch.no_grad()
+def torch_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,
+               anchor: np.ndarray | None = None, backward: bool = True):
+    """:func:`surrogate_pass` as one batched torch forward and backward (module doc), for every setting."""
     P, N = tr.action.shape[:2]
     if X.shape[0] != P:
         raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {P}")

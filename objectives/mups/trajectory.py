@@ -66,6 +66,7 @@ class Trajectory:
     fail_step: np.ndarray  # (P,) int: control step after which it failed, -1 if it did not
     reason: list[str] = field(default_factory=list)  # (P,) "" or a short text
     kp_kd: tuple[float, float] = C.GAINS_OBJECTIVE  # the simulator's PD gains
+    activations: np.ndarray | None = None  # (P, N, n) the policy's activations per step, if the rollout kept them
 
     @property
     def n_steps(self) -> int:

@@ -136,6 +136,7 @@ mups:
     srb: model
     contact: sim
     detail: false
+    compiled: true
 mups_slice:
   _target_: objectives.mups.objective.MupsObjective
   _convert_: all
@@ -179,6 +180,7 @@ mups_slice:
     srb: model
     contact: sim
     detail: false
+    compiled: true
 mups_forward:
   policy:
     _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
@@ -226,6 +228,7 @@ mups_forward:
     srb: model
     contact: sim
     detail: false
+    compiled: true
 mups_payload:
   policy:
     _target_: objectives.mups.learned.policy.LearnedPolicy.from_task
@@ -273,6 +276,7 @@ mups_payload:
     srb: model
     contact: sim
     detail: false
+    compiled: true
   payload:
     mass: 0.5
     x: 0.03
@@ -332,4 +336,5 @@ mups_leg:
     srb: model
     contact: sim
     detail: false
+    compiled: true
   parameters: leg

@@ -30,7 +30,7 @@ import torch
 from objectives.mups.actuation import clip_action
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.commands import CommandSettings
-from objectives.mups.learned.frame import PRIVILEGED_SIZE, clock, frame, privileged
+from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE, clock, frame, privileged
 from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
 from objectives.mups.parameters import nominal_of
 from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
@@ -89,6 +89,7 @@ class LearnedPolicy(Policy):
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
         self._kernel = None  # (numba kernel, aux width) of compiled_kernel, built on first use
         self._clock_rows: dict[int, np.ndarray] = {}  # the compiled step's clock rows per rollout length
+        self._adjoint = None  # surrogate_adjoint.ActorAdjoint of actor_adjoint, built on first use
 
     @classmethod
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
@@ -171,7 +172,51 @@ class LearnedPolicy(Policy):
                 rows.flags.writeable = False
             return rows
 
-        return CompiledKernel(key, lambda: kernel, aux, step)
+        return CompiledKernel(key, lambda: kernel, aux, step, activations=self._hidden_slice(width))
+
+    def _hidden_slice(self, width: int) -> tuple[int, int]:
+        """(offset, count) of the actor's three hidden layers' activations in the kernel's aux row
+        (:func:`compiled_kernels.learned_layout`), after its step."""
+        from objectives.mups.compiled_kernels import learned_layout
+
+        body = self._np.body
+        _, s0, _, s2, _, layout_width = learned_layout(body[0][0].shape[0], [w.shape[1] for w, _ in body], _LATENT)
+        if layout_width != width:
+            raise ValueError(f"the learned kernel's aux row is {width} wide, its layout {layout_width}")
+        return s0, s2 + body[2][0].shape[1] - s0
+
+    def actor_adjoint(self):
+        """What the compiled surrogate pass (:mod:`surrogate_adjoint`) needs of this policy: the simulator's
+        compiled actor step and its aux layout, the weights its backward multiplies by, the privileged
+        vector's template and design slots (:func:`frame.privileged` is affine in the normalised design:
+        checked here on two designs), the clock rows. None for an actor of more design inputs (mups_leg)."""
+        if self.actor.privileged_size != PRIVILEGED_SIZE:
+            return None
+        if self._adjoint is None:
+            from objectives.mups.compiled_kernels import learned_layout
+            from objectives.mups.surrogate_adjoint import ActorAdjoint
+
+            ck = self.compiled_kernel()  # builds self._kernel (one line for an actor of another shape)
+            kernel, width, _ = self._kernel
+            body, out = self._np.body, self._np.out
+            n_in = body[0][0].shape[0]
+            _, s0, s1, s2, _, layout_width = learned_layout(n_in, [w.shape[1] for w, _ in body], _LATENT)
+            template = privileged(np.zeros((1, 4)), mass_com=self.mass_com)[0]
+            probe = np.array([[0.5, 1.25, 2.0, 3.0]])
+            cols = np.flatnonzero(privileged(probe, mass_com=self.mass_com)[0] != template)
+            if layout_width != width or cols.size != 4 or not np.array_equal(
+                    privileged(probe, mass_com=self.mass_com)[0][cols] - template[cols], probe[0]):
+                raise ValueError("actor_adjoint: the kernel's aux row or the privileged vector's design slots "
+                                 "are not what the compiled pass assumes")
+            f = FRAME_SIZE
+            self._adjoint = ActorAdjoint(
+                kernel=kernel, width=width, hidden=(s0, s1, s2), latent=_LATENT,
+                layers=tuple(np.ascontiguousarray(w.T) for w in (body[1][0], body[2][0], out[0])),
+                first_latent=np.ascontiguousarray(body[0][0][f:f + _LATENT]),
+                out_bias=np.ascontiguousarray(out[1], dtype=float),
+                encoder=tuple(self._np.encoder), privileged=template, design_columns=cols,
+                nominal=np.asarray(nominal_of(4), dtype=float), clock=ck.step, latent_rows=ck.aux)
+        return self._adjoint
 
     def _actions(self, obs, design, last, clock_values):
         """The one numpy formula of the policy's step, for ``act``, ``query`` and the compiled step:
