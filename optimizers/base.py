@@ -86,6 +86,19 @@ class CountingObjective:
         self.count += X.shape[0]
         return rank_flagged_last(self.inner.evaluate_detailed(X), self.penalty)
 
+    def surrogate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """(value, gradient) at x, counted and guarded as :meth:`surrogate_detailed` (a non-finite value
+        becomes the penalty), without the rollout's Evaluation (for optimizers that read neither it nor ``info``)."""
+        plain = getattr(self.inner, "surrogate", None)
+        if plain is None:  # an objective with surrogate_detailed only (not an objectives.base.Objective)
+            res = self.surrogate_detailed(x)
+            return res.value, res.grad
+        self.count += 1
+        value, grad = plain(np.array(x, dtype=float, copy=True))
+        grad = np.asarray(grad, dtype=float)
+        return (float(value) if np.isfinite(value) else float(self.penalty),
+                grad if np.all(np.isfinite(grad)) else np.zeros_like(grad))
+
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         self.count += 1
         res = self.inner.surrogate_detailed(np.array(x, dtype=float, copy=True))

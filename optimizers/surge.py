@@ -69,10 +69,9 @@ class SurGE(CMAES):
     def _prepare(self, objective: CountingObjective, generation: int) -> dict:
         eta = self.schedule(generation, self.generations, self.eta0, self.decay_end_frac)
         m = self.feasible_mean()
-        result = objective.surrogate_detailed(m)
-        grad = np.asarray(result.grad, dtype=float)
+        value, grad = objective.surrogate(m)  # value and gradient only: no Evaluation of the mean is recorded
         norm = float(np.linalg.norm(grad)) if np.all(np.isfinite(grad)) else float("nan")
-        extras = record_extras(eta=eta, grad_norm=norm, grad_skipped=0, surrogate_value=float(result.value))
+        extras = record_extras(eta=eta, grad_norm=norm, grad_skipped=0, surrogate_value=float(value))
         self._gradf = None
         if not (math.isfinite(norm) and norm > 0.0):
             extras["grad_skipped"] = 1

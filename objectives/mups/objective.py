@@ -144,24 +144,30 @@ class MupsObjective(Objective):
 
     # ------------------------------------------------------------------ surrogate (SurGE, GD)
 
-    def surrogate_batch_detailed(self, X: np.ndarray, detail: bool | None = None) -> tuple[SurrogatePass, Evaluation]:
-        """One no-grad rollout of all P designs (the evaluate path) + one batched torch pass.
+    def surrogate_batch_detailed(self, X: np.ndarray, detail: bool | None = None,
+                                 evaluation: bool = True) -> tuple[SurrogatePass, Evaluation | None]:
+        """One no-grad rollout of all P designs (the evaluate path) + one batched pass (surrogate.surrogate_pass).
 
         Returns the pass (values (P,), grads (P, n), per-path and, with detail, per-term gradients)
-        and the rollout's Evaluation (identical to ``evaluate_detailed(X)``)."""
+        and the rollout's Evaluation (identical to ``evaluate_detailed(X)``; None with ``evaluation=False``,
+        for callers that need only values and gradients: right after a rollout its numpy costs 0.1–0.25 ms)."""
         X = self.space.check_batch(X)  # the one input check of a surrogate call
         detail = self.model.surrogate.detail if detail is None else bool(detail)
         tr = self._rollout(X, activations=not detail and supported(self.model) is None)  # the compiled pass's
         rows, _ = expand(X, self.model.starts)  # the rollout's rows: each design once per start
         return (average_pass(surrogate_pass(self.model, tr, rows, detail=detail), len(self.model.starts)),
-                self.evaluation_from(tr))
+                self.evaluation_from(tr) if evaluation else None)
 
     def surrogate_detailed(self, x: np.ndarray) -> SurrogateResult:
         res, ev = self.surrogate_batch_detailed(np.asarray(x, dtype=float).reshape(1, -1))
         return SurrogateResult(value=float(res.values[0]), grad=res.grads[0].copy(), evaluation=ev, info=res.row(0))
 
+    def surrogate(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        res, _ = self.surrogate_batch_detailed(np.asarray(x, dtype=float).reshape(1, -1), detail=False, evaluation=False)
+        return float(res.values[0]), res.grads[0].copy()
+
     def surrogate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        res, _ = self.surrogate_batch_detailed(X, detail=False)
+        res, _ = self.surrogate_batch_detailed(X, detail=False, evaluation=False)
         return res.values, res.grads
 
     def describe(self) -> dict:
