@@ -169,3 +169,33 @@ def test_a_learned_policy_gives_its_adjoint_once_and_none_for_more_design_inputs
     assert ad is learned4.model.policy.actor_adjoint()
     assert list(ad.design_columns) == [9, 10, 11, 12]  # frame.privileged: the design's four slots
     assert LearnedPolicy.from_task({}, checkpoint="policy_leg.pt").actor_adjoint() is None
+
+
+def test_an_actor_the_kernel_does_not_take_runs_the_torch_pass():
+    import torch
+
+    from objectives.mups.learned.networks import PrivilegedActor
+
+    torch.manual_seed(0)
+    actor = PrivilegedActor(34, 2, hidden_dims=(64, 32))  # two hidden layers: the kernel takes three
+    obj = MupsObjective(policy=lambda task: LearnedPolicy(actor), threads=1, n_steps=20, sim={"compiled": False})
+    assert "no compiled adjoint" in supported(obj.model)
+    res, ev = obj.surrogate_batch_detailed(np.array([START_4D]))
+    np.testing.assert_allclose(res.values, ev.fitness, rtol=1e-12)
+    assert np.all(np.isfinite(res.grads))
+
+
+def test_a_compiled_pass_numba_cannot_build_is_one_line(learned4, monkeypatch):
+    from numba.core.errors import TypingError
+
+    import objectives.mups.surrogate_adjoint as SA
+
+    def broken(*args):
+        raise TypingError("No implementation of function for this signature\nmore lines")
+
+    monkeypatch.setattr(SA, "_backward", broken)
+    X = np.array([START_4D])
+    tr = learned4.rollout(X)
+    with pytest.raises(ConfigError, match=r"^objective.surrogate.compiled: the compiled pass could not be built "
+                                          r"\(No implementation.*\); objective.surrogate.compiled=false runs the torch"):
+        surrogate_pass(learned4.model, tr, X)

@@ -47,10 +47,12 @@ a finite difference of F checks the autograd result exactly.
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from numba.core.errors import NumbaError
 
 from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
@@ -211,7 +213,13 @@ def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False
     if X.shape[0] != tr.action.shape[0]:
         raise ValueError(f"surrogate_pass: {X.shape[0]} designs for a trajectory of {tr.action.shape[0]}")
     if backward and not detail and anchor is None and supported(model) is None:
-        return adjoint_pass(model, tr, X)
+        try:
+            return adjoint_pass(model, tr, X)
+        except NumbaError as exc:  # numba could not build it: one line, the torch pass still works
+            plain = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()  # numba colours its messages
+            first = (plain.splitlines() or [type(exc).__name__])[0]
+            raise ConfigError(f"objective.surrogate.compiled: the compiled pass could not be built ({first}); "
+                              f"objective.surrogate.compiled=false runs the torch pass") from None
     return torch_pass(model, tr, X, detail=detail, anchor=anchor, backward=backward)
 
 

@@ -89,7 +89,7 @@ class LearnedPolicy(Policy):
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
         self._kernel = None  # (numba kernel, aux width) of compiled_kernel, built on first use
         self._clock_rows: dict[int, np.ndarray] = {}  # the compiled step's clock rows per rollout length
-        self._adjoint = None  # surrogate_adjoint.ActorAdjoint of actor_adjoint, built on first use
+        self._adjoint = None  # surrogate_adjoint.ActorAdjoint of actor_adjoint, built on first use (False: none)
 
     @classmethod
     def from_task(cls, task: Mapping, checkpoint: str | None = None) -> "LearnedPolicy":
@@ -189,14 +189,19 @@ class LearnedPolicy(Policy):
         """What the compiled surrogate pass (:mod:`surrogate_adjoint`) needs of this policy: the simulator's
         compiled actor step and its aux layout, the weights its backward multiplies by, the privileged
         vector's template and design slots (:func:`frame.privileged` is affine in the normalised design:
-        checked here on two designs), the clock rows. None for an actor of more design inputs (mups_leg)."""
-        if self.actor.privileged_size != PRIVILEGED_SIZE:
+        checked here on two designs), the clock rows. None for an actor of more design inputs (mups_leg) or one
+        the compiled kernel does not take (another shape): the surrogate then runs the torch pass."""
+        if self.actor.privileged_size != PRIVILEGED_SIZE or self._adjoint is False:
             return None
         if self._adjoint is None:
             from objectives.mups.compiled_kernels import learned_layout
             from objectives.mups.surrogate_adjoint import ActorAdjoint
 
-            ck = self.compiled_kernel()  # builds self._kernel (one line for an actor of another shape)
+            try:
+                ck = self.compiled_kernel()  # builds self._kernel
+            except ConfigError:  # an actor of another shape: no kernel, so no compiled pass either
+                self._adjoint = False
+                return None
             kernel, width, _ = self._kernel
             body, out = self._np.body, self._np.out
             n_in = body[0][0].shape[0]
