@@ -4,12 +4,14 @@
 
 A SurGE generation is a CMA-ES generation (one batched evaluate of 16 candidates) plus the surrogate
 gradient at the mean (Algorithm 1): one rollout of the mean, which cannot join the batch (the shift
-is applied before the candidates are sampled), and the SRB's torch pass. Timing the three on the
-same objective (best of ``--repeats``, in turns: the bench's round-robin minimum) bounds SurGE/CMA-ES from below without any optimizer overhead:
-(evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free SRB pass; it prints
-the pass time a ratio of 1.15 would allow, and what the pass is made of: the aten ops one pass of the
-mean runs (``torch.profiler``) and its forward alone against forward + backward. The objective is ``conf/``'s ``objective=mups`` (its default
-policy, as the bench), Hydra overrides after the options (e.g. ``objective/policy=reference``).
+is applied before the candidates are sampled), and the SRB pass. Timing the three on the same objective
+(best of ``--repeats``, in turns: the bench's round-robin minimum) bounds SurGE/CMA-ES from below without
+any optimizer overhead: (evaluate + surrogate) / evaluate, and (evaluate + rollout) / evaluate with a free
+pass; it prints the pass time a ratio of 1.15 would allow, and the pass both ways: the compiled adjoint
+(``surrogate_adjoint``, the default where it applies) and the torch pass (the aten ops one pass of the mean
+runs, ``torch.profiler``, and its forward alone against forward + backward). The objective is ``conf/``'s
+``objective=mups`` (its default policy, as the bench), Hydra overrides after the options (e.g.
+``objective/policy=reference``, which has no compiled pass).
 """
 from __future__ import annotations
 
@@ -37,11 +39,15 @@ def main() -> None:
     obj.surrogate(x)  # compile and warm up
     obj.evaluate(X)
     obj.rollout(x[None])
-    best = _round_robin_min({"evaluate": lambda: obj.evaluate(X), "rollout": lambda: obj.rollout(x[None]),
+    from objectives.mups.surrogate_adjoint import supported
+
+    keep = supported(obj.model) is None  # the rollout SurGE's surrogate makes keeps the actor's activations then
+    best = _round_robin_min({"evaluate": lambda: obj.evaluate(X),
+                             "rollout": lambda: obj._rollout(obj.space.check_batch(x[None]), activations=keep),
                              "surrogate": lambda: obj.surrogate(x)}, args.repeats)  # in turns, as the bench
     e16, r1, s = (1e3 * best[k] for k in ("evaluate", "rollout", "surrogate"))
-    print(f"evaluate of 16 (2 threads) {e16:.2f} ms; rollout of the mean {r1:.2f} ms; surrogate (rollout + SRB pass) "
-          f"{s:.2f} ms, so the pass {s - r1:.2f} ms")
+    print(f"evaluate of 16 (2 threads) {e16:.2f} ms; rollout of the mean {r1:.2f} ms; surrogate (rollout + SRB pass, "
+          f"{'compiled' if keep else 'torch: ' + supported(obj.model)}) {s:.2f} ms, so the pass {s - r1:.2f} ms")
     print(f"SurGE/CMA-ES >= {(e16 + s) / e16:.3f} with this surrogate; >= {(e16 + r1) / e16:.3f} with a free SRB pass; "
           f"1.15 allows a pass of {0.15 * e16 - r1:.2f} ms")
     print(_pass_anatomy(obj, x, args.repeats))
@@ -52,18 +58,23 @@ def _pass_anatomy(obj, x: np.ndarray, repeats: int) -> str:
     from torch.profiler import ProfilerActivity, profile
 
     from objectives.mups.starts import expand
-    from objectives.mups.surrogate import surrogate_pass
+    from objectives.mups.surrogate import torch_pass
+    from objectives.mups.surrogate_adjoint import adjoint_pass, supported
 
     X = obj.space.check_batch(x[None])
-    tr = obj.rollout(X)
+    tr = obj._rollout(X, activations=True)
     rows, _ = expand(X, obj.model.starts)
     with profile(activities=[ProfilerActivity.CPU]) as prof:
-        surrogate_pass(obj.model, tr, rows)
+        torch_pass(obj.model, tr, rows)
     ops = sum(1 for e in prof.events() if e.name.startswith("aten::"))
-    best = _round_robin_min({"forward": lambda: surrogate_pass(obj.model, tr, rows, backward=False),
-                             "full": lambda: surrogate_pass(obj.model, tr, rows)}, repeats)
-    return (f"the pass: {ops} aten ops; forward {1e3 * best['forward']:.2f} ms, forward + backward "
-            f"{1e3 * best['full']:.2f} ms (P = 1, N = {tr.action.shape[1]})")
+    ways = {"forward": lambda: torch_pass(obj.model, tr, rows, backward=False),
+            "full": lambda: torch_pass(obj.model, tr, rows)}
+    if supported(obj.model) is None:
+        ways["compiled"] = lambda: adjoint_pass(obj.model, tr, rows)
+    best = _round_robin_min(ways, repeats)
+    compiled = f"; the compiled pass {1e3 * best['compiled']:.3f} ms" if "compiled" in best else ""
+    return (f"the torch pass: {ops} aten ops; forward {1e3 * best['forward']:.2f} ms, forward + backward "
+            f"{1e3 * best['full']:.2f} ms (P = 1, N = {tr.action.shape[1]}){compiled}")
 
 
 if __name__ == "__main__":
