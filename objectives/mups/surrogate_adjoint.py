@@ -37,6 +37,7 @@ for ``detail`` and ``anchor``, and with ``objective.surrogate.compiled=false``.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,8 +73,20 @@ def supported(model) -> str | None:
     return None
 
 
+_CONSTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # model -> its constants (a model is frozen)
+
+
 def _consts(model) -> np.ndarray:
-    """The pass's scalar constants (slots above) of ``model``: gains, clips, spring, SRB, cost, penalties."""
+    """The pass's scalar constants (slots above) of ``model``: gains, clips, spring, SRB, cost, penalties;
+    computed once per model (MupsModel is frozen)."""
+    c = _CONSTS.get(model)
+    if c is None:
+        c = _CONSTS[model] = _constants_of(model)
+        c.flags.writeable = False
+    return c
+
+
+def _constants_of(model) -> np.ndarray:
     cs, s = model.cost, model.srb
     c = np.zeros(N_CONSTS)
     c[[KP, KD]] = cs.kp, cs.kd
@@ -139,10 +152,11 @@ def adjoint_pass(model, tr, X: np.ndarray):
         acts = np.zeros((P, N, n_hidden))
         _actor_forward(ad.kernel, tr.base, tr.base_vel, tr.q, tr.qd, tr.action, tr.fail_step, tr.diverged, design,
                        ad.latent_rows(design), np.array(ad.clock(N)), s0, acts)
-    err = np.zeros(1)
     h_e0, h_e1 = np.empty((P, e0.shape[1])), np.empty((P, e1.shape[1]))
     _encode(ad.privileged, ad.design_columns, design, ad.nominal, e0, f0, e1, f1, h_e0, h_e1)
-    values, terms, g_pol, g_spr = np.empty(P), np.empty((P, 4)), np.empty((P, 4)), np.empty((P, 4))
+    out = np.empty((P, 14))  # one buffer: values, terms (4), the two paths (4 + 4), the action check
+    values, terms, g_pol, g_spr, err = out[:, 0], out[:, 1:5], out[:, 5:9], out[:, 9:13], out[:1, 13]
+    err[0] = 0.0
     _backward(tr.base, tr.base_vel, tr.q, tr.qd, tr.contact, tr.action, tr.fell, tr.diverged, tr.fail_step, design,
               acts, s1 - s0, s2 - s0, w1, w2, w3, ad.out_bias, ad.first_latent, e0, e1, e2, h_e0, h_e1,
               ad.design_columns, ad.nominal, _consts(model), values, terms, g_pol, g_spr, err)
