@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -58,6 +58,7 @@ from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
 from objectives.mups.spring import DEFAULT_SPRING, SpringParams
 from objectives.mups.srb import SrbParams, SrbState, srb_step
 from objectives.mups.surrogate_adjoint import adjoint_pass, supported
+from objectives.mups.surrogate_pass_result import SurrogatePass
 from objectives.mups.torch_threads import torch_single_thread
 from objectives.mups.trajectory import Observation, Trajectory
 from objectives.space import ConfigError
@@ -96,28 +97,6 @@ def srb_params_for(choice: str, model, spring: SpringParams = DEFAULT_SPRING) ->
     if choice == "model":
         return dataclasses.replace(SrbParams.from_model(model), spring=spring)
     raise ConfigError(f"objective.surrogate.srb: expected one of {list(SRB_CHOICES)}, got {choice!r}")
-
-
-@dataclass
-class SurrogatePass:
-    """Result of :func:`surrogate_pass` for P designs (numpy)."""
-
-    values: np.ndarray  # (P,) surrogate value = the true objective (state alignment)
-    grads: np.ndarray  # (P, n) ∂/∂x, normalised active parameters
-    grad_paths: dict[str, np.ndarray]  # {'spring', 'policy'}: (P, n) each; they sum to grads
-    grad_terms: dict[str, np.ndarray] | None = None  # {term: (P, n)} for non-zero-weight terms (detail)
-    grad_term_paths: dict[str, np.ndarray] | None = None  # {'<term>/<path>': (P, n)} (detail)
-    terms: dict[str, np.ndarray] = field(default_factory=dict)  # per-term totals (P,) of the torch pass
-    diagnostics: dict = field(default_factory=dict)  # scalar checks (action recomputation error, ...)
-
-    def row(self, p: int) -> dict:
-        """The info dict of design p, as SurrogateResult.info carries it."""
-        info = {"grad_paths": {k: v[p].copy() for k, v in self.grad_paths.items()}}
-        if self.grad_terms is not None:
-            info["grad_terms"] = {k: v[p].copy() for k, v in self.grad_terms.items()}
-            info["grad_term_paths"] = {k: v[p].copy() for k, v in self.grad_term_paths.items()}
-        info.update(self.diagnostics)
-        return info
 
 
 def _t(a: np.ndarray) -> torch.Tensor:

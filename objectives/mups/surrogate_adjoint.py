@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups.surrogate_pass_result import SurrogatePass
 
 # slots of the scalar constants in the pass's ``consts`` array (module-level ints: numba's compile-time constants)
 (KP, KD, Q0_HIP, Q0_KNEE, ACT_SCALE, ACT_CLIP, TAU_CLIP, SP_BETA, SP_THRESHOLD, MASS, DT_SRB, L_THIGH, L_SHANK,
@@ -131,15 +132,13 @@ class ActorAdjoint:
 
 def adjoint_pass(model, tr, X: np.ndarray):
     """The surrogate of the P designs X (P, n) over their recorded rollout ``tr``, as
-    :func:`surrogate.surrogate_pass` returns it without ``detail`` (a :class:`surrogate.SurrogatePass`).
+    :func:`surrogate.surrogate_pass` returns it without ``detail`` (a :class:`surrogate_pass_result.SurrogatePass`).
 
     The actor's hidden activations at every recorded step are those the compiled rollout kept
     (``Trajectory.activations``, ``MupsObjective.surrogate_batch_detailed`` asks for them); without them (the
     Python loop, a trajectory from elsewhere) :func:`_actor_forward` runs the simulator's kernel on the
     recorded steps again, from the same inputs, so they are the same bits either way. Then :func:`_encode`
     (the encoder's activations) and :func:`_backward` (the rest), both cached on disk by numba."""
-    from objectives.mups.surrogate import SurrogatePass
-
     ad = model.policy.actor_adjoint()
     P, N = tr.action.shape[:2]
     design = model.physical(X)
