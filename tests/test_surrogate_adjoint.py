@@ -138,8 +138,8 @@ def test_every_problem_the_compiled_pass_serves(problem):
 ])
 def test_what_the_compiled_pass_does_not_cover_runs_the_torch_pass(override, reason):
     kw = dict(override)
-    if "policy" in kw:
-        obj = MupsObjective(threads=1, n_steps=30)
+    if "policy" in kw:  # the reference controller (MupsObjective's default), through the Python loop
+        obj = MupsObjective(threads=1, n_steps=30, sim={"compiled": False})
     else:
         obj = _learned(n_steps=30, **kw)
     assert reason in supported(obj.model)

@@ -72,6 +72,9 @@ class _NumpyActor:
         return x @ self.out[0] + self.out[1]
 
 
+_KERNELS: dict = {}  # (weights' digest, commands, ELU mode) -> learned_kernel's (kernel, aux width), per process
+
+
 class LearnedPolicy(Policy):
     name = "learned"
     traceable = False
@@ -153,7 +156,10 @@ class LearnedPolicy(Policy):
 
                 layers = [*self._np.body, self._np.out]
                 digest = hashlib.sha256(b"".join(a.tobytes() for wb in layers for a in wb)).hexdigest()
-                self._kernel = (*learned_kernel(self._np.body, self._np.out, self.commands), digest)  # the weights' own key
+                shared = (digest, self.commands, elu_mode())  # the weights' own key: one numba kernel per process
+                if shared not in _KERNELS:
+                    _KERNELS[shared] = learned_kernel(self._np.body, self._np.out, self.commands)
+                self._kernel = (*_KERNELS[shared], digest)
             except ValueError as exc:  # an actor of another shape: one line, not a traceback
                 raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
                                   f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
