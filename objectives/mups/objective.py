@@ -150,7 +150,8 @@ class MupsObjective(Objective):
 
         Returns the pass (values (P,), grads (P, n), per-path and, with detail, per-term gradients)
         and the rollout's Evaluation (identical to ``evaluate_detailed(X)``; None with ``evaluation=False``,
-        for callers that need only values and gradients: right after a rollout its numpy costs 0.1–0.25 ms)."""
+        for callers that need only values and gradients: right after a rollout its numpy costs several times
+        its warm time, ``scripts/after_rollout_cost.py``)."""
         X = self.space.check_batch(X)  # the one input check of a surrogate call
         detail = self.model.surrogate.detail if detail is None else bool(detail)
         tr = self._rollout(X, activations=not detail and supported(self.model) is None)  # the compiled pass's

@@ -193,7 +193,7 @@ def _back(wt, g_out, act, g_in):
     """g_in = (wtᵀ @ g_out) ⊙ ELU'(act): the gradient at a layer's input pre-activation, from the layer's
     weights stored (out, in) (torch's layout), so that the inner loop runs over independent inputs
     (vectorised; each input's sum in the order of the outputs, eight of them per pass over the inputs
-    with fused multiply-adds: 0.77 µs for the 64 × 128 layer here against 1.08 µs one output per pass)."""
+    with fused multiply-adds, so g_in is loaded and stored once per eight outputs)."""
     n = wt.shape[1]
     for i in range(n):
         g_in[i] = 0.0
