@@ -6,17 +6,17 @@ On ``conf``'s ``objective=mups`` (its default policy; Hydra overrides after the 
 ``objective=mups_forward``), one thread: the largest relative difference between
 :func:`surrogate_adjoint.adjoint_pass` and :func:`surrogate.torch_pass` over ``--designs`` uniform random designs
 (the first is x0) in the value, each path's gradient (per design, relative to that design's largest component)
-and the per-term totals; then, for the mean x0 alone (P = 1), the best of ``--repeats`` of the compiled pass
+and the per-term totals; then, for the mean x0 alone (P = 1), the best of ``--repeats`` (each way alone, warm) of the compiled pass
 with the activations its rollout kept, without them (the pass recomputes them), and the torch pass.
 """
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 from hydra import compose, initialize_config_module
 
+from mups_tools.bench import _round_robin_min
 from objectives.mups.surrogate import torch_pass
 from objectives.mups.surrogate_adjoint import adjoint_pass, supported
 from surge_bench.run import instantiate_plugin
@@ -26,15 +26,6 @@ from surge_bench.seeding import generators
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
     scale = np.maximum(np.abs(b).max(axis=-1, keepdims=True), 1e-300)
     return float(np.max(np.abs(a - b) / scale))
-
-
-def _best(f, repeats: int) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def main() -> None:
@@ -68,8 +59,9 @@ def main() -> None:
              "torch": lambda: torch_pass(obj.model, plain, x)}
     for f in times.values():
         f()
+    best = {k: _round_robin_min({k: f}, args.repeats)[k] for k, f in times.items()}  # each alone: its warm cost
     print("the pass of x0 (P = 1), best of %d: " % args.repeats
-          + ", ".join(f"{k} {1e3 * _best(f, args.repeats):.3f} ms" for k, f in times.items()))
+          + ", ".join(f"{k} {1e3 * t:.3f} ms" for k, t in best.items()))
 
 
 if __name__ == "__main__":

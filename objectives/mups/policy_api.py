@@ -91,6 +91,11 @@ class Policy(ABC):
         then runs the Python loop (:meth:`compiled_step` / :meth:`act`). Called after :meth:`reset`."""
         return None
 
+    def actor_adjoint(self):
+        """What the compiled surrogate pass needs of the policy (:class:`surrogate_adjoint.ActorAdjoint`), or None:
+        the surrogate then runs the torch pass (:func:`surrogate.torch_pass`). Only the learned policy has one."""
+        return None
+
     def query(self, obs: Observation, design: np.ndarray, k: int, last_action: np.ndarray) -> np.ndarray:
         """Actions (P, 2) for observations at control step k whose previous applied action was
         ``last_action`` (P, 2), without touching the policy's rollout memory (diagnostics: the same

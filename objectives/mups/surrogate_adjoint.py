@@ -57,11 +57,11 @@ HALF_PI = np.pi / 2
 def supported(model) -> str | None:
     """None where :func:`adjoint_pass` computes ``model``'s surrogate; else why not (the torch pass runs)."""
     s = model.srb
-    if not getattr(model.surrogate, "compiled", True):
+    if not model.surrogate.compiled:
         return "objective.surrogate.compiled is false"
     if model.morphology is not None:
         return "the SRB depends on the design (mups_leg)"
-    if getattr(model.policy, "actor_adjoint", None) is None or model.policy.actor_adjoint() is None:
+    if model.policy.actor_adjoint() is None:
         return f"the {model.policy.name!r} policy has no compiled adjoint"
     if model.surrogate.contact != "sim":
         return "surrogate.contact is not sim"

@@ -90,7 +90,8 @@ class LearnedPolicy(Policy):
         self._np = _NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
-        self._kernel = None  # (numba kernel, aux width) of compiled_kernel, built on first use
+        self._kernel = None  # (numba kernel, aux width, weights' digest) of compiled_kernel, built on first use
+        self._hidden = None  # the kernel's aux offsets of its three hidden layers and their end (learned_layout)
         self._clock_rows: dict[int, np.ndarray] = {}  # the compiled step's clock rows per rollout length
         self._adjoint = None  # surrogate_adjoint.ActorAdjoint of actor_adjoint, built on first use (False: none)
 
@@ -148,7 +149,7 @@ class LearnedPolicy(Policy):
         compiled in (:func:`compiled_kernels.learned_kernel`, one cfunc per checkpoint and process),
         the latent of each design computed once per rollout by the numpy encoder (the Python path's
         very call), the clock of step k from the counter k + 1 (facts §10.10)."""
-        from objectives.mups.compiled_kernels import elu_mode, learned_kernel
+        from objectives.mups.compiled_kernels import elu_mode, learned_kernel, learned_layout
 
         if self._kernel is None:
             try:
@@ -160,6 +161,8 @@ class LearnedPolicy(Policy):
                 if shared not in _KERNELS:
                     _KERNELS[shared] = learned_kernel(self._np.body, self._np.out, self.commands)
                 self._kernel = (*_KERNELS[shared], digest)
+                body = self._np.body
+                self._hidden = learned_layout(body[0][0].shape[0], [w.shape[1] for w, _ in body], _LATENT)[1:5]
             except ValueError as exc:  # an actor of another shape: one line, not a traceback
                 raise ConfigError(f"objective.sim.compiled: the learned policy {self.source!r} has no compiled "
                                   f"kernel ({exc}); objective.sim.compiled=false runs the Python loop") from None
@@ -178,18 +181,8 @@ class LearnedPolicy(Policy):
                 rows.flags.writeable = False
             return rows
 
-        return CompiledKernel(key, lambda: kernel, aux, step, activations=self._hidden_slice(width))
-
-    def _hidden_slice(self, width: int) -> tuple[int, int]:
-        """(offset, count) of the actor's three hidden layers' activations in the kernel's aux row
-        (:func:`compiled_kernels.learned_layout`), after its step."""
-        from objectives.mups.compiled_kernels import learned_layout
-
-        body = self._np.body
-        _, s0, _, s2, _, layout_width = learned_layout(body[0][0].shape[0], [w.shape[1] for w, _ in body], _LATENT)
-        if layout_width != width:
-            raise ValueError(f"the learned kernel's aux row is {width} wide, its layout {layout_width}")
-        return s0, s2 + body[2][0].shape[1] - s0
+        s0, _, _, end = self._hidden  # the three hidden layers' activations: one block of the aux row
+        return CompiledKernel(key, lambda: kernel, aux, step, activations=(s0, end - s0))
 
     def actor_adjoint(self):
         """What the compiled surrogate pass (:mod:`surrogate_adjoint`) needs of this policy: the simulator's
@@ -200,7 +193,6 @@ class LearnedPolicy(Policy):
         if self.actor.privileged_size != PRIVILEGED_SIZE or self._adjoint is False:
             return None
         if self._adjoint is None:
-            from objectives.mups.compiled_kernels import learned_layout
             from objectives.mups.surrogate_adjoint import ActorAdjoint
 
             try:
@@ -209,16 +201,15 @@ class LearnedPolicy(Policy):
                 self._adjoint = False
                 return None
             kernel, width, _ = self._kernel
+            s0, s1, s2, _ = self._hidden
             body, out = self._np.body, self._np.out
-            n_in = body[0][0].shape[0]
-            _, s0, s1, s2, _, layout_width = learned_layout(n_in, [w.shape[1] for w, _ in body], _LATENT)
             template = privileged(np.zeros((1, 4)), mass_com=self.mass_com)[0]
             probe = np.array([[0.5, 1.25, 2.0, 3.0]])
-            cols = np.flatnonzero(privileged(probe, mass_com=self.mass_com)[0] != template)
-            if layout_width != width or cols.size != 4 or not np.array_equal(
-                    privileged(probe, mass_com=self.mass_com)[0][cols] - template[cols], probe[0]):
-                raise ValueError("actor_adjoint: the kernel's aux row or the privileged vector's design slots "
-                                 "are not what the compiled pass assumes")
+            probed = privileged(probe, mass_com=self.mass_com)[0]
+            cols = np.flatnonzero(probed != template)
+            if cols.size != 4 or not np.array_equal(probed[cols] - template[cols], probe[0]):
+                raise ValueError("actor_adjoint: the privileged vector's design slots are not what the compiled "
+                                 "pass assumes")
             f = FRAME_SIZE
             self._adjoint = ActorAdjoint(
                 kernel=kernel, width=width, hidden=(s0, s1, s2), latent=_LATENT,
