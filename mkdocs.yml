@@ -4,6 +4,10 @@ site_name: surge-bench
 site_description: A CPU-first benchmark harness for optimizer research on robot co-design (SurGE on a MuJoCo MUPS v2 hopper)
 docs_dir: docs
 site_dir: site
+hooks:
+  - docs_hooks/readme_index.py  # the home page is README.md (docs/index.md only points there)
+watch:
+  - README.md
 theme:
   name: material
   features:
@@ -32,6 +36,7 @@ nav:
   - Reliability: reliability.md
   - Optimizers: optimizers.md
   - Objectives and MUPS: objectives.md
+  - Engine room: engine_room.md
   - Policies and training: policies.md
   - Analysis and tracking: analysis.md
   - Reproducing the paper: reproducing.md

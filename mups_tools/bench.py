@@ -48,7 +48,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import pd_target
+from objectives.mups.formulas.actuation import pd_target
 from objectives.mups.sim import NO_STAGE, VEL_STAGE, clipped_action
 from objectives.space import ConfigError
 from surge_bench.cli import hydra_entry
@@ -90,7 +90,7 @@ def _round_robin_min(fns: dict, repeats: int) -> dict:
 def floor_runner(obj, X: np.ndarray):
     """A callable that runs the single-thread mj_step floor of one evaluate of X: the steps of that
     evaluate, replaying a real rollout's controls (PD targets
-    :func:`~objectives.mups.actuation.pd_target` of its actions and its spring commands) on one
+    :func:`~objectives.mups.formulas.actuation.pd_target` of its actions and its spring commands) on one
     MjData of the objective's model."""
     tr = obj.rollout(X)
     model = obj.simulator.model

@@ -39,6 +39,7 @@ from mups_tools.policy_bars import check, summary
 from objectives.mups import constants as C
 from objectives.mups.diagnostics import gait_metrics as G
 from objectives.mups.diagnostics.apex_budget import apex_budget, flight_for_apex, hops_against_budget
+from objectives.mups.parameters import ParameterSet
 from objectives.mups.starts import offsets_from
 from surge_bench.cli import hydra_entry
 from surge_bench.provenance import git_commit, versions
@@ -223,7 +224,7 @@ def render(r: dict) -> str:
                 f"per-state quartiles {'/'.join(format(q, '.2f') for q in sp[k]['per_state_quartiles'])}"
                 for k, name in (("vz", "v_z"), ("knee_speed", "knee")))
         lines.append(line)
-    names = r.get("problem", {}).get("names", [])[4:]
+    names = r.get("problem", {}).get("names", [])[ParameterSet.morphology]
     for key, v in r["spring_correlation"].items():
         lines.append(f"- Spearman ρ of {_gait_name(key)} vs τ_s(q = −1.9): {v['rho']:+.2f} (p {v['p']:.2g}, n {v['n']}"
                      + (f", bootstrap 5–95 % [{v['rho_5_95'][0]:+.2f}, {v['rho_5_95'][1]:+.2f}]" if "rho_5_95" in v else "")

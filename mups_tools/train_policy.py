@@ -33,10 +33,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from objectives.mups import policy as reference
+from objectives.mups.formulas.frame import FRAME_SIZE, PRIVILEGED_SIZE
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.env import HopperEnv
-from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import SimSettings

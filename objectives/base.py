@@ -111,4 +111,5 @@ class Objective(ABC):
         axis labels and the cost terms, so the analysis names them without importing the objective."""
         return {"name": self.name, "params": list(self.space.names), "dim": self.space.dim,
                 "units": list(self.space.units), "labels": list(self.space.labels),
-                "cost_terms": list(self.cost_terms)}
+                "cost_terms": list(self.cost_terms),
+                **({} if self.has_surrogate else {"surrogate_path": "none"})}

@@ -5,7 +5,7 @@ f* = 0; ``SyntheticObjective`` places x* (its ``center``) inside the box and awa
 Values and gradients are float64 numpy, vectorised over a batch Z of shape (P, n).
 The flat basin is the failure mode circled in the SurGE paper's Fig. 1: a gradient that is
 almost zero on a wide plateau tells a gradient method nothing about where the basin is.
-See objectives/SYNTHETIC.md for the table of formulas, optima and defaults.
+See docs/objectives.md, "Synthetic landscapes", for the table of formulas, optima and defaults.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Checks for numeric settings: one ConfigError line naming the field, the allowed values and the value.
 
-Used by plugins' constructors and settings dataclasses (e.g. ``objectives/mups/cost.py``), so a
+Used by plugins' constructors and settings dataclasses (e.g. ``objectives/mups/formulas/cost.py``), so a
 NaN weight, a negative weight or a fractional step count stops a run before it starts instead of
 feeding NaN to an optimizer. Booleans are never accepted as numbers; integer fields reject
 fractional values instead of truncating them (``n_steps=1.5`` is an error, not 1).

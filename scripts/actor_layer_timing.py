@@ -7,8 +7,8 @@ the compiled kernel run on the recorded states, which reproduces the recorded ac
 times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` passes):
 
 - the whole kernel step (frame, the three hidden layers, the output layer), as the callback calls it;
-- the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU the kernel
-  uses in this process (``compiled_kernels.elu_mode``: the inlined ``expm1_nonpositive`` where it returns the C
+- the three hidden layers (``formulas.actor.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU the kernel
+  uses in this process (``formulas.actor.elu_mode``: the inlined ``expm1_nonpositive`` where it returns the C
   library's ``expm1`` bit for bit, else the C library's calls) and without it.
 
 It prints the time per step of each and how many hidden units are not > 0 on average (the units whose ELU
@@ -27,8 +27,8 @@ import numpy as np
 from numba import njit
 
 from mups_tools import bench
+from objectives.mups.formulas.actor import elu as _elu
 from objectives.mups.learned.networks import LATENT_SIZE
-from objectives.mups.learned.policy import _elu
 from objectives.mups.objective import MupsObjective
 from objectives.mups.starts import expand
 
@@ -67,8 +67,8 @@ def _recorded_inputs():
 
 def _layers_loop(widths):
     """The three layers over a table of inputs, widths and scratch offsets compiled in as constants, as
-    ``compiled_kernels.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
-    from objectives.mups.compiled_kernels import dense_layer  # here: --kernel-only runs on trees without it
+    ``formulas.actor.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
+    from objectives.mups.formulas.actor import dense_layer  # here: --kernel-only runs on trees without it
 
     n_in, n0, n1, n2 = (int(v) for v in widths)
     s0, s1, s2 = n_in, n_in + n0, n_in + n0 + n1
@@ -108,7 +108,7 @@ def main() -> None:
         print(f"{pol.source}: kernel step {_best(kernel_steps, args.repeats, xs.shape[0]):.3f} us "
               f"({xs.shape[0]} recorded steps)")
         return
-    from objectives.mups.compiled_kernels import weight_storage
+    from objectives.mups.formulas.actor import weight_storage
 
     body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in pol._np.body]
     (W0, b0), (W1, b1), (W2, b2) = body
@@ -117,7 +117,7 @@ def main() -> None:
     buf = np.zeros(width)
     n = xs.shape[0]
     kernel_us = _best(kernel_steps, args.repeats, n)
-    from objectives.mups.compiled_kernels import ELU_NONE, elu_mode
+    from objectives.mups.formulas.actor import ELU_NONE, elu_mode
 
     mode = elu_mode()  # the ELU the kernel uses in this process (the inlined expm1 where it matches libm)
     times = {elu: _best(lambda r, elu=elu: loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, r), args.repeats, n)

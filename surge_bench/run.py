@@ -52,16 +52,17 @@ def instantiate_plugin(node: DictConfig, group: str, **kwargs):
         if isinstance(cause, ConfigError):
             raise cause from None
         if isinstance(cause, TypeError) and "unexpected keyword argument" in str(cause):
-            raise ConfigError(f"{group}: {_unexpected(cause)}") from None
+            raise ConfigError(f"{group}: {_unexpected(cause, group, tuple(kwargs))}") from None
         raise
     except TypeError as exc:  # a nested settings dataclass (e.g. CostSettings) got an unknown key
         if "unexpected keyword argument" in str(exc):
-            raise ConfigError(f"{group}: {_unexpected(exc)}") from None
+            raise ConfigError(f"{group}: {_unexpected(exc, group, tuple(kwargs))}") from None
         raise
 
 
-def _unexpected(exc: TypeError) -> str:
-    """'CostSettings.__init__() got an unexpected keyword argument 'w_foo'' -> unknown key + allowed keys."""
+def _unexpected(exc: TypeError, group: str = "", harness: tuple = ()) -> str:
+    """'CostSettings.__init__() got an unexpected keyword argument 'w_foo'' -> unknown key + allowed keys; a key
+    of ``harness`` (what the harness itself passes, e.g. rng) is named as such, not as the user's."""
     import inspect
     import re
 
@@ -70,6 +71,9 @@ def _unexpected(exc: TypeError) -> str:
     if not match:
         return text
     owner, key = match.groups()
+    if key in harness:
+        return (f"{owner} takes no '{key}', which the harness passes to every {group} (not a config key): "
+                f"give its constructor a parameter {key}=None")
     tb = exc.__traceback__  # the settings class is a global of the frame that called it
     while tb is not None and tb.tb_next is not None:
         tb = tb.tb_next
@@ -213,10 +217,11 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     meta = {**run_meta(cfg, choices), "config_hash": cfg_hash}
     try:
         objective, optimizer = build(cfg, parallel_jobs)
+        meta["objective_info"] = objective.describe()  # may build the policy's compiled kernel (sim_path)
     except ConfigError as exc:
         write_failed(run_dir, meta, f"{type(exc).__name__}: {exc}")
         raise
-    meta["objective_info"] = objective.describe()
+    _log_paths(meta["objective_info"])
     recorder = Recorder(run_dir, objective.space, meta)
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
@@ -239,6 +244,15 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
     recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None, f_x0=start_value(objective))
     return recorder.summary
+
+
+def _log_paths(info: dict) -> None:
+    """One INFO line naming the simulator loop and the surrogate pass the run uses (objective_info's
+    sim_path / surrogate_path, docs/records.md), with the reason of a fallback."""
+    said = [f"{kind} {info[f'{kind}_path']}" + (f" ({info[f'{kind}_path_reason']})" if info.get(f"{kind}_path_reason") else "")
+            for kind in ("sim", "surrogate") if f"{kind}_path" in info]
+    if said:
+        log.info("paths: %s", "; ".join(said))
 
 
 def start_value(objective) -> float | None:

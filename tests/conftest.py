@@ -33,6 +33,19 @@ def run_cli(args: list[str], cwd: Path, module: str = "surge_bench", timeout: in
                           timeout=timeout, env=full_env)
 
 
+def recipe_blocks(page: str, heading: str) -> list[str]:
+    """The fenced code blocks under ``## heading`` of docs/<page>, in order and dedented: what a how-to tells
+    the user to write, so that a test runs exactly that."""
+    import re
+    import textwrap
+
+    text = (ROOT / "docs" / page).read_text()
+    start = text.index(f"## {heading}\n")
+    end = text.find("\n## ", start + 1)
+    section = text[start:end if end >= 0 else len(text)]
+    return [textwrap.dedent(m[2]) for m in re.finditer(r"^( *)```\w*\n(.*?)^\1```", section, re.M | re.S)]
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 from mups_tools import bench
 from objectives.mups import constants as C
 from objectives.mups import sim
-from objectives.mups.actuation import pd_target
+from objectives.mups.formulas.actuation import pd_target
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import clipped_action, knee_command

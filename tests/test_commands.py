@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from objectives.mups.formulas.frame import COMMAND_SCALE
 from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.env import HopperEnv
-from objectives.mups.learned.frame import COMMAND_SCALE
 from objectives.mups.learned.rewards import DT, TRACKING_SIGMA
 from objectives.mups.policy import PolicyParams
 from objectives.mups.policy_api import ReferencePolicy

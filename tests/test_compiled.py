@@ -1,4 +1,4 @@
-"""The control loop inside MuJoCo's C threads (objectives/mups/compiled.py, compiled_kernels.py).
+"""The control loop inside MuJoCo's C threads (objectives/mups/compiled.py, compiled_kernels.py, formulas/actor.py).
 
 What is tested: each scalar kernel gives the numpy formula's bits (knee command, reference policy,
 learned policy; NaN included); a compiled rollout is the Python loop's (objective.sim.compiled=false)
@@ -26,22 +26,19 @@ from numba import njit
 
 from objectives.mups import constants as C
 from objectives.mups import sim
-from objectives.mups.compiled_kernels import (
+from objectives.mups.compiled_kernels import knee_kernel, reference_kernel
+from objectives.mups.formulas.actor import (
     ELU_INLINE,
     ELU_LIBM,
     check_set,
     dense_layer,
     elu_mode,
     expm1_nonpositive,
-    fma,
-    knee_kernel,
     learned_kernel,
     matches_libm,
-    np_max,
-    np_min,
-    reference_kernel,
     weight_storage,
 )
+from objectives.mups.formulas.scalar import fma, np_max, np_min
 from objectives.mups.learned.checkpoint import FORWARD
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
@@ -184,10 +181,11 @@ def test_dense_layer_float32_storage_and_elu_are_the_plain_layers_bits(elu):
     ELU (positive, each of expm1's three paths, NaN, ±inf, -0.0), and numpy's `x @ W + b` ELU to rounding."""
     if elu == ELU_INLINE and not matches_libm():
         pytest.skip("expm1_nonpositive does not match this C library's expm1: the kernel uses its calls")
+    from objectives.mups.formulas.actor import NumpyActor
+    from objectives.mups.formulas.actor import elu as _elu
     from objectives.mups.learned.checkpoint import load_actor
-    from objectives.mups.learned.policy import _elu, _NumpyActor
 
-    body = _NumpyActor(load_actor("policy.pt")[0]).body
+    body = NumpyActor(load_actor("policy.pt")[0]).body
     rng = np.random.default_rng(11)
     for w, b in body:
         W32 = weight_storage(w)

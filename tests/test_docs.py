@@ -1,5 +1,6 @@
 """The docs stay true to the code and to the repository: every ``file:function`` of docs/equations.md
-exists, the README keeps to its size and its links, and nothing points outside the repository."""
+exists, the README and every page keep to their word budgets, the README's links resolve, the home page is
+the README (docs_hooks/readme_index.py), and nothing points outside the repository."""
 import ast
 import re
 from pathlib import Path
@@ -29,12 +30,30 @@ def test_every_equation_entry_names_an_existing_function():
     assert not [f for f in files if not (ROOT / f).is_file()]
 
 
-def test_readme_is_short_and_its_links_stay_in_the_repository():
+README_WORDS = 2200  # the README is the front door: what the project is, how to run it, where to read on
+PAGE_WORDS = 6500  # a docs page: one subject; a longer one splits (as objectives.md did into its engine room)
+
+
+def _words(text: str) -> int:
+    return len(text.split())
+
+
+def test_readme_keeps_its_word_budget_and_its_links_stay_in_the_repository():
     text = README.read_text()
-    assert len(text.splitlines()) <= 300
+    assert _words(text) <= README_WORDS, f"README.md: {_words(text)} words, the budget is {README_WORDS}"
     links = re.findall(r"\]\(([^)\s]+)\)", text)
     assert links and not [t for t in links if "://" in t or t.startswith("/") or t.startswith("..")]
     assert not [t for t in links if not (ROOT / t.split("#")[0]).exists()], "a README link points to nothing"
+
+
+def test_every_page_keeps_its_word_budget():
+    over = {p.name: _words(p.read_text()) for p in PAGES if _words(p.read_text()) > PAGE_WORDS}
+    assert not over, f"pages over {PAGE_WORDS} words: {over}"
+
+
+def test_home_page_is_the_readme_not_a_copy():
+    assert "README.md" in (ROOT / "docs" / "index.md").read_text() and len((ROOT / "docs" / "index.md").read_text()) < 400
+    assert "docs_hooks/readme_index.py" in (ROOT / "mkdocs.yml").read_text()
 
 
 def test_no_page_refers_outside_the_repository():

@@ -12,10 +12,7 @@ import pytest
 import torch
 
 from objectives.mups import constants as C
-from objectives.mups.learned import checkpoint as ckpt
-from objectives.mups.learned import rewards as R
-from objectives.mups.learned.env import HopperEnv
-from objectives.mups.learned.frame import (
+from objectives.mups.formulas.frame import (
     FRAME_SIZE,
     History,
     frame,
@@ -23,6 +20,9 @@ from objectives.mups.learned.frame import (
     privileged,
     stance_wanted,
 )
+from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned import rewards as R
+from objectives.mups.learned.env import HopperEnv
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.trajectory import Observation
@@ -65,7 +65,7 @@ def test_frame_is_the_same_formula_in_torch():
 def test_frame_with_a_given_zero_and_clock_is_the_same_frame():
     """The compiled policy's frame (constants as a design-derived zero + c, the clock from a buffer)
     equals the plain frame of the step counter bit for bit."""
-    from objectives.mups.learned.frame import clock
+    from objectives.mups.formulas.frame import clock
 
     o = _obs(pitch=-0.1, vx=-0.4, vz=0.2, rate=0.5, z=0.33, q=(1.1, -1.4), qd=(-1.0, 6.0))
     last = np.array([[-0.3, 0.4]])

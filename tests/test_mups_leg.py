@@ -11,14 +11,14 @@ import torch
 
 from objectives.mups import constants as C
 from objectives.mups import leg
-from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE, privileged
+from objectives.mups.formulas.frame import FRAME_SIZE, PRIVILEGED_SIZE, privileged
+from objectives.mups.formulas.srb_step import model_inertia_at_default_pose
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.parameters import parameter_set
 from objectives.mups.policy_api import ReferencePolicy
 from objectives.mups.sim import SimSettings, load_model
-from objectives.mups.srb import model_inertia_at_default_pose
 from objectives.mups.surrogate import surrogate_pass
 from objectives.space import ConfigError
 

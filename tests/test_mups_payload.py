@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from objectives.mups import constants as C
+from objectives.mups.formulas.frame import privileged
 from objectives.mups.learned.env import HopperEnv
-from objectives.mups.learned.frame import privileged
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.payload import Payload, PayloadRange, payload_model, payload_models, privileged_entries

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from objectives.mups import constants as C
-from objectives.mups.cost import CostSettings, pd_torque, step_costs
+from objectives.mups.formulas.cost import CostSettings, pd_torque, step_costs
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import FunctionPolicy
 

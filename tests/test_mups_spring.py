@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from objectives.mups.spring import spring_compression, spring_torque
+from objectives.mups.formulas.spring import spring_compression, spring_torque
 
 Q = np.array([-1.3, -np.pi / 2, -1.8, -2.0, -2.2, -2.6])
 TABLE = {  # design: (s in mm, tau in N·m) per knee angle of Q

@@ -1,4 +1,4 @@
-"""Kino-SRB one-step dynamics (objectives/mups/srb.py) against facts §6 and against itself."""
+"""Kino-SRB one-step dynamics (objectives/mups/formulas/srb_step.py) against facts §6 and against itself."""
 import math
 
 import mujoco
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from objectives.mups.srb import (
+from objectives.mups.formulas.srb_step import (
     SrbParams,
     SrbState,
     foot_position_body,

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from conftest import run_cli
 
-from objectives.mups import cost
+from objectives.mups.formulas import cost
 from objectives.mups.objective import MupsObjective
 from objectives.mups.surrogate import surrogate_pass
 from objectives.space import ConfigError

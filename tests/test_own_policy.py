@@ -1,4 +1,4 @@
-"""A new MUPS policy is one file and one YAML, from a temporary folder: a :class:`Policy` subclass in a
+"""docs/policies.md "Add your own policy", done as written: a new MUPS policy is one file and one YAML, from a temporary folder: a :class:`Policy` subclass in a
 module on ``sys.path`` and ``<my conf>/objective/policy/hold.yaml`` found through ``hydra.searchpath``,
 chosen with ``objective/policy=hold``; no edit to the project. In process: compose, then ``run``."""
 from __future__ import annotations
@@ -6,42 +6,11 @@ from __future__ import annotations
 import json
 import textwrap
 
-from conftest import CONF, compose_cfg
+from conftest import CONF, compose_cfg, recipe_blocks
 
 from surge_bench.run import run
 
-POLICY_PY = '''
-"""Hold the hip at 0 and the knee at a fixed angle (an example policy)."""
-import numpy as np
-import torch
-
-from objectives.mups.policy_api import Policy
-
-
-class Hold(Policy):
-    name = "hold"
-    traceable = False
-
-    def __init__(self, knee: float):
-        self.knee = float(knee)
-
-    @classmethod
-    def from_task(cls, task, knee=-1.5):
-        return cls(knee)
-
-    def act(self, obs, design, k):
-        return np.tile([0.0, self.knee], (np.shape(design)[0], 1))
-
-    def forward(self, obs, actions, design):
-        return torch.tensor([0.0, self.knee], dtype=torch.float64).expand(*actions.shape) + 0.0 * design.sum()
-'''
-
-POLICY_YAML = '''
-# My own policy: the module is on sys.path, this file in <my conf>/objective/policy/.
-_target_: my_policies.hold.Hold.from_task
-_partial_: true
-knee: -1.2
-'''
+POLICY_PY, POLICY_YAML = recipe_blocks("policies.md", "Add your own policy")  # the how-to's two files
 
 
 def test_own_policy_from_a_temp_dir_is_one_file_and_one_yaml(tmp_path, monkeypatch):
@@ -61,4 +30,6 @@ def test_own_policy_from_a_temp_dir_is_one_file_and_one_yaml(tmp_path, monkeypat
     assert summary["status"] == "complete"
     written = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert written["objective_info"]["policy"] == {"name": "hold"}
+    assert (written["objective_info"]["sim_path"], written["objective_info"]["sim_path_reason"]) == (
+        "python", "the 'hold' policy has no compiled kernel")  # a new policy runs the Python loop, and says so
     assert not (CONF / "objective" / "policy" / "hold.yaml").exists()  # no edit to the project

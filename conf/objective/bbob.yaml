@@ -1,5 +1,5 @@
 # Noiseless BBOB f1-f24 (pycma's cma.bbobbenchmarks); fitness f - f_opt (0 is optimal). Value-only:
-# optimizers that need a surrogate gradient raise NoSurrogateError here. See objectives/SYNTHETIC.md.
+# optimizers that need a surrogate gradient raise NoSurrogateError here. See docs/objectives.md, "BBOB".
 _target_: objectives.bbob.BbobObjective
 name: bbob
 function: 1  # 1..24

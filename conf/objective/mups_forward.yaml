@@ -1,5 +1,5 @@
 # MUPS v2 4-D co-design at a commanded forward speed (docs/objectives.md "mups_forward"): the paper's
-# text objective, the height error plus a forward-speed error β (ẋ − v_des)² per step (objectives/mups/cost.py),
+# text objective, the height error plus a forward-speed error β (ẋ − v_des)² per step (objectives/mups/formulas/cost.py),
 # with the policy of recipe=forward commanded v_des (objective/policy=learned_forward). Box, start, heat
 # term and everything else are mups.yaml's.
 defaults:

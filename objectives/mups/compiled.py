@@ -17,7 +17,7 @@ step and its termination contacts), so that after the rollout only the first fai
 Why this route (and not a MuJoCo plugin): the callback needs no C toolchain and no shared library
 to build and load, it is compiled from the same Python constants (gains, policy parameters,
 checkpoint weights), and ``mujoco.rollout`` already gives native threads, per-thread MjData and
-per-design MjModel; measured cost of the callback itself: docs/objectives.md, "The control loop in MuJoCo's C threads".
+per-design MjModel; measured cost of the callback itself: docs/engine_room.md, "The control loop in MuJoCo's C threads".
 
 Timing inside one physics step t (4 per control step, control step c = t // 4, c = 0 the warm-up):
 the callback at t sees the state reached after step t − 1 with its position/velocity sensors
@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import copy
 import threading
+from enum import IntEnum
 
 import mujoco
 import mujoco.rollout
@@ -51,6 +52,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from objectives.mups import constants as C
+from objectives.mups.formulas.actuation import clip
 from objectives.mups.trajectory import TERMINATION_FORCE_SQ, fill_from_design_major, step_failure, write_reasons
 from objectives.space import ConfigError
 
@@ -106,16 +108,34 @@ def model_table(models) -> np.ndarray:
     return np.ascontiguousarray(t[np.argsort(t[:, 0])])
 
 
-# Header slots (int64); the buffers they point to are owned by a CompiledBatch.
-H_NMODEL, H_MODELS, H_NDATA, H_DATAS, H_N, H_DESIGN, H_COUNT, H_SCRATCH = range(8)
-H_Q, H_V, H_X, H_A, H_S, H_F, H_AUX, H_NAUX, H_STEP, H_NSTEP, H_CTRL = range(8, 19)
-H_FOOT, H_ANGMOM, H_COMX, H_COMZ, H_TERM, H_NTERM, H_NSENS, H_MODE = range(19, 27)
-H_PITCH = 28  # the pitch limit of the failure rule, a float64 in its int64 slot
-H_ACTS, H_NACTS, H_ACTS_OFF = 29, 30, 31  # where a policy's per-step activations go (0: nowhere), how many, from where in aux
-H_NDESIGN = 27  # columns of a design row: the spring's 4 (facts §4), then any morphology (leg.py)
-HEADER_SIZE = 32
-D_PTR, D_QPOS, D_QVEL, D_CTRL, D_SENSOR, D_FORCE = range(6)  # columns of a data row
-SCRATCH = 8  # per design: action (2), PD targets (2), motor torque sums (2), spring sum (1), spare
+def layout(name: str, fields) -> type[IntEnum]:
+    """An IntEnum of slot offsets from one ordered list of (field, width): each field's first slot, the
+    next one after it, and ``SIZE`` (the row's width, also the first free slot). Numba reads the members
+    as compile-time integers, so the callbacks index with the names, not with numbers."""
+    offsets, at = [], 0
+    for field, width in fields:
+        offsets.append((field, at))
+        at += int(width)
+    return IntEnum(name, [*offsets, ("SIZE", at)])
+
+
+# The header (int64) of one rollout: sizes, and the addresses of the buffers a CompiledBatch owns.
+H = layout("H", [(f, 1) for f in (
+    "NMODEL", "MODELS", "NDATA", "DATAS", "N", "DESIGN", "NDESIGN", "COUNT", "SCRATCH",  # tables, design, counters
+    "Q", "V", "X", "A", "S", "F", "CTRL",  # the record buffers
+    "AUX", "NAUX", "STEP", "NSTEP",  # the policy's per-design and per-step rows
+    "ACTS", "NACTS", "ACTS_OFF",  # where a policy's per-step activations go (0: nowhere), how many, from where in aux
+    "FOOT", "ANGMOM", "COMX", "COMZ", "TERM", "NTERM", "NSENS",  # sensor slots
+    "MODE",  # 0: the rollout callback, 1: the training environment's
+    "PITCH",  # the pitch limit of the failure rule, a float64 in its int64 slot
+)])
+HEADER_SIZE = 32  # slots allocated (H.SIZE used)
+assert H.SIZE <= HEADER_SIZE
+D = layout("D", [(f, 1) for f in ("PTR", "QPOS", "QVEL", "CTRL", "SENSOR", "FORCE")])  # columns of a data row
+# per design's scratch row: the action, its PD targets, the motor torque and spring command sums of a control step
+SC = layout("SC", [("ACTION", 2), ("TARGET", 2), ("MOTOR_SUM", 2), ("SPRING_SUM", 1)])
+SCRATCH = 8  # the row's width in float64: SC.SIZE rounded up to whole cache lines with ENV_SCRATCH's rule below
+assert SC.SIZE <= SCRATCH
 CACHE_LINE = 64  # bytes (x86-64, aarch64)
 COUNT_STRIDE = CACHE_LINE // 8  # int64 slots per design's counter row: one line each, only slot 0 used
 
@@ -155,109 +175,107 @@ def make_callback(knee, action):
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
     def control(m, d):
         h = carray(_ptr(header_addr), (HEADER_SIZE,), np.int64)
-        P = h[H_NMODEL]
-        if P == 0 or h[H_MODE] != 0:
+        P = h[H.NMODEL]
+        if P == 0 or h[H.MODE] != 0:
             return
-        p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
+        p = _find(carray(_ptr(h[H.MODELS]), (P, 2), np.int64), P, _int(m))
         if p < 0:
             return  # not one of ours: leave the model's controls alone
-        nd = h[H_NDATA]
-        datas = carray(_ptr(h[H_DATAS]), (nd, 6), np.int64)
+        nd = h[H.NDATA]
+        datas = carray(_ptr(h[H.DATAS]), (nd, D.SIZE), np.int64)
         di = _int(d)
         r = -1
         for i in range(nd):
-            if datas[i, D_PTR] == di:
+            if datas[i, D.PTR] == di:
                 r = i
                 break
         if r < 0:
             return
-        N = h[H_N]
-        count = carray(_ptr(h[H_COUNT]), (P, COUNT_STRIDE), np.int64)[p]  # a cache line per design (line_rows)
+        N = h[H.N]
+        count = carray(_ptr(h[H.COUNT]), (P, COUNT_STRIDE), np.int64)[p]  # a cache line per design (line_rows)
         t = count[0]
         if t >= dec * (N + warm) + 1:
             return  # a second forward in one step (MuJoCo's reset after a bad acceleration): nothing to add
         count[0] = t + 1
-        qpos = carray(_ptr(datas[r, D_QPOS]), (5,), np.float64)
-        qvel = carray(_ptr(datas[r, D_QVEL]), (5,), np.float64)
-        ctrl = carray(_ptr(datas[r, D_CTRL]), (3,), np.float64)
-        sens = carray(_ptr(datas[r, D_SENSOR]), (h[H_NSENS],), np.float64)
-        force = carray(_ptr(datas[r, D_FORCE]), (2,), np.float64)
-        design = carray(_ptr(h[H_DESIGN]), (P, h[H_NDESIGN]), np.float64)[p]
-        sc = carray(_ptr(h[H_SCRATCH]), (P, SCRATCH), np.float64)[p]
+        qpos = carray(_ptr(datas[r, D.QPOS]), (5,), np.float64)
+        qvel = carray(_ptr(datas[r, D.QVEL]), (5,), np.float64)
+        ctrl = carray(_ptr(datas[r, D.CTRL]), (3,), np.float64)
+        sens = carray(_ptr(datas[r, D.SENSOR]), (h[H.NSENS],), np.float64)
+        force = carray(_ptr(datas[r, D.FORCE]), (2,), np.float64)
+        design = carray(_ptr(h[H.DESIGN]), (P, h[H.NDESIGN]), np.float64)[p]
+        sc = carray(_ptr(h[H.SCRATCH]), (P, SCRATCH), np.float64)[p]
         c = t // dec
         j = t - c * dec
         k = c - warm  # the control step this physics step belongs to (-1: warm-up)
         if t > 0 and (j > 0 or k - 1 >= 0):  # the motor torque of step t − 1, if it belongs to a recorded step
-            sc[4] += force[0]
-            sc[5] += force[1]
+            sc[SC.MOTOR_SUM] += force[0]
+            sc[SC.MOTOR_SUM + 1] += force[1]
         if j == 0:
             kp = k - 1  # the control step that just ended
             if kp >= 0:
-                s = carray(_ptr(h[H_S]), (P, N, 3), np.float64)[p, kp]
-                s[0] = sc[4] / dec
-                s[1] = sc[5] / dec
-                s[2] = sc[6] / dec
+                s = carray(_ptr(h[H.S]), (P, N, 3), np.float64)[p, kp]
+                s[0] = sc[SC.MOTOR_SUM] / dec
+                s[1] = sc[SC.MOTOR_SUM + 1] / dec
+                s[2] = sc[SC.SPRING_SUM] / dec
             if k >= 0:
-                qr = carray(_ptr(h[H_Q]), (P, N + 1, 5), np.float64)[p, k]
-                vr = carray(_ptr(h[H_V]), (P, N + 1, 5), np.float64)[p, k]
-                xr = carray(_ptr(h[H_X]), (P, N + 1, 4), np.float64)[p, k]
+                qr = carray(_ptr(h[H.Q]), (P, N + 1, 5), np.float64)[p, k]
+                vr = carray(_ptr(h[H.V]), (P, N + 1, 5), np.float64)[p, k]
+                xr = carray(_ptr(h[H.X]), (P, N + 1, 4), np.float64)[p, k]
                 for i in range(5):
                     qr[i] = qpos[i]
                     vr[i] = qvel[i]
-                fz = sens[h[H_FOOT]]
+                fz = sens[h[H.FOOT]]
                 xr[0] = 1.0 if abs(fz) > foot_force else 0.0
-                xr[1] = sens[h[H_ANGMOM]]
-                xr[2] = sens[h[H_COMX]] - qpos[0]
-                xr[3] = sens[h[H_COMZ]] - qpos[1]
+                xr[1] = sens[h[H.ANGMOM]]
+                xr[2] = sens[h[H.COMX]] - qpos[0]
+                xr[3] = sens[h[H.COMZ]] - qpos[1]
                 if kp >= 0:  # the failure rule on the state after step kp and its termination contacts
-                    forces = carray(_ptr(datas[r, D_SENSOR] + 8 * h[H_TERM]), (h[H_NTERM] // 3, 3), np.float64)
-                    codes = carray(_ptr(h[H_F]), (P, N), np.int64)[p]
-                    pitch_limit = carray(_ptr(header_addr + 8 * H_PITCH), (1,), np.float64)[0]  # a float slot
+                    forces = carray(_ptr(datas[r, D.SENSOR] + 8 * h[H.TERM]), (h[H.NTERM] // 3, 3), np.float64)
+                    codes = carray(_ptr(h[H.F]), (P, N), np.int64)[p]
+                    pitch_limit = carray(_ptr(header_addr + 8 * H.PITCH), (1,), np.float64)[0]  # a float slot
                     codes[kp] = step_failure(qr, vr, forces, False, pitch_limit, force_sq)
                 if k < N:
-                    ar = carray(_ptr(h[H_A]), (P, N, 2), np.float64)[p]
-                    naux = h[H_NAUX]
-                    aux = carray(_ptr(h[H_AUX]), (P, naux), np.float64)[p]
-                    nst = h[H_NSTEP]
-                    step = carray(_ptr(h[H_STEP]), (N, nst), np.float64)[k]
-                    last = sc[0:2]
+                    ar = carray(_ptr(h[H.A]), (P, N, 2), np.float64)[p]
+                    naux = h[H.NAUX]
+                    aux = carray(_ptr(h[H.AUX]), (P, naux), np.float64)[p]
+                    nst = h[H.NSTEP]
+                    step = carray(_ptr(h[H.STEP]), (N, nst), np.float64)[k]
+                    last = sc[SC.ACTION:SC.ACTION + 2]  # the previous applied action, then the new one
                     if k == 0:
                         last[0] = 0.0
                         last[1] = 0.0
                     else:
                         last[0] = ar[k - 1, 0]
                         last[1] = ar[k - 1, 1]
-                    action(qr, vr, xr, design, aux, step, last, sc[0:2])
-                    if h[H_ACTS] != 0:  # the kernel's activations of this step, for the surrogate's pass
-                        nact = h[H_NACTS]
-                        acts = carray(_ptr(h[H_ACTS]), (P, N, nact), np.float64)[p, k]
-                        off = h[H_ACTS_OFF]
+                    action(qr, vr, xr, design, aux, step, last, last)
+                    if h[H.ACTS] != 0:  # the kernel's activations of this step, for the surrogate's pass
+                        nact = h[H.NACTS]
+                        acts = carray(_ptr(h[H.ACTS]), (P, N, nact), np.float64)[p, k]
+                        off = h[H.ACTS_OFF]
                         for i in range(nact):
                             acts[i] = aux[off + i]
                     for i in range(2):
-                        a = sc[i]
-                        a = -aclip if a < -aclip else a
-                        a = aclip if a > aclip else a
+                        a = clip(sc[SC.ACTION + i], aclip)  # the simulator's ±6 action clip
                         ar[k, i] = a
-                        sc[i] = a
+                        sc[SC.ACTION + i] = a
                 else:
-                    sc[0] = 0.0
-                    sc[1] = 0.0
+                    sc[SC.ACTION] = 0.0
+                    sc[SC.ACTION + 1] = 0.0
             else:
-                sc[0] = 0.0
-                sc[1] = 0.0
-            sc[2] = q0_hip + scale * sc[0]
-            sc[3] = q0_knee + scale * sc[1]
-            sc[4] = 0.0
-            sc[5] = 0.0
-            sc[6] = 0.0
-        ctrl[0] = sc[2]
-        ctrl[1] = sc[3]
-        spring = knee(qpos[4], qvel[4], sc[3], design[0], design[1], design[2], design[3])
+                sc[SC.ACTION] = 0.0
+                sc[SC.ACTION + 1] = 0.0
+            sc[SC.TARGET] = q0_hip + scale * sc[SC.ACTION]
+            sc[SC.TARGET + 1] = q0_knee + scale * sc[SC.ACTION + 1]
+            sc[SC.MOTOR_SUM] = 0.0
+            sc[SC.MOTOR_SUM + 1] = 0.0
+            sc[SC.SPRING_SUM] = 0.0
+        ctrl[0] = sc[SC.TARGET]
+        ctrl[1] = sc[SC.TARGET + 1]
+        spring = knee(qpos[4], qvel[4], sc[SC.TARGET + 1], design[0], design[1], design[2], design[3])
         ctrl[2] = spring
-        sc[6] += spring
-        if h[H_CTRL] != 0:
-            cr = carray(_ptr(h[H_CTRL]), (P, dec * (N + warm) + 1, 3), np.float64)[p, t]
+        sc[SC.SPRING_SUM] += spring
+        if h[H.CTRL] != 0:
+            cr = carray(_ptr(h[H.CTRL]), (P, dec * (N + warm) + 1, 3), np.float64)[p, t]
             cr[0] = ctrl[0]
             cr[1] = ctrl[1]
             cr[2] = ctrl[2]
@@ -280,7 +298,9 @@ def _mujoco_function(name: str, argtypes):
     return fn
 
 
-ENV_SCRATCH = 16  # per env: qpos (5), qvel (5), ctrl (3), spare
+ENV = layout("ENV", [("QPOS", 5), ("QVEL", 5), ("CTRL", 3)])  # per env's row: mj_getState's qpos, qvel; mj_setState's ctrl
+ENV_SCRATCH = 16  # the row's width in float64 (whole cache lines)
+assert ENV.SIZE <= ENV_SCRATCH
 # The callbacks index these rows with their widths as strides, so each width must be whole cache lines
 # (line_rows pads a width that is not, which would shift every row after the first).
 assert all(w * 8 % CACHE_LINE == 0 for w in (SCRATCH, COUNT_STRIDE, ENV_SCRATCH))
@@ -304,21 +324,22 @@ def make_env_callback(knee):
     @cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
     def control(m, d):
         h = carray(_ptr(header_addr), (HEADER_SIZE,), np.int64)
-        P = h[H_NMODEL]
-        if P == 0 or h[H_MODE] != 1:
+        P = h[H.NMODEL]
+        if P == 0 or h[H.MODE] != 1:
             return
-        p = _find(carray(_ptr(h[H_MODELS]), (P, 2), np.int64), P, _int(m))
+        p = _find(carray(_ptr(h[H.MODELS]), (P, 2), np.int64), P, _int(m))
         if p < 0:
             return
-        row = h[H_SCRATCH] + 8 * ENV_SCRATCH * p
+        row = h[H.SCRATCH] + 8 * ENV_SCRATCH * p
         get_state(m, d, _ptr(row), spec_qv)
         st = carray(_ptr(row), (ENV_SCRATCH,), np.float64)
-        a = carray(_ptr(h[H_A]), (P, 2), np.float64)[p]
-        design = carray(_ptr(h[H_DESIGN]), (P, h[H_NDESIGN]), np.float64)[p]
-        st[10] = q0_hip + scale * a[0]
-        st[11] = q0_knee + scale * a[1]
-        st[12] = knee(st[4], st[9], st[11], design[0], design[1], design[2], design[3])
-        set_state(m, d, _ptr(row + 80), spec_ctrl)
+        a = carray(_ptr(h[H.A]), (P, 2), np.float64)[p]
+        design = carray(_ptr(h[H.DESIGN]), (P, h[H.NDESIGN]), np.float64)[p]
+        st[ENV.CTRL] = q0_hip + scale * a[0]
+        st[ENV.CTRL + 1] = q0_knee + scale * a[1]
+        st[ENV.CTRL + 2] = knee(st[ENV.QPOS + 4], st[ENV.QVEL + 4], st[ENV.CTRL + 1], design[0], design[1], design[2],
+                                design[3])
+        set_state(m, d, _ptr(row + 8 * ENV.CTRL), spec_ctrl)
 
     return control
 
@@ -328,7 +349,7 @@ def finish_trajectory(tr, rec: dict) -> None:
     each design's first failure (the callback's codes, :func:`trajectory.step_failure`) and the freeze
     after it, in one compiled pass (:func:`trajectory.fill_from_design_major`), then the failed designs'
     reasons. Right after ``mujoco.rollout`` the caches hold the simulator's data, not Python's, and
-    every numpy call costs several times its warm time (measured in docs/objectives.md), so these
+    every numpy call costs several times its warm time (measured in docs/engine_room.md), so these
     steps are one call instead of about twenty."""
     fill_from_design_major(tr, rec["q"], rec["v"], rec["x"], rec["a"], rec["s"], rec["f"])
     write_reasons(tr, rec["f"], rec["q"][:, 1:, 2])
@@ -359,9 +380,9 @@ class CompiledStepper:
 
     def step(self, stage: int) -> None:
         """DECIMATION physics steps of every env, then the stages up to ``stage`` of the new state."""
-        values = {H_NMODEL: self.batch.nsim, H_MODELS: self.table.ctypes.data, H_A: self.action.ctypes.data,
-                  H_DESIGN: self.design.ctypes.data, H_NDESIGN: self.design.shape[1],
-                  H_SCRATCH: self.scratch.ctypes.data, H_MODE: 1}
+        values = {H.NMODEL: self.batch.nsim, H.MODELS: self.table.ctypes.data, H.A: self.action.ctypes.data,
+                  H.DESIGN: self.design.ctypes.data, H.NDESIGN: self.design.shape[1],
+                  H.SCRATCH: self.scratch.ctypes.data, H.MODE: 1}
         with _LOCK:
             if mujoco.get_mjcb_control() is not None:
                 raise ConfigError("objective.sim.compiled: another mjcb_control callback is installed in this "
@@ -373,7 +394,7 @@ class CompiledStepper:
                 self.batch.step(nstep=C.DECIMATION, stage=stage)
             finally:
                 mujoco.set_mjcb_control(None)
-                _HEADER[H_NMODEL] = 0
+                _HEADER[H.NMODEL] = 0
 
 
 def callback_for(key, build):
@@ -475,14 +496,14 @@ class CompiledBatch:
         self.scratch.fill(0.0)
         state0 = self.initial_states(start_height)
         header = self._header(b)
-        header[H_MODELS] = table.ctypes.data
+        header[H.MODELS] = table.ctypes.data
         acts = None
         if activations is not None:
             off, nact = (int(v) for v in activations)
             if not (0 <= off and nact > 0 and off + nact <= b["aux"].shape[1]):
                 raise ConfigError(f"objective.sim.compiled: activations {activations} outside the policy rows")
             acts = np.zeros((P, N, nact))
-        header[H_ACTS], header[H_NACTS], header[H_ACTS_OFF] = (0, 0, 0) if acts is None else (acts.ctypes.data, nact, off)
+        header[H.ACTS], header[H.NACTS], header[H.ACTS_OFF] = (0, 0, 0) if acts is None else (acts.ctypes.data, nact, off)
         with _LOCK:
             installed = mujoco.get_mjcb_control()
             if installed is not None:
@@ -495,28 +516,28 @@ class CompiledBatch:
                                     skip_checks=True, chunk_size=1 if self.threads > 1 else None)
             finally:
                 mujoco.set_mjcb_control(None)
-                _HEADER[H_NMODEL] = 0
+                _HEADER[H.NMODEL] = 0
         return {**b, "count": self.count[:, 0].copy(), "acts": acts}
 
     def _header(self, b: dict) -> np.ndarray:
-        """The header of a rollout into the buffers ``b`` (H_MODELS left to the caller): built once per
+        """The header of a rollout into the buffers ``b`` (H.MODELS left to the caller): built once per
         buffer set, since every address and size in it is fixed with the buffers."""
         header = b.get("header")
         if header is None:
             s, P = self.sensors, self.P
-            values = {H_NMODEL: P, H_NDESIGN: self.design.shape[1], H_NDATA: self.threads,
-                      H_DATAS: self.data_rows.ctypes.data, H_N: b["q"].shape[1] - 1, H_DESIGN: self.design.ctypes.data,
-                      H_COUNT: self.count.ctypes.data, H_SCRATCH: self.scratch.ctypes.data,
-                      H_Q: b["q"].ctypes.data, H_V: b["v"].ctypes.data, H_X: b["x"].ctypes.data,
-                      H_A: b["a"].ctypes.data, H_S: b["s"].ctypes.data, H_F: b["f"].ctypes.data,
-                      H_AUX: b["aux"].ctypes.data, H_NAUX: b["aux"].shape[1], H_STEP: b["step"].ctypes.data,
-                      H_NSTEP: b["step"].shape[1], H_CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
-                      H_FOOT: s["foot_fz"], H_ANGMOM: s["angmom_y"], H_COMX: s["com_x"], H_COMZ: s["com_z"],
-                      H_TERM: s["term"], H_NTERM: s["nterm"], H_NSENS: self.nsensordata, H_MODE: 0}
+            values = {H.NMODEL: P, H.NDESIGN: self.design.shape[1], H.NDATA: self.threads,
+                      H.DATAS: self.data_rows.ctypes.data, H.N: b["q"].shape[1] - 1, H.DESIGN: self.design.ctypes.data,
+                      H.COUNT: self.count.ctypes.data, H.SCRATCH: self.scratch.ctypes.data,
+                      H.Q: b["q"].ctypes.data, H.V: b["v"].ctypes.data, H.X: b["x"].ctypes.data,
+                      H.A: b["a"].ctypes.data, H.S: b["s"].ctypes.data, H.F: b["f"].ctypes.data,
+                      H.AUX: b["aux"].ctypes.data, H.NAUX: b["aux"].shape[1], H.STEP: b["step"].ctypes.data,
+                      H.NSTEP: b["step"].shape[1], H.CTRL: 0 if b["ctrl"] is None else b["ctrl"].ctypes.data,
+                      H.FOOT: s["foot_fz"], H.ANGMOM: s["angmom_y"], H.COMX: s["com_x"], H.COMZ: s["com_z"],
+                      H.TERM: s["term"], H.NTERM: s["nterm"], H.NSENS: self.nsensordata, H.MODE: 0}
             header = b["header"] = np.zeros(HEADER_SIZE, dtype=np.int64)
             for slot, v in values.items():
                 header[slot] = int(v)
-            header[H_PITCH:H_PITCH + 1].view(np.float64)[0] = self.pitch_limit
+            header[H.PITCH:H.PITCH + 1].view(np.float64)[0] = self.pitch_limit
         return header
 
     def _own(self, models) -> tuple[list, np.ndarray]:

@@ -85,14 +85,14 @@ def edit(spec: mujoco.MjSpec, morph) -> mujoco.MjSpec:
     return spec
 
 
-def shank_and_foot(design) -> tuple[np.ndarray, np.ndarray]:
-    """(P,) shank length l_shank (knee → foot centre, m) and foot radius r_foot (m) of physical designs
-    (P, ndesign): columns 4 and 5 of a mups_leg design (spring's four, then :data:`NAMES`), the
-    hardware's (facts §1.2) for the spring-only designs of every other problem."""
-    design = np.asarray(design, dtype=float).reshape(-1, np.shape(design)[-1])
-    if design.shape[1] >= 4 + len(NAMES):
-        return design[:, 4 + NAMES.index("l_shank")].copy(), design[:, 4 + NAMES.index("r_foot")].copy()
-    return np.full(design.shape[0], C.SHANK_FOOT_LENGTH), np.full(design.shape[0], C.FOOT_RADIUS)
+def shank_and_foot(morph) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) shank length l_shank (knee → foot centre, m) and foot radius r_foot (m) of the morphology columns
+    (P, k) of physical designs (``design[:, ParameterSet.morphology]``, in :data:`NAMES`' order): a mups_leg
+    design's, the hardware's (facts §1.2) for the spring-only designs of every other problem (k = 0)."""
+    morph = np.atleast_2d(np.asarray(morph, dtype=float))
+    if morph.shape[1] >= len(NAMES):
+        return morph[:, NAMES.index("l_shank")].copy(), morph[:, NAMES.index("r_foot")].copy()
+    return np.full(morph.shape[0], C.SHANK_FOOT_LENGTH), np.full(morph.shape[0], C.FOOT_RADIUS)
 
 
 class LegModels:

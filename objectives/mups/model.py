@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from objectives.mups.cost import CostSettings, pd_torque
+from objectives.mups.formulas.cost import CostSettings, pd_torque
+from objectives.mups.formulas.srb_step import SrbParams
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import SimSettings
-from objectives.mups.srb import SrbParams
 from objectives.mups.trajectory import Trajectory
 
 

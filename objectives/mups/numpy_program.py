@@ -3,7 +3,7 @@
 The loop evaluates two formulas for P candidates at every step: the knee command (spring and
 motor clip, per physics step) and the controller (per control step). Each is a few dozen numpy
 calls on (P,) arrays, so numpy's per-call overhead (allocation, scalar conversion, dispatch) is
-most of their cost. The formulas stay written once, in spring.py, policy.py and sim.py, for numpy
+most of their cost. The formulas stay written once, in formulas/spring.py, policy.py and sim.py, for numpy
 and torch alike; here they are *traced*: called once with Symbol inputs that record every ufunc
 call (through __array_ufunc__), then replayed as straight-line code that calls the same ufuncs
 with the same operands in the same order into preallocated buffers (out=), reading the batch's
@@ -19,9 +19,11 @@ and it is then called as before, once per step, with plain arrays, and a warning
 
 Public API: :func:`compile_formula` (trace + compile, None where it cannot), :class:`Program`
 (``prepare()`` once per rollout, ``run()`` per call) and :class:`Symbol` (the traced array type).
-``objective.sim.compiled: false`` switches the tracer off (every formula called per step). The numpy
+The tracer serves the simulator's Python loop (``objective.sim.compiled: false``, or a policy without a
+compiled kernel); the compiled loop in MuJoCo's threads (:mod:`compiled`) does not use it. No setting
+switches it off: a formula it cannot trace is called per step. The numpy
 subset a compiled formula must keep to is written down in :mod:`arraymath`. Measured gain (``python
--m mups_tools.bench``, evaluate of 16 designs, 1 thread): see docs/objectives.md, "Compiled numpy programs". Numbers on one evaluate of
+-m mups_tools.bench``, evaluate of 16 designs, 1 thread): see docs/engine_room.md, "Compiled numpy programs". Numbers on one evaluate of
 16 designs: the knee command is 33 numpy calls per physics step, the reference policy 124 per control
 step (the learned one 52 with its matmuls: ``Policy.compiled_step``), ~0.3 µs each; the rollout's
 ~25 000 calls are most of what evaluate adds to mj_step.

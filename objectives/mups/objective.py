@@ -22,13 +22,13 @@ import numpy as np
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
-from objectives.mups.cost import COST_TERMS, CostSettings, step_costs
+from objectives.mups.formulas.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.model import MupsModel
 from objectives.mups.parameters import parameter_set
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
-from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass
+from objectives.mups.surrogate import SurrogatePass, SurrogateSettings, srb_params_for, surrogate_pass, surrogate_path
 from objectives.mups.surrogate_adjoint import supported
 from objectives.mups.trajectory import Trajectory
 from objectives.space import ConfigError, DesignSpace, as_floats
@@ -105,7 +105,7 @@ class MupsObjective(Objective):
         design, heights = expand(self.model.physical(X), self.model.starts)
         models = None
         if self.leg_models is not None:  # mups_leg: one model per design row (leg.py), each starting as high above its standing height
-            models, offsets = self.leg_models.models_and_offsets(design[:, 4:])
+            models, offsets = self.leg_models.models_and_offsets(design[:, self.parameters.morphology])
             heights = offsets if heights is None else heights + offsets
         return self.simulator.rollout(design, self.model.policy, self.model.n_steps, heights, models, activations)
 
@@ -115,12 +115,12 @@ class MupsObjective(Objective):
         design = np.asarray(design, dtype=float)
         if self.leg_models is None:
             return np.zeros(design.shape[0])
-        return self.leg_models.offsets(design[:, 4:])
+        return self.leg_models.offsets(design[:, self.parameters.morphology])
 
     def models_for(self, design: np.ndarray):
         """Per-design MjModels of physical designs (P, ndesign) (mups_leg), None where every design has the
         simulator's model."""
-        return None if self.leg_models is None else self.leg_models.models(design[:, 4:])
+        return None if self.leg_models is None else self.leg_models.models(design[:, self.parameters.morphology])
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         return self.evaluation_from(self.rollout(X))
@@ -171,9 +171,18 @@ class MupsObjective(Objective):
         res, _ = self.surrogate_batch_detailed(X, detail=False, evaluation=False)
         return res.values, res.grads
 
+    def paths(self) -> dict:
+        """Which simulator loop and surrogate pass this objective runs (summary.json's objective_info,
+        docs/records.md): ``sim_path`` compiled | python and ``surrogate_path`` adjoint | torch, each with
+        its ``*_reason`` where it falls back (None where it does not)."""
+        sim_path, sim_reason = self.simulator.path(self.model.policy, self.base_design[None])
+        surrogate, surrogate_reason = surrogate_path(self.model)
+        return {"sim_path": sim_path, "sim_path_reason": sim_reason,
+                "surrogate_path": surrogate, "surrogate_path_reason": surrogate_reason}
+
     def describe(self) -> dict:
         names = self.parameters.names
-        return {**super().describe(), "fixed": {names[i]: float(self.base_design[i])
+        return {**super().describe(), **self.paths(), "fixed": {names[i]: float(self.base_design[i])
                                                for i in range(len(names)) if i not in self.model.active},
                 "policy": self.model.policy.describe(),
                 **({"payload": self.payload.as_dict()} if self.payload is not None else {}),

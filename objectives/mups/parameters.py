@@ -1,13 +1,16 @@
 """The design vector's parameter sets (``objective.parameters``): ``spring`` — the UPS's four (facts §4),
 the design of mups and mups_slice — and ``leg`` — those four and the four morphology parameters of
 :mod:`leg` (mups_leg). A physical design is (P, ndesign), the spring's four always first (the
-simulator's knee command and the spring formula read those columns).
+simulator's knee command and the spring formula read those columns). Its column groups are the named
+slices :attr:`ParameterSet.spring` and :attr:`ParameterSet.morphology`: code that reads a group uses
+them, never a column number.
 """
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -25,6 +28,9 @@ class ParameterSet:
     units: tuple[str, ...]
     labels: tuple[str, ...]
     srb_for: Callable | None = None  # (SrbParams, physical designs (..., ndesign) torch, surrogate.srb) -> their SrbParams
+    # the design vector's column groups, the same in every set (a spring-only design has no morphology columns)
+    spring: ClassVar[slice] = slice(0, len(C.PARAM_NAMES))  # k_s, l_0, l_r, l_c (facts §4)
+    morphology: ClassVar[slice] = slice(len(C.PARAM_NAMES), None)  # mups_leg's four (leg.NAMES), after the spring's
 
     def presets(self) -> dict[str, dict[str, float]]:
         """``objective.fixed`` presets, physical: nominal (the original code and the hardware) and centre
@@ -39,7 +45,7 @@ def _leg_srb(srb, design, choice: str):
     (``surrogate.srb: model``; the original's constants stay with ``original``) and L2 = l_shank."""
     from objectives.mups import leg
 
-    morph = design[..., 4:8]
+    morph = design[..., ParameterSet.morphology]
     fields = {"shank_length": morph[..., 0]}
     if choice == "model":
         fields["mass"], fields["pitch_inertia"] = leg.srb_mass_inertia(morph)
@@ -71,6 +77,6 @@ def parameter_set(key: str) -> ParameterSet:
 
 def nominal_of(ndesign: int) -> np.ndarray:
     """Nominal values of the first ``ndesign`` design columns (4: the spring's; 8: the leg's)."""
-    if ndesign == 4:
+    if ndesign == len(C.PARAM_NAMES):
         return C.DESIGN_NOMINAL
     return parameter_set("leg").nominal[:ndesign]

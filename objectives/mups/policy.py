@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 from objectives.mups import constants as C
 from objectives.mups.arraymath import xp_for
-from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
+from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams, spring_torque
 
 Q_HIP0, Q_KNEE0 = (float(v) for v in C.Q0)
 STANCE_FRACTION = 0.392  # stance window of the original 0.4 s gait clock (facts §9.7)

@@ -19,7 +19,7 @@ states repeat), so it can neither disturb the others nor emit NaN downstream.
 Speed: the loop reads and writes the batch's live views through preallocated buffers, and the two
 formulas it evaluates for all P candidates at every step, the knee command (spring + motor clip,
 per physics step) and the controller (per control step), run as compiled numpy programs: the
-formula (one for numpy and torch, in spring.py / policy.py) is traced once with symbolic arrays and
+formula (one for numpy and torch, in formulas/spring.py / policy.py) is traced once with symbolic arrays and
 replayed as the same ufunc calls into fixed buffers, design-only calls hoisted to once per rollout,
 so results are bit-identical to calling it (see "Compiled numpy programs" below). Controllers must
 be pure functions of (observation, design): the simulator calls each once per rollout on traced
@@ -39,10 +39,10 @@ import mujoco.batch
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action, clip_torque, pd_target, pd_torque_to
+from objectives.mups.formulas.actuation import clip_action, clip_torque, pd_target, pd_torque_to
+from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams, spring_torque
 from objectives.mups.numpy_program import Program, Symbol, compile_formula
 from objectives.mups.policy_api import Policy
-from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
 from objectives.mups.trajectory import (
     Observation,
     Trajectory,
@@ -214,6 +214,17 @@ class Simulator:
             if kernel is not None:
                 return self.compiled_rollout(design, policy, kernel, N, start_height, models, activations)
         return self.python_rollout(design, policy, N, start_height, models)
+
+    def path(self, policy: Policy, design: np.ndarray) -> tuple[str, str | None]:
+        """Which loop :meth:`rollout` runs for ``policy`` on physical designs (P, ndesign): ("compiled", None)
+        or ("python", why). Resets the policy (its kernel is asked for after a reset, as in a rollout).
+        A compiled rollout still runs the rows that MuJoCo stopped with a warning through the Python loop."""
+        if not self.settings.compiled:
+            return "python", "objective.sim.compiled is false"
+        policy.reset(np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign)))
+        if policy.compiled_kernel() is None:
+            return "python", f"the {policy.name!r} policy has no compiled kernel"
+        return "compiled", None
 
     def compiled_batch(self, P: int):
         """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""

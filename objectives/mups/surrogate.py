@@ -54,9 +54,9 @@ import numpy as np
 import torch
 from numba.core.errors import NumbaError
 
-from objectives.mups.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
-from objectives.mups.spring import DEFAULT_SPRING, SpringParams
-from objectives.mups.srb import SrbParams, SrbState, srb_step
+from objectives.mups.formulas.cost import COST_TERMS, pd_torque, step_costs  # noqa: F401
+from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams
+from objectives.mups.formulas.srb_step import SrbParams, SrbState, srb_step
 from objectives.mups.surrogate_adjoint import adjoint_pass, supported
 from objectives.mups.surrogate_pass_result import SurrogatePass
 from objectives.mups.torch_threads import torch_single_thread
@@ -176,6 +176,14 @@ def pass_forward(model, tr: Trajectory, x_pol: torch.Tensor, x_spr: torch.Tensor
                              np.asarray(tr.diverged, bool))
     return PassForward(values=values, objective_sum=objective_sum, totals=totals, counted=counted,
                        action_error=(pi.detach() - a_sim).abs(), srb_z=nxt.z.detach(), z_sim=z_sim)
+
+
+def surrogate_path(model) -> tuple[str, str | None]:
+    """Which pass :func:`surrogate_pass` runs for ``model``'s SurGE/GD calls: ("adjoint", None) or
+    ("torch", why) (:func:`surrogate_adjoint.supported`, and ``surrogate.detail``, which only the torch
+    pass gives)."""
+    reason = "objective.surrogate.detail is true" if model.surrogate.detail else supported(model)
+    return ("torch", reason) if reason is not None else ("adjoint", None)
 
 
 def surrogate_pass(model, tr: Trajectory, X: np.ndarray, *, detail: bool = False,

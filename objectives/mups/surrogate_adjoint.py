@@ -16,18 +16,22 @@ one short chain per counted control step k, written out here:
       τ_m = PD(q, q̇, clip(a); K_p, K_d)              actuation.pd_torque
       a = ā + π(o_k, d) − stopgrad π(o_k, d)         the actor's three ELU layers: the *policy* path
 
-and, once per design, the latent → the privileged encoder → the normalised design → x. Clamps pass the
+and, once per design, the latent → the privileged encoder → the normalised design → x. Each link is its
+formula's own compiled adjoint, beside the formula's array form in :mod:`objectives.mups.formulas`
+(``spring.torque_adjoint``, ``actuation.pd_adjoint``/``pd_vjp``, ``srb_step.step_vjp``,
+``cost.step_terms_adjoint``/``torque_vjp``, ``actor.back``/``encode``); :func:`_backward` strings them
+together per step. Clamps pass the
 gradient where the value lies inside their bounds, both ends included (torch's ``clamp``); the ELU's
 derivative is e^y = ELU(y) + 1 for y ≤ 0 and 1 above. The actor's hidden activations are the simulator's
 own: the compiled rollout keeps them (``Trajectory.activations``), or :func:`_actor_forward` runs the
-simulator's compiled step (:func:`compiled_kernels.learned_kernel`) on the recorded steps again, which gives
+simulator's compiled step (:func:`formulas.actor.learned_kernel`) on the recorded steps again, which gives
 the same bits; ``action_recompute_max_err`` compares the actions they give with the recorded ones.
 
 The result is not the torch pass's bit for bit (the sums run in another order; ``log1p`` is the C
 library's, numpy's and torch's are their own): ``tests/test_surrogate_adjoint.py`` checks it against the
 torch pass, value, both paths and the per-term totals, to 1e-11 relative on designs that stand, fall,
 clip their actions and torques and diverge, and ``scripts/check_identical_records.py --rtol`` compares
-whole SurGE runs (docs/objectives.md, "Surrogate gradient").
+whole SurGE runs (docs/engine_room.md, "Surrogate gradient").
 
 Scope: :func:`supported` names what it covers (the learned policy, ``surrogate.srb`` either, ``contact:
 sim``, ``cost.torque: surrogate_pd``, no per-design SRB (mups_leg), the SRB's hip as its CoM, the GRF
@@ -36,7 +40,6 @@ for ``detail`` and ``anchor``, and with ``objective.surrogate.compiled=false``.
 """
 from __future__ import annotations
 
-import math
 import weakref
 from dataclasses import dataclass
 
@@ -44,14 +47,20 @@ import numpy as np
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups.formulas import watch
+from objectives.mups.formulas.actor import back, elu_slope, encode
+from objectives.mups.formulas.actuation import pd_adjoint, pd_vjp
+from objectives.mups.formulas.cost import step_terms_adjoint, torque_vjp
+from objectives.mups.formulas.spring import torque_adjoint as spring_adjoint
+from objectives.mups.formulas.srb_step import step_vjp as srb_vjp
 from objectives.mups.surrogate_pass_result import SurrogatePass
+
+watch(__file__)  # its cached kernels call the formulas' compiled adjoints (numba's cache: formulas/__init__.py)
 
 # slots of the scalar constants in the pass's ``consts`` array (module-level ints: numba's compile-time constants)
 (KP, KD, Q0_HIP, Q0_KNEE, ACT_SCALE, ACT_CLIP, TAU_CLIP, SP_BETA, SP_THRESHOLD, MASS, DT_SRB, L_THIGH, L_SHANK,
  W_HEAT, W_MECH, W_HEIGHT, W_SPEED, Z_DES, V_DES, USE_LOG1P, HEAT_K, DT_COST, FALL_PER_STEP, DIVERGED_PENALTY,
  N_CONSTS) = range(25)
-L1, L3, L5, L6 = C.L1_PARALLELOGRAM, C.THIGH_LENGTH, C.L5_SLIDER_OFFSET, C.L6_SLIDER_SHIFT
-HALF_PI = np.pi / 2
 
 
 def supported(model) -> str | None:
@@ -69,7 +78,7 @@ def supported(model) -> str | None:
         return "cost.torque is not surrogate_pd"
     if tuple(s.com_offset) != (0.0, 0.0) or s.rotate_grf:
         return "the SRB has a CoM offset or a rotated GRF"
-    if model.base_design.shape[0] != 4:
+    if model.base_design.shape[0] != len(C.PARAM_NAMES):
         return "the design is not the spring's four parameters"
     return None
 
@@ -105,7 +114,7 @@ def _constants_of(model) -> np.ndarray:
 class ActorAdjoint:
     """What the pass needs of a learned policy (:meth:`learned.policy.LearnedPolicy.actor_adjoint`).
 
-    ``kernel``: the simulator's compiled actor step (:func:`compiled_kernels.learned_kernel`), ``width`` its aux
+    ``kernel``: the simulator's compiled actor step (:func:`formulas.actor.learned_kernel`), ``width`` its aux
     row, ``hidden`` the aux offsets of its three hidden layers' activations, ``latent`` the latent's size;
     ``layers``: the body's hidden → hidden and output weights (float64, stored (out, in)) the backward multiplies by,
     ``first_latent`` the first layer's rows for the latent; ``encoder``: the privileged encoder's (w, b);
@@ -137,7 +146,7 @@ def adjoint_pass(model, tr, X: np.ndarray):
     The actor's hidden activations at every recorded step are those the compiled rollout kept
     (``Trajectory.activations``, ``MupsObjective.surrogate_batch_detailed`` asks for them); without them (the
     Python loop, a trajectory from elsewhere) :func:`_actor_forward` runs the simulator's kernel on the
-    recorded steps again, from the same inputs, so they are the same bits either way. Then :func:`_encode`
+    recorded steps again, from the same inputs, so they are the same bits either way. Then :func:`actor.encode`
     (the encoder's activations) and :func:`_backward` (the rest), both cached on disk by numba."""
     ad = model.policy.actor_adjoint()
     P, N = tr.action.shape[:2]
@@ -152,7 +161,7 @@ def adjoint_pass(model, tr, X: np.ndarray):
         _actor_forward(ad.kernel, tr.base, tr.base_vel, tr.q, tr.qd, tr.action, tr.fail_step, tr.diverged, design,
                        ad.latent_rows(design), np.array(ad.clock(N)), s0, acts)
     h_e0, h_e1 = np.empty((P, e0.shape[1])), np.empty((P, e1.shape[1]))
-    _encode(ad.privileged, ad.design_columns, design, ad.nominal, e0, f0, e1, f1, h_e0, h_e1)
+    encode(ad.privileged, ad.design_columns, design, ad.nominal, e0, f0, e1, f1, h_e0, h_e1)
     out = np.empty((P, 14))  # one buffer: values, terms (4), the two paths (4 + 4), the action check
     values, terms, g_pol, g_spr, err = out[:, 0], out[:, 1:5], out[:, 5:9], out[:, 9:13], out[:1, 13]
     err[0] = 0.0
@@ -170,114 +179,6 @@ def adjoint_pass(model, tr, X: np.ndarray):
 def _counted_last(fail_step, N):
     """The last counted step of a design that did not diverge: its fall's step, else N − 1 (Trajectory.counted)."""
     return fail_step if fail_step >= 0 else N - 1
-
-
-@njit(nogil=True, error_model="numpy", cache=True)
-def _affine(x, w, b, out):
-    """out = x @ w + b (the encoder's layers; w (in, out))."""
-    for j in range(w.shape[1]):
-        out[j] = b[j]
-    for i in range(w.shape[0]):
-        for j in range(w.shape[1]):
-            out[j] += x[i] * w[i, j]
-
-
-@njit(nogil=True, error_model="numpy", cache=True)
-def _elu_slope(h):
-    """ELU'(y) from the activation h = ELU(y): 1 where h > 0, h + 1 = e^y where h ≤ 0."""
-    return 1.0 if h > 0.0 else h + 1.0
-
-
-@njit(nogil=True, error_model="numpy", cache=True, fastmath={"contract"})
-def _back(wt, g_out, act, g_in):
-    """g_in = (wtᵀ @ g_out) ⊙ ELU'(act): the gradient at a layer's input pre-activation, from the layer's
-    weights stored (out, in) (torch's layout), so that the inner loop runs over independent inputs
-    (vectorised; each input's sum in the order of the outputs, eight of them per pass over the inputs
-    with fused multiply-adds, so g_in is loaded and stored once per eight outputs)."""
-    n = wt.shape[1]
-    for i in range(n):
-        g_in[i] = 0.0
-    j = 0
-    while j + 8 <= wt.shape[0]:
-        g0, g1, g2, g3 = g_out[j], g_out[j + 1], g_out[j + 2], g_out[j + 3]
-        g4, g5, g6, g7 = g_out[j + 4], g_out[j + 5], g_out[j + 6], g_out[j + 7]
-        r0, r1, r2, r3 = wt[j], wt[j + 1], wt[j + 2], wt[j + 3]
-        r4, r5, r6, r7 = wt[j + 4], wt[j + 5], wt[j + 6], wt[j + 7]
-        for i in range(n):
-            acc = g_in[i] + r0[i] * g0
-            acc = acc + r1[i] * g1
-            acc = acc + r2[i] * g2
-            acc = acc + r3[i] * g3
-            acc = acc + r4[i] * g4
-            acc = acc + r5[i] * g5
-            acc = acc + r6[i] * g6
-            g_in[i] = acc + r7[i] * g7
-        j += 8
-    while j < wt.shape[0]:
-        gj, row = g_out[j], wt[j]
-        for i in range(n):
-            g_in[i] += row[i] * gj
-        j += 1
-    for i in range(n):
-        g_in[i] *= _elu_slope(act[i])
-
-
-@njit(nogil=True, error_model="numpy", cache=True)
-def _spring(q_knee, ks, l0, l2, l4, beta, threshold, dtau):
-    """τ_s of :func:`spring.spring_torque` (facts §3) and its partials ``dtau`` (4) in (k_s, l0, l2, l4)."""
-    theta = -q_knee - HALF_PI
-    sin_t, cos_t = math.sin(theta), math.cos(theta)
-    c = L1 + l4
-    offset = L5 - c * cos_t
-    root = math.sqrt(l2 * l2 - offset * offset)
-    s = l0 - L3 + L6 + c * sin_t + root
-    ds = c * cos_t - c * sin_t * offset / root
-    s_mm = 1000.0 * s
-    bz = beta * s_mm
-    if bz > threshold:
-        soft, slope = s_mm, 1.0
-    else:
-        e = math.exp(min(bz, threshold))
-        soft, slope = math.log1p(e) / beta, e / (e + 1.0)
-    delta = soft / 1000.0
-    tau = ks * delta * ds
-    d_s = ks * ds * slope  # ∂τ/∂s (δ'(s) = softplus' of s in mm)
-    d_ds = ks * delta  # ∂τ/∂(ds/dθ)
-    r3 = root * root * root
-    dtau[0] = delta * ds
-    dtau[1] = d_s
-    dtau[2] = d_s * (l2 / root) + d_ds * (c * sin_t * offset * l2 / r3)
-    dtau[3] = (d_s * (sin_t + offset * cos_t / root)
-               + d_ds * (cos_t - sin_t * offset / root + c * sin_t * cos_t / root
-                         + c * sin_t * offset * offset * cos_t / r3))
-    return tau
-
-
-@njit(nogil=True, error_model="numpy", cache=True)
-def _clamp(x, lim):
-    """(clamp(x, ±lim), 1.0 inside [−lim, lim] both ends included else 0.0): torch.clamp and its gradient."""
-    if x < -lim:
-        return -lim, 0.0
-    if x > lim:
-        return lim, 0.0
-    return x, 1.0
-
-
-@njit(nogil=True, error_model="numpy", cache=True)
-def _encode(priv0, design_cols, design, nominal, e0, f0, e1, f1, h_e0, h_e1):
-    """The privileged encoder's two ELU activations of each design (P, ·), for the backward: the privileged
-    vector is the template ``priv0`` with the normalised design in its slots."""
-    priv = priv0.copy()
-    for p in range(design.shape[0]):
-        for i in range(design_cols.shape[0]):
-            priv[design_cols[i]] = design[p, i] / nominal[i]
-        a0, a1 = h_e0[p], h_e1[p]
-        _affine(priv, e0, f0, a0)
-        for j in range(a0.shape[0]):
-            a0[j] = max(a0[j], math.expm1(min(a0[j], 0.0)))
-        _affine(a0, e1, f1, a1)
-        for j in range(a1.shape[0]):
-            a1[j] = max(a1[j], math.expm1(min(a1[j], 0.0)))
 
 
 @njit(nogil=True, error_model="numpy")
@@ -335,58 +236,35 @@ def _backward(base, base_vel, q, qd, contact, action, fell, diverged, fail_step,
                     pj += w3[j, i] * acts[p, t, o2 + i]
                 err[0] = max(err[0], abs(pj - action[p, t, j]))
             # PD of the cost and the SRB (actuation.pd_torque)
-            ac0, m_a0 = _clamp(a0, k[ACT_CLIP])
-            ac1, m_a1 = _clamp(a1, k[ACT_CLIP])
-            tm0, m_u0 = _clamp(k[KP] * (k[Q0_HIP] + k[ACT_SCALE] * ac0 - q[p, t, 0]) - k[KD] * qd[p, t, 0], k[TAU_CLIP])
-            tm1, m_u1 = _clamp(k[KP] * (k[Q0_KNEE] + k[ACT_SCALE] * ac1 - q[p, t, 1]) - k[KD] * qd[p, t, 1], k[TAU_CLIP])
-            # spring and the SRB's torque clamp, leg Jacobian and GRF (srb.srb_step, grf_from_torque)
-            ts = _spring(q[p, t, 1], ks, l0, l2, l4, k[SP_BETA], k[SP_THRESHOLD], dtau)
-            t0, m_t0 = _clamp(tm0, k[TAU_CLIP])
-            t1, m_t1 = _clamp(tm1 + ts, k[TAU_CLIP])
-            q1, q12 = q[p, t, 0], q[p, t, 0] + q[p, t, 1]
-            c1, c12, sn1, sn12 = math.cos(q1), math.cos(q12), math.sin(q1), math.sin(q12)
-            ja = -k[L_THIGH] * c1 - k[L_SHANK] * c12
-            jb = -k[L_SHANK] * c12
-            jc = k[L_THIGH] * sn1 + k[L_SHANK] * sn12
-            jd = k[L_SHANK] * sn12
-            det = ja * jd - jb * jc
+            tm0, m_u0, m_a0 = pd_adjoint(a0, k[Q0_HIP], q[p, t, 0], qd[p, t, 0], k[KP], k[KD], k[ACT_SCALE], k[ACT_CLIP],
+                                         k[TAU_CLIP])
+            tm1, m_u1, m_a1 = pd_adjoint(a1, k[Q0_KNEE], q[p, t, 1], qd[p, t, 1], k[KP], k[KD], k[ACT_SCALE],
+                                         k[ACT_CLIP], k[TAU_CLIP])
+            # the spring inside the SRB (spring.spring_torque)
+            ts = spring_adjoint(q[p, t, 1], ks, l0, l2, l4, k[SP_BETA], k[SP_THRESHOLD], dtau)
             # per-step costs (cost.step_costs) on the simulator's next state (state alignment)
-            e_heat = (tm0 * tm0 + tm1 * tm1) * k[HEAT_K] * k[DT_COST]
-            power = tm0 * qd[p, t + 1, 0] + tm1 * qd[p, t + 1, 1]
-            e_mech = max(power, 0.0) * k[DT_COST]
-            dz = base[p, t + 1, 1] - k[Z_DES]
-            dv = base_vel[p, t + 1, 0] - k[V_DES]
-            heat = k[W_HEAT] * (math.log1p(e_heat) if use_log1p else e_heat)
-            mech = k[W_MECH] * (math.log1p(e_mech) if use_log1p else e_mech)
-            height = k[W_HEIGHT] * dz * dz
-            speed = k[W_SPEED] * dv * dv
+            heat, mech, height, speed, g_sq, g_m, g_z, g_vx = step_terms_adjoint(
+                tm0, tm1, qd[p, t + 1, 0], qd[p, t + 1, 1], base[p, t + 1, 1], base_vel[p, t + 1, 0], k[W_HEAT],
+                k[W_MECH], k[W_HEIGHT], k[W_SPEED], k[Z_DES], k[V_DES], use_log1p, k[HEAT_K], k[DT_COST])
             terms[p, 0] += heat
             terms[p, 1] += mech
             terms[p, 2] += height
             terms[p, 3] += speed
-            # backward: z_{k+1}, ẋ_{k+1} → f → τ
-            cflag = contact[p, t]
-            g_fz = -(2.0 * k[W_HEIGHT] * dz * k[DT_SRB] * k[DT_SRB] / k[MASS]) * cflag  # f = −(fx', fz')
-            g_fx = -(2.0 * k[W_SPEED] * dv * k[DT_SRB] / k[MASS]) * cflag
-            g_t0 = (g_fx * jd - g_fz * jb) / det * m_t0
-            g_t1 = (g_fz * ja - g_fx * jc) / det * m_t1
+            # backward: z_{k+1}, ẋ_{k+1} → f → τ (the SRB step, the spring inside it)
+            g_t0, g_t1 = srb_vjp(g_z, g_vx, tm0, tm1 + ts, q[p, t, 0], q[p, t, 1], contact[p, t], k[L_THIGH],
+                                 k[L_SHANK], k[MASS], k[DT_SRB], k[TAU_CLIP])
             for i in range(4):
                 g_spr[p, i] += g_t1 * dtau[i]
             # τ_m also feeds the heat and mech terms
-            g_e = k[W_HEAT] / (1.0 + e_heat) if use_log1p else k[W_HEAT]
-            g_sq = g_e * k[DT_COST] * k[HEAT_K]
-            g_m = 0.0
-            if power >= 0.0:
-                g_m = (k[W_MECH] / (1.0 + e_mech) if use_log1p else k[W_MECH]) * k[DT_COST]
-            g_tm0 = g_t0 + 2.0 * g_sq * tm0 + g_m * qd[p, t + 1, 0]
-            g_tm1 = g_t1 + 2.0 * g_sq * tm1 + g_m * qd[p, t + 1, 1]
-            g_a0 = g_tm0 * m_u0 * k[KP] * k[ACT_SCALE] * m_a0
-            g_a1 = g_tm1 * m_u1 * k[KP] * k[ACT_SCALE] * m_a1
+            g_tm0 = torque_vjp(g_t0, tm0, qd[p, t + 1, 0], g_sq, g_m)
+            g_tm1 = torque_vjp(g_t1, tm1, qd[p, t + 1, 1], g_sq, g_m)
+            g_a0 = pd_vjp(g_tm0, m_u0, m_a0, k[KP], k[ACT_SCALE])
+            g_a1 = pd_vjp(g_tm1, m_u1, m_a1, k[KP], k[ACT_SCALE])
             # the actor's layers, back to the first layer's pre-activation (summed over the steps)
             for i in range(n2):
-                g3[i] = (w3[0, i] * g_a0 + w3[1, i] * g_a1) * _elu_slope(acts[p, t, o2 + i])
-            _back(w2, g3, acts[p, t, o1:o1 + n1], g2)
-            _back(w1, g2, acts[p, t, :n0], g1)
+                g3[i] = (w3[0, i] * g_a0 + w3[1, i] * g_a1) * elu_slope(acts[p, t, o2 + i])
+            back(w2, g3, acts[p, t, o1:o1 + n1], g2)
+            back(w1, g2, acts[p, t, :n0], g1)
             for j in range(n0):
                 acc1[j] += g1[j]
         lost = N - 1 - fail_step[p] if fell[p] else 0
@@ -397,8 +275,8 @@ def _backward(base, base_vel, q, qd, contact, action, fell, diverged, fail_step,
             for j in range(n0):
                 acc += first_latent[i, j] * acc1[j]
             g_lat[i] = acc
-        _back(e2t, g_lat, h_e1[p], g_e1)
-        _back(e1t, g_e1, h_e0[p], g_e0)
+        back(e2t, g_lat, h_e1[p], g_e1)
+        back(e1t, g_e1, h_e0[p], g_e0)
         for i in range(design_cols.shape[0]):
             c = design_cols[i]
             acc = 0.0

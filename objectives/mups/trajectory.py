@@ -15,7 +15,7 @@
 The simulator (:mod:`sim`) writes these; the objective, the surrogate and the renderer read them.
 The passes over the records are numba loops (``cache=True``, their callees in this file, so numba's
 disk cache, which watches the cached function's own file, stays valid): numpy needs a dozen calls for
-each, and right after a rollout every numpy call costs several times its warm time (docs/objectives.md).
+each, and right after a rollout every numpy call costs several times its warm time (docs/engine_room.md).
 """
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.learned.frame import PHASE_PERIOD, STANCE_THRESHOLD, stance_wanted
+from objectives.mups.formulas.frame import PHASE_PERIOD, STANCE_THRESHOLD, stance_wanted
 from objectives.mups.policy import leg_length
 
 APEX_BAND = (0.40, 0.46)

@@ -2,7 +2,7 @@
 spring figure, paper Fig. 1c).
 
 The analysis must not reach into the simulator's formulas; it asks here. Every number comes from
-its one home: the spring formula from :mod:`objectives.mups.spring` (facts §3), the design
+its one home: the spring formula from :mod:`objectives.mups.formulas.spring` (facts §3), the design
 parameters and nominal values from :mod:`objectives.mups.constants` (facts §4), the knee range
 from the MJCF's ``Knee`` joint (facts §1; read through MuJoCo itself).
 """
@@ -47,8 +47,8 @@ def spring_torque_curve(design, q=None, n: int = 200) -> tuple[np.ndarray, np.nd
     """UPS knee torque τ_s(q; d) in N·m of one physical design (4,) = (k_s, l_0, l_r, l_c).
 
     ``q``: knee angles in rad (default: ``n`` points over :func:`knee_range`). Returns (q, τ_s),
-    the very torque the simulator applies (:func:`objectives.mups.spring.spring_torque`)."""
-    from objectives.mups.spring import spring_torque
+    the very torque the simulator applies (:func:`objectives.mups.formulas.spring.spring_torque`)."""
+    from objectives.mups.formulas.spring import spring_torque
 
     design = np.asarray(design, dtype=float)
     if design.shape != (len(PARAM_NAMES),):

@@ -43,9 +43,9 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import pd_target
-from objectives.mups.cost import step_costs
 from objectives.mups.diagnostics.survey import hop_stats
+from objectives.mups.formulas.actuation import pd_target
+from objectives.mups.formulas.cost import step_costs
 from objectives.mups.objective import MupsObjective
 from objectives.mups.policy_api import Policy
 from objectives.mups.sim import clipped_action, knee_command

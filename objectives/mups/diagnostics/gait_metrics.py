@@ -32,8 +32,9 @@ import numpy as np
 from scipy import stats
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action
-from objectives.mups.spring import spring_torque
+from objectives.mups.formulas.actuation import clip_action
+from objectives.mups.formulas.spring import spring_torque
+from objectives.mups.parameters import ParameterSet
 from objectives.mups.trajectory import Observation, Trajectory
 
 NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design set"
@@ -78,7 +79,7 @@ def foot_clearance(tr: Trajectory) -> np.ndarray:
     ell, _ = leg_length(q2, np)
     psi = pitch + q1 + 0.5 * (q2 + C.FOOT_OFFSET_ANGLE)
     foot_z = tr.base[:, :, 1] - ell * np.cos(psi)
-    l_shank, r_foot = shank_and_foot(tr.design)
+    l_shank, r_foot = shank_and_foot(np.asarray(tr.design)[:, ParameterSet.morphology])
     extra = l_shank - C.SHANK_FOOT_LENGTH
     if np.any(extra != 0.0):
         foot_z = foot_z - extra[:, None] * np.cos(pitch + q1 + q2 + C.FOOT_OFFSET_ANGLE)
@@ -239,7 +240,7 @@ def spring_correlation(objective, X: np.ndarray, seed: int = 0) -> dict:
     m = hop_metrics(tr)
     tau = spring_probe(tr.design)
     design = np.asarray(tr.design)
-    others = design[:, 4:]
+    others = design[:, ParameterSet.morphology]
     gait = {"stance_time": m["stance_time"], "apex": m["apex"] - objective.standing_offsets(design)}
     out = {}
     for key, y in gait.items():

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
+from objectives.mups.formulas.frame import FRAME_SIZE, PRIVILEGED_SIZE
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.space import ConfigError
 

@@ -34,11 +34,11 @@ import torch
 from tensordict import TensorDict
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action, pd_torque
+from objectives.mups.formulas.actuation import clip_action, pd_torque
+from objectives.mups.formulas.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.commands import CommandSettings
-from objectives.mups.learned.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
-from objectives.mups.parameters import nominal_of
+from objectives.mups.parameters import ParameterSet, nominal_of
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.torch_threads import torch_single_thread
@@ -122,7 +122,7 @@ class HopperEnv:
         """mups_leg: the reset envs' own models (leg.LegModels, one MjSpec compile each) set on the batch
         (the first reset is of every env); returns their start-height offsets (leg.start_offset)."""
         models = list(self.ws.models) if self.ws.models is not None else [None] * self.num_envs
-        new, offsets = self.leg.models_and_offsets(design[:, 4:])
+        new, offsets = self.leg.models_and_offsets(design[:, ParameterSet.morphology])
         for i, m in zip(ids, new):
             models[int(i)] = m
         self.ws.set_models(models)

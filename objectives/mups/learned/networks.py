@@ -7,7 +7,9 @@
 The estimator's target is an all-zero buffer in the original (facts §9.3), so its input to the actor
 and the critic is the constant 0 here, kept as an input so the shapes are the paper's.
 
-:class:`PrivilegedActor` plugs into rsl-rl-lib's ``MLPModel`` as its ``network_cfg`` network: the
+:class:`PrivilegedActor` (the actor's torch form, written in :mod:`formulas.actor` beside its numpy,
+compiled and adjoint forms, and named here for rsl-rl as ``objectives.mups.learned.networks:PrivilegedActor``)
+plugs into rsl-rl-lib's ``MLPModel`` as its ``network_cfg`` network: the
 model concatenates the observation groups ``frame`` (21) and ``privileged`` (13) and this network
 splits them again. It is also the co-design policy's network (:mod:`learned.policy`), where the
 gradient of the mean action with respect to the design flows through the privileged encoder.
@@ -17,43 +19,9 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE
+from objectives.mups.formulas.actor import ESTIMATE_SIZE, LATENT_SIZE, PrivilegedActor, mlp  # noqa: F401
 
-LATENT_SIZE = 10
-ESTIMATE_SIZE = 1
-
-
-def mlp(sizes: list[int], last_activation: bool = False) -> nn.Sequential:
-    """Linear layers of the given sizes with ELU between them (and after the last if asked)."""
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2 or last_activation:
-            layers.append(nn.ELU())
-    return nn.Sequential(*layers)
-
-
-class PrivilegedActor(nn.Module):
-    """Mean action of [frame | privileged] inputs (..., 34) → (..., output_dim)."""
-
-    def __init__(self, input_dim: int, output_dim: int, hidden_dims=(128, 64, 32), encoder_dims=(64, 20)):
-        super().__init__()
-        if input_dim < FRAME_SIZE + PRIVILEGED_SIZE:
-            raise ValueError(f"PrivilegedActor expects {FRAME_SIZE} + {PRIVILEGED_SIZE} (+ morphology) inputs, got {input_dim}")
-        self.privileged_size = input_dim - FRAME_SIZE  # 13, or 13 + 4 with mups_leg's morphology (frame.privileged)
-        self.encoder = mlp([self.privileged_size, *encoder_dims, LATENT_SIZE])
-        self.body = mlp([FRAME_SIZE + LATENT_SIZE + ESTIMATE_SIZE, *hidden_dims], last_activation=True)
-        self.output_layer = nn.Linear(hidden_dims[-1], output_dim)
-        with torch.no_grad():  # small initial actions, as a fresh PPO policy (and a clean start for cloning)
-            self.output_layer.weight.mul_(0.01)
-            self.output_layer.bias.zero_()
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        frame, priv = x[..., :FRAME_SIZE], x[..., FRAME_SIZE:]
-        latent = self.encoder(priv)
-        estimate = torch.zeros_like(frame[..., :ESTIMATE_SIZE])
-        return self.output_layer(self.body(torch.cat([frame, latent, estimate], dim=-1)))
-
+__all__ = ["ESTIMATE_SIZE", "LATENT_SIZE", "Critic", "PrivilegedActor", "mlp"]
 
 class Critic(nn.Module):
     """Value of [history 231 | privileged 13] inputs (..., 244), with the zero estimate appended (245)."""

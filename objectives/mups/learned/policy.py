@@ -5,7 +5,7 @@ Co-design inference as the original (facts §9.3, §9.5): the mean action of the
 objective's commanded speed ``cost.v_des`` (the task's ``forward_speed``; 0 in the original's
 co-design). It must be a speed the checkpoint was trained on (:mod:`learned.commands`: the shipped
 policy only 0, ``recipe=forward``'s 0 and 0.2 ≤ |v| ≤ 0.5 m/s), else a ConfigError names
-``objective.cost.v_des`` and that range. The actor observes the current 21-value frame (:mod:`learned.frame`) — state, last applied action and the 0.4 s phase clock — and
+``objective.cost.v_des`` and that range. The actor observes the current 21-value frame (:mod:`formulas.frame`) — state, last applied action and the 0.4 s phase clock — and
 the privileged vector whose last 4 entries are the normalised design, so
 
 - ``act`` (simulator): one batched no-grad forward per control step, keeping the last clipped action
@@ -13,7 +13,7 @@ the privileged vector whose last 4 entries are the normalised design, so
 - ``forward`` (surrogate): all N recorded steps at once, the last actions and clock taken from the
   recording, differentiable in the design through the privileged encoder (the paper's ∂a/∂d).
 
-Both run the same float64 weights; the simulator's step is one numpy formula (:class:`_NumpyActor`,
+Both run the same float64 weights; the simulator's step is one numpy formula (:class:`formulas.actor.NumpyActor`,
 numpy matmuls: the per-call overhead of torch would dominate a 16-design control step) that it
 compiles (:meth:`LearnedPolicy.compiled_step`: the design-only privileged encoder and frame entries
 once per rollout), so the surrogate's torch forward recomputes the simulator's actions to rounding
@@ -27,49 +27,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from objectives.mups.actuation import clip_action
+from objectives.mups.formulas.actor import NumpyActor, elu_mode, learned_kernel, learned_layout
+from objectives.mups.formulas.actuation import clip_action
+from objectives.mups.formulas.frame import FRAME_SIZE, PRIVILEGED_SIZE, clock, frame, privileged
 from objectives.mups.learned import checkpoint as ckpt
 from objectives.mups.learned.commands import CommandSettings
-from objectives.mups.learned.frame import FRAME_SIZE, PRIVILEGED_SIZE, clock, frame, privileged
 from objectives.mups.learned.networks import LATENT_SIZE as _LATENT
-from objectives.mups.parameters import nominal_of
+from objectives.mups.parameters import ParameterSet, nominal_of
 from objectives.mups.policy_api import CompiledKernel, CompiledStep, Policy
 from objectives.space import ConfigError
 
-
-def _elu(x):
-    """ELU(x) = max(x, 0) + expm1(min(x, 0)) (facts §9.3), computed as max(x, expm1(min(x, 0))): three
-    ufunc calls instead of four and the same value bit for bit (for x ≥ 0 the second argument is
-    expm1(0) = 0; for x < 0 expm1(x) > x, e^x − 1 − x ≈ x²/2, and rounding to nearest keeps
-    fl(expm1(x)) ≥ x; tested over 10⁷ values from 1e−320 to 1e3, subnormals, ±0, ±inf and NaN)."""
-    return np.maximum(x, np.expm1(np.minimum(x, 0.0)))
-
-
-class _NumpyActor:
-    """The privileged encoder and the actor of :class:`networks.PrivilegedActor` in numpy float64 (same
-    weights), as expressions: plain arrays in, plain arrays out, and traceable by the simulator's
-    compiler (:meth:`LearnedPolicy.compiled_step`)."""
-
-    def __init__(self, actor: torch.nn.Module):
-        lin = lambda seq: [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
-                           for m in seq if isinstance(m, torch.nn.Linear)]
-        self.encoder, self.body = lin(actor.encoder), lin(actor.body)
-        self.out = (actor.output_layer.weight.detach().numpy().T.copy(), actor.output_layer.bias.detach().numpy().copy())
-
-    def latent(self, priv):
-        """The privileged encoder's latent (..., 10) of privileged vectors (..., 13)."""
-        x = priv
-        for i, (w, b) in enumerate(self.encoder):
-            x = x @ w + b
-            if i < len(self.encoder) - 1:
-                x = _elu(x)
-        return x
-
-    def action(self, x):
-        """The actor's mean action (P, 2) of inputs [frame | latent | estimate 0] (P, 32)."""
-        for w, b in self.body:
-            x = _elu(x @ w + b)
-        return x @ self.out[0] + self.out[1]
+_SPRING = ParameterSet.spring.stop  # the spring's design columns (the actor's design inputs beyond them: mups_leg)
 
 
 _KERNELS: dict = {}  # (weights' digest, commands, ELU mode) -> learned_kernel's (kernel, aux width), per process
@@ -87,7 +55,7 @@ class LearnedPolicy(Policy):
         for p in self.actor.parameters():
             p.requires_grad_(False)
         self.source, self.meta = source, dict(meta or {})
-        self._np = _NumpyActor(self.actor)
+        self._np = NumpyActor(self.actor)
         self._last = np.zeros((0, 2))
         self._state: dict[int, tuple] = {}  # batch size -> (last action, clock) buffers of compiled_step
         self._kernel = None  # (numba kernel, aux width, weights' digest) of compiled_kernel, built on first use
@@ -121,8 +89,8 @@ class LearnedPolicy(Policy):
 
     def reset(self, design: np.ndarray) -> None:
         extra = self.actor.privileged_size - PRIVILEGED_SIZE
-        if np.shape(design)[-1] != 4 + extra:
-            raise ConfigError(f"objective.policy.checkpoint: {self.source!r} was trained for designs of {4 + extra} "
+        if np.shape(design)[-1] != _SPRING + extra:
+            raise ConfigError(f"objective.policy.checkpoint: {self.source!r} was trained for designs of {_SPRING + extra} "
                               f"parameters, the problem's have {np.shape(design)[-1]} (mups_leg: policy_leg.pt)")
         self._last = np.zeros((np.shape(design)[0], 2))
 
@@ -146,11 +114,9 @@ class LearnedPolicy(Policy):
 
     def compiled_kernel(self) -> CompiledKernel:
         """The step for the C loop (:mod:`compiled`): the actor's body with this checkpoint's weights
-        compiled in (:func:`compiled_kernels.learned_kernel`, one cfunc per checkpoint and process),
+        compiled in (:func:`formulas.actor.learned_kernel`, one cfunc per checkpoint and process),
         the latent of each design computed once per rollout by the numpy encoder (the Python path's
         very call), the clock of step k from the counter k + 1 (facts §10.10)."""
-        from objectives.mups.compiled_kernels import elu_mode, learned_kernel, learned_layout
-
         if self._kernel is None:
             try:
                 import hashlib
@@ -203,7 +169,7 @@ class LearnedPolicy(Policy):
             kernel, width, _ = self._kernel
             s0, s1, s2, _ = self._hidden
             body, out = self._np.body, self._np.out
-            template = privileged(np.zeros((1, 4)), mass_com=self.mass_com)[0]
+            template = privileged(np.zeros((1, _SPRING)), mass_com=self.mass_com)[0]
             probe = np.array([[0.5, 1.25, 2.0, 3.0]])
             probed = privileged(probe, mass_com=self.mass_com)[0]
             cols = np.flatnonzero(probed != template)
@@ -217,7 +183,7 @@ class LearnedPolicy(Policy):
                 first_latent=np.ascontiguousarray(body[0][0][f:f + _LATENT]),
                 out_bias=np.ascontiguousarray(out[1], dtype=float),
                 encoder=tuple(self._np.encoder), privileged=template, design_columns=cols,
-                nominal=np.asarray(nominal_of(4), dtype=float), clock=ck.step, latent_rows=ck.aux)
+                nominal=np.asarray(nominal_of(_SPRING), dtype=float), clock=ck.step, latent_rows=ck.aux)
         return self._adjoint
 
     def _actions(self, obs, design, last, clock_values):

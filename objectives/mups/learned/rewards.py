@@ -13,7 +13,7 @@ import numpy as np
 
 from objectives import validate
 from objectives.mups import constants as C
-from objectives.mups.learned.frame import stance_wanted
+from objectives.mups.formulas.frame import stance_wanted
 from objectives.space import ConfigError
 
 TARGET_HEIGHT = 0.5  # m

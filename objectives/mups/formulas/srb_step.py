@@ -22,18 +22,30 @@ Conventions (all of them, because sign slips are the usual bug here):
 
 Everything is torch and broadcasts over any leading shape, so one call covers all P×N control
 steps of a rollout. The joint state (q, q̇) passes through unchanged: the SRB has no leg dynamics.
+
+Forms: the array form (torch, :func:`srb_step`: the surrogate's torch pass) and the compiled adjoint
+(numba, :func:`step_vjp`: the compiled surrogate pass's chain z_{k+1}, ẋ_{k+1} → f → τ for the hip as the
+CoM and the GRF unrotated, what :func:`surrogate_adjoint.supported` allows), both written by hand (numba has
+no automatic differentiation). No scalar compiled forward is written: no compiled caller needs the SRB's
+value (the surrogate's value is the simulator's, state alignment). ``tests/test_formulas.py`` checks the
+adjoint against torch autograd of :func:`srb_step` and a finite difference.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
+from numba import njit
 
 from objectives.mups import constants as C
-from objectives.mups.spring import DEFAULT_SPRING, SpringParams, spring_torque
+from objectives.mups.formulas import watch
+from objectives.mups.formulas.actuation import clip_adjoint
+from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams, spring_torque
 
 DEFAULT_JOINT_POS = tuple(float(v) for v in C.Q0)  # Hip, Knee default angles (rad), facts §1.6
+watch(__file__)
 
 
 @dataclass(frozen=True)
@@ -272,3 +284,22 @@ def srb_step(state: SrbState, tau_motor: torch.Tensor, design: torch.Tensor,
     info = SrbInfo(contact=c, grf=torch.stack((fx, fz), dim=-1), tau_total=tau,
                    foot_world=torch.stack((foot_x, foot_z), dim=-1))
     return next_state, info
+
+
+@njit(nogil=True, error_model="numpy", cache=True)
+def step_vjp(g_z, g_vx, tau0, tau1, q_hip, q_knee, contact, l_thigh, l_shank, mass, dt, torque_clip):
+    """(∂l/∂τ_0, ∂l/∂τ_1) of one :func:`srb_step` (hip as CoM, GRF unrotated, the given contact flag) from
+    ∂l/∂z_{k+1} ``g_z`` and ∂l/∂ẋ_{k+1} ``g_vx``, τ = τ_m + (0, τ_s) before the ±``torque_clip`` clamp:
+    z_{k+1} = z + (v_z + (f_z/m − g) Δt) Δt and ẋ_{k+1} = ẋ + f_x/m Δt with f = −c J⁻ᵀ clamp(τ)."""
+    _, m_t0 = clip_adjoint(tau0, torque_clip)
+    _, m_t1 = clip_adjoint(tau1, torque_clip)
+    q1, q12 = q_hip, q_hip + q_knee
+    c1, c12, sn1, sn12 = math.cos(q1), math.cos(q12), math.sin(q1), math.sin(q12)
+    ja = -l_thigh * c1 - l_shank * c12
+    jb = -l_shank * c12
+    jc = l_thigh * sn1 + l_shank * sn12
+    jd = l_shank * sn12
+    det = ja * jd - jb * jc
+    g_fz = -(g_z * dt * dt / mass) * contact  # f = −(fx', fz')
+    g_fx = -(g_vx * dt / mass) * contact
+    return (g_fx * jd - g_fz * jb) / det * m_t0, (g_fz * ja - g_fx * jc) / det * m_t1

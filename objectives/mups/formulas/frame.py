@@ -10,6 +10,11 @@ Frame (facts §9.1 table, scales applied): [z, 2·v_b, 0.25·ω_b, g_b, commands
 q − q_default, 0.05·q̇, last clipped action, sin 2πφ, cos 2πφ], φ = ((t·0.02) mod 0.4) / 0.4 with t
 the episode step counter (1 at the first observation of a co-design rollout, facts §10.10).
 Observations are clipped to ±50 (facts §9.1).
+
+Forms: the array form here (numpy and torch, written once against :mod:`arraymath`), and the scalar compiled
+forward inside the learned actor's step (:func:`formulas.actor.learned_kernel`, written by hand in the same
+order, tested bit for bit by ``tests/test_compiled.py``). No adjoint: the frame holds no design (the
+surrogate's policy path enters through the privileged vector).
 """
 from __future__ import annotations
 
