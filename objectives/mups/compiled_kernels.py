@@ -4,19 +4,17 @@
 inside ``mujoco.rollout``, one scalar call per design, so the formulas cannot be the numpy/torch
 expressions themselves (numba compiles neither ``arraymath``'s namespace nor dataclass-of-array inputs).
 The knee command is built from the spring's and the PD's compiled forwards, which live beside their
-array forms (:mod:`formulas.spring`, :mod:`formulas.actuation`); the policies' steps (:mod:`policy`,
-:mod:`learned.policy`) are written here **operation for operation in the same order** as their numpy
-formulas (IEEE 754 gives the same bits for the same operations; ``math.sin`` & co. are the C library's,
-the same functions numpy calls for float64 on this platform), and ``tests/test_compiled.py`` checks them
-bit for bit against the numpy formulas on random states (NaN included), so a change to one formula
-that is not made here fails a test instead of drifting.
+array forms (:mod:`formulas.spring`, :mod:`formulas.actuation`); the reference policy's step
+(:mod:`policy`) is written here **operation for operation in the same order** as its numpy formula
+(IEEE 754 gives the same bits for the same operations; ``math.sin`` & co. are the C library's, the same
+functions numpy calls for float64 on this platform), and ``tests/test_compiled.py`` checks it bit for
+bit against the numpy formula on random states (NaN included), so a change to one that is not made in
+the other fails a test instead of drifting. The learned actor's step is :func:`formulas.actor.learned_kernel`.
 
+This module registers the reference policy's kernel with the simulator (:mod:`acceleration`).
 Division by zero follows numpy (``error_model="numpy"``: inf/NaN, never an exception in a C thread).
 The kernels are closures over their constants (gains, weights), compiled with the callback in every
-process; :func:`dense_layer`, the learned actor's loop, reads no closure and is cached on disk by numba
-(everything it calls lives in this file, so that numba's cache, which watches the file of the cached
-function only, is never stale). The ELU's expm1 is written out too (:func:`expm1_nonpositive`: a copy of
-the C library's function, used only where it returns that function's bits, the section below).
+process.
 """
 from __future__ import annotations
 
@@ -25,10 +23,13 @@ import math
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups.acceleration import CompiledKernel, register
 from objectives.mups.formulas import actuation
 from objectives.mups.formulas import spring as spring_formula
 from objectives.mups.formulas.scalar import np_max, np_min
 from objectives.mups.formulas.spring import SpringParams
+from objectives.mups.policy import Q_HIP0, Q_KNEE0, leg_length
+from objectives.mups.policy_api import ReferencePolicy
 
 JIT = dict(nogil=True, error_model="numpy", cache=False)
 
@@ -64,8 +65,6 @@ def reference_kernel(p) -> object:
     two actions after the ±6 clip into ``out``. Arguments: state q (5), v (5), extras (4: contact,
     angmom, CoM − hip x, z), design (4), the per-design and per-step rows (unused), last action
     (unused), out (2)."""
-    from objectives.mups.policy import Q_HIP0, Q_KNEE0, leg_length
-
     spring_torque = spring_kernel(p.spring)
     h = 0.5 * C.CONTROL_DT
     two_l, minus_l, foa = 2.0 * C.THIGH_LENGTH, -C.THIGH_LENGTH, C.FOOT_OFFSET_ANGLE
@@ -124,3 +123,11 @@ def reference_kernel(p) -> object:
         out[1] = np_min(np_max((target_knee - Q_KNEE0) / scale, -aclip), aclip)
 
     return action
+
+
+def reference_compiled_kernel(policy: ReferencePolicy) -> CompiledKernel:
+    """The reference policy's kernel for the C loop: :func:`reference_kernel` of its parameters."""
+    return CompiledKernel(("reference", policy.params), lambda: reference_kernel(policy.params))
+
+
+register(ReferencePolicy, kernel=reference_compiled_kernel)
