@@ -13,7 +13,8 @@ times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` pas
 
 It prints the time per step of each and how many hidden units are not > 0 on average (the units whose ELU
 is expm1). ``--kernel-only`` times the kernel step alone, using nothing but the policy's
-``compiled_kernel()``, so it also runs on older trees of the project (their kernels had other layer
+compiled kernel (``objectives.mups.acceleration.compiled_kernel``; before issue 32 the policy's own
+``compiled_kernel()``), so it also runs on older trees of the project (their kernels had other layer
 loops): ``git worktree add /tmp/base <commit> && cd /tmp/base && PYTHONPATH=. python
 <this checkout>/scripts/actor_layer_timing.py --kernel-only``. The difference of the last two is the ELU.
 """
@@ -33,6 +34,20 @@ from objectives.mups.objective import MupsObjective
 from objectives.mups.starts import expand
 
 
+def _kernel_of(pol):
+    """The policy's CompiledKernel: the simulator's registry (this tree) or the policy's own method (older trees)."""
+    try:
+        from objectives.mups import acceleration
+    except ImportError:  # a tree before issue 32: the kernel was a Policy method
+        return pol.compiled_kernel()
+    return acceleration.compiled_kernel(pol)
+
+
+def _numpy_actor(pol):
+    """The learned policy's numpy actor (``numpy_actor``; ``_np`` on trees before issue 32)."""
+    return getattr(pol, "numpy_actor", None) or pol._np
+
+
 def _recorded_inputs():
     """(actor inputs (steps, n_in), policy, kernel-step timer) of a 16-design evaluate."""
     node = bench.policy_configs(["learned"])["learned"]
@@ -41,11 +56,11 @@ def _recorded_inputs():
     design, heights = expand(obj.model.physical(obj.space.check_batch(X)), obj.model.starts)
     pol = obj.model.policy
     rec, _ = obj.simulator.compiled_records(design, pol, obj.n_steps, heights)
-    kernel = pol.compiled_kernel()
+    kernel = _kernel_of(pol)
     action = kernel.build()
     aux, clock = kernel.aux(design), kernel.step(obj.n_steps)
     q, v, x, a = rec["q"], rec["v"], rec["x"], rec["a"]
-    n_in = pol._np.body[0][0].shape[0]
+    n_in = _numpy_actor(pol).body[0][0].shape[0]
 
     @njit(nogil=True)
     def steps(q, v, x, a, design, aux, clock, out, inputs, repeats):
@@ -110,7 +125,7 @@ def main() -> None:
         return
     from objectives.mups.formulas.actor import weight_storage
 
-    body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in pol._np.body]
+    body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in _numpy_actor(pol).body]
     (W0, b0), (W1, b1), (W2, b2) = body
     widths = (W0.shape[0], W0.shape[1], W1.shape[1], W2.shape[1])
     loop, width = _layers_loop(widths)
@@ -123,7 +138,7 @@ def main() -> None:
     times = {elu: _best(lambda r, elu=elu: loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, r), args.repeats, n)
              for elu in (mode, ELU_NONE)}
     h, negative = xs, 0
-    for w, b in pol._np.body:
+    for w, b in _numpy_actor(pol).body:
         y = h @ w + b
         negative += (y <= 0).sum(axis=1)
         h = _elu(y)

@@ -24,8 +24,8 @@ import pytest
 from conftest import NUMPY_MATCHES_LIBM, assert_same_bits_or_rounding
 from numba import njit
 
+from objectives.mups import acceleration, sim
 from objectives.mups import constants as C
-from objectives.mups import sim
 from objectives.mups.compiled_kernels import knee_kernel, reference_kernel
 from objectives.mups.formulas.actor import (
     ELU_INLINE,
@@ -109,7 +109,7 @@ def _learned_inputs(obj, policy, seed: int, P: int = 32):
     design = obj.full_design(rng.uniform(C.BOUNDS_LOWER, C.BOUNDS_UPPER, (P, 4)))
     last = rng.uniform(-6, 6, (P, 2))
     policy.reset(design)
-    return q, v, x, design, last, policy.compiled_kernel()
+    return q, v, x, design, last, acceleration.compiled_kernel(policy)
 
 
 @pytest.mark.parametrize("speed", [0.0, 0.3])
@@ -120,7 +120,7 @@ def test_learned_kernel_equals_the_numpy_step_bit_for_bit(speed):
     q, v, x, design, last, spec = _learned_inputs(obj, policy, 6)
     P = design.shape[0]
     assert spec.key[-1] == (speed, 0.0, 0.0)  # one kernel per command: it is compiled in
-    kernel, width = learned_kernel(policy._np.body, policy._np.out, policy.commands)
+    kernel, width = learned_kernel(policy.numpy_actor.body, policy.numpy_actor.out, policy.commands)
     aux = spec.aux(design)
     assert aux.shape == (P, width)
     rows = _rows(kernel)  # one numba wrapper for the three steps
@@ -147,7 +147,7 @@ def test_learned_kernel_with_either_elu_gives_the_same_actions():
     assert spec.key[3] == elu_mode() == ELU_INLINE  # the ELU is part of the kernel's key (one callback each)
     outs = []
     for elu in (ELU_LIBM, ELU_INLINE):
-        kernel = spec.build() if elu == ELU_INLINE else learned_kernel(policy._np.body, policy._np.out,
+        kernel = spec.build() if elu == ELU_INLINE else learned_kernel(policy.numpy_actor.body, policy.numpy_actor.out,
                                                                        policy.commands, elu=elu)[0]
         rows, out = _rows(kernel), np.zeros((3, P, 2))
         for i, k in enumerate((0, 7, 19)):

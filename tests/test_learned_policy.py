@@ -374,14 +374,15 @@ def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
 
 def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
     """The Python loop (objective.sim.compiled=false) compiles the learned policy's step
-    (Policy.compiled_step: frame, latent and actor traced) and the rollout is the per-step act's bit
-    for bit, a diverging design (NaN spring) included. (The C loop: tests/test_compiled.py.)"""
+    (acceleration.compiled_step: frame, latent and actor traced) and the rollout is the per-step act's bit
+    for bit, a diverging design (NaN spring) included. A subclass does not inherit its base's registered
+    fast forms (acceleration's lookup is by the exact type), so it runs the per-step act. (The C loop:
+    tests/test_compiled.py.)"""
     from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
     class PerStep(LearnedPolicy):
-        def compiled_step(self):
-            return None
+        """The learned policy, unregistered: no compiled step, no kernel, no adjoint."""
 
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1, sim={"compiled": False})
     per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)

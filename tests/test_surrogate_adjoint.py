@@ -14,6 +14,7 @@ import pytest
 from conftest import compose_cfg
 from omegaconf import OmegaConf
 
+from objectives.mups.acceleration import actor_adjoint
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.objective import MupsObjective
 from objectives.mups.surrogate import surrogate_pass, torch_pass
@@ -95,7 +96,7 @@ def test_kept_activations_are_the_kernels_on_the_recorded_steps_and_change_nothi
         if name != "activations":
             assert np.array_equal(value, getattr(kept, name), equal_nan=True) if isinstance(value, np.ndarray) \
                 else value == getattr(kept, name), name
-    ad = obj.model.policy.actor_adjoint()
+    ad = actor_adjoint(obj.model.policy)
     again = np.zeros_like(kept.activations)
     design = obj.model.physical(X)
     _actor_forward(ad.kernel, plain.base, plain.base_vel, plain.q, plain.qd, plain.action, plain.fail_step,
@@ -165,10 +166,10 @@ def test_the_compiled_switch_is_validated():
 
 
 def test_a_learned_policy_gives_its_adjoint_once_and_none_for_more_design_inputs(learned4):
-    ad = learned4.model.policy.actor_adjoint()
-    assert ad is learned4.model.policy.actor_adjoint()
+    ad = actor_adjoint(learned4.model.policy)
+    assert ad is actor_adjoint(learned4.model.policy)
     assert list(ad.design_columns) == [9, 10, 11, 12]  # frame.privileged: the design's four slots
-    assert LearnedPolicy.from_task({}, checkpoint="policy_leg.pt").actor_adjoint() is None
+    assert actor_adjoint(LearnedPolicy.from_task({}, checkpoint="policy_leg.pt")) is None
 
 
 def test_an_actor_the_kernel_does_not_take_runs_the_torch_pass():

@@ -11,8 +11,10 @@ and the simulator (:mod:`sim`) and the compiled surrogate pass (:mod:`surrogate_
 - ``kernel(policy) -> CompiledKernel``: a numba kernel for the C loop (:mod:`compiled`);
 - ``adjoint(policy) -> surrogate_adjoint.ActorAdjoint | None``: what the compiled surrogate pass needs.
 
-The project's registrations: ``reference`` in :mod:`compiled_kernels` (its kernel), ``learned`` in
-:mod:`learned.policy` (its step, kernel and adjoint, written in :mod:`learned.acceleration`). The lookup
+The project's registrations sit beside each policy class, so they are made whenever the type exists:
+``reference`` at the end of :mod:`policy_api` (its kernel, written in :mod:`compiled_kernels`),
+``learned`` at the end of :mod:`learned.policy` (its step, kernel and adjoint, written in
+:mod:`learned.acceleration`). The lookup
 is by the exact type: a subclass that acts differently must never inherit its base's kernel, so a type
 without an entry (a new policy, a subclass) runs the Python loop and the torch pass, and ``summary.json``
 says so (``objective_info.sim_path``/``surrogate_path``, :meth:`objective.MupsObjective.describe`).

@@ -472,7 +472,7 @@ class CompiledBatch:
         callback counts (P,). ``models``: one MjModel per design (distinct objects of the batch model's
         layout: mups_leg's, leg.py), None: the copies of the simulator's model. ``activations`` (offset,
         count): also keep, at every control step, that slice of the design's aux row after the policy's
-        step (the learned actor's hidden activations, :attr:`policy_api.CompiledKernel.activations`), in
+        step (the learned actor's hidden activations, :attr:`acceleration.CompiledKernel.activations`), in
         the returned ``acts`` (P, N, count)."""
         P = self.P
         models, table = (self.models, self.model_ptrs) if models is None else self._own(models)

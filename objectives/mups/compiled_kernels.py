@@ -11,7 +11,8 @@ functions numpy calls for float64 on this platform), and ``tests/test_compiled.p
 bit against the numpy formula on random states (NaN included), so a change to one that is not made in
 the other fails a test instead of drifting. The learned actor's step is :func:`formulas.actor.learned_kernel`.
 
-This module registers the reference policy's kernel with the simulator (:mod:`acceleration`).
+The reference policy's kernel (:func:`reference_compiled_kernel`) is registered with the simulator
+(:mod:`acceleration`) by :mod:`policy_api`, beside the class, so it is there whenever the type is.
 Division by zero follows numpy (``error_model="numpy"``: inf/NaN, never an exception in a C thread).
 The kernels are closures over their constants (gains, weights), compiled with the callback in every
 process.
@@ -23,13 +24,12 @@ import math
 from numba import njit
 
 from objectives.mups import constants as C
-from objectives.mups.acceleration import CompiledKernel, register
+from objectives.mups.acceleration import CompiledKernel
 from objectives.mups.formulas import actuation
 from objectives.mups.formulas import spring as spring_formula
 from objectives.mups.formulas.scalar import np_max, np_min
 from objectives.mups.formulas.spring import SpringParams
 from objectives.mups.policy import Q_HIP0, Q_KNEE0, leg_length
-from objectives.mups.policy_api import ReferencePolicy
 
 JIT = dict(nogil=True, error_model="numpy", cache=False)
 
@@ -125,9 +125,7 @@ def reference_kernel(p) -> object:
     return action
 
 
-def reference_compiled_kernel(policy: ReferencePolicy) -> CompiledKernel:
-    """The reference policy's kernel for the C loop: :func:`reference_kernel` of its parameters."""
+def reference_compiled_kernel(policy) -> CompiledKernel:
+    """The reference policy's kernel for the C loop (:class:`policy_api.ReferencePolicy`, which registers
+    it with :mod:`acceleration` where it is defined): :func:`reference_kernel` of its parameters."""
     return CompiledKernel(("reference", policy.params), lambda: reference_kernel(policy.params))
-
-
-register(ReferencePolicy, kernel=reference_compiled_kernel)

@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
+from objectives.mups.sim import configure
 
 NAMES = ("l_shank", "r_foot", "m_weight", "x_weight")
 UNITS = ("m", "m", "kg", "m")
@@ -111,8 +112,6 @@ class LegModels:
 
     def _entry(self, morph) -> tuple[mujoco.MjModel, float]:
         """(the cached configured model, its start-height offset) of one morphology (physical (4,))."""
-        from objectives.mups.sim import configure
-
         key = tuple(float(v) for v in morph)
         entry = self._cache.get(key)
         if entry is None:

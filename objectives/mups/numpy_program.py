@@ -25,7 +25,7 @@ switches it off: a formula it cannot trace is called per step. The numpy
 subset a compiled formula must keep to is written down in :mod:`arraymath`. Measured gain (``python
 -m mups_tools.bench``, evaluate of 16 designs, 1 thread): see docs/engine_room.md, "Compiled numpy programs". Numbers on one evaluate of
 16 designs: the knee command is 33 numpy calls per physics step, the reference policy 124 per control
-step (the learned one 52 with its matmuls: ``Policy.compiled_step``), ~0.3 µs each; the rollout's
+step (the learned one 52 with its matmuls: ``acceleration.compiled_step``), ~0.3 µs each; the rollout's
 ~25 000 calls are most of what evaluate adds to mj_step.
 """
 from __future__ import annotations

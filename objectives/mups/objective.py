@@ -23,8 +23,10 @@ from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
 from objectives.mups.formulas.cost import COST_TERMS, CostSettings, step_costs
+from objectives.mups.leg import LegModels
 from objectives.mups.model import MupsModel
 from objectives.mups.parameters import parameter_set
+from objectives.mups.payload import Payload, payload_model, privileged_entries
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.starts import average_evaluation, average_pass, expand, offsets_from
@@ -194,8 +196,6 @@ class MupsObjective(Objective):
 def _payload(cfg, sim_settings: SimSettings, task: dict):
     """(Payload or None, its configured MjModel or None) of ``objective.payload`` (:mod:`payload`,
     problem mups_payload); with a payload the policy's task gets its privileged entries."""
-    from objectives.mups.payload import Payload, payload_model, privileged_entries
-
     payload = Payload.from_config(cfg)
     if payload is None:
         return None, None
@@ -265,8 +265,6 @@ def _leg_models(ps, sim_settings: SimSettings, payload):
         return None
     if payload is not None:
         raise ConfigError("objective.payload: a payload is not available with objective.parameters=leg")
-    from objectives.mups.leg import LegModels
-
     return LegModels(sim_settings)
 
 

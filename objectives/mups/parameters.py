@@ -15,6 +15,7 @@ from typing import ClassVar
 import numpy as np
 
 from objectives.mups import constants as C
+from objectives.mups import leg
 from objectives.space import ConfigError
 
 
@@ -43,8 +44,6 @@ class ParameterSet:
 def _leg_srb(srb, design, choice: str):
     """The Kino-SRB of leg designs (facts §6 with leg.py's bodies): mass and pitch inertia of each design
     (``surrogate.srb: model``; the original's constants stay with ``original``) and L2 = l_shank."""
-    from objectives.mups import leg
-
     morph = design[..., ParameterSet.morphology]
     fields = {"shank_length": morph[..., 0]}
     if choice == "model":
@@ -53,8 +52,6 @@ def _leg_srb(srb, design, choice: str):
 
 
 def _sets() -> dict[str, ParameterSet]:
-    from objectives.mups import leg
-
     spring = ParameterSet("spring", C.PARAM_NAMES, C.DESIGN_NOMINAL, C.BOUNDS_LOWER, C.BOUNDS_UPPER, C.PARAM_UNITS,
                           C.PARAM_LABELS)
     leg_set = ParameterSet("leg", C.PARAM_NAMES + leg.NAMES, np.concatenate([C.DESIGN_NOMINAL, leg.NOMINAL]),

@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
+from objectives.mups.sim import configure
 from objectives.space import ConfigError
 
 BOX_HALF = (0.03, 0.02, 0.0075)  # m, half-extents of the payload box (a 6 × 4 × 1.5 cm plate)
@@ -151,8 +152,6 @@ def payload_model(settings, payload: Payload) -> mujoco.MjModel:
 def payload_models(settings, payloads: list[Payload]) -> list[mujoco.MjModel]:
     """One configured model per payload: one spec, its payload body edited and compiled for each
     (every model a separate object: the compiled loop finds a simulation's row by its model pointer)."""
-    from objectives.mups.sim import configure
-
     spec = add_payload(mujoco.MjSpec.from_file(str(C.MODEL_XML)), payloads[0] if payloads else Payload(0.0, 0.0, Z_MIN))
     body = spec.body("Payload")
     models = []

@@ -29,7 +29,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from objectives.mups import acceleration
 from objectives.mups import policy as reference
+from objectives.mups.compiled_kernels import reference_compiled_kernel
 from objectives.mups.trajectory import Observation
 
 
@@ -97,3 +99,5 @@ class FunctionPolicy(Policy):
     def forward(self, obs, actions, design):
         return self.fn(obs, design)
 
+
+acceleration.register(ReferencePolicy, kernel=reference_compiled_kernel)  # its numba kernel for the C loop

@@ -38,7 +38,17 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from objectives.mups import acceleration
 from objectives.mups import constants as C
+from objectives.mups.compiled import (
+    CompiledBatch,
+    CompiledStepper,
+    callback_for,
+    distinct_models,
+    finish_trajectory,
+    physics_steps,
+)
+from objectives.mups.compiled_kernels import knee_kernel
 from objectives.mups.formulas.actuation import clip_action, clip_torque, pd_target, pd_torque_to
 from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams, spring_torque
 from objectives.mups.numpy_program import Program, Symbol, compile_formula
@@ -205,12 +215,12 @@ class Simulator:
         offsets each row's initial hip height (None: the facts' start for all); ``models``: one
         MjModel per design (mups_leg, leg.py; distinct objects), None: the simulator's model for all.
         ``activations``: keep the policy's per-step activations in ``Trajectory.activations`` where the
-        compiled loop can (:attr:`policy_api.CompiledKernel.activations`; the surrogate's pass reads them)."""
+        compiled loop can (:attr:`acceleration.CompiledKernel.activations`; the surrogate's pass reads them)."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign))
         N = int(n_steps)
         if self.settings.compiled:
             policy.reset(design)
-            kernel = policy.compiled_kernel()
+            kernel = acceleration.compiled_kernel(policy)
             if kernel is not None:
                 return self.compiled_rollout(design, policy, kernel, N, start_height, models, activations)
         return self.python_rollout(design, policy, N, start_height, models)
@@ -222,24 +232,19 @@ class Simulator:
         if not self.settings.compiled:
             return "python", "objective.sim.compiled is false"
         policy.reset(np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign)))
-        if policy.compiled_kernel() is None:
+        if acceleration.compiled_kernel(policy) is None:
             return "python", f"the {policy.name!r} policy has no compiled kernel"
         return "compiled", None
 
     def compiled_batch(self, P: int):
         """The reusable compiled batch of P designs (:class:`compiled.CompiledBatch`)."""
         if P not in self._compiled:
-            from objectives.mups.compiled import CompiledBatch
-
             self._compiled[P] = CompiledBatch(self.model, P, self.threads, self._sensors, self.ndesign,
                                               self.settings.pitch_limit)
         return self._compiled[P]
 
     def compiled_callback(self, kernel):
         """The mjcb_control cfunc of the simulator's knee command and a policy kernel (cached per process)."""
-        from objectives.mups.compiled import callback_for
-        from objectives.mups.compiled_kernels import knee_kernel
-
         kp, kd = self.settings.kp_kd
         spring = self.settings.spring
         return callback_for(("knee", kp, kd, spring) + kernel.key,
@@ -251,7 +256,7 @@ class Simulator:
         has no compiled kernel."""
         design = np.ascontiguousarray(np.asarray(design, dtype=float).reshape(-1, self.ndesign))
         policy.reset(design)
-        kernel = policy.compiled_kernel()
+        kernel = acceleration.compiled_kernel(policy)
         if kernel is None:
             return None
         return self._run_compiled(design, kernel, int(n_steps), start_height, record_ctrl)
@@ -267,8 +272,6 @@ class Simulator:
     def compiled_rollout(self, design: np.ndarray, policy: Policy, kernel, N: int,
                          start_height: np.ndarray | None = None, models=None, activations: bool = False) -> Trajectory:
         """:meth:`rollout` in MuJoCo's C threads (:mod:`compiled`): the same Trajectory as the Python loop."""
-        from objectives.mups.compiled import finish_trajectory, physics_steps
-
         rec, _ = self._run_compiled(design, kernel, N, start_height, models=models, activations=activations)
         tr = empty_trajectory(design, N, self.settings.kp_kd)
         finish_trajectory(tr, rec)
@@ -391,7 +394,7 @@ class _Workspace:
             targets.prepare()  # no design-only inputs: nothing to hoist, but keep the Program protocol
         self._targets = targets.run if targets is not None else None
         self.policy = None
-        self.advance = None  # the compiled policy's state update before each control step (Policy.compiled_step)
+        self.advance = None  # the compiled policy's state update before each control step (acceleration.compiled_step)
         self._controls: dict = {}
         self._stepper = None  # compiled.CompiledStepper of compiled_control_step, made on first use
         self._clipped = np.zeros((P, 2))  # the action it applies
@@ -406,8 +409,6 @@ class _Workspace:
             self.batch.set_models(None)
             self._stepper = None
             return
-        from objectives.mups.compiled import distinct_models
-
         self.models = models = distinct_models(models, self.P, "set_models")
         self.batch.set_models(models)
         self._stepper = None
@@ -427,14 +428,14 @@ class _Workspace:
             self.physics.prepare()
 
     def controller_program(self, policy: Policy):
-        """The policy's step (:meth:`Policy.compiled_step`: a traceable policy's ``act``, or a formula
+        """The policy's step (:func:`acceleration.compiled_step`: a traceable policy's ``act``, or a formula
         with state buffers and their ``advance``) compiled against this workspace's live observation;
         None if it offers none or cannot be compiled: the loop then calls ``policy.act`` with views of
         the recorded step. The policy is traced again for every rollout, so a changed policy (or
         changed parameters it reads) is never missed; only the code generation is cached."""
         self.policy = policy
         self.advance = None
-        step = policy.compiled_step()
+        step = acceleration.compiled_step(policy)
         if step is None:
             return None
         prog = compile_formula(lambda obs, d, *state: clipped_action(lambda o, dd: step.formula(o, dd, *state), obs, d),
@@ -470,9 +471,6 @@ class _Workspace:
         (:class:`compiled.CompiledStepper`, the training environment's path under
         ``objective.sim.compiled``): the same physics bit for bit; ``sums`` are not accumulated."""
         if self._stepper is None:
-            from objectives.mups.compiled import CompiledStepper
-            from objectives.mups.compiled_kernels import knee_kernel
-
             kp, kd = self.sim.settings.kp_kd
             spring = self.sim.settings.spring
             self._stepper = CompiledStepper(self.batch, self.sim.model, ("knee", kp, kd, spring),

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from objectives.mups import acceleration
 from objectives.mups import constants as C
 from objectives.mups.formulas import watch
 from objectives.mups.formulas.actor import back, elu_slope, encode
@@ -70,7 +71,7 @@ def supported(model) -> str | None:
         return "objective.surrogate.compiled is false"
     if model.morphology is not None:
         return "the SRB depends on the design (mups_leg)"
-    if model.policy.actor_adjoint() is None:
+    if acceleration.actor_adjoint(model.policy) is None:
         return f"the {model.policy.name!r} policy has no compiled adjoint"
     if model.surrogate.contact != "sim":
         return "surrogate.contact is not sim"
@@ -112,7 +113,8 @@ def _constants_of(model) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ActorAdjoint:
-    """What the pass needs of a learned policy (:meth:`learned.policy.LearnedPolicy.actor_adjoint`).
+    """What the pass needs of a learned policy (:func:`acceleration.actor_adjoint`; the learned policy's is
+    :func:`learned.acceleration.actor_adjoint`).
 
     ``kernel``: the simulator's compiled actor step (:func:`formulas.actor.learned_kernel`), ``width`` its aux
     row, ``hidden`` the aux offsets of its three hidden layers' activations, ``latent`` the latent's size;
@@ -122,7 +124,7 @@ class ActorAdjoint:
     vector of the all-zero design and ``design_columns`` the slots the normalised
     design fills (privileged = template + d/nominal there, checked when built); ``nominal``: the normalisation;
     ``clock(N)``: the (N, 2) clock rows of the N steps; ``latent_rows(design)``: the kernel's aux rows (P, width) of
-    physical designs, their latents filled in (the simulator's own, :attr:`policy_api.CompiledKernel.aux`)."""
+    physical designs, their latents filled in (the simulator's own, :attr:`acceleration.CompiledKernel.aux`)."""
 
     kernel: object
     width: int
@@ -148,7 +150,7 @@ def adjoint_pass(model, tr, X: np.ndarray):
     Python loop, a trajectory from elsewhere) :func:`_actor_forward` runs the simulator's kernel on the
     recorded steps again, from the same inputs, so they are the same bits either way. Then :func:`actor.encode`
     (the encoder's activations) and :func:`_backward` (the rest), both cached on disk by numba."""
-    ad = model.policy.actor_adjoint()
+    ad = acceleration.actor_adjoint(model.policy)
     P, N = tr.action.shape[:2]
     design = model.physical(X)
     w1, w2, w3 = ad.layers

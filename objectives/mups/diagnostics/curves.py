@@ -14,6 +14,7 @@ from typing import Mapping
 import numpy as np
 
 from objectives.mups import constants as C
+from objectives.mups.formulas.spring import spring_torque
 
 PARAM_NAMES: tuple[str, ...] = C.PARAM_NAMES  # (k_s, l_0, l_r, l_c), the spring's design vector
 
@@ -48,8 +49,6 @@ def spring_torque_curve(design, q=None, n: int = 200) -> tuple[np.ndarray, np.nd
 
     ``q``: knee angles in rad (default: ``n`` points over :func:`knee_range`). Returns (q, τ_s),
     the very torque the simulator applies (:func:`objectives.mups.formulas.spring.spring_torque`)."""
-    from objectives.mups.formulas.spring import spring_torque
-
     design = np.asarray(design, dtype=float)
     if design.shape != (len(PARAM_NAMES),):
         raise ValueError(f"design: expected {len(PARAM_NAMES)} physical values {PARAM_NAMES}, got shape {design.shape}")

@@ -34,7 +34,9 @@ from scipy import stats
 from objectives.mups import constants as C
 from objectives.mups.formulas.actuation import clip_action
 from objectives.mups.formulas.spring import spring_torque
+from objectives.mups.leg import shank_and_foot
 from objectives.mups.parameters import ParameterSet
+from objectives.mups.policy import leg_length
 from objectives.mups.trajectory import Observation, Trajectory
 
 NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design set"
@@ -72,9 +74,6 @@ def foot_clearance(tr: Trajectory) -> np.ndarray:
     mups_leg shank of another length l_shank adds (l_shank − 0.22 m) along the knee → foot-centre
     direction θ₂ = pitch + q_hip + q_knee + the foot's offset angle; less the design's foot radius.
     (The equal-link leg is the hardware's formula to the bit: its shank term is not added.)"""
-    from objectives.mups.leg import shank_and_foot
-    from objectives.mups.policy import leg_length
-
     pitch, q1, q2 = tr.base[:, :, 2], tr.q[:, :, 0], tr.q[:, :, 1]
     ell, _ = leg_length(q2, np)
     psi = pitch + q1 + 0.5 * (q2 + C.FOOT_OFFSET_ANGLE)

@@ -87,7 +87,7 @@ def elu(x):
 class NumpyActor:
     """The privileged encoder and the actor of :class:`networks.PrivilegedActor` in numpy float64 (same
     weights), as expressions: plain arrays in, plain arrays out, and traceable by the simulator's
-    compiler (:meth:`LearnedPolicy.compiled_step`)."""
+    compiler (:func:`learned.acceleration.compiled_step`)."""
 
     def __init__(self, actor: torch.nn.Module):
         lin = lambda seq: [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
@@ -332,7 +332,7 @@ def learned_layout(n_in: int, widths: list, latent_size: int) -> tuple[int, ...]
 
 
 def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0), elu: int | None = None) -> tuple:
-    """The actor step of :meth:`learned.policy.LearnedPolicy._actions` for one design, with the
+    """The actor step of :meth:`learned.policy.LearnedPolicy.step_actions` for one design, with the
     checkpoint's weights compiled in as constants (float32 storage of float32 values, :func:`weight_storage`;
     float64 arithmetic): the 21-value frame (:func:`formulas.frame.frame`,
     same operations, clipped to ±50), [frame | latent | 0], the ELU body and the output layer, each

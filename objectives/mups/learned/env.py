@@ -38,7 +38,9 @@ from objectives.mups.formulas.actuation import clip_action, pd_torque
 from objectives.mups.formulas.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.commands import CommandSettings
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
+from objectives.mups.leg import LegModels
 from objectives.mups.parameters import ParameterSet, nominal_of
+from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.torch_threads import torch_single_thread
@@ -236,8 +238,6 @@ def _leg_builder(sim: SimSettings, leg: bool, ndesign: int):
         return None
     if ndesign != 8:
         raise ConfigError(f"HopperEnv: leg=True needs the 8-D box of mups_leg, got {ndesign}-D")
-    from objectives.mups.leg import LegModels
-
     return LegModels(sim)
 
 
@@ -247,8 +247,6 @@ def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: in
     Each env gets its own payload, drawn once at creation as the original's mass randomisation
     (facts §9.6), and its own model (``Simulator.env_models``); the draws use their own stream, so
     the design draws are those of a run without payload."""
-    from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
-
     payload = payload if isinstance(payload, PayloadRange) or payload is None else PayloadRange.from_config(payload)
     if payload is None:
         return Simulator(sim, threads=threads, ndesign=ndesign), None
