@@ -77,7 +77,7 @@ def test_frame_with_a_given_zero_and_clock_is_the_same_frame():
 def test_numpy_elu_is_torch_elu():
     """The actor's numpy ELU (three passes) equals max(x, 0) + expm1(min(x, 0)) bit for bit and
     torch's ELU to rounding, over many scales, subnormals, ±0, ±inf and NaN."""
-    from objectives.mups.learned.policy import _elu
+    from objectives.mups.formulas.actor import elu as _elu
 
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.normal(size=20000) * s for s in (1e-12, 1e-6, 1e-2, 1.0, 30.0)]
