@@ -11,6 +11,8 @@ defaults:
 
 seed: 0            # any integer >= 0 (0 is valid: seeding goes through numpy SeedSequence)
 generations: 50    # G
+budget: null       # objective evaluations (every candidate + every surrogate rollout); an integer
+                   # replaces generations by the whole generations that fit (surge_bench/budget.py)
 
 resume: false      # true: reuse an existing run / sweep folder, skipping jobs already complete with the
                    # same config (summary.json config_hash) and rerunning incomplete, failed, interrupted ones

@@ -139,6 +139,12 @@ class Optimizer(ABC):
         self.popsize = int(popsize)
         self.name = name or type(self).__name__.lower()
 
+    @property
+    def evaluations_per_generation(self) -> int:
+        """Objective evaluations one generation spends: its candidates plus its surrogate rollouts
+        (what :class:`CountingObjective` counts; a ``budget`` divides by it, surge_bench/budget.py)."""
+        return self.popsize
+
     def check_objective(self, objective: Objective) -> None:
         """Fail before the run if this optimizer needs a gradient the objective cannot give."""
         if objective.space.dim != self.space.dim:

@@ -65,6 +65,10 @@ class CMAES(Optimizer):
         self._asked = None
 
     @property
+    def evaluations_per_generation(self) -> int:
+        return int(self.es.popsize)  # pycma's, so a cma_options popsize is counted as sampled
+
+    @property
     def sampling_mean(self) -> np.ndarray:
         return self._sampled_from
 

@@ -57,6 +57,10 @@ class GD(Optimizer):
         self.adam.zero_grad(set_to_none=True)
 
     @property
+    def evaluations_per_generation(self) -> int:
+        return 1  # the surrogate rollout at the design is the generation's one evaluation
+
+    @property
     def sampling_mean(self) -> np.ndarray:
         return self._current
 

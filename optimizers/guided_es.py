@@ -87,6 +87,10 @@ class GuidedES(Optimizer):
         self.x = self.space.clip(self.x - self.lr * clip_norm(g, self.grad_clip))
 
     @property
+    def evaluations_per_generation(self) -> int:
+        return 2 * (self.popsize // 2) + int(self.needs_surrogate)  # the pairs + the surrogate rollout (alpha < 1)
+
+    @property
     def sampling_mean(self) -> np.ndarray:
         return self._centre
 

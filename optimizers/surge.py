@@ -61,6 +61,10 @@ class SurGE(CMAES):
         self.mean_update = mean_update
         self._gradf = None
 
+    @property
+    def evaluations_per_generation(self) -> int:
+        return super().evaluations_per_generation + 1  # the candidates + the surrogate rollout at the mean
+
     def covariance(self) -> np.ndarray:
         """pycma's C with its diagonal scaling (identity unless CMA_stds is set), without σ²."""
         d = np.broadcast_to(np.asarray(self.es.sigma_vec.scaling, dtype=float), (self.space.dim,))

@@ -15,8 +15,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from objectives import validate
 from objectives.space import ConfigError
+from surge_bench.budget import check_budget
 
-TOP_LEVEL_KEYS = ("optimizer", "objective", "seed", "generations", "resume", "overwrite", "record", "hydra")
+TOP_LEVEL_KEYS = ("optimizer", "objective", "seed", "generations", "budget", "resume", "overwrite", "record", "hydra")
 RECORD_KEYS = ("gradient_check", "gradient_check_step")
 
 
@@ -33,9 +34,10 @@ def unknown_key(field: str, keys, allowed: tuple[str, ...]) -> None:
 
 def check_run_config(cfg: DictConfig) -> None:
     """ConfigError (one line naming the field) for an unknown top-level or ``record.*`` key, a
-    ``record.gradient_check`` that is not a boolean, or a ``record.gradient_check_step`` that is
+    ``budget`` that is not null or an integer >= 1, a ``record.gradient_check`` that is not a boolean, or a ``record.gradient_check_step`` that is
     not a finite number > 0."""
     unknown_key("", cfg.keys(), TOP_LEVEL_KEYS)
+    check_budget(cfg.get("budget"))
     record = cfg.get("record")
     if record is None:
         return

@@ -19,6 +19,7 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
+from surge_bench.budget import budget_generations
 from surge_bench.config_check import check_run_config
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
@@ -108,7 +109,10 @@ def build(cfg: DictConfig, parallel_jobs: int = 1):
     """Objective and optimizer for cfg (raises ConfigError before anything runs).
 
     ``parallel_jobs``: jobs running beside this one on the same cores; an unset
-    ``objective.threads`` becomes cores // parallel_jobs (surge_bench.resources)."""
+    ``objective.threads`` becomes cores // parallel_jobs (surge_bench.resources). With ``budget``
+    set, ``cfg.generations`` is replaced by the whole generations the budget buys
+    (:mod:`surge_bench.budget`) and the optimizer is built for them, from a fresh generator of the
+    same seed: the records are those of a run configured with that ``generations``."""
     check_run_config(cfg)
     display_meta(cfg.get("optimizer"), "optimizer")
     generations = cfg.get("generations")
@@ -120,12 +124,16 @@ def build(cfg: DictConfig, parallel_jobs: int = 1):
         extra["threads"] = simulator_threads(parallel_jobs)
     objective = instantiate_plugin(cfg.objective, "objective", rng=rngs["objective"], **extra)
     optimizer = instantiate_plugin(cfg.optimizer, "optimizer", space=objective.space, rng=rngs["optimizer"])
+    if cfg.get("budget") is not None:  # generations follow from the budget; the optimizer is built for them
+        cfg.generations = budget_generations(cfg.budget, optimizer)
+        optimizer = instantiate_plugin(cfg.optimizer, "optimizer", space=objective.space,
+                                       rng=generators(cfg.get("seed"))["optimizer"])
     optimizer.check_objective(objective)
     return objective, optimizer
 
 
 def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
-    """Run metadata for summary.json: optimizer, display, objective, seed, generations, ..."""
+    """Run metadata for summary.json: optimizer, display, objective, seed, generations, budget, ..."""
     choices = choices or {}
     method = choices.get("optimizer") or cfg.optimizer.get("name")
     try:
@@ -139,6 +147,7 @@ def run_meta(cfg: DictConfig, choices: dict | None = None) -> dict:
         "objective": choices.get("objective") or cfg.objective.get("name"),
         "seed": cfg.get("seed"),
         "generations": cfg.get("generations"),
+        "budget": cfg.get("budget"),
         "versions": versions(),
         "git_commit": git_commit(),
         "slurm": slurm_job(),
@@ -216,6 +225,8 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     except ConfigError as exc:
         write_failed(run_dir, meta, f"{type(exc).__name__}: {exc}")
         raise
+    if cfg.get("budget") is not None:  # the generations the budget bought
+        meta.update(generations=cfg.generations, config=_flat_config_or_none(cfg))
     meta["objective_info"] = objective.describe()
     recorder = Recorder(run_dir, objective.space, meta)
     record = cfg.get("record") or {}

@@ -65,7 +65,8 @@ def register_resolvers() -> None:
 
 
 def config_hash(cfg: DictConfig | dict) -> str:
-    """sha256 (16 hex) of the resolved task config without :data:`HASH_EXCLUDED` keys."""
+    """sha256 (16 hex) of the resolved task config without :data:`HASH_EXCLUDED` keys (and without
+    ``budget`` when it is null, so runs recorded before the key existed still match)."""
     if isinstance(cfg, DictConfig):
         if "hydra" in cfg:  # a launcher's job config: the hydra node is not part of the task (and may not resolve)
             cfg = cfg.copy()
@@ -78,6 +79,8 @@ def config_hash(cfg: DictConfig | dict) -> str:
     else:
         data = json.loads(json.dumps(cfg, default=str))
     data.pop("hydra", None)
+    if "budget" in data and data["budget"] is None:  # no budget: hashes as before the key existed (resume)
+        del data["budget"]
     for dotted in HASH_EXCLUDED:
         *parents, last = dotted.split(".")
         node = data

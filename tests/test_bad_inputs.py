@@ -26,6 +26,13 @@ CASES = [
     (RUN, ["generations=0"], "generations: must be an integer >= 1"),
     (RUN, ["generations=abc"], "generations: must be an integer >= 1"),
     (RUN, ["generations=2.5"], "generations: must be an integer >= 1"),
+    (RUN, ["budget=0"], "budget: must be null (generations decide) or an integer >= 1 (objective evaluations), got 0"),
+    (RUN, ["budget=-16"], "budget: must be null (generations decide) or an integer >= 1"),
+    (RUN, ["budget=160.5"], "budget: must be null (generations decide) or an integer >= 1"),
+    (RUN, ["budget=abc"], "budget: must be null (generations decide) or an integer >= 1"),
+    (RUN, ["budget=true"], "budget: must be null (generations decide) or an integer >= 1"),
+    (RUN, ["optimizer=surge", "objective=sphere", "budget=16"],
+     "budget: 16 evaluations buy no generation of optimizer 'surge' (17 evaluations per generation)"),
     (RUN, ["optimizer.popsize=1"], "optimizer.popsize: must be an integer >= 2"),
     (RUN, ["optimizer.sigma0=-1"], "optimizer.sigma0"),
     (RUN, ["optimizer.sigma0=nan"], "optimizer.sigma0"),
@@ -116,7 +123,7 @@ CASES = [
     (LAUNCHER, ["n_jobs=true"], "hydra.launcher.n_jobs: must be an integer >= 1"),
     # issue 21 part B: the run config's own keys, vector settings, analysis --out, analysis.query
     (RUN, ["+generation=3"], "generation: unknown key (did you mean 'generations'?); allowed: optimizer, objective, "
-                             "seed, generations, resume, overwrite, record, hydra"),
+                             "seed, generations, budget, resume, overwrite, record, hydra"),
     (RUN, ["+foo=1"], "foo: unknown key; allowed: optimizer, objective, seed"),
     (RUN, ["+record.gradient_chek=true"], "record.gradient_chek: unknown key (did you mean 'gradient_check'?); "
                                           "allowed: gradient_check, gradient_check_step"),
@@ -343,6 +350,8 @@ def _one_line_no_traceback(res) -> str:
 @pytest.mark.parametrize(("module", "args", "fragment"), [
     ("surge_bench", ["+objective.cost.w_foo=1"], "unknown key 'w_foo' for CostSettings"),
     ("surge_bench", ["objective.n_steps=abc"], "objective.n_steps: must be an integer >= 1, got 'abc'"),
+    ("surge_bench", ["objective=sphere", "budget=0"], "budget: must be null (generations decide) or an integer >= 1"),
+    ("surge_bench", ["objective=sphere", "budget=1.5"], "budget: must be null (generations decide) or an integer >= 1"),
     ("surge_bench", ["objective=flat_basin", "objective.width=1e-200"], "objective.width"),
     ("surge_bench", ["objective=mups_forward", "objective.cost.v_des=0.7"], "objective.cost.v_des: 0.7 m/s is outside"),
     ("surge_bench.landscape", ["objective=sphere", "objective.dim=2", "fd.step=0", "grid=3"], "fd.step: must be"),

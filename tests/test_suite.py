@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import compose_cfg
+from omegaconf import OmegaConf
 
 from analysis import metrics, suite, suite_table, table
 from surge_bench import robustness
@@ -139,7 +140,8 @@ def test_the_suite_preset_sweeps_problems_budgets_methods_and_seeds():
         cfg = compose(config_name="config", overrides=["+experiment=suite"], return_hydra_config=True)
     params = cfg.hydra.sweeper.params
     assert params.objective.split(",") == ["mups", "mups_slice", "mups_forward", "mups_payload", "mups_leg"]
-    assert params.generations.split(",") == ["10", "50"]
+    assert params.budget.split(",") == ["160", "800"] and "generations" not in params
+    assert "_B${budget}_" in OmegaConf.to_container(cfg.hydra.sweep)["subdir"]
     assert params.optimizer.split(",") == ["cmaes", "surge", "surge_nodecay", "gd", "guided_es", "ng_de", "ng_ngopt",
                                            "random_search"]
     assert params.seed == "range(10)" and "experiments/suite" in cfg.hydra.sweep.dir
@@ -152,10 +154,10 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
 
     sweep = tmp_path / "sweep"
     res = run_cli(["-m", "+experiment=suite", "objective=sphere,rosenbrock", "optimizer=cmaes,random_search",
-                   "seed=0,1", "generations=3", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path)
+                   "seed=0,1", "budget=48", f"hydra.sweep.dir={sweep}", "hydra/launcher=basic"], cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     dirs = sorted(p.parent for p in sweep.glob("*/summary.json"))
-    assert len(dirs) == 8 and all("_G3_" in d.name for d in dirs)
+    assert len(dirs) == 8 and all("_B48_" in d.name for d in dirs)
     assert robustness.main([str(sweep), "--k", "4"]) == 0  # the noise floor at the optima
     report = tmp_path / "report"
     assert analysis_main([str(sweep), "--out", str(report), "--bootstrap", "100", "--robust-k", "4"]) == 0
