@@ -4,7 +4,9 @@ Fitness is f(x) - f_opt, so 0 is optimal on every function and instance and runs
 scale. Instances follow pycma's ``cma.bbobbenchmarks`` numbering (the BBOB-2009 convention: the
 instance seeds x_opt, f_opt and the rotations as rseed = function + 1e4 * instance). pycma draws
 these from its own Park-Miller generator, never from numpy's global RNG (a test holds it to that).
-Normalised and physical coordinates coincide; the standard domain is [-5, 5]^n.
+Normalised and physical coordinates coincide; the standard domain is [-5, 5]^n. The values equal
+COCO's (``cocoex``, suite ``bbob``) for every function, instance and dimension COCO has: f7 is
+evaluated as :data:`ROW_BY_ROW` says, f20 takes COCO's x_opt constant (:data:`SCHWEFEL_X_OPT`).
 """
 from __future__ import annotations
 
@@ -16,6 +18,12 @@ from objectives.space import ConfigError, box_space
 from objectives.surrogate_bias import to_plain
 
 FUNCTIONS = range(1, 25)
+# pycma's step ellipsoid (f7) on a batch takes its |x1| term from a view of the transformed
+# candidates that the step rounding then rounds in place, so f is flat (f - f_opt = 0) on most of
+# the box near x_opt; on one candidate (a 1-D array) the term is a copy, as in COCO. f7 is
+# therefore evaluated one row at a time (tests/test_bbob_coco.py holds all 24 to cocoex).
+ROW_BY_ROW = frozenset({7})
+SCHWEFEL_X_OPT = 0.5 * 4.2096874637  # f20: COCO's f_schwefel.c constant (pycma's differs in the 10th digit)
 
 
 def _integer(field: str, value, allowed: str, ok) -> int:
@@ -44,6 +52,9 @@ class BbobObjective(Objective):
         self.space = box_space(dim, to_plain(lower), to_plain(upper), to_plain(x0))
         self._fun, self.fopt_raw = bbobbenchmarks.instantiate(self.function, iinstance=self.instance)
         self._fun(np.zeros((1, dim)))  # fixes the dimension, which sets x_opt
+        if self.function == 20:  # COCO's Schwefel optimum is 4.2096874637 / 2 per axis, pycma's ...633 / 2
+            self._fun.xopt = np.sign(self._fun.xopt) * SCHWEFEL_X_OPT
+            self._fun.lastshape = None  # pycma rebuilds its per-batch copies of x_opt on the next call
 
     @property
     def x_opt(self) -> np.ndarray:
@@ -53,7 +64,10 @@ class BbobObjective(Objective):
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
         X = self.space.check_batch(X)
         with np.errstate(all="ignore"):
-            f = np.asarray(self._fun(X.copy()), dtype=float).reshape(-1) - self.fopt_raw
+            if self.function in ROW_BY_ROW:
+                f = np.array([float(self._fun(x.copy())) for x in X], dtype=float) - self.fopt_raw
+            else:
+                f = np.asarray(self._fun(X.copy()), dtype=float).reshape(-1) - self.fopt_raw
         bad = ~np.isfinite(f)
         return Evaluation(fitness=np.where(bad, self.penalty, f), flagged=bad,
                           reasons=["non-finite value" if b else "" for b in bad])
