@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 from conftest import compose_cfg
 from omegaconf import OmegaConf
 
-from surge_bench.records import strip_timing
+from surge_bench.records import Recorder, strip_timing
 from surge_bench.run import build, run
 from surge_bench.run_dir import config_hash
 
@@ -64,3 +65,28 @@ def test_no_budget_keeps_the_config_hash_and_the_generations(tmp_path):
     assert config_hash(cfg) == config_hash(without_key)  # resume still matches runs recorded before the key
     summary = run(cfg, tmp_path)
     assert summary["budget"] is None and summary["generations_done"] == 3 and summary["evaluations"] == 48
+
+
+@pytest.mark.parametrize("method", ["surge", "guided_es", "gd", "cmaes"])
+def test_the_population_evaluation_index_is_the_order_of_evaluation(method, tmp_path):
+    """docs/records.md: row (g, index) is evaluation evaluations[g] - rows(g) + index + 1, the
+    surrogate rollouts (no row) counted; checked against the order the objective saw its points."""
+    objective, optimizer = build(compose_cfg([f"optimizer={method}", "objective=sphere", "budget=60"]))
+    seen = []
+
+    class Logged(type(objective)):  # the real objective, which notes each point it is asked for
+        def evaluate_detailed(self, X):
+            seen.extend(np.array(X, dtype=float))
+            return super().evaluate_detailed(X)
+
+    objective.__class__ = Logged
+    recorder = Recorder(tmp_path, objective.space, {})
+    for g in range(60 // PER_GENERATION[method]):
+        recorder.write(g, optimizer.step(objective, g))
+    pop = pd.read_csv(tmp_path / "population.csv")
+    evals = pd.read_csv(tmp_path / "generations.csv")["evaluations"].to_numpy()
+    rows = pop.groupby("generation")["index"].transform("size").to_numpy()
+    index = evals[pop["generation"]] - rows + pop["index"].to_numpy() + 1
+    assert len(seen) == evals[-1]
+    x = pop[[f"x_{p}" for p in objective.space.names]].to_numpy()
+    np.testing.assert_array_equal(np.stack(seen)[index - 1], x)
