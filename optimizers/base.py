@@ -64,7 +64,7 @@ class Generation:
     sigma: float  # step size used to sample (GD: learning rate)
     evaluations: int  # objective evaluations spent this generation (candidates + surrogate rollouts)
     extras: dict = field(default_factory=dict)  # RECORD_EXTRAS columns (see record_extras), then plugin-own keys
-    timings: dict = field(default_factory=dict)  # grad_s, eval_s, update_s
+    timings: dict = field(default_factory=dict)  # grad_s, eval_s, update_s (the optimizer's own time)
 
 
 class CountingObjective:
@@ -130,6 +130,7 @@ class Optimizer(ABC):
     """Base class. Subclasses are built by Hydra with ``space`` and ``rng`` given by the harness."""
 
     needs_surrogate: bool = False
+    own_s: float = 0.0  # this generation's optimizer time inside _ask / _evaluate (see _evaluate)
 
     def __init__(self, space: DesignSpace, rng: np.random.Generator, popsize: int = 16, name: str | None = None):
         if isinstance(popsize, bool) or not isinstance(popsize, (int, np.integer)) or popsize < 2:
@@ -154,19 +155,20 @@ class Optimizer(ABC):
         t0 = time.perf_counter()
         extras = self._prepare(counted, generation)
         t1 = time.perf_counter()
+        self.own_s = 0.0
         X = self._ask()
         evaluation = self._evaluate(counted, X)
         t2 = time.perf_counter()
         self._tell(X, evaluation)
         t3 = time.perf_counter()
         return Generation(
-            candidates=np.array(X, dtype=float),
+            candidates=np.array(self._evaluated(X), dtype=float),
             evaluation=evaluation,
             mean=np.array(self.sampling_mean, dtype=float),
             sigma=float(self.step_size),
             evaluations=counted.count,
             extras=extras,
-            timings={"grad_s": t1 - t0, "eval_s": t2 - t1, "update_s": t3 - t2},
+            timings={"grad_s": t1 - t0, "eval_s": t2 - t1 - self.own_s, "update_s": t3 - t2 + self.own_s},
         )
 
     def _prepare(self, objective: CountingObjective, generation: int) -> dict:
@@ -179,7 +181,15 @@ class Optimizer(ABC):
         """Candidates (P, n) in normalised coordinates, inside the bounds."""
 
     def _evaluate(self, objective: CountingObjective, X: np.ndarray) -> Evaluation:
+        """The Evaluation of the rows :meth:`_evaluated` returns (all of X unless a plugin says otherwise).
+        Time the optimizer itself spends inside ``_ask`` / ``_evaluate`` (a model fitted while asking
+        or between true evaluations) is added to ``self.own_s``: it is moved from eval_s to update_s."""
         return objective.evaluate_detailed(X)
+
+    def _evaluated(self, X: np.ndarray) -> np.ndarray:
+        """The rows of X that were truly evaluated, in the order of the Evaluation (default: all of X;
+        a surrogate-assisted plugin evaluates only part of its population)."""
+        return X
 
     @abstractmethod
     def _tell(self, X: np.ndarray, evaluation: Evaluation) -> None:

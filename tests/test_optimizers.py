@@ -19,6 +19,10 @@ from surge_bench.run import build
 LANDSCAPES = ["sphere", "ellipsoid", "rosenbrock", "rastrigin", "flat_basin"]
 # Every optimizer config of the project: a new conf/optimizer/<name>.yaml is tested without an edit here.
 OPTIMIZERS = sorted(p.stem for p in (CONF / "optimizer").glob("*.yaml"))
+# Optuna's GPSampler takes about a second per trial here (docs/optimizers.md): smaller batches keep it quick
+QUICK = {"optuna_gp": ["optimizer.popsize=4"]}
+# Surrogate-assisted: evaluates only part of its population (the candidates are what was evaluated)
+PARTIAL = {"lq_cmaes"}
 
 
 def make(optimizer: str, objective: str, seed: int = 1, extra: list[str] | None = None):
@@ -41,12 +45,13 @@ def _nevergrad_preset(optimizer: str) -> bool:
 
 # The matrix: every optimizer family (its own class or YAML) on every landscape; a Nevergrad preset is the
 # plugin that nevergrad.yaml already runs on the matrix, so it gets one landscape (rosenbrock), a quick smoke.
-MATRIX = [(o, ls) for o in OPTIMIZERS for ls in (["rosenbrock"] if _nevergrad_preset(o) else LANDSCAPES)]
+MATRIX = [(o, ls) for o in OPTIMIZERS for ls in (["rosenbrock"] if _nevergrad_preset(o) or o in QUICK else LANDSCAPES)]
 
 
 @pytest.mark.parametrize("optimizer, landscape", MATRIX, ids=[f"{o}-{ls}" for o, ls in MATRIX])
 def test_every_optimizer_runs_on_every_landscape(optimizer, landscape):
-    cfg = compose_cfg([f"optimizer={optimizer}", f"objective={landscape}", "seed=1", "generations=5"])
+    cfg = compose_cfg([f"optimizer={optimizer}", f"objective={landscape}", "seed=1", "generations=5",
+                       *QUICK.get(optimizer, [])])
     obj, opt = build(cfg)
     n, best = obj.space.dim, math.inf
     f_x0 = float(obj.evaluate(obj.space.x0[None])[0])
@@ -61,17 +66,21 @@ def test_every_optimizer_runs_on_every_landscape(optimizer, landscape):
         # every candidate costs one evaluation; a surrogate call at most one rollout more
         assert P <= gen.evaluations <= P + int(opt.needs_surrogate)
         if "popsize" in cfg.optimizer:
-            assert P == cfg.optimizer.popsize
+            assert 1 <= P <= cfg.optimizer.popsize if optimizer in PARTIAL else P == cfg.optimizer.popsize
         best = min(best, float(gen.evaluation.fitness.min()))
     # five generations from x0 = 5 σ0 away from the optimum find something better than x0
     # (GD's first candidate is x0 itself and its lr 0.01 steps are small, so "no worse" for it;
     # Nevergrad's CMA variants spend their first generations around x0 without keeping it: within 5 %)
     # (random_search ignores x0 by design, the floor of every comparison: only a finite best for it)
-    slack = 1.05 if optimizer in ("ng_cma", "ng_ngopt") else 1.0
+    # (Optuna's first trial is x0 itself and its first 10 trials are random: "no worse"; lq-CMA-ES
+    # spends a fraction of the evaluations in these 5 generations, still within 10 %)
+    slack = {"ng_cma": 1.05, "ng_ngopt": 1.05, "lq_cmaes": 1.1}.get(optimizer, 1.0)
     if optimizer == "random_search":
         assert np.isfinite(best)
+    elif optimizer.startswith("optuna_"):
+        assert best <= f_x0
     else:
-        assert best < slack * f_x0 if P > 1 else best <= f_x0
+        assert best < slack * f_x0 if P > 1 or optimizer in PARTIAL else best <= f_x0
 
 
 def test_mean_shift_matches_paper_equation_from_pycma_state():
@@ -228,7 +237,7 @@ def test_no_global_rng_and_no_files_in_cwd(tmp_path, monkeypatch):
     np.random.seed(123)
     state = np.random.get_state()[1].copy()
     for name in OPTIMIZERS:
-        obj, opt = make(name, "rastrigin", seed=0)
+        obj, opt = make(name, "rastrigin", 0, QUICK.get(name))
         for g in range(3):
             opt.step(obj, g)
     np.testing.assert_array_equal(np.random.get_state()[1], state)

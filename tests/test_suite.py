@@ -141,7 +141,7 @@ def test_the_suite_preset_sweeps_problems_budgets_methods_and_seeds():
     assert params.objective.split(",") == ["mups", "mups_slice", "mups_forward", "mups_payload", "mups_leg"]
     assert params.generations.split(",") == ["10", "50"]
     assert params.optimizer.split(",") == ["cmaes", "surge", "surge_nodecay", "gd", "guided_es", "ng_de", "ng_ngopt",
-                                           "random_search"]
+                                           "lq_cmaes", "optuna_tpe", "random_search"]
     assert params.seed == "range(10)" and "experiments/suite" in cfg.hydra.sweep.dir
 
 

@@ -1,6 +1,11 @@
 # @package _global_
-# Paper Table II / Fig. 3-4: the 4-D MUPS co-design, the paper's four methods and two Nevergrad
-# peers (ng_de = TwoPointsDE, ng_ngopt = NgIohTuned; needs pip install -e '.[peers]') x ten seeds.
+# Paper Table II / Fig. 3-4: the 4-D MUPS co-design, the paper's four methods, two Nevergrad
+# peers (ng_de = TwoPointsDE, ng_ngopt = NgIohTuned), lq-CMA-ES (pycma's learned surrogate) and
+# Optuna's TPE (optuna_tpe; the peers need pip install -e '.[peers]') x ten seeds.
+# Not optuna_gp: Optuna's GPSampler took 85-87 s of its own per generation of 16 trials already at
+# 32-48 trials here (docs/optimizers.md), so one G 50 run costs far more than the ~3 min of every
+# other method; run it at the small budget on its own:
+#   python -m surge_bench -m +experiment=paper_table optimizer=optuna_gp generations=10
 #   python -m surge_bench -m +experiment=paper_table
 #   python -m surge_bench.robustness outputs/experiments/paper_table     # robust score of each best design
 #   python -m analysis outputs/experiments/paper_table --out docs/results/paper_table
@@ -14,5 +19,5 @@ hydra:
     dir: outputs/experiments/paper_table/${now:%Y-%m-%d_%H-%M-%S}_${surge_bench.uid:}
   sweeper:
     params:
-      optimizer: cmaes,surge,surge_nodecay,gd,ng_de,ng_ngopt
+      optimizer: cmaes,surge,surge_nodecay,gd,ng_de,ng_ngopt,lq_cmaes,optuna_tpe
       seed: range(10)
