@@ -143,7 +143,7 @@ def test_the_suite_preset_sweeps_problems_budgets_methods_and_seeds():
     assert params.budget.split(",") == ["160", "800"] and "generations" not in params
     assert "_B${budget}_" in OmegaConf.to_container(cfg.hydra.sweep)["subdir"]
     assert params.optimizer.split(",") == ["cmaes", "surge", "surge_nodecay", "gd", "guided_es", "ng_de", "ng_ngopt",
-                                           "random_search"]
+                                           "lq_cmaes", "optuna_tpe", "random_search"]
     assert params.seed == "range(10)" and "experiments/suite" in cfg.hydra.sweep.dir
 
 
