@@ -39,10 +39,11 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from objectives.space import ConfigError
-from surge_bench import claims
+from surge_bench import claims, manifest
 from surge_bench.claims import CLAIM
 from surge_bench.records import live_status
 from surge_bench.records import summary_or_none as read_summary  # a summary.json as a dict, None if unusable
@@ -150,9 +151,9 @@ def check_target(field: str, folder: Path) -> None:
             break
 
 
-def _claim(field: str, folder: Path, exclusive: bool, can_resume: bool) -> None:
+def _claim(field: str, folder: Path, exclusive: bool, can_resume: bool, kind: str = "run") -> None:
     try:
-        claims.claim(folder, exclusive=exclusive)
+        claims.claim(folder, exclusive=exclusive, kind=kind)
     except FileExistsError:  # another process claimed it a moment ago
         raise ConfigError(refusal(field, folder, "a run that another process started just now", can_resume)) from None
     except BlockingIOError:  # its owner took the lock between the check and now
@@ -167,20 +168,46 @@ def _status_word(folder: Path) -> str:
     return f"a run (status {live_status(summary)[0]})" if summary else "records"
 
 
+def folder_kind(folder: Path) -> str | None:
+    """What folder's own top level is: ``"run"`` (claim.json with summary.json or Hydra's
+    .hydra/config.yaml: a run or a tool's folder), ``"sweep"`` (multirun.yaml with claim.json or a
+    job subfolder), or None — never judged by records somewhere below it."""
+    folder = Path(folder)
+    if (folder / "multirun.yaml").is_file() and not (folder / "multirun.yaml").is_symlink():
+        jobs = [c for c in folder.iterdir() if c.is_dir() and not c.is_symlink()
+                and ((c / "summary.json").is_file() or (c / ".hydra" / "overrides.yaml").is_file())]
+        if (folder / CLAIM).is_file() or jobs:
+            return "sweep"
+    if (folder / CLAIM).is_file() and ((folder / "summary.json").is_file() or (folder / ".hydra" / "config.yaml").is_file()):
+        return "run"
+    return None
+
+
+def _kind_refusal(field: str, folder: Path, found: str) -> ConfigError:
+    if found == "sweep":
+        return ConfigError(f"{field}: {folder} is a sweep folder (multirun.yaml); a single run never goes into it: "
+                           f"resume or overwrite it as a sweep (-m hydra.sweep.dir={folder}) or choose another {field}")
+    return ConfigError(f"{field}: {folder} is a single run's folder (claim.json, summary.json at its top); a sweep "
+                       f"never goes into it: resume or overwrite it without -m (hydra.run.dir={folder}) or choose another {field}")
+
+
 def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup: str | None = None,
-                 can_resume: bool = True, before_backup=None) -> None:
+                 can_resume: bool = True, before_backup=None, kind: str | None = None) -> None:
     """Claim folder for a new run or sweep, or refuse (ConfigError) — before anything is written.
 
-    before_backup: called (may raise ConfigError) under resume after the folder's checks and before
-    ``backup`` is renamed, so a refused resume leaves the folder as it was."""
+    kind: ``"run"`` or ``"sweep"`` (default: a sweep when ``backup`` is set); resume and overwrite
+    take only a folder whose own top level is of that kind (:func:`folder_kind`) and that holds no
+    link. before_backup: called (may raise ConfigError) under resume after the folder's checks and
+    before ``backup`` is renamed, so a refused resume leaves the folder as it was."""
     folder = Path(folder)
+    kind = kind or ("sweep" if backup else "run")
     check_target(field, folder)
     try:
         occupied = folder.exists() and any(folder.iterdir())
     except OSError as exc:
         raise _fs_error(field, folder, exc) from None
     if not occupied:
-        _claim(field, folder, True, can_resume)
+        _claim(field, folder, True, can_resume, kind)
         return
     owner = claims.claim_owner_alive(folder)
     if owner:
@@ -188,36 +215,51 @@ def guard_folder(field: str, folder: Path, resume: bool, overwrite: bool, backup
                           f"wait for it or stop it before reusing the folder")
     if not (resume or overwrite):
         raise ConfigError(refusal(field, folder, _status_word(folder), can_resume))
+    switch = "overwrite" if overwrite else "resume"
+    linked = manifest.links(folder)
+    if linked:
+        raise ConfigError(f"{switch}: {folder / linked[0]} is a link; surge-bench never follows a link inside a run "
+                          f"folder and nothing was changed: remove the link or choose another {field}")
     live = live_jobs(folder)
     if live:
         raise ConfigError(f"{field}: {folder} is still being written by a live run ({live[0]}); "
                           f"wait for it or stop it before resume / overwrite")
+    found = folder_kind(folder)
+    if found is not None and found != kind:
+        raise _kind_refusal(field, folder, found)
     if overwrite:
         if not (folder / CLAIM).is_file():
             raise ConfigError(f"overwrite: {folder} was not written by surge-bench (no {CLAIM}); overwrite=true "
                               f"deletes only the harness's own folders: empty it yourself or choose another {field}")
         foreign = claims.foreign_files(folder)
         if foreign:
-            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-            raise ConfigError(f"overwrite: {folder} holds files surge-bench did not write ({shown}); nothing was "
-                              f"deleted: move them away or choose another {field}")
+            more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+            raise ConfigError(f"overwrite: {folder} holds files surge-bench did not write ({foreign[0]}{more}); nothing "
+                              f"was deleted: move them away or choose another {field}")
         try:
             claims.remove_harness_files(folder)
         except OSError as exc:
             raise _fs_error(field, folder, exc) from None
-        _claim(field, folder, True, can_resume)
+        _claim(field, folder, True, can_resume, kind)
         return
-    if not ((folder / CLAIM).is_file() or any(folder.rglob("summary.json"))):
-        raise ConfigError(f"resume: {folder} holds no surge-bench run; choose the folder of the run or sweep to resume")
+    if found is None:
+        what = "claim.json and summary.json" if kind == "run" else "multirun.yaml and job folders"
+        raise ConfigError(f"resume: {folder} holds no surge-bench {'run' if kind == 'run' else 'sweep'} at its own top "
+                          f"level (no {what}); records somewhere below do not count: choose the folder of the run "
+                          f"or sweep itself")
     if before_backup is not None:
         before_backup()
     try:
+        if manifest.load(folder) is None:  # written by an older surge-bench: list its exact known files
+            manifest.adopt_old_format(folder, kind)
         if backup and (folder / backup).exists():
             stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
-            (folder / backup).rename(folder / f"{Path(backup).stem}.{stamp}{Path(backup).suffix}")
+            kept = f"{Path(backup).stem}.{stamp}{Path(backup).suffix}"
+            (folder / backup).rename(folder / kept)
+            manifest.note(folder, kept, declare=(backup,))
     except OSError as exc:
         raise _fs_error(field, folder, exc) from None
-    _claim(field, folder, False, can_resume)
+    _claim(field, folder, False, can_resume, kind)
 
 
 def complete_with(run_dir: Path, cfg_hash: str) -> bool:
@@ -327,18 +369,33 @@ def resume_conflicts(config: DictConfig, sweep: Path) -> list[str]:
     return out
 
 
+def _submitit_folder(config: DictConfig, sweep: Path) -> tuple[str, ...]:
+    """The top folder of submitit's files inside the sweep folder (``.submitit``), when it is new or
+    already the harness's: submitit alone writes into it."""
+    value = OmegaConf.select(config, "hydra.launcher.submitit_folder", default=None)
+    if value is None:
+        return ()
+    path, top = Path(str(value)).absolute(), sweep.absolute()
+    if top not in path.parents:
+        return ()
+    name = path.relative_to(top).parts[0]
+    owned = (manifest.load(sweep) or {}).get("folders", [])
+    return (name,) if not (sweep / name).exists() or name in owned else ()
+
+
 class RunDirGuard(Callback):
     """Claims the run / sweep folder before Hydra writes into it (released at its end), stops a
     sweep's workers on SIGTERM / SIGHUP (:mod:`surge_bench.signals`), summarises a sweep at its end."""
 
     def __init__(self) -> None:
         self.started = time.time()
+        self._job_files: dict[str, set[str]] = {}  # job folder -> the files it held at the job's start
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         try:
             resume, overwrite = switches(config)  # the tools (landscape, ...) have only overwrite
             guard_folder("hydra.run.dir", Path(_select(config, "hydra.run.dir")), resume, overwrite,
-                         can_resume="resume" in config)
+                         can_resume="resume" in config, kind="run")
         except ConfigError as exc:
             _exit(exc)
 
@@ -360,9 +417,47 @@ class RunDirGuard(Callback):
 
             guard_folder("hydra.sweep.dir", sweep, resume, overwrite, backup="multirun.yaml",
                          before_backup=refuse_changed_jobs)
+            # Hydra's launcher writes multirun.yaml next, submitit its folder: both places are empty now
+            manifest.note(sweep, declare=("multirun.yaml",), folders=_submitit_folder(config, sweep))
         except ConfigError as exc:
             _exit(exc)
+        except OSError as exc:
+            _exit(_fs_error("hydra.sweep.dir", sweep, exc))
         stop_workers_on_signal(f"sweep {sweep}")
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """List the files Hydra has just written into the job's folder (its .hydra/, the log) in the
+        folder's manifest (a sweep's job folder gets its own, naming the sweep), and remember what
+        the folder holds, so that :meth:`on_job_end` lists what the job created."""
+        from hydra.core.hydra_config import HydraConfig
+
+        folder = Path(str(config.hydra.runtime.output_dir))
+        if HydraConfig.get().mode != RunMode.RUN:
+            sweep_id = (manifest.load(Path(_select(config, "hydra.sweep.dir"))) or {}).get("id")
+            if manifest.load(folder) is None:
+                if any(folder.iterdir()):  # a job an older surge-bench wrote (resume): its exact known files
+                    manifest.adopt_old_format(folder, "job")
+            manifest.note(folder, kind="job", sweep=sweep_id)
+        hydra_dir = OmegaConf.select(config, "hydra.output_subdir", default=None)
+        rels = [f"{hydra_dir}/{name}" for name in ("config.yaml", "hydra.yaml", "overrides.yaml")] if hydra_dir else []
+        log_file = OmegaConf.select(config, "hydra.job_logging.handlers.file.filename", default=None)
+        if log_file and Path(str(log_file)).parent.resolve() == folder.resolve():
+            rels.append(Path(str(log_file)).name)
+        manifest.note(folder, *rels)
+        self._job_files[str(folder)] = {rel for rel, is_dir, link in manifest.walk(folder) if not is_dir}
+
+    def on_job_end(self, config: DictConfig, **kwargs: Any) -> None:
+        """List in the job folder's manifest every file the job created there (tool outputs
+        included), and the sizes the listed files have grown to."""
+        folder = Path(str(config.hydra.runtime.output_dir))
+        before = self._job_files.pop(str(folder), None)
+        if before is None or not folder.is_dir():
+            return
+        new = [rel for rel, is_dir, link in manifest.walk(folder)
+               if not is_dir and not link and rel not in before and rel != manifest.NAME
+               and not rel.startswith(f"{manifest.NAME}.")]
+        manifest.note(folder, *new)
+        manifest.refresh(folder)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from surge_bench.records.sweep_plan import job_key, planned_jobs
@@ -393,6 +488,7 @@ class RunDirGuard(Callback):
             first, s = next(iter(failed.items()))
             line += f"; first failure {first.name}: {s.get('error') or s.get('status')}"
         print(line, file=sys.stderr)
+        manifest.refresh(sweep)
         claims.release(sweep)
         if config_failed or failed or missing:
             sys.exit(2 if config_failed else 1)

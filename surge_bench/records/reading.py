@@ -72,6 +72,8 @@ def read_config(run_dir: Path) -> dict:
 def read_summary(run_dir: Path) -> tuple[dict, str | None]:
     """(summary dict, problem text or None)."""
     path = Path(run_dir) / SUMMARY
+    if path.is_symlink():
+        return {}, f"{SUMMARY} is a link (never followed)"
     if not path.is_file():
         return {}, f"no {SUMMARY}"
     try:

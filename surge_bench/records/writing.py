@@ -28,6 +28,7 @@ import numpy as np
 
 from objectives.space import DesignSpace
 from optimizers.base import EXTRA_NAMES, RECORD_EXTRAS, Generation
+from surge_bench import manifest
 from surge_bench.records.heartbeat import heartbeat
 
 EXTRA_COLUMNS = EXTRA_NAMES  # the optimizer record-extras schema lives in optimizers/base.py
@@ -62,11 +63,13 @@ def _json_safe(obj):
     return obj
 
 
-def write_json(path: Path, obj: dict) -> None:
+def write_json(path: Path, obj: dict, note: bool = True) -> None:
     """Write obj as JSON atomically: a reader never sees half a file; NaN -> null.
 
     The temp file is unique per writer (tempfile in the same folder), so concurrent writers never
-    share or delete each other's temp file; the rename is atomic on POSIX."""
+    share or delete each other's temp file; the rename is atomic on POSIX and replaces a link at
+    the name instead of writing through it. With ``note`` the file goes into its folder's manifest
+    (when the folder has one: :mod:`surge_bench.manifest`)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -77,13 +80,15 @@ def write_json(path: Path, obj: dict) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    if note:
+        manifest.note_if_kept(path.parent, path.name)
 
 
 def write_json_in_place(path: Path, obj: dict) -> None:
     """Rewrite an existing JSON file over its own bytes, then cut it to length: needs no new space when
     the text is not longer than the blocks the file already holds (the fallback of a full disk)."""
     data = (json.dumps(_json_safe(obj), indent=2) + "\n").encode()
-    fd = os.open(path, os.O_WRONLY)
+    fd = os.open(path, os.O_WRONLY | os.O_NOFOLLOW)
     try:
         os.pwrite(fd, data, 0)
         os.ftruncate(fd, len(data))
@@ -221,7 +226,7 @@ class Recorder:
         for row in rows:
             writer.writerow([fmt(row.get(col, math.nan)) for col in header])
         data = text.getvalue().encode()
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if new else os.O_APPEND), 0o644)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | (os.O_TRUNC if new else os.O_APPEND), 0o644)
         try:
             view = memoryview(data)
             while view:  # os.write may write less than asked
@@ -260,4 +265,6 @@ class Recorder:
 
     def _write_summary(self) -> None:
         self.summary["heartbeat"] = heartbeat()
-        write_json(self.summary_path, self.summary)
+        write_json(self.summary_path, self.summary, note=False)
+        manifest.note_if_kept(self.dir, *(p.name for p in (self.summary_path, self.generations_path,
+                                                           self.population_path) if p.exists()))
