@@ -167,6 +167,8 @@ def connect(dirs=DEFAULT_DIRS, damaged: list | None = None) -> tuple[duckdb.Duck
     con.register("runs", runs)
     con.register("generations", generations)
     con.register("population", population)
+    con.execute("SET enable_external_access = false")  # read-only: no COPY ... TO, no file read or write
+    con.execute("SET lock_configuration = true")  # and no SET that turns it back on
     return con, runs
 
 
@@ -200,6 +202,8 @@ def quote_keys(text: str, keys) -> str:
 
 
 EXAMPLE = "SELECT optimizer, count(*) FROM runs GROUP BY 1"
+#: DuckDB statement types that only read (duckdb.StatementType names)
+READ_ONLY = ("SELECT", "EXPLAIN")
 
 
 def sql(query: str, dirs=DEFAULT_DIRS, damaged: list | None = None) -> pd.DataFrame:
@@ -210,6 +214,11 @@ def sql(query: str, dirs=DEFAULT_DIRS, damaged: list | None = None) -> pd.DataFr
         raise QueryError(f"the SQL is empty; give one statement that returns rows, e.g. {EXAMPLE!r}")
     con, runs = connect(dirs, damaged)
     try:
+        kinds = [st.type.name for st in con.extract_statements(query)]
+        writes = [k for k in kinds if k not in READ_ONLY]
+        if writes:
+            raise QueryError(f"analysis.query is read-only: {writes[0]} statements are refused; give one SELECT "
+                             f"statement, e.g. {EXAMPLE!r}")
         result = con.execute(quote_keys(query, runs.columns))
         if result is None or result.description is None:
             raise QueryError(f"the SQL returns no rows (only comments, or not a query); give one statement "

@@ -85,7 +85,8 @@ def select_gl(requested: str) -> str:
 
 
 def check_design(objective, design) -> np.ndarray:
-    """The physical active design (n,) from the config value (None = the objective's x0)."""
+    """The physical active design (n,) from the config value (None = the objective's x0); a design
+    outside the box or whose model MjSpec cannot compile is a ConfigError (objectives/mups/design_check.py)."""
     space = objective.space
     names = list(space.names)
     if design is None:
@@ -102,11 +103,11 @@ def check_design(objective, design) -> np.ndarray:
         raise ConfigError(f"design: expected {expect}, got {list(values)}") from None
     if not np.all(np.isfinite(d)):
         raise ConfigError(f"design: values must be finite, got {list(values)}")
-    x = space.to_normalised(d)
-    out = np.flatnonzero((x < space.lower - 1e-12) | (x > space.upper + 1e-12))
-    for i in out:
-        lo, hi = space.to_physical(space.lower)[i], space.to_physical(space.upper)[i]
-        log.warning("design: %s = %g is outside the objective's box [%g, %g]", names[i], d[i], lo, hi)
+    from objectives.mups import design_check  # after select_gl: the package imports mujoco
+
+    problem = design_check.problems(objective, space.to_normalised(d)[None])[0]
+    if problem:  # outside the box, or a morphology MjSpec cannot compile
+        raise ConfigError(f"design: {problem} (physical values for {names}); give a design inside the objective's box")
     return d
 
 

@@ -242,6 +242,7 @@ def removable(folder: Path) -> tuple[list[str], list[str]]:
             mine.append(rel)
         else:
             other.append(rel)
+    other = [o for o in other if not any(x.startswith(o + "/") for x in other)]  # a folder by what is in it
     return mine, other
 
 

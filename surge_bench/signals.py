@@ -9,7 +9,8 @@
   submitit's local jobs; not the resource trackers, which end by themselves once the launcher has
   gone), which then record their jobs ``interrupted``;
   those still alive after a grace period are killed, one line says what happened, and the
-  launcher exits 128 + signal. Without this, loky's workers outlive a terminated launcher as
+  launcher exits 128 + signal. Steps registered with :func:`on_stop` run first (the SLURM launcher
+  cancels its job array there, so no queued task starts after the signal). Without this, loky's workers outlive a terminated launcher as
   orphans and go on running jobs.
 
 Written by hand: neither Hydra's launchers nor joblib forward a signal to their workers. The
@@ -150,6 +151,25 @@ def stop_processes(pids: list[int], signum: int = signal.SIGTERM, grace_s: float
     return len(pids) - len(left), len(left)
 
 
+_ON_STOP: list = []  # callables run by the launcher's stop handler, each returning a text for its line
+
+
+def on_stop(fn) -> None:
+    """Have the launcher's stop handler (:func:`stop_workers_on_signal`) call ``fn()`` before it exits;
+    fn returns what it did, for the handler's one line (e.g. the SLURM launcher's scancel)."""
+    _ON_STOP.append(fn)
+
+
+def _run_on_stop() -> str:
+    notes = []
+    for fn in list(_ON_STOP):
+        try:
+            notes.append(fn())
+        except Exception as exc:  # noqa: BLE001 - the line says what failed; the launcher exits anyway
+            notes.append(f"{getattr(fn, '__name__', 'a stop step')} failed: {type(exc).__name__}: {exc}")
+    return "".join(f"; {n}" for n in notes if n)
+
+
 def stop_workers_on_signal(describe: str, grace_s: float = GRACE_S) -> None:
     """Install, in the launcher, SIGTERM / SIGHUP handlers that stop every process below it, print
     one line naming ``describe`` (the sweep) and exit 128 + signal. Main thread only."""
@@ -159,11 +179,12 @@ def stop_workers_on_signal(describe: str, grace_s: float = GRACE_S) -> None:
     def handler(signum, frame) -> None:
         for s in STOP_SIGNALS:  # a second signal while stopping must not re-enter
             signal.signal(s, signal.SIG_IGN)
+        cancelled = _run_on_stop()  # first: no queued job may start while the workers stop
         workers = [p for p in descendants(os.getpid()) if not _is_resource_tracker(p)]
         stopped, killed = stop_processes(workers, signal.SIGTERM, grace_s)
         name = signal.Signals(signum).name
         print(f"surge-bench: {describe}: stopped by {name}; {stopped} worker processes stopped"
-              + (f", {killed} killed after {grace_s:.0f} s" if killed else "")
+              + (f", {killed} killed after {grace_s:.0f} s" if killed else "") + cancelled
               + "; running jobs are recorded interrupted: rerun with resume=true to finish", file=sys.stderr,
               flush=True)
         os._exit(128 + signum)  # the workers are gone: nothing is left for an orderly shutdown to wait for

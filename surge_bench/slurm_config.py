@@ -32,6 +32,7 @@ def register() -> None:
     from hydra_plugins.surge_bench_slurm._slurm_launcher import RecordHooks, SlurmLauncher
     from surge_bench.records import now_iso, write_json
     from surge_bench.run_dir import complete_with, config_hash, read_summary
+    from surge_bench.signals import on_stop
 
     @dataclass
     class SurgeSlurmConf(SlurmQueueConf):
@@ -43,4 +44,4 @@ def register() -> None:
                                  provider="surge_bench")
     Plugins.instance().register(SlurmLauncher)
     slurm_launcher.HOOKS = RecordHooks(complete_with=complete_with, config_hash=config_hash, read_summary=read_summary,
-                                       write_json=write_json, now_iso=now_iso)
+                                       write_json=write_json, now_iso=now_iso, on_stop=on_stop)

@@ -103,13 +103,30 @@ CASES = [
     (FOLDER, ["a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
     (FOLDER, ["under_a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
     (FOLDER, ["user_folder", "overwrite"], "was not written by surge-bench (no claim.json)"),
-    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex, precious.txt)"),
-    (FOLDER, ["run_with_user_link", "overwrite"], "holds files surge-bench did not write (link)"),
+    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex and 1 more)"),
+    (FOLDER, ["run_with_user_link", "overwrite"], "run/link is a link; surge-bench never follows a link inside a run folder"),
     (FOLDER, ["owner_alive", "overwrite"], "is being written by a live process (pid"),
     (FOLDER, ["owner_alive", "resume"], "is being written by a live process (pid"),
     (FOLDER, ["owner_alive", "none"], "is being written by a live process (pid"),
     (FOLDER, ["dead_run", "none"], "already holds a run (status interrupted)"),
     (FOLDER, ["user_folder", "resume"], "resume: "),
+    # issue 31: ownership proven by the manifest, a run folder is a run folder, no link followed
+    (FOLDER, ["look_alike_log", "overwrite"], "holds files surge-bench did not write (observations.log)"),
+    (FOLDER, ["look_alike_outputs", "overwrite"], "holds files surge-bench did not write (checkpoints/model_9.pt and 5 more)"),
+    (FOLDER, ["forged_claim", "overwrite"], "holds files surge-bench did not write (checkpoints/model_9.pt and 5 more)"),
+    (FOLDER, ["replaced_record", "overwrite"], "holds files surge-bench did not write (summary.json)"),
+    (FOLDER, ["parent_of_runs", "resume"], "holds no surge-bench run at its own top level"),
+    (FOLDER, ["parent_of_runs", "overwrite"], "was not written by surge-bench (no claim.json)"),
+    (FOLDER, ["home_like", "resume"], "records somewhere below do not count"),
+    (FOLDER, ["linked_claim", "resume"], "run/claim.json is a link; surge-bench never follows a link"),
+    (FOLDER, ["linked_hydra", "resume"], "run/.hydra is a link; surge-bench never follows a link"),
+    (FOLDER, ["linked_job", "resume", "sweep"], "run/0_job is a link; surge-bench never follows a link"),
+    (FOLDER, ["sweep", "resume"], "is a sweep folder (multirun.yaml); a single run never goes into it"),
+    (FOLDER, ["sweep", "overwrite"], "is a sweep folder (multirun.yaml); a single run never goes into it"),
+    (FOLDER, ["dead_run", "resume", "sweep"], "is a single run's folder (claim.json, summary.json at its top)"),
+    (FOLDER, ["dead_run", "overwrite", "sweep"], "is a single run's folder"),
+    (FOLDER, ["sweep_with_nested_run", "overwrite", "sweep"], "did not write (mine/claim.json and 2 more)"),
+    (FOLDER, ["sweep_with_user_file", "overwrite", "sweep"], "did not write (0_job/observations.log)"),
     (LAUNCHER, ["n_jobs=0"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 0"),
     (LAUNCHER, ["n_jobs=abc"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 'abc'"),
     (LAUNCHER, ["n_jobs=1.5"], "hydra.launcher.n_jobs: must be an integer >= 1"),
@@ -148,7 +165,7 @@ CASES = [
 
 def _folder_case(name: str, tmp_path):
     """A named folder set-up for the run-dir guard; returns the hydra.run.dir value to guard."""
-    from surge_bench import claims
+    from surge_bench import claims, manifest
     from surge_bench.records import write_json
 
     run = tmp_path / "run"
@@ -169,6 +186,7 @@ def _folder_case(name: str, tmp_path):
         (run / "notes" / "thesis.tex").write_text("\\chapter{}")
         return str(run)
     claims.claim(run)
+    manifest.note(run, "summary.json")  # as the harness's Recorder does
     if name != "owner_alive":
         claims.release(run)
     if name == "run_with_user_file":
@@ -177,12 +195,73 @@ def _folder_case(name: str, tmp_path):
         (run / "notes" / "thesis.tex").write_text("\\chapter{}")
     if name == "run_with_user_link":
         (run / "link").symlink_to(tmp_path)
+    _issue31_case(name, run, tmp_path)
     if name == "dead_run":
         write_json(run / "summary.json", {"status": "running", "heartbeat": {"unix": 0.0, "pid": 2**22 + 7,
                                                                              "host": "elsewhere", "time": "then"}})
     return str(run)
 
 
+
+def _issue31_case(name: str, run, tmp_path) -> None:
+    """The folder set-ups of issue 31 on a claimed run folder ``run`` (its summary.json listed)."""
+    from surge_bench import claims, manifest
+    from surge_bench.records import write_json
+
+    def user_files(folder, names):
+        for rel in names:
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            (folder / rel).write_text("the user's")
+
+    looks_like = ["observations.log", "final_report.md", "x/summary.json", "mypolicy.pt",
+                  "checkpoints/model_9.pt", "my_bench.json"]
+    if name == "look_alike_log":
+        user_files(run, ["observations.log"])
+    elif name == "look_alike_outputs":
+        user_files(run, looks_like)
+    elif name == "forged_claim":  # a user folder with a claim.json of a dead pid and no manifest
+        (run / manifest.NAME).unlink()
+        user_files(run, looks_like)
+    elif name == "replaced_record":
+        (run / "summary.json").unlink()
+        (run / "summary.json").write_text('{"mine": 1}')
+    elif name in ("parent_of_runs", "home_like"):
+        claims.release(run)
+        for f in run.iterdir():
+            f.unlink()
+        run.rmdir()
+        run.mkdir()
+        for sub in (("runA", "runB") if name == "parent_of_runs" else ("old/outputs/r1",)):
+            claims.claim(run / sub)
+            claims.release(run / sub)
+            write_json(run / sub / "summary.json", {"status": "complete"})
+        if name == "home_like":
+            user_files(run, [".bashrc", "docs/thesis.tex"])
+    elif name == "linked_claim":
+        (tmp_path / "user.txt").write_text("mine")
+        (run / "claim.json").unlink()
+        (run / "claim.json").symlink_to(tmp_path / "user.txt")
+    elif name == "linked_hydra":
+        (tmp_path / "user_dir").mkdir()
+        (run / ".hydra").symlink_to(tmp_path / "user_dir")
+    elif name in ("sweep", "linked_job", "sweep_with_nested_run", "sweep_with_user_file"):
+        (run / "summary.json").unlink()
+        manifest.note(run, kind="sweep", declare=("multirun.yaml",))
+        (run / "multirun.yaml").write_text("hydra: {}\n")
+        job = run / "0_job"
+        job.mkdir()
+        manifest.note(job, kind="job", sweep=manifest.load(run)["id"])
+        write_json(job / "summary.json", {"status": "complete"})
+        if name == "linked_job":
+            (tmp_path / "user_dir").mkdir()
+            (run / "0_job").rename(tmp_path / "user_dir" / "0_job")
+            (run / "0_job").symlink_to(tmp_path / "user_dir" / "0_job")
+        if name == "sweep_with_nested_run":
+            claims.claim(run / "mine")
+            claims.release(run / "mine")
+            write_json(run / "mine" / "summary.json", {"status": "complete"})
+        if name == "sweep_with_user_file":
+            user_files(job, ["observations.log"])
 
 
 @contextlib.contextmanager
@@ -231,8 +310,10 @@ def _raise_for(entry: str, overrides: list[str], tmp_path):
         from surge_bench.run_dir import guard_folder
         folder = _folder_case(overrides[0], tmp_path)
         before = _tree(tmp_path)
+        kind = overrides[2] if len(overrides) > 2 else "run"
+        field = "hydra.sweep.dir" if kind == "sweep" else "hydra.run.dir"
         try:
-            guard_folder("hydra.run.dir", folder, overrides[1] == "resume", overrides[1] == "overwrite")
+            guard_folder(field, folder, overrides[1] == "resume", overrides[1] == "overwrite", kind=kind)
         except ConfigError:
             assert _tree(tmp_path) == before  # a refused folder: not one byte changed
             raise

@@ -12,6 +12,10 @@ blocks in ``job.results()``. Two things are added here, because the plugin leave
   marked ``interrupted`` (cancelled, preempted, timed out) or ``failed`` (anything else) with
   the job id, state and log file, and the sweep's summary line (``RunDirGuard``) counts it. A
   job that never started has no folder and is counted "without records".
+- **A stopped sweep cancels its array.** SIGTERM, SIGINT or SIGHUP to the sweep's process runs
+  ``scancel`` on the array it submitted (through the harness's stop handler,
+  ``surge_bench.signals.on_stop``) before it exits, and its one line says how many tasks were
+  still queued or running and were cancelled: no task starts after the signal.
 - **``resume=true`` submits only the jobs still to do.** A job whose folder is complete with the
   same config hash (``surge_bench.run_dir.complete_with``, the test each job applies to
   itself) is not submitted at all; the array holds the others.
@@ -58,6 +62,7 @@ class RecordHooks:
     read_summary: Callable  # (folder) -> summary.json as a dict, or None
     write_json: Callable  # (path, dict) -> None, written atomically
     now_iso: Callable  # () -> the time as ISO 8601
+    on_stop: Callable  # (fn) -> None: fn() runs when the sweep is stopped by a signal (surge_bench.signals.on_stop)
 
 
 HOOKS: RecordHooks | None = None  # set by surge_bench.slurm_config.register
@@ -145,6 +150,8 @@ class SlurmLauncher(_SubmititSlurmLauncher):
             params = [(overrides, "hydra.sweep.dir", idx, f"job_id_for_{idx}", Singleton.get_state())
                       for idx, overrides, _ in todo]
             jobs = self._executor().map_array(self, *zip(*params))
+            array = jobs[0].job_id.split("_")[0]
+            _hooks().on_stop(lambda: cancel_array(array))  # SIGTERM / SIGINT / SIGHUP to the sweep: scancel
             log.info(f"SLURM array {jobs[0].job_id.split('_')[0]}: {len(jobs)} tasks "
                      f"(logs: {Path(str(self.params['submitit_folder'])).parent}/<array>_<task>/)")
             for (idx, overrides, folder), job in zip(todo, jobs):
@@ -218,6 +225,19 @@ def queued_jobs(array_ids: set[str]) -> dict[str, str] | None:
         log.warning(f"squeue failed ({out.stderr.strip()}); will ask again")
         return None
     return dict((line.split() + ["?"])[:2] for line in out.stdout.splitlines() if line.strip())
+
+
+def cancel_array(array_id: str) -> str:
+    """scancel a submitted array; what was done, for the stop line ("SLURM array 12: 3 tasks cancelled")."""
+    queued = queued_jobs({array_id})
+    try:
+        out = subprocess.run(["scancel", array_id], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"SLURM array {array_id}: scancel failed ({exc}); cancel it yourself: scancel {array_id}"
+    if out.returncode != 0:
+        return f"SLURM array {array_id}: scancel failed ({out.stderr.strip()}); cancel it yourself: scancel {array_id}"
+    count = "its" if queued is None else str(len(queued))
+    return f"SLURM array {array_id}: {count} tasks cancelled (scancel)"
 
 
 def end_state(job_id: str, last_seen: str | None = None) -> str:

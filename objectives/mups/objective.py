@@ -22,6 +22,7 @@ import numpy as np
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
+from objectives.mups import design_check
 from objectives.mups.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.model import MupsModel
 from objectives.mups.parameters import parameter_set
@@ -57,6 +58,8 @@ class MupsObjective(Objective):
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
         nominal = ps.nominal[list(idx)]
+        if x0_physical is not None:
+            design_check.start_in_box(self.active, x0 / nominal, ps.lower[list(idx)], ps.upper[list(idx)], nominal)
         self.space = DesignSpace(names=self.active, nominal=nominal, lower=ps.lower[list(idx)],
                                  upper=ps.upper[list(idx)], x0=x0 / nominal,
                                  units=tuple(ps.units[i] for i in idx),
@@ -123,7 +126,9 @@ class MupsObjective(Objective):
         return None if self.leg_models is None else self.leg_models.models(design[:, 4:])
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
-        return self.evaluation_from(self.rollout(X))
+        """A candidate that cannot be evaluated (non-finite, outside the box, a morphology MjSpec
+        cannot compile) is flagged with its reason, not an error (design_check.py)."""
+        return design_check.evaluate_valid(self, self.space.check_batch(X), lambda X: self.evaluation_from(self.rollout(X)))
 
     def motor_torque(self, tr: Trajectory) -> np.ndarray:
         """(P, N, 2) torque of the heat term, as chosen by cost.torque."""
@@ -153,6 +158,7 @@ class MupsObjective(Objective):
         for callers that need only values and gradients: right after a rollout its numpy costs several times
         its warm time, ``scripts/after_rollout_cost.py``)."""
         X = self.space.check_batch(X)  # the one input check of a surrogate call
+        design_check.require_finite(self, X)
         detail = self.model.surrogate.detail if detail is None else bool(detail)
         tr = self._rollout(X, activations=not detail and supported(self.model) is None)  # the compiled pass's
         rows, _ = expand(X, self.model.starts)  # the rollout's rows: each design once per start
