@@ -15,7 +15,9 @@ store and the experiment are created once in the launching process (``on_multiru
 ``on_run_start``), before any worker starts: two workers opening a fresh sqlite store at once race
 on MLflow's schema migrations and lose runs. Workers then log at the end of their job, from the
 records on disk (so MLflow holds exactly what the records hold); sqlite writers still contend for
-the database lock, so every store call is retried with backoff.
+the database lock, so every store call is retried with backoff, never for more than a few seconds
+(MLflow's own retries of opening a store are cut to :data:`STORE_OPEN_RETRIES`). A store or artifact
+folder that cannot be written is refused before the sweep in one line (:func:`check_writable`, exit 2).
 
 Under ``resume=true`` a job already complete is skipped and writes nothing: its summary.json is
 the same file (inode, mtime, size) at the job's end as at its start. Such a job is not logged
@@ -31,6 +33,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,7 +47,33 @@ GENERATION_METRICS = ("bsf", "gen_best", "sigma", "eta", "pop_mean_fitness", "ev
 FINAL_METRICS = {"final_bsf": "final_bsf", "final_population_gap": "final_gap", "evaluations": "evaluations_total",
                  "median_time_per_generation_s": "time_per_generation_s"}
 MAX_PARAM_VALUE = 6000  # MLflow's limit on a param value
-RETRIES = 8
+RETRIES = 7  # backoff 0.1 s doubling: at most 6.3 s of waiting in all
+#: MLflow's own retries of opening a store (mlflow.store.db.utils, 10 by default: ~100 s of sleeps) -> 0.4 s
+STORE_OPEN_RETRIES = 3
+
+
+def check_writable(tracking_uri: str, artifact_root: str) -> None:
+    """Refuse (ConfigError, one line naming the setting) a tracking store or artifact folder that
+    cannot be written, before the sweep starts (MLflow itself would retry for about 100 s per call)."""
+    from objectives.space import ConfigError
+
+    folders = [("tracking_uri", Path(tracking_uri[len("sqlite:///"):]), True)] if tracking_uri.startswith("sqlite:///") \
+        else [("tracking_uri", Path(tracking_uri[len("file://"):] if tracking_uri.startswith("file://") else tracking_uri),
+               False)] if "://" not in tracking_uri or tracking_uri.startswith("file://") else []
+    folders.append(("artifact_root", Path(artifact_root), False))
+    for key, path, is_db in folders:
+        folder = path.parent if is_db else path
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+            if is_db and path.exists():
+                with open(path, "r+b"):
+                    pass
+        except OSError as exc:
+            raise ConfigError(f"hydra.callbacks.mlflow.{key}: cannot write {path if is_db else folder}: "
+                              f"{exc.strerror or exc} (errno {exc.errno}); choose a writable place "
+                              f"(hydra.callbacks.mlflow.{key}=...) or run without hydra/callbacks=mlflow") from None
 
 
 def _retry(call, *args, **kwargs):
@@ -61,7 +90,10 @@ def _retry(call, *args, **kwargs):
 
 
 def _client(tracking_uri: str):
+    import mlflow.store.db.utils as db_utils
     from mlflow.tracking import MlflowClient
+
+    db_utils.MAX_RETRY_COUNT = min(db_utils.MAX_RETRY_COUNT, STORE_OPEN_RETRIES)  # no module setting exists for it
     return MlflowClient(tracking_uri=tracking_uri)
 
 
@@ -165,12 +197,22 @@ class MLflowCallback(Callback):
                  artifact_root: str = "outputs/mlartifacts") -> None:
         self.tracking_uri, self.experiment, self.artifact_root = tracking_uri, experiment, artifact_root
 
-    # launching process: create the store once, before any worker opens it
-    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+    # launching process: check the store is writable, create it once, before any worker opens it
+    def _open_store(self) -> None:
+        from objectives.space import ConfigError
+        from surge_bench.cli import config_error_exit
+
+        try:
+            check_writable(self.tracking_uri, self.artifact_root)
+        except ConfigError as exc:
+            config_error_exit(exc)
         ensure_store(self.tracking_uri, self.experiment, self.artifact_root)
 
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        self._open_store()
+
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
-        ensure_store(self.tracking_uri, self.experiment, self.artifact_root)
+        self._open_store()
 
     # every job, in its own process: note its summary.json, then log its records
     def on_job_start(self, config: DictConfig, **kwargs) -> None:

@@ -470,3 +470,8 @@ def learned_kernel(body: list, out_layer: tuple, commands=(0.0, 0.0, 0.0), elu: 
         out[1] = acc1 + b3[1]
 
     return action, aux_width
+
+
+from objectives.mups import numba_cache  # noqa: E402 - after the kernels it checks
+
+numba_cache.drop_damaged(__name__)  # a damaged on-disk entry of this module's kernels is recompiled, not a crash

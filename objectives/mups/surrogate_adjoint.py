@@ -405,3 +405,8 @@ def _backward(base, base_vel, q, qd, contact, action, fell, diverged, fail_step,
             for j in range(e0.shape[1]):
                 acc += e0[c, j] * g_e0[j]
             g_pol[p, i] = acc / nominal[i]
+
+
+from objectives.mups import numba_cache  # noqa: E402 - after the kernels it checks
+
+numba_cache.drop_damaged(__name__)  # a damaged on-disk entry of this module's kernels is recompiled, not a crash

@@ -326,3 +326,8 @@ def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com,
     last = np.empty(fail_step.shape[0], np.int64)
     last_real_rows(fail_step, diverged, a.shape[1], last)
     freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
+
+
+from objectives.mups import numba_cache  # noqa: E402 - after the kernels it checks
+
+numba_cache.drop_damaged(__name__)  # a damaged on-disk entry of this module's kernels is recompiled, not a crash
