@@ -477,11 +477,13 @@ class RunDirGuard(Callback):
         # an untouched complete job whose config (as Hydra saved it for this sweep) differs was refused
         refused = [d for d in untouched if _saved_hash(d) not in (None, summaries[d].get("config_hash"))]
         skipped = [d for d in untouched if d not in refused]
-        failed = {d: s for d, s in summaries.items() if s.get("status") != "complete"}
+        cancelled = [d for d, s in summaries.items() if str(s.get("slurm_state", "")).startswith("CANCELLED")]
+        failed = {d: s for d, s in summaries.items() if s.get("status") != "complete" and d not in cancelled}
         config_failed = [d for d, s in failed.items() if "ConfigError" in str(s.get("error"))] + refused
         missing = max(0, planned - len(summaries))
         line = (f"surge-bench: sweep {sweep}: {planned} jobs: {len(complete) - len(refused)} complete "
                 f"({len(skipped)} skipped as already complete), {len(failed)} failed, "
+                + (f"{len(cancelled)} cancelled by SLURM, " if cancelled else "")
                 + (f"{len(refused)} refused (complete with a different config; kept), " if refused else "")
                 + f"{missing} without records")
         if failed:
@@ -490,5 +492,5 @@ class RunDirGuard(Callback):
         print(line, file=sys.stderr)
         manifest.refresh(sweep)
         claims.release(sweep)
-        if config_failed or failed or missing:
+        if config_failed or failed or missing or cancelled:
             sys.exit(2 if config_failed else 1)

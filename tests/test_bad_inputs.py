@@ -59,7 +59,8 @@ CASES = [
     (RUN, ["objective=mups_slice", "objective.fixed={l_r: -0.1}"], "objective.fixed.l_r: must be a finite number > 0"),
     (RUN, ["objective=mups_slice", "objective.fixed=middle"], "objective.fixed: expected one of ['centre', 'nominal']"),
     (RUN, ["objective=mups_slice", "objective.fixed={l_x: 0.1}"], "objective.fixed: unknown parameter(s) ['l_x']"),
-    (RUN, ["objective.x0_physical=[8000,0.11,0.07,0.02]"], "'l_r' = 0.07 not in [0.08, 0.14] (physical units"),
+    (RUN, ["objective.x0_physical=[8000,0.11,0.07,0.02]"],
+     "objective.x0_physical: start point outside the bounds; 'l_r' = 0.07 not in [0.08, 0.14] (physical units)"),
     (RUN, ["objective.x0_physical=[8000,0.11]"], "objective.x0_physical: expected 4 values"),
     (RUN, ["objective=mups_payload", "objective.payload.mass=-1"], "objective.payload.mass: expected a number in [0, 2], got -1"),
     (RUN, ["objective=mups_payload", "objective.payload.mass=abc"], "objective.payload.mass: expected a number in [0, 2]"),
@@ -95,6 +96,11 @@ CASES = [
     (RENDER, ["width=4"], "width: must be an integer >= 16"),
     (RENDER, ["design=[1,2]"], "design: expected"),
     (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+    # issue 31 D7: a design outside the box (or one MjSpec cannot compile) is one line, not MuJoCo's traceback
+    (RENDER, ["objective=mups_leg", "design=[8000,0.11,0.13,0.02,0.0,0.02,0.252,0.30]"],
+     "design: outside the box: l_shank = 0 not in [0.176, 0.264]"),
+    (RENDER, ["design=[9100,0.11,0.1,0.03]"], "design: outside the box: k_s = 9100 not in [823, 9053]"),
+    (RENDER, ["design=[9040,0.1196,0.1115,0.0401]"], "design: outside the box: l_c = 0.0401 not in [0.02, 0.04]"),
     # issue 21 part A: folders the harness must not write into or delete, and the launcher
     (FOLDER, ["dot", "overwrite"], "hydra.run.dir: '.' is the working directory"),
     (FOLDER, ["empty", "overwrite"], "hydra.run.dir: '.' is the working directory"),
@@ -160,6 +166,12 @@ CASES = [
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "-1"], "--max-rows: must be an integer >= 0, got '-1'"),
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "-5"], "--max-rows: must be an integer >= 0"),
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "1.5"], "--max-rows: must be an integer >= 0, got '1.5'"),
+    # issue 31: analysis.query only reads
+    (QUERY, ["COPY runs TO '/tmp/surge_bench_never.csv'", "TMP"], "analysis.query is read-only: COPY statements are refused"),
+    (QUERY, ["CREATE TABLE t AS SELECT 1", "TMP"], "analysis.query is read-only: CREATE statements are refused"),
+    (QUERY, ["INSERT INTO runs SELECT * FROM runs", "TMP"], "analysis.query is read-only: INSERT statements are refused"),
+    (QUERY, ["ATTACH 'other.db'", "TMP"], "analysis.query is read-only: ATTACH statements are refused"),
+    (QUERY, ["SELECT * FROM read_csv('/etc/hostname')", "TMP"], "file system operations are disabled"),
 ]
 
 
@@ -407,8 +419,8 @@ def test_analysis_of_a_missing_folder_is_exit_2(tmp_path, capsys):
     assert "analysis: not a folder" in capsys.readouterr().err
 
 
-def test_table_covers_at_least_ninety_bad_inputs():
-    assert len(CASES) + len(ANALYSIS_CASES) >= 90
+def test_table_covers_at_least_130_bad_inputs():
+    assert len(CASES) + len(ANALYSIS_CASES) >= 130
 
 
 # ---------------------------------------------------------------- the command lines themselves
@@ -491,3 +503,56 @@ def test_bad_cli_case_leaves_nothing_behind(tmp_path):
     with pytest.raises(ConfigError):
         _raise_for(QUERY, ["SELECT 1", "TMP", "--csv", "TMP/new/q.csv", "--max-rows", "-1"], tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
+
+
+# ---------------------------------------------------------------- issue 31: the objective API, render, MLflow
+
+
+def test_the_objective_flags_a_candidate_it_cannot_evaluate_without_failing_the_batch():
+    import numpy as np
+
+    from objectives.mups import design_check
+    from surge_bench.run import instantiate_plugin
+
+    objective = instantiate_plugin(compose_cfg(["objective=mups_leg", "objective.n_steps=5"]).objective, "objective")
+    space, names = objective.space, list(objective.space.names)
+    x0 = space.x0.copy()
+    nan, out = x0.copy(), x0.copy()
+    nan[0] = np.nan
+    out[names.index("l_shank")] = space.upper[names.index("l_shank")] * 1.01  # just outside the box
+    ev = objective.evaluate_detailed(np.stack([x0, nan, out]))
+    alone = objective.evaluate_detailed(x0[None])
+    assert ev.fitness[0] == alone.fitness[0] and ev.flagged[0] == alone.flagged[0]
+    assert list(ev.flagged[1:]) == [True, True] and list(ev.fitness[1:]) == [objective.penalty] * 2
+    assert ev.reasons[1] == "non-finite design (k_s = nan)"
+    assert ev.reasons[2].startswith("outside the box: l_shank = 0.26664 not in [0.176, 0.264]")
+    # a morphology MjSpec cannot compile (a zero shank, outside the box too) is named as such
+    bad = objective.space.to_normalised(np.array([8000, 0.11, 0.13, 0.02, 0.0, 0.02, 0.252, 0.30]))
+    assert design_check._morphology_problem(objective, bad).startswith("invalid morphology: ")
+    assert "must be positive" in design_check._morphology_problem(objective, bad)
+    with pytest.raises(ValueError, match=r"surrogate: design 0 has non-finite values \(k_s = nan\)"):
+        objective.surrogate(nan)
+
+
+def test_render_of_a_design_outside_the_box_is_one_line_exit_2(tmp_path):
+    res = run_cli(["objective=mups_leg", "design=[8000,0.11,0.13,0.02,0.0,0.02,0.252,0.30]",
+                   f"hydra.run.dir={tmp_path / 'r'}"], cwd=tmp_path, module="mups_tools.render", in_process=True)
+    assert res.returncode == 2
+    line = _one_line_no_traceback(res)
+    assert line.startswith("surge-bench: config error: design: outside the box: l_shank = 0 not in [0.176, 0.264]")
+
+
+def test_mlflow_on_a_read_only_store_is_refused_before_the_sweep_in_one_line(tmp_path):
+    import time
+
+    pytest.importorskip("mlflow")
+    with _read_only_folder(tmp_path) as ro:
+        started = time.monotonic()
+        res = run_cli(["-m", "hydra/callbacks=mlflow", "objective=sphere", "generations=1", "seed=0,1",
+                       f"hydra.sweep.dir={tmp_path / 's'}", f"hydra.callbacks.mlflow.tracking_uri=sqlite:///{ro}/mlflow.db"],
+                      cwd=tmp_path, in_process=True)
+        took = time.monotonic() - started
+    assert res.returncode == 2
+    line = _one_line_no_traceback(res)
+    assert "hydra.callbacks.mlflow.tracking_uri: cannot write" in line and "Read-only file system" in line
+    assert not (tmp_path / "s").exists() and took < 30

@@ -9,6 +9,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import pickle
+import shutil
 import signal
 import subprocess
 import sys
@@ -177,3 +179,198 @@ def test_read_only_filesystem_is_one_line_and_nothing_is_written(small_disk, tmp
         assert res.returncode == 2
         assert "cannot write" in one_line(res) and "Read-only file system" in res.stderr
     assert list(small_disk.iterdir()) == []
+
+
+# ---------------------------------------------------------------- issue 31: ownership proven, folders, links
+
+
+def full_tree(root: Path) -> dict:
+    """Every path under root, never following a link: a file's sha256 and size, a link's target, a folder."""
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in sorted(dirnames + filenames):
+            path = Path(dirpath) / name
+            rel = str(path.relative_to(root))
+            if path.is_symlink():
+                out[rel] = "-> " + os.readlink(path)
+            elif path.is_file():
+                out[rel] = hashlib.sha256(path.read_bytes()).hexdigest()
+            else:
+                out[rel] = "dir"
+    return out
+
+
+def outside(entries: dict, folder: str) -> dict:
+    return {k: v for k, v in entries.items() if k != folder and not k.startswith(folder + "/")}
+
+
+def plant(root: Path, names) -> None:
+    for rel in names:
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(f"the user's {rel}\n")
+
+
+def test_overwrite_and_resume_change_no_byte_outside_the_harness_s_own_files(tmp_path):
+    """A tree of user files, links and nested runs around (and inside) a run folder: every refused
+    overwrite / resume changes no byte of it; the accepted ones change only the run's own files."""
+    base = ["objective=sphere", "optimizer=cmaes", "generations=2"]
+    outs = tmp_path / "outs"
+    for name in ("run", "runB"):
+        assert run_cli([*base, f"hydra.run.dir=outs/{name}"], cwd=tmp_path, in_process=True).returncode == 0
+    plant(tmp_path, [".bashrc", "docs/thesis.tex", "outs/observations.log", "outs/user_dir/keep.txt"])
+    (outs / "user_link").symlink_to(tmp_path / "docs")
+    inside = ["outs/run/observations.log", "outs/run/final_report.md", "outs/run/x/summary.json",
+              "outs/run/mypolicy.pt", "outs/run/checkpoints/model_9.pt"]
+    plant(tmp_path, inside)
+    (outs / "run" / "link").symlink_to(outs / "user_dir")
+    before = full_tree(tmp_path)
+    refused = [("outs/run", "overwrite=true", "outs/run/link is a link; surge-bench never follows a link"),
+               ("outs/run", "resume=true", "outs/run/link is a link; surge-bench never follows a link"),
+               ("outs", "resume=true", "outs/user_link is a link"),
+               (str(tmp_path), "resume=true", "is the working directory or a folder above it")]
+    for folder, switch, fragment in refused:
+        res = run_cli([*base, f"hydra.run.dir={folder}", switch], cwd=tmp_path, in_process=True)
+        assert res.returncode == 2 and fragment in one_line(res), (folder, switch, res.stderr)
+        assert full_tree(tmp_path) == before, (folder, switch)
+    (outs / "user_link").unlink()
+    (outs / "run" / "link").unlink()
+    before = full_tree(tmp_path)
+    for folder, switch, fragment in [
+            ("outs/run", "overwrite=true", "holds files surge-bench did not write (checkpoints/model_9.pt and 4 more)"),
+            ("outs", "resume=true", "holds no surge-bench run at its own top level"),
+            ("outs", "overwrite=true", "was not written by surge-bench (no claim.json)")]:
+        res = run_cli([*base, f"hydra.run.dir={folder}", switch], cwd=tmp_path, in_process=True)
+        assert res.returncode == 2 and fragment in one_line(res), (folder, switch, res.stderr)
+        assert full_tree(tmp_path) == before, (folder, switch)
+    # a run nested in the run folder is someone else's: overwrite refuses it
+    for rel in inside:
+        (tmp_path / rel).unlink()
+    for empty in ("outs/run/x", "outs/run/checkpoints"):
+        (tmp_path / empty).rmdir()
+    assert run_cli([*base, "hydra.run.dir=outs/run/inner"], cwd=tmp_path, in_process=True).returncode == 0
+    before = full_tree(tmp_path)
+    res = run_cli([*base, "hydra.run.dir=outs/run", "overwrite=true"], cwd=tmp_path, in_process=True)
+    assert res.returncode == 2 and "did not write (inner/.hydra/config.yaml and" in one_line(res)
+    assert full_tree(tmp_path) == before
+    shutil.rmtree(outs / "run" / "inner")
+    # accepted: only the run's own files change, and the run folder then holds exactly a run
+    before = full_tree(tmp_path)
+    for switch in ("overwrite=true", "resume=true"):
+        res = run_cli([*base, "hydra.run.dir=outs/run", switch, "optimizer.sigma0=0.4"], cwd=tmp_path, in_process=True)
+        assert res.returncode == 0, res.stderr
+        after = full_tree(tmp_path)
+        assert outside(after, "outs/run") == outside(before, "outs/run"), switch
+        assert sorted(k for k in after if k.startswith("outs/run/")) == sorted(k for k in before if k.startswith("outs/run/"))
+    assert json.loads((outs / "run" / "summary.json").read_text())["config"]["optimizer.sigma0"] == 0.4
+
+
+def test_a_sweep_and_a_single_run_never_go_into_each_other_s_folder(tmp_path):
+    base = ["objective=sphere", "optimizer=cmaes", "generations=2"]
+    assert run_cli([*base, "hydra.run.dir=single"], cwd=tmp_path, in_process=True).returncode == 0
+    assert run_cli(["-m", *base, "seed=0,1", "hydra.sweep.dir=sweep", "hydra.launcher.n_jobs=1"], cwd=tmp_path,
+                   in_process=True).returncode == 0
+    before = full_tree(tmp_path)
+    for args, fragment in [
+            (["-m", *base, "seed=5,6", "hydra.sweep.dir=single"], "hydra.sweep.dir: single is a single run's folder"),
+            ([*base, "hydra.run.dir=sweep"], "hydra.run.dir: sweep is a sweep folder (multirun.yaml)"),
+            ([*base, "hydra.run.dir=sweep/0_cmaes_sphere_s0"], "holds no surge-bench run at its own top level")]:
+        for switch in ("resume=true", "overwrite=true"):
+            res = run_cli([*args, switch], cwd=tmp_path, in_process=True)
+            assert res.returncode == 2, (args, switch, res.stderr)
+            line = one_line(res)
+            assert fragment in line or ("overwrite" in switch and "no claim.json" in line), (args, switch, line)
+            assert full_tree(tmp_path) == before, (args, switch)
+    # the sweep itself: overwrite removes exactly its files (a user file in a job folder is refused)
+    plant(tmp_path, ["sweep/0_cmaes_sphere_s0/observations.log"])
+    res = run_cli(["-m", *base, "seed=0,1", "hydra.sweep.dir=sweep", "overwrite=true"], cwd=tmp_path, in_process=True)
+    assert res.returncode == 2 and "did not write (0_cmaes_sphere_s0/observations.log)" in one_line(res)
+    (tmp_path / "sweep" / "0_cmaes_sphere_s0" / "observations.log").unlink()
+    res = run_cli(["-m", *base, "seed=0,1", "hydra.sweep.dir=sweep", "overwrite=true", "hydra.launcher.n_jobs=1"],
+                  cwd=tmp_path, in_process=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_resume_and_the_claim_never_write_through_a_link(tmp_path):
+    user = tmp_path / "user.txt"
+    user.write_text("mine\n")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "claim.json").symlink_to(user)
+    with pytest.raises(OSError):
+        claims.claim(run, exclusive=False)
+    assert user.read_text() == "mine\n"
+    from surge_bench.records.writing import Recorder
+
+    (run / "generations.csv").symlink_to(user)
+    with pytest.raises(OSError):
+        Recorder._append(run / "generations.csv", None, [{"a": 1}])
+    with pytest.raises(OSError):
+        Recorder._append(run / "generations.csv", ["a"], [{"a": 1}])
+    assert user.read_text() == "mine\n"
+
+
+def test_an_old_run_without_a_manifest_resumes_and_overwrite_deletes_only_exact_names(tmp_path):
+    """A run folder an older surge-bench wrote (claim.json, no manifest.json): resume works; overwrite
+    deletes only the exact names it wrote and refuses a look-alike."""
+    from surge_bench import manifest
+
+    base = ["objective=sphere", "optimizer=cmaes", "generations=2", "hydra.run.dir=old"]
+    assert run_cli(base, cwd=tmp_path, in_process=True).returncode == 0
+    (tmp_path / "old" / manifest.NAME).unlink()
+    res = run_cli([*base, "resume=true"], cwd=tmp_path, in_process=True)
+    assert res.returncode == 0 and (tmp_path / "old" / manifest.NAME).is_file(), res.stderr
+    (tmp_path / "old" / manifest.NAME).unlink()
+    plant(tmp_path, ["old/my_notes.log"])
+    res = run_cli([*base, "overwrite=true"], cwd=tmp_path, in_process=True)
+    assert res.returncode == 2 and "did not write (my_notes.log)" in one_line(res)
+    (tmp_path / "old" / "my_notes.log").unlink()
+    assert run_cli([*base, "overwrite=true"], cwd=tmp_path, in_process=True).returncode == 0
+
+
+# ---------------------------------------------------------------- issue 31 D6: a damaged numba cache
+
+
+NUMBA_PROBE = ("import numpy as np\nfrom objectives.mups import trajectory as t\nout = np.zeros(3, np.int64)\n"
+               "t.last_real_rows(np.array([-1, 2, 5]), np.array([False, True, False]), 10, out)\nprint(out.tolist())\n")
+
+
+def _probe(cache: Path):
+    return subprocess.run([sys.executable, "-c", NUMBA_PROBE], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, NUMBA_CACHE_DIR=str(cache)))
+
+
+@pytest.fixture(scope="module")
+def clean_numba_cache(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("numba_clean")
+    res = _probe(cache)
+    assert res.returncode == 0 and res.stdout.strip() == "[10, 2, 6]", res.stderr
+    return cache
+
+
+@pytest.mark.parametrize("damage", ["half", "random", "empty", "index_garbled"])
+def test_a_damaged_numba_cache_is_recompiled_once_with_one_line(damage, clean_numba_cache, tmp_path):
+    cache = tmp_path / "cache"
+    shutil.copytree(clean_numba_cache, cache)
+    files = sorted(cache.rglob("trajectory.last_real_rows-*.nb[ic]"))
+    assert len(files) == 2
+    for path in files:
+        data = path.read_bytes()
+        if damage == "half":
+            path.write_bytes(data[: len(data) // 2])
+        elif damage == "random":
+            path.write_bytes(os.urandom(len(data)))
+        elif damage == "empty":
+            path.write_bytes(b"")
+        elif path.suffix == ".nbi":  # only the index, garbled after its version header (numba's own pickle)
+            with open(path, "rb") as fh:
+                pickle.load(fh)
+                head = fh.tell()
+            path.write_bytes(data[:head] + bytes(b ^ 0x5A for b in data[head:]))
+    res = _probe(cache)
+    assert res.returncode == 0 and res.stdout.strip() == "[10, 2, 6]", res.stderr  # the result of a clean cache
+    assert "Traceback" not in res.stderr
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "numba cache: damaged entries dropped in" in lines[0] and "recompiling once" in lines[0]
+    assert "last_real_rows" in lines[0]
+    again = _probe(cache)  # the entry was written anew: a clean load, nothing said
+    assert again.returncode == 0 and again.stderr.strip() == "", again.stderr

@@ -215,3 +215,53 @@ def test_killed_and_cancelled_jobs_are_reported_in_bounded_time_and_resume_rerun
     from analysis import load
 
     assert not load.load([sweep]).record_issues  # every planned job found, resumed or not
+
+
+LONG = ["-m", "objective=sphere", "generations=1000000", "optimizer=cmaes,surge", "seed=0,1"]
+
+
+def _two_running(sweep: Path) -> str:
+    """The array id once two tasks are running (the test cluster's 2 CPUs; tasks 2 and 3 then pend)."""
+    deadline = time.time() + TIMEOUT
+    first = running_job(sweep / "0_cmaes_sphere_s0", deadline)
+    running_job(sweep / "1_cmaes_sphere_s1", deadline)
+    return first["slurm"]["job_id"].split("_")[0]
+
+
+@needs_cluster
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_stopped_slurm_sweep_cancels_its_array_and_no_task_starts_after(signum, tmp_path):
+    sweep = tmp_path / "s"
+    proc = start_sweep(sweep, tmp_path, LONG)
+    array = _two_running(sweep)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    assert f"SLURM array {array}: 4 tasks cancelled (scancel)" in err, err[-1500:]
+    assert "Traceback" not in err
+    deadline = time.time() + 30
+    while time.time() < deadline and queued(array):
+        time.sleep(0.5)
+    assert not queued(array)
+    time.sleep(3)  # a pending task that still started would have its folder by now
+    assert sorted(p.name for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".")) == \
+        ["0_cmaes_sphere_s0", "1_cmaes_sphere_s1"]
+
+
+def queued(array: str) -> list[str]:
+    out = subprocess.run(["squeue", "-h", "-r", "-o", "%i", "-j", array], capture_output=True, text=True, timeout=30)
+    return out.stdout.split() if out.returncode == 0 else []
+
+
+@needs_cluster
+def test_jobs_cancelled_by_slurm_are_counted_cancelled_not_failed(tmp_path):
+    sweep = tmp_path / "s"
+    proc = start_sweep(sweep, tmp_path, LONG)
+    array = _two_running(sweep)
+    subprocess.run(["scancel", array], check=True)  # from outside: the sweep goes on to its end
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 1, err
+    assert "4 jobs: 0 complete (0 skipped as already complete), 0 failed, 2 cancelled by SLURM, 2 without records" in err
+    for job in ("0_cmaes_sphere_s0", "1_cmaes_sphere_s1"):
+        s = summary(sweep / job)
+        assert s["status"] == "interrupted" and s["slurm_state"].startswith("CANCELLED"), s

@@ -32,7 +32,10 @@ from __future__ import annotations
 
 import copy
 import logging
+import os
+import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -156,7 +159,12 @@ class SlurmLauncher(_SubmititSlurmLauncher):
                      f"(logs: {Path(str(self.params['submitit_folder'])).parent}/<array>_<task>/)")
             for (idx, overrides, folder), job in zip(todo, jobs):
                 log.info(f"\t#{idx} -> SLURM job {job.job_id}")
-            returns.update(self._wait(todo, jobs))
+            try:
+                returns.update(self._wait(todo, jobs))
+            except KeyboardInterrupt:  # SIGINT (Ctrl-C); SIGTERM / SIGHUP go through the harness's stop handler
+                print(f"surge-bench: sweep {sweep_dir}: stopped by SIGINT; {cancel_array(array)}; running jobs are "
+                      f"recorded interrupted: rerun with resume=true to finish", file=sys.stderr, flush=True)
+                os._exit(128 + signal.SIGINT)
         return [returns[idx] for idx, *_ in plan]
 
     # ------------------------------------------------------------ bounded wait
@@ -206,6 +214,9 @@ class SlurmLauncher(_SubmititSlurmLauncher):
         if summary is not None and summary.get("status") not in ("complete", "failed", "interrupted"):
             hooks.write_json(folder / "summary.json", {**summary, "status": status, "error": error,
                                                        "end_time": hooks.now_iso(), "slurm_state": state})
+        elif summary is not None and summary.get("status") == "interrupted" and "slurm_state" not in summary:
+            # the job recorded itself interrupted (SIGTERM from scancel): SLURM's verdict is added
+            hooks.write_json(folder / "summary.json", {**summary, "slurm_state": state})
         log.error(f"{folder.name}: {error}" + ("" if summary is not None else " (the job never started: no records)"))
         return JobReturn(overrides=overrides, status=JobStatus.COMPLETED, _return_value=float("nan"),
                          working_dir=str(folder))
