@@ -226,7 +226,7 @@ def test_overwrite_and_resume_change_no_byte_outside_the_harness_s_own_files(tmp
     before = full_tree(tmp_path)
     refused = [("outs/run", "overwrite=true", "outs/run/link is a link; surge-bench never follows a link"),
                ("outs/run", "resume=true", "outs/run/link is a link; surge-bench never follows a link"),
-               ("outs", "resume=true", "outs/user_link is a link"),
+               ("outs", "resume=true", "outs/run/link is a link"),  # the first link, sorted
                (str(tmp_path), "resume=true", "is the working directory or a folder above it")]
     for folder, switch, fragment in refused:
         res = run_cli([*base, f"hydra.run.dir={folder}", switch], cwd=tmp_path, in_process=True)
