@@ -196,6 +196,16 @@ def adopt_old_format(folder: Path, kind: str) -> dict:
     return note(folder, *rels, kind=kind)
 
 
+def _in_old_job(folder: Path, rel: str) -> bool:
+    """Whether rel lies at the top, in .hydra/ or .submitit/, or in a child folder that Hydra marked as
+    a job of a sweep (its ``.hydra/overrides.yaml``): a user's ``notes/summary.json`` is not a job's."""
+    parts = rel.split("/")
+    if len(parts) == 1 or parts[0] in (".hydra", ".submitit"):
+        return True
+    marker = Path(folder) / parts[0] / ".hydra" / "overrides.yaml"
+    return marker.is_file() and not marker.is_symlink() and not (Path(folder) / parts[0]).is_symlink()
+
+
 def _job_of(folder: Path, child: str, sweep_id: str | None) -> dict | None:
     """The manifest of child when it is a job folder of the sweep whose id is sweep_id."""
     data = load(Path(folder) / child)
@@ -214,7 +224,8 @@ def removable(folder: Path) -> tuple[list[str], list[str]]:
     owned_dirs: set[str] = set()
     if top is None:  # written by an older surge-bench
         sweep = (folder / "multirun.yaml").is_file()
-        owned = {rel for rel, is_dir, link in entries if not is_dir and not link and old_format_owned(rel, sweep)}
+        owned = {rel for rel, is_dir, link in entries if not is_dir and not link and old_format_owned(rel, sweep)
+                 and _in_old_job(folder, rel)}
     else:
         owned.add(NAME)
         owned |= {rel for rel, entry in top["files"].items() if proven(folder, rel, entry)}
@@ -229,7 +240,7 @@ def removable(folder: Path) -> tuple[list[str], list[str]]:
                     owned |= {f"{rel}/{r}" for r, e in job["files"].items() if proven(folder / rel, r, e)}
                 elif load(folder / rel) is None and not (folder / rel / CLAIM).exists():
                     owned |= {r for r, d, lk in entries if r.startswith(rel + "/") and not d and not lk
-                              and old_format_owned(r, sweep=True)}  # a job of the sweep before manifests
+                              and old_format_owned(r, sweep=True) and _in_old_job(folder, r)}  # before manifests
     mine, other = [], []
     for rel, is_dir, link in entries:
         in_owned_dir = any(rel == d or rel.startswith(d + "/") for d in owned_dirs)

@@ -133,6 +133,7 @@ CASES = [
     (FOLDER, ["dead_run", "overwrite", "sweep"], "is a single run's folder"),
     (FOLDER, ["sweep_with_nested_run", "overwrite", "sweep"], "did not write (mine/claim.json and 2 more)"),
     (FOLDER, ["sweep_with_user_file", "overwrite", "sweep"], "did not write (0_job/observations.log)"),
+    (FOLDER, ["old_sweep_with_user_folder", "overwrite", "sweep"], "did not write (notes/summary.json)"),
     (LAUNCHER, ["n_jobs=0"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 0"),
     (LAUNCHER, ["n_jobs=abc"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 'abc'"),
     (LAUNCHER, ["n_jobs=1.5"], "hydra.launcher.n_jobs: must be an integer >= 1"),
@@ -256,6 +257,11 @@ def _issue31_case(name: str, run, tmp_path) -> None:
     elif name == "linked_hydra":
         (tmp_path / "user_dir").mkdir()
         (run / ".hydra").symlink_to(tmp_path / "user_dir")
+    elif name == "old_sweep_with_user_folder":  # no manifest: an older surge-bench's sweep, exact names only
+        (run / manifest.NAME).unlink()
+        (run / "summary.json").unlink()
+        (run / "multirun.yaml").write_text("hydra: {}\n")
+        user_files(run, ["0_job/.hydra/overrides.yaml", "0_job/summary.json", "notes/summary.json"])
     elif name in ("sweep", "linked_job", "sweep_with_nested_run", "sweep_with_user_file"):
         (run / "summary.json").unlink()
         manifest.note(run, kind="sweep", declare=("multirun.yaml",))

@@ -265,3 +265,8 @@ def test_jobs_cancelled_by_slurm_are_counted_cancelled_not_failed(tmp_path):
     for job in ("0_cmaes_sphere_s0", "1_cmaes_sphere_s1"):
         s = summary(sweep / job)
         assert s["status"] == "interrupted" and s["slurm_state"].startswith("CANCELLED"), s
+    # every file of the cancelled sweep (records, .hydra/, logs, submitit's folder) is proven the harness's
+    res = run_cli(["-m", "objective=sphere", "generations=2", "optimizer=cmaes", "seed=0", f"hydra.sweep.dir={sweep}",
+                   "overwrite=true", "hydra.launcher.n_jobs=1"], cwd=tmp_path, timeout=TIMEOUT)
+    assert res.returncode == 0, res.stderr
+    assert not (sweep / ".submitit").exists() and jobs(sweep) == ["0_cmaes_sphere_s0"]
