@@ -163,9 +163,22 @@ def walk(folder: Path):
     return sorted(out)
 
 
+_SUBMITIT_LINK = re.compile(r"\.submitit/\.submission_file_[0-9a-f]+\.sh")
+
+
+def submitit_link(folder: Path, rel: str) -> bool:
+    """Whether rel is the link submitit leaves beside its job folders (``.submitit/.submission_file_<uuid>.sh``,
+    pointing at that job's ``<id>_submission.sh`` in the same ``.submitit/``): submitit's own, never opened here."""
+    path = Path(folder) / rel
+    if not (_SUBMITIT_LINK.fullmatch(rel) and path.is_symlink()):
+        return False
+    target = Path(os.path.normpath(path.parent / os.readlink(path)))
+    return path.parent.absolute() in target.absolute().parents
+
+
 def links(folder: Path) -> list[str]:
-    """Links anywhere under folder (relative paths, sorted): none may be followed."""
-    return [rel for rel, _, link in walk(folder) if link]
+    """Links anywhere under folder (relative paths, sorted) but submitit's own: none may be followed."""
+    return [rel for rel, _, link in walk(folder) if link and not submitit_link(folder, rel)]
 
 
 def old_format_owned(rel: str, sweep: bool) -> bool:
@@ -244,7 +257,9 @@ def removable(folder: Path) -> tuple[list[str], list[str]]:
     mine, other = [], []
     for rel, is_dir, link in entries:
         in_owned_dir = any(rel == d or rel.startswith(d + "/") for d in owned_dirs)
-        if link:
+        if link and submitit_link(folder, rel) and (in_owned_dir or top is None):
+            mine.append(rel)  # removed as a link, its target never touched
+        elif link:
             other.append(rel)
         elif is_dir:
             if not (in_owned_dir or any(o.startswith(rel + "/") for o in owned)):
@@ -263,8 +278,7 @@ def remove(folder: Path, files: list[str]) -> None:
     parents = set()
     for rel in files:
         path = folder / rel
-        if not path.is_symlink():
-            path.unlink(missing_ok=True)
+        path.unlink(missing_ok=True)  # a link (submitit's) goes as a link: unlink never follows it
         parent = Path(rel).parent
         while str(parent) not in ("", "."):
             parents.add(parent)
