@@ -66,7 +66,8 @@ CASES = [
     (RUN, ["objective=mups_slice", "objective.fixed={l_r: -0.1}"], "objective.fixed.l_r: must be a finite number > 0"),
     (RUN, ["objective=mups_slice", "objective.fixed=middle"], "objective.fixed: expected one of ['centre', 'nominal']"),
     (RUN, ["objective=mups_slice", "objective.fixed={l_x: 0.1}"], "objective.fixed: unknown parameter(s) ['l_x']"),
-    (RUN, ["objective.x0_physical=[8000,0.11,0.07,0.02]"], "'l_r' = 0.07 not in [0.08, 0.14] (physical units"),
+    (RUN, ["objective.x0_physical=[8000,0.11,0.07,0.02]"],
+     "objective.x0_physical: start point outside the bounds; 'l_r' = 0.07 not in [0.08, 0.14] (physical units)"),
     (RUN, ["objective.x0_physical=[8000,0.11]"], "objective.x0_physical: expected 4 values"),
     (RUN, ["objective=mups_payload", "objective.payload.mass=-1"], "objective.payload.mass: expected a number in [0, 2], got -1"),
     (RUN, ["objective=mups_payload", "objective.payload.mass=abc"], "objective.payload.mass: expected a number in [0, 2]"),
@@ -102,6 +103,11 @@ CASES = [
     (RENDER, ["width=4"], "width: must be an integer >= 16"),
     (RENDER, ["design=[1,2]"], "design: expected"),
     (RENDER, ["gl=vulkan"], "gl: unknown backend 'vulkan'"),
+    # issue 31 D7: a design outside the box (or one MjSpec cannot compile) is one line, not MuJoCo's traceback
+    (RENDER, ["objective=mups_leg", "design=[8000,0.11,0.13,0.02,0.0,0.02,0.252,0.30]"],
+     "design: outside the box: l_shank = 0 not in [0.176, 0.264]"),
+    (RENDER, ["design=[9100,0.11,0.1,0.03]"], "design: outside the box: k_s = 9100 not in [823, 9053]"),
+    (RENDER, ["design=[9040,0.1196,0.1115,0.0401]"], "design: outside the box: l_c = 0.0401 not in [0.02, 0.04]"),
     # issue 21 part A: folders the harness must not write into or delete, and the launcher
     (FOLDER, ["dot", "overwrite"], "hydra.run.dir: '.' is the working directory"),
     (FOLDER, ["empty", "overwrite"], "hydra.run.dir: '.' is the working directory"),
@@ -110,13 +116,31 @@ CASES = [
     (FOLDER, ["a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
     (FOLDER, ["under_a_file", "none"], "is a file, not a folder; choose another hydra.run.dir"),
     (FOLDER, ["user_folder", "overwrite"], "was not written by surge-bench (no claim.json)"),
-    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex, precious.txt)"),
-    (FOLDER, ["run_with_user_link", "overwrite"], "holds files surge-bench did not write (link)"),
+    (FOLDER, ["run_with_user_file", "overwrite"], "holds files surge-bench did not write (notes/thesis.tex and 1 more)"),
+    (FOLDER, ["run_with_user_link", "overwrite"], "run/link is a link; surge-bench never follows a link inside a run folder"),
     (FOLDER, ["owner_alive", "overwrite"], "is being written by a live process (pid"),
     (FOLDER, ["owner_alive", "resume"], "is being written by a live process (pid"),
     (FOLDER, ["owner_alive", "none"], "is being written by a live process (pid"),
     (FOLDER, ["dead_run", "none"], "already holds a run (status interrupted)"),
     (FOLDER, ["user_folder", "resume"], "resume: "),
+    # issue 31: ownership proven by the manifest, a run folder is a run folder, no link followed
+    (FOLDER, ["look_alike_log", "overwrite"], "holds files surge-bench did not write (observations.log)"),
+    (FOLDER, ["look_alike_outputs", "overwrite"], "holds files surge-bench did not write (checkpoints/model_9.pt and 5 more)"),
+    (FOLDER, ["forged_claim", "overwrite"], "holds files surge-bench did not write (checkpoints/model_9.pt and 5 more)"),
+    (FOLDER, ["replaced_record", "overwrite"], "holds files surge-bench did not write (summary.json)"),
+    (FOLDER, ["parent_of_runs", "resume"], "holds no surge-bench run at its own top level"),
+    (FOLDER, ["parent_of_runs", "overwrite"], "was not written by surge-bench (no claim.json)"),
+    (FOLDER, ["home_like", "resume"], "records somewhere below do not count"),
+    (FOLDER, ["linked_claim", "resume"], "run/claim.json is a link; surge-bench never follows a link"),
+    (FOLDER, ["linked_hydra", "resume"], "run/.hydra is a link; surge-bench never follows a link"),
+    (FOLDER, ["linked_job", "resume", "sweep"], "run/0_job is a link; surge-bench never follows a link"),
+    (FOLDER, ["sweep", "resume"], "is a sweep folder (multirun.yaml); a single run never goes into it"),
+    (FOLDER, ["sweep", "overwrite"], "is a sweep folder (multirun.yaml); a single run never goes into it"),
+    (FOLDER, ["dead_run", "resume", "sweep"], "is a single run's folder (claim.json, summary.json at its top)"),
+    (FOLDER, ["dead_run", "overwrite", "sweep"], "is a single run's folder"),
+    (FOLDER, ["sweep_with_nested_run", "overwrite", "sweep"], "did not write (mine/claim.json and 2 more)"),
+    (FOLDER, ["sweep_with_user_file", "overwrite", "sweep"], "did not write (0_job/observations.log)"),
+    (FOLDER, ["old_sweep_with_user_folder", "overwrite", "sweep"], "did not write (notes/summary.json)"),
     (LAUNCHER, ["n_jobs=0"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 0"),
     (LAUNCHER, ["n_jobs=abc"], "hydra.launcher.n_jobs: must be an integer >= 1 (or -1 for every core), got 'abc'"),
     (LAUNCHER, ["n_jobs=1.5"], "hydra.launcher.n_jobs: must be an integer >= 1"),
@@ -150,12 +174,18 @@ CASES = [
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "-1"], "--max-rows: must be an integer >= 0, got '-1'"),
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "-5"], "--max-rows: must be an integer >= 0"),
     (QUERY, ["SELECT 1", "TMP", "--max-rows", "1.5"], "--max-rows: must be an integer >= 0, got '1.5'"),
+    # issue 31: analysis.query only reads
+    (QUERY, ["COPY runs TO '/tmp/surge_bench_never.csv'", "TMP"], "analysis.query is read-only: COPY statements are refused"),
+    (QUERY, ["CREATE TABLE t AS SELECT 1", "TMP"], "analysis.query is read-only: CREATE statements are refused"),
+    (QUERY, ["INSERT INTO runs SELECT * FROM runs", "TMP"], "analysis.query is read-only: INSERT statements are refused"),
+    (QUERY, ["ATTACH 'other.db'", "TMP"], "analysis.query is read-only: ATTACH statements are refused"),
+    (QUERY, ["SELECT * FROM read_csv('/etc/hostname')", "TMP"], "file system operations are disabled"),
 ]
 
 
 def _folder_case(name: str, tmp_path):
     """A named folder set-up for the run-dir guard; returns the hydra.run.dir value to guard."""
-    from surge_bench import claims
+    from surge_bench import claims, manifest
     from surge_bench.records import write_json
 
     run = tmp_path / "run"
@@ -176,6 +206,7 @@ def _folder_case(name: str, tmp_path):
         (run / "notes" / "thesis.tex").write_text("\\chapter{}")
         return str(run)
     claims.claim(run)
+    manifest.note(run, "summary.json")  # as the harness's Recorder does
     if name != "owner_alive":
         claims.release(run)
     if name == "run_with_user_file":
@@ -184,12 +215,78 @@ def _folder_case(name: str, tmp_path):
         (run / "notes" / "thesis.tex").write_text("\\chapter{}")
     if name == "run_with_user_link":
         (run / "link").symlink_to(tmp_path)
+    _issue31_case(name, run, tmp_path)
     if name == "dead_run":
         write_json(run / "summary.json", {"status": "running", "heartbeat": {"unix": 0.0, "pid": 2**22 + 7,
                                                                              "host": "elsewhere", "time": "then"}})
     return str(run)
 
 
+
+def _issue31_case(name: str, run, tmp_path) -> None:
+    """The folder set-ups of issue 31 on a claimed run folder ``run`` (its summary.json listed)."""
+    from surge_bench import claims, manifest
+    from surge_bench.records import write_json
+
+    def user_files(folder, names):
+        for rel in names:
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            (folder / rel).write_text("the user's")
+
+    looks_like = ["observations.log", "final_report.md", "x/summary.json", "mypolicy.pt",
+                  "checkpoints/model_9.pt", "my_bench.json"]
+    if name == "look_alike_log":
+        user_files(run, ["observations.log"])
+    elif name == "look_alike_outputs":
+        user_files(run, looks_like)
+    elif name == "forged_claim":  # a user folder with a claim.json of a dead pid and no manifest
+        (run / manifest.NAME).unlink()
+        user_files(run, looks_like)
+    elif name == "replaced_record":
+        (run / "summary.json").unlink()
+        (run / "summary.json").write_text('{"mine": 1}')
+    elif name in ("parent_of_runs", "home_like"):
+        claims.release(run)
+        for f in run.iterdir():
+            f.unlink()
+        run.rmdir()
+        run.mkdir()
+        for sub in (("runA", "runB") if name == "parent_of_runs" else ("old/outputs/r1",)):
+            claims.claim(run / sub)
+            claims.release(run / sub)
+            write_json(run / sub / "summary.json", {"status": "complete"})
+        if name == "home_like":
+            user_files(run, [".bashrc", "docs/thesis.tex"])
+    elif name == "linked_claim":
+        (tmp_path / "user.txt").write_text("mine")
+        (run / "claim.json").unlink()
+        (run / "claim.json").symlink_to(tmp_path / "user.txt")
+    elif name == "linked_hydra":
+        (tmp_path / "user_dir").mkdir()
+        (run / ".hydra").symlink_to(tmp_path / "user_dir")
+    elif name == "old_sweep_with_user_folder":  # no manifest: an older surge-bench's sweep, exact names only
+        (run / manifest.NAME).unlink()
+        (run / "summary.json").unlink()
+        (run / "multirun.yaml").write_text("hydra: {}\n")
+        user_files(run, ["0_job/.hydra/overrides.yaml", "0_job/summary.json", "notes/summary.json"])
+    elif name in ("sweep", "linked_job", "sweep_with_nested_run", "sweep_with_user_file"):
+        (run / "summary.json").unlink()
+        manifest.note(run, kind="sweep", declare=("multirun.yaml",))
+        (run / "multirun.yaml").write_text("hydra: {}\n")
+        job = run / "0_job"
+        job.mkdir()
+        manifest.note(job, kind="job", sweep=manifest.load(run)["id"])
+        write_json(job / "summary.json", {"status": "complete"})
+        if name == "linked_job":
+            (tmp_path / "user_dir").mkdir()
+            (run / "0_job").rename(tmp_path / "user_dir" / "0_job")
+            (run / "0_job").symlink_to(tmp_path / "user_dir" / "0_job")
+        if name == "sweep_with_nested_run":
+            claims.claim(run / "mine")
+            claims.release(run / "mine")
+            write_json(run / "mine" / "summary.json", {"status": "complete"})
+        if name == "sweep_with_user_file":
+            user_files(job, ["observations.log"])
 
 
 @contextlib.contextmanager
@@ -238,8 +335,10 @@ def _raise_for(entry: str, overrides: list[str], tmp_path):
         from surge_bench.run_dir import guard_folder
         folder = _folder_case(overrides[0], tmp_path)
         before = _tree(tmp_path)
+        kind = overrides[2] if len(overrides) > 2 else "run"
+        field = "hydra.sweep.dir" if kind == "sweep" else "hydra.run.dir"
         try:
-            guard_folder("hydra.run.dir", folder, overrides[1] == "resume", overrides[1] == "overwrite")
+            guard_folder(field, folder, overrides[1] == "resume", overrides[1] == "overwrite", kind=kind)
         except ConfigError:
             assert _tree(tmp_path) == before  # a refused folder: not one byte changed
             raise
@@ -333,8 +432,8 @@ def test_analysis_of_a_missing_folder_is_exit_2(tmp_path, capsys):
     assert "analysis: not a folder" in capsys.readouterr().err
 
 
-def test_table_covers_at_least_ninety_bad_inputs():
-    assert len(CASES) + len(ANALYSIS_CASES) >= 90
+def test_table_covers_at_least_130_bad_inputs():
+    assert len(CASES) + len(ANALYSIS_CASES) >= 130
 
 
 # ---------------------------------------------------------------- the command lines themselves
@@ -419,3 +518,56 @@ def test_bad_cli_case_leaves_nothing_behind(tmp_path):
     with pytest.raises(ConfigError):
         _raise_for(QUERY, ["SELECT 1", "TMP", "--csv", "TMP/new/q.csv", "--max-rows", "-1"], tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
+
+
+# ---------------------------------------------------------------- issue 31: the objective API, render, MLflow
+
+
+def test_the_objective_flags_a_candidate_it_cannot_evaluate_without_failing_the_batch():
+    import numpy as np
+
+    from objectives.mups import design_check
+    from surge_bench.run import instantiate_plugin
+
+    objective = instantiate_plugin(compose_cfg(["objective=mups_leg", "objective.n_steps=5"]).objective, "objective")
+    space, names = objective.space, list(objective.space.names)
+    x0 = space.x0.copy()
+    nan, out = x0.copy(), x0.copy()
+    nan[0] = np.nan
+    out[names.index("l_shank")] = space.upper[names.index("l_shank")] * 1.01  # just outside the box
+    ev = objective.evaluate_detailed(np.stack([x0, nan, out]))
+    alone = objective.evaluate_detailed(x0[None])
+    assert ev.fitness[0] == alone.fitness[0] and ev.flagged[0] == alone.flagged[0]
+    assert list(ev.flagged[1:]) == [True, True] and list(ev.fitness[1:]) == [objective.penalty] * 2
+    assert ev.reasons[1] == "non-finite design (k_s = nan)"
+    assert ev.reasons[2].startswith("outside the box: l_shank = 0.26664 not in [0.176, 0.264]")
+    # a morphology MjSpec cannot compile (a zero shank, outside the box too) is named as such
+    bad = objective.space.to_normalised(np.array([8000, 0.11, 0.13, 0.02, 0.0, 0.02, 0.252, 0.30]))
+    assert design_check._morphology_problem(objective, bad).startswith("invalid morphology: ")
+    assert "must be positive" in design_check._morphology_problem(objective, bad)
+    with pytest.raises(ValueError, match=r"surrogate: design 0 has non-finite values \(k_s = nan\)"):
+        objective.surrogate(nan)
+
+
+def test_render_of_a_design_outside_the_box_is_one_line_exit_2(tmp_path):
+    res = run_cli(["objective=mups_leg", "design=[8000,0.11,0.13,0.02,0.0,0.02,0.252,0.30]",
+                   f"hydra.run.dir={tmp_path / 'r'}"], cwd=tmp_path, module="mups_tools.render", in_process=True)
+    assert res.returncode == 2
+    line = _one_line_no_traceback(res)
+    assert line.startswith("surge-bench: config error: design: outside the box: l_shank = 0 not in [0.176, 0.264]")
+
+
+def test_mlflow_on_a_read_only_store_is_refused_before_the_sweep_in_one_line(tmp_path):
+    import time
+
+    pytest.importorskip("mlflow")
+    with _read_only_folder(tmp_path) as ro:
+        started = time.monotonic()
+        res = run_cli(["-m", "hydra/callbacks=mlflow", "objective=sphere", "generations=1", "seed=0,1",
+                       f"hydra.sweep.dir={tmp_path / 's'}", f"hydra.callbacks.mlflow.tracking_uri=sqlite:///{ro}/mlflow.db"],
+                      cwd=tmp_path, in_process=True)
+        took = time.monotonic() - started
+    assert res.returncode == 2
+    line = _one_line_no_traceback(res)
+    assert "hydra.callbacks.mlflow.tracking_uri: cannot write" in line and "Read-only file system" in line
+    assert not (tmp_path / "s").exists() and took < 30
