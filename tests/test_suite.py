@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import compose_cfg
+from omegaconf import OmegaConf
 
 from analysis import metrics, suite, suite_table, table
 from surge_bench import robustness
@@ -215,3 +216,39 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
         assert (report / f"{stem}.png").stat().st_size > 0
     html = (report / "index.html").read_text()
     assert 'id="suite"' in html and "Leaderboard" in html
+
+
+# ---------------------------------------------------------------- issue 34: the suite protocol
+
+def _sphere_runs(tmp_path, optimizers=("cmaes", "random_search"), seeds=(0, 1), generations=3):
+    dirs = []
+    for o in optimizers:
+        for s in seeds:
+            cfg = compose_cfg([f"optimizer={o}", "objective=sphere", f"seed={s}", f"generations={generations}"])
+            run(cfg, tmp_path / f"{o}_s{s}")
+            (tmp_path / f"{o}_s{s}" / ".hydra").mkdir()
+            OmegaConf.save(cfg, tmp_path / f"{o}_s{s}" / ".hydra" / "config.yaml", resolve=True)
+            dirs.append(tmp_path / f"{o}_s{s}")
+    return dirs
+
+
+def test_references_hold_the_best_run_its_design_and_the_measured_resolution(tmp_path):
+    from analysis import references
+
+    _sphere_runs(tmp_path / "runs")
+    refs = references.build([tmp_path / "runs"], k=8, sigma=1e-3, seed=0, command="cmd", include_known=True)
+    assert list(refs["problem"]) == ["sphere"] and list(refs.columns) == references.COLUMNS
+    row = refs.iloc[0]
+    finals = {d.name: json.loads((d / "summary.json").read_text()) for d in (tmp_path / "runs").iterdir()}
+    best = min(finals, key=lambda n: finals[n]["final_bsf"])
+    assert row["f_ref"] == finals[best]["final_bsf"] == row["f_ref_reevaluated"] and row["run"].endswith(best)
+    assert json.loads(row["design"]) == finals[best]["best_design"] and row["runs"] == 4
+    assert row["commits"] == finals[best]["git_commit"] and row["f_x0"] == 4.0
+    x = np.asarray(finals[best]["best_x"])  # sphere: sum of squares (lower 0, upper box of conf/objective)
+    objective, _ = build(compose_cfg(["objective=sphere"]))
+    z = robustness.perturbations(x.size, 8, 0)
+    f = objective.evaluate(robustness.perturbed_designs(objective.space, x, z, 1e-3))
+    assert row["resolution"] == pytest.approx(np.std(f, ddof=1), rel=1e-12)
+    # the known-optimum problems need no row by default (their targets are COCO's f_opt + 10^k)
+    assert references.build([tmp_path / "runs"], k=8, sigma=1e-3, seed=0, command="cmd").empty
+    assert references.main([str(tmp_path / "nope"), "--out", str(tmp_path / "r.csv")]) == 2
