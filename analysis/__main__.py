@@ -27,7 +27,8 @@ def parser() -> argparse.ArgumentParser:
             "table), the spring torque for UPS parameters (spring_*); for a sweep over one numeric "
             "objective key, final BSF vs that key (bias_*); landscapes where landscape.csv exists. Runs "
             "spanning several problems add the suite-level comparison (COCO-style target ladder from f(x0), "
-            "runtime ECDF suite_ecdf*, ERT, leaderboard with the noise floor): suite_table.md, suite_*.csv."),
+            "fixed targets from references.csv, runtime ECDF suite_ecdf*, ERT with intervals, IQM leaderboard, "
+            "critical difference): suite_table.md, suite_*.csv."),
         epilog=("Problems vs methods: config keys under objective.* that differ between the runs of "
                 "one objective define the PROBLEM, a facet with its own table section, figures, "
                 "ECDF targets and p-values against the --baseline method on the same problem, e.g. "
@@ -67,6 +68,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--where", metavar="SQL", default=None,
                    help="select runs by a SQL condition on the runs table of python -m analysis.query, e.g. "
                         "\"optimizer.eta0 = 0.3 AND objective = 'mups'\" (config keys are columns)")
+    p.add_argument("--references", type=Path, default=None,
+                   help="the suite's reference file of fixed targets (python -m analysis.references; default: "
+                        "docs/results/suite/references.csv)")
+    p.add_argument("--problems", default=None, metavar="P[,P...]",
+                   help="draw per-problem figures for these problems only (comma-separated labels; default: the "
+                        f"first {report.MAX_PROBLEM_FIGURES}); suite-level figures are always drawn")
     p.add_argument("--allow-dirty", action="store_true",
                    help="write into docs/results/ even when this checkout or a run it reads records a -dirty git "
                         "commit (refused by default: committed results come from committed code)")
@@ -121,6 +128,10 @@ def main(argv=None) -> int:
     if refusal:
         print(f"analysis: --out {refusal}", file=sys.stderr)
         return 2
+    if args.references is not None and not args.references.is_file():
+        print(f"analysis: --references: not a file: {args.references}", file=sys.stderr)
+        return 2
+    figure_problems = None if args.problems is None else [x.strip() for x in args.problems.split(",") if x.strip()]
     known = naming.packaged_methods()
     if args.baseline not in known:
         p.error(f"--baseline: unknown optimizer config {args.baseline!r}; allowed: {', '.join(known)}")
@@ -130,7 +141,8 @@ def main(argv=None) -> int:
         rep = report.build(args.dirs, args.out, statuses=statuses, baseline=args.baseline,
                            n_boot=args.bootstrap, seed=args.seed, evals_logx=_SCALE[args.evals_axis],
                            bsf_logy=_SCALE[args.bsf_yscale], where=args.where, at_generations=at_generations,
-                           robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed})
+                           robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed},
+                           references=args.references, figure_problems=figure_problems)
     except query.QueryError as exc:
         print(f"analysis: --where: {exc}", file=sys.stderr)
         return 2

@@ -48,7 +48,10 @@ from analysis import (
     suite_table,
     table,
 )
+from analysis import references as references_mod
 from surge_bench import robustness
+
+MAX_PROBLEM_FIGURES = 12  # per-problem figures drawn when --problems names none
 
 
 @dataclass
@@ -103,7 +106,8 @@ def problems_in_order(runs: pd.DataFrame) -> list[tuple[str, str, str]]:
 def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = style.DEFAULT_BASELINE,
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
           bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None,
-          at_generations=()) -> Report:
+          at_generations=(), references=None, figure_problems=None,
+          max_problem_figures: int = MAX_PROBLEM_FIGURES) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
     ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
     ``robust``: {k, sigma, seed} of the robust scores to show (None: the defaults of
@@ -111,7 +115,10 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     ``where``: a SQL condition on :mod:`analysis.query`'s ``runs`` table (e.g. ``optimizer.eta0 = 0.3``)
     that selects the runs (raises :class:`analysis.query.QueryError` when DuckDB refuses it);
     ``at_generations``: generations at which to compare the BSF as well (a table per problem in
-    table.md, ``bsf_at_generations.csv``; none by default)."""
+    table.md, ``bsf_at_generations.csv``; none by default);
+    ``references``: the suite's reference file (None: docs/results/suite/references.csv);
+    ``figure_problems``: the problems that get per-problem figures (None: the first
+    ``max_problem_figures`` in order; suite-level figures always)."""
     out_dir = Path(out_dir)
     selected = query.select_run_ids(where, paths) if where else None  # a bad condition fails before any work
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -135,7 +142,13 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     targets = metrics.ecdf_targets(finals, sel.runs)
     hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
     ecdf = metrics.ecdf(hits)
-    for problem, _, _ in tqdm(problems, desc="analysis: figures", unit="problem", disable=None, leave=False):
+    drawn = figure_set(problems, figure_problems, max_problem_figures)
+    if len(drawn) < len(problems):
+        report.skipped.append((f"per-problem figures of {len(problems) - len(drawn)} problems",
+                               f"drawn for {len(drawn)} (--problems names them; at most {max_problem_figures} by "
+                               "default)"))
+    for problem, _, _ in tqdm([t for t in problems if t[0] in drawn], desc="analysis: figures", unit="problem",
+                              disable=None, leave=False):
         params, units = _problem_params(sel.runs, problem)
         pcurves = metrics.param_curves(sel.generations, style.select_problem(sel.runs, problem), params)
         _try(report, f"bsf ({problem})", lambda: fig_bsf.plot_bsf(curves, all_runs, problem, out_dir, logy=bsf_logy))
@@ -144,8 +157,11 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
                                       logy=bsf_logy))
         _try(report, f"params ({problem})",
              lambda: fig_params.plot_params(pcurves, all_runs, problem, params, units, out_dir))
-        _try(report, f"ecdf ({problem})",
-             lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, problem, targets.get(problem, []), out_dir))
+        if len(problems) < 2:  # one ECDF definition per folder: the suite's (fixed targets) when there is one
+            _try(report, f"ecdf ({problem})",
+                 lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, problem, targets.get(problem, []), out_dir))
+        else:
+            report.skipped.append((f"ecdf ({problem})", "the suite's ECDF with fixed targets is suite_ecdf_*"))
         _try(report, f"terms ({problem})",
              lambda: fig_terms.plot_terms(sel.population, sel.runs, problem, out_dir, all_runs))
         if fig_spring.eligible(params):
@@ -169,7 +185,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
         _try(report, f"gradient fields ({name}{suffix})",
              lambda: fig_landscape.plot_gradient_fields(land, out_dir, suffix))
 
-    _add_suite(report, sel, finals, problems)
+    _add_suite(report, sel, problems, references, figure_problems, max_problem_figures)
     _write_tables(report, sel.runs, problems)
     _write_figures_md(report)
     _write_runs_md(report)
@@ -178,13 +194,20 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     return report
 
 
-def _add_suite(report: Report, sel: load.Records, finals: pd.DataFrame, problems) -> None:
+def figure_set(problems, asked, bound: int) -> set:
+    """The problems (labels) that get per-problem figures: those asked for, else the first ``bound``."""
+    names = [p for p, _, _ in problems]
+    return set(names) & set(asked) if asked is not None else set(names[:bound])
+
+
+def _add_suite(report: Report, sel: load.Records, problems, references, asked, bound: int) -> None:
     """The suite-level comparison (:mod:`analysis.suite`) when the runs span two problems or more."""
     if len(problems) < 2:
         report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", "the runs span one problem"))
         return
     try:
-        report.suite = suite.build(sel.runs, sel.generations, finals, report.robust_settings["key"])
+        refs = None if references is None else references_mod.read(references)
+        report.suite = suite.build(sel.runs, sel.generations, sel.population, report.robust_settings["key"], refs)
         suite_table.write(report.suite, report.out_dir)
     except Exception as exc:  # like a figure: a broken suite section must not cost the rest of the report
         report.suite = None
@@ -192,8 +215,10 @@ def _add_suite(report: Report, sel: load.Records, finals: pd.DataFrame, problems
         traceback.print_exc(file=sys.stderr)
         return
     _try(report, "suite ecdf", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir))
-    for problem, _, _ in problems:
+    suite_problems = [(p, "", "") for p in sorted(report.suite.hits["problem"].unique())]
+    for problem in sorted(figure_set(suite_problems, asked, bound)):
         _try(report, f"suite ecdf ({problem})", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir, problem))
+    _try(report, "suite critical difference", lambda: fig_suite_ecdf.plot_cd(report.suite, report.out_dir))
 
 
 def _add_robust(report: Report, runs: pd.DataFrame, finals: pd.DataFrame, baseline: str, settings) -> None:

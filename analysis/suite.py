@@ -1,81 +1,70 @@
-"""Suite-level comparison over several problems (issue 19 §3; COCO's conventions, Hansen et al.
-2021, "COCO: a platform for comparing continuous optimizers in a black-box setting").
+"""Suite-level comparison over several problems: the suite protocol of issue 34 (COCO's
+conventions, Hansen et al. 2021, "COCO: a platform for comparing continuous optimizers in a
+black-box setting"; Agarwal et al. 2021, "Deep RL at the edge of the statistical precipice").
 
-A *cell* is one problem (:mod:`analysis.load`'s problem label) at one budget (``generations``);
-an *entrant* is a method with its variant minus the budget (``SurGE``, not ``SurGE (generations=10)``),
-so one entrant is compared across every cell it ran in.
+A *cell* is one problem at one budget in evaluations (summary.json ``budget``; a run without it
+uses its evaluations); an *entrant* is a method with its variant minus the budget (``SurGE``, not
+``SurGE (generations=10)``), so one entrant is compared across every cell it ran in.
 
-- Target ladder, per problem: t_l = f_best + l · (f(x0) − f_best), l ∈ :data:`LADDER`, with
-  f_best the best final BSF any run on the problem reached (all methods and budgets) and f(x0)
-  the objective at the start design (summary.json ``f_x0``, the median over the problem's runs;
-  records without it fall back to the median generation-0 BSF, and the ladder says so).
-- Runtime: each run's evaluations until its BSF first reached t_l
-  (:func:`analysis.metrics.evaluations_to_target`, from generations.csv ``bsf`` and
-  ``evaluations``; inf when never).
+- Targets (fixed: :mod:`analysis.suite_targets`): from ``references.csv`` for the problems
+  without a known optimum, COCO's f_opt + 10^k otherwise; BBOB instances pooled per function and
+  dimension. Adding a method or a seed to a report never moves a target.
+- Runtime: the evaluation index of the first candidate strictly below the target
+  (:func:`analysis.suite_targets.runtimes`); inf when not within the budget.
+- ERT (COCO) per (cell, entrant, target) with its bootstrapped 10–90 % interval
+  (:mod:`analysis.suite_stats`).
 - Runtime ECDF of an entrant at a budget: the fraction of (run, target) pairs reached within e
-  evaluations, every problem weighted equally (each pair weighs 1 / (runs × targets) of its
-  problem, divided by the number of problems), for the suite and for each problem.
-- ERT (COCO's expected running time) of a (cell, entrant, target): the evaluations all runs
-  spent until they reached the target or stopped (their whole budget when they never reached it),
-  divided by the number of runs that reached it; inf when none did.
-- Leaderboard: per cell the entrants are ranked by their mean final BSF (1 = lowest; ties share
-  the average rank); an entrant's mean rank is over the cells it ran in. An entrant *wins* a cell
-  when its mean is lower than every other entrant's and each of those pairs differs at
-  Benjamini–Hochberg-adjusted p < :data:`analysis.metrics.ALPHA` (two-sided Mann–Whitney,
-  :func:`analysis.metrics.rank_sum_p`; BH over every pair of every cell, :func:`analysis.metrics.bh_adjust`).
-- The floor: every entrant's BH-adjusted p against ``random_search`` in the same cell (the same
-  family of pairs), so "does it beat random search at all" is one column.
-- Noise floor of a problem: the median over its runs of the robustness std at their best design
-  (robustness.json under the report's settings key, :mod:`surge_bench.robustness`); "n/a" where no
-  run has one. Every difference in the tables is printed beside it.
+  evaluations, every problem weighted equally, with a stratified-bootstrap 10–90 % band.
+- Score of a run: the fraction of its problem's targets it reached within the budget. Leaderboard
+  per budget: rliable's IQM of the scores over the problems every entrant of the budget ran, with a
+  stratified-bootstrap 10–90 % interval; a critical-difference view (autorank: Friedman and
+  Nemenyi over the problems, mean score per problem) beside it.
+- Per cell: entrants ranked by their mean best value within the budget (1 = lowest, ties averaged),
+  two-sided Mann–Whitney p of each pair, Benjamini–Hochberg over every pair of every cell; *won* a
+  cell: lower mean than every other entrant, each pair at BH-adjusted p < :data:`analysis.metrics.ALPHA`.
+- Perturbation spread of a problem: the median over its runs of the robustness std at their best
+  design (robustness.json under the report's settings key: σ 1e-4 by default, what the old tables
+  called "noise floor"); seed-to-seed spread: the median over the problem's cells and entrants of
+  the sample std of the best value over seeds.
+- Recommendation ranking (:mod:`analysis.suite_recommendation`): from each run's
+  ``recommendation.json`` where it has one.
 
-The tables and files: :mod:`analysis.suite_table`; the ECDF figures: :mod:`analysis.fig_suite_ecdf`.
+The tables and files: :mod:`analysis.suite_table`; the figures: :mod:`analysis.fig_suite_ecdf`.
 """
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from analysis import load, metrics, naming
+from analysis import load, metrics, naming, suite_recommendation, suite_stats
+from analysis import references as references_mod
+from analysis import suite_targets as st
 
-LADDER = (1.0, 0.3, 0.1, 0.03, 0.01)  # fractions of the way from f_best back to f(x0)
 FLOOR = "random_search"  # the method every other is also compared with (issue 19 §2)
-# a variant part that is the budget: "generations=10", or "optimizer.generations=10" where the optimizer
-# config interpolates ${generations} (surge, nevergrad) and analysis.load shows both keys in full
-_BUDGET_PART = re.compile(r"^(?:[\w.]+\.)?generations=[^,]*$")
+# a variant part that is the budget: "generations=10", "budget=800", or "optimizer.generations=10" where the
+# optimizer config interpolates ${generations} (surge, nevergrad) and analysis.load shows both keys in full
+_BUDGET_PART = re.compile(r"^(?:[\w.]+\.)?(?:generations|budget)=[^,]*$")
+GRID_POINTS = 80  # evaluation grid of the ECDF bands
 
 
 @dataclass
 class Suite:
     """Everything the suite tables and figures are drawn from (tidy frames)."""
 
-    ladder: pd.DataFrame  # problem, level, target, f_best, f_x0, f_x0_source
-    hits: pd.DataFrame  # one row per (run, level): cell keys, entrant, target, evaluations (inf), budget
-    ert: pd.DataFrame  # cell, entrant, level: ert, successes, runs
-    ranks: pd.DataFrame  # cell, entrant: n, mean, std, rank, delta (to the cell's best), p_bh (vs the best)
-    leaderboard: pd.DataFrame  # entrant: mean_rank, cells, won, won_cells
-    noise: dict = field(default_factory=dict)  # problem -> noise floor (NaN: n/a)
+    targets: pd.DataFrame  # problem, level, delta, target, f_ref, f_x0, resolution, source
+    runs: pd.DataFrame  # one row per run: cell keys, entrant, seed, bsf_at_budget, spent, score
+    hits: pd.DataFrame  # one row per (run, level): cell keys, entrant, target, evaluations (inf), reached
+    ert: pd.DataFrame  # cell, problem, budget, entrant, level, delta, target, ert, ert_lo, ert_hi, successes, runs
+    ranks: pd.DataFrame  # cell, entrant: n, mean, std, rank, delta, p_bh_vs_best, p_bh_vs_floor
+    leaderboard: pd.DataFrame  # budget, entrant: iqm, iqm_lo, iqm_hi, runs, problems, won, won_cells
+    no_targets: list = field(default_factory=list)  # problems without reference nor known optimum
+    spread: pd.DataFrame = field(default_factory=pd.DataFrame)  # problem: perturbation_spread, seed_spread
+    recommendation: pd.DataFrame = field(default_factory=pd.DataFrame)  # see analysis.suite_recommendation
     entrants: list = field(default_factory=list)  # (entrant, method, variant without the budget), display order
-
-
-# ---------------------------------------------------------------- per run
-
-
-def start_values(runs: pd.DataFrame) -> pd.Series:
-    """run_id -> summary.json ``f_x0`` (NaN where the record has none: runs older than the key)."""
-    out = {}
-    for run_id, path in zip(runs["run_id"], runs["path"]):
-        try:
-            value = json.loads((Path(path) / load.SUMMARY).read_text()).get("f_x0")
-        except (OSError, ValueError, AttributeError):
-            value = None
-        out[run_id] = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else np.nan
-    return pd.Series(out, dtype=float, name="f_x0")
+    cd: dict = field(default_factory=dict)  # budget -> (autorank result or None, why none)
 
 
 def suite_variant(variant: str) -> str:
@@ -85,70 +74,49 @@ def suite_variant(variant: str) -> str:
     return ", ".join(parts)
 
 
-def with_cells(runs: pd.DataFrame) -> pd.DataFrame:
-    """runs plus ``budget`` (planned generations; generations done where none is recorded), ``cell``
-    ("mups, G 10") and ``entrant``."""
+def cell_label(problem: str, budget: float) -> str:
+    """"mups, 800 evals"."""
+    return f"{problem}, {budget:g} evals"
+
+
+def _per_run(runs: pd.DataFrame, facts: pd.DataFrame, generations: pd.DataFrame) -> pd.DataFrame:
     runs = metrics.with_problem(runs).copy()
-    runs["budget"] = metrics.run_budgets(runs).fillna(0).astype(int)
-    runs["cell"] = [f"{p}, G {b}" for p, b in zip(runs["problem"], runs["budget"])]
+    runs["report_problem"] = runs["problem"]
+    runs["problem"] = runs["run_id"].map(st.suite_problems(runs, facts))
+    runs["budget"] = runs["run_id"].map(st.run_budgets(runs, facts, generations))
+    runs["cell"] = [cell_label(p, b) for p, b in zip(runs["problem"], runs["budget"])]
     variants = [suite_variant(v) for v in runs["variant"]]
+    runs["suite_variant"] = variants
     runs["entrant"] = [naming.run_label(m, v) for m, v in zip(runs["method"], variants)]
     runs["entrant_key"] = [naming.sort_key(m, v) for m, v in zip(runs["method"], variants)]
     return runs
 
 
-# ---------------------------------------------------------------- targets and runtimes
+# ---------------------------------------------------------------- ERT and ECDF
 
 
-def ladder(runs: pd.DataFrame, finals: pd.DataFrame, f_x0: pd.Series, levels=LADDER) -> pd.DataFrame:
-    """One row per (problem, level): target = f_best + level · (f(x0) − f_best)."""
-    f = metrics.with_problem(runs)[["run_id", "problem"]].merge(finals[["run_id", "final_bsf", "start_bsf"]],
-                                                                 on="run_id")
-    f["f_x0"] = f["run_id"].map(f_x0)
-    rows = []
-    for problem, part in f.groupby("problem", sort=True):
-        best = float(part["final_bsf"].min())
-        recorded = part["f_x0"].dropna()
-        top, source = ((float(recorded.median()), "f_x0") if len(recorded) else
-                       (float(part["start_bsf"].median()), "generation-0 BSF (no f_x0 recorded)"))
-        top = max(top, best)  # a start no run improved on: every target is f_best
-        for level in levels:
-            rows.append(dict(problem=problem, level=float(level), target=best + float(level) * (top - best),
-                             f_best=best, f_x0=top, f_x0_source=source))
-    return pd.DataFrame(rows, columns=["problem", "level", "target", "f_best", "f_x0", "f_x0_source"])
-
-
-def runtimes(generations: pd.DataFrame, runs: pd.DataFrame, lad: pd.DataFrame) -> pd.DataFrame:
-    """One row per (run, level): evaluations until the BSF first reached the level's target."""
-    cells = with_cells(runs)
-    targets = {p: part.sort_values("level", ascending=False)["target"].to_numpy() for p, part in lad.groupby("problem")}
-    levels = {p: part.sort_values("level", ascending=False)["level"].to_numpy() for p, part in lad.groupby("problem")}
-    hits = metrics.evaluations_to_target(generations, cells, targets)
-    # evaluations_to_target writes each run's targets in the order given: the position is the level
-    hits["level"] = [levels[p][i] for p, i in zip(hits["problem"], hits.groupby("run_id").cumcount())]
-    keep = ["run_id", "seed", "budget", "cell", "entrant", "entrant_key"]
-    hits = hits.merge(cells[keep], on="run_id")
-    hits = hits.rename(columns={"budget_x": "run_evaluations", "budget_y": "budget"})
-    hits["reached"] = np.isfinite(hits["evaluations"])
-    return hits
-
-
-def ert(hits: pd.DataFrame) -> pd.DataFrame:
-    """COCO's ERT per (cell, entrant, level): Σ_runs min(runtime, run's evaluations) / successes."""
-    rows = []
+def ert(hits: pd.DataFrame, n_boot: int = suite_stats.N_BOOT, seed: int = 0) -> pd.DataFrame:
+    """COCO's ERT per (cell, entrant, level) with its bootstrapped 10–90 % interval."""
+    rows, draws = [], {}
     for (cell, problem, budget, entrant, level), part in hits.groupby(
             ["cell", "problem", "budget", "entrant", "level"], sort=False):
-        spent = np.where(part["reached"], part["evaluations"], part["run_evaluations"]).sum()
-        succ = int(part["reached"].sum())
+        spent = np.where(part["reached"], part["evaluations"], part["spent"]).astype(float)
+        reached = part["reached"].to_numpy(bool)
+        if len(part) not in draws:  # common resamples for every cell of that many runs
+            draws[len(part)] = suite_stats.resample_indices(len(part), n_boot, seed)
+        value = suite_stats.ert_point(spent, reached)
+        lo, hi = suite_stats.ert_interval(spent, reached, draws[len(part)])
         rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=entrant, level=level,
-                         ert=float(spent) / succ if succ else np.inf, successes=succ, runs=len(part)))
-    return pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "level", "ert", "successes", "runs"])
+                         delta=float(part["delta"].iloc[0]), target=float(part["target"].iloc[0]),
+                         ert=value, ert_lo=lo, ert_hi=hi, successes=int(reached.sum()), runs=len(part)))
+    return pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "level", "delta", "target", "ert",
+                                       "ert_lo", "ert_hi", "successes", "runs"])
 
 
 def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
     """Runtime ECDF per (budget, entrant) over (problem, target) pairs, each problem weighted
     equally (``problem``: only that problem). Columns budget, entrant, evaluations, fraction,
-    max_evaluations (the largest run budget, where the curve ends)."""
+    max_evaluations (the largest evaluations spent, where the curve ends)."""
     h = hits if problem is None else hits[hits["problem"] == problem]
     rows = []
     for (budget, entrant), part in h.groupby(["budget", "entrant"], sort=False):
@@ -161,7 +129,7 @@ def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
         xs, idx = np.unique(evals[order], return_index=True)
         cum = np.cumsum(w[order])
         ends = np.r_[idx[1:], len(order)] - 1
-        top = float(part["run_evaluations"].max())
+        top = float(part["spent"].max())
         for x, y in zip(xs, cum[ends] if len(order) else []):
             rows.append(dict(budget=budget, entrant=entrant, evaluations=float(x), fraction=float(y),
                              max_evaluations=top))
@@ -170,25 +138,47 @@ def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["budget", "entrant", "evaluations", "fraction", "max_evaluations"])
 
 
-# ---------------------------------------------------------------- leaderboard
+def ecdf_bands(hits: pd.DataFrame, problem: str | None = None, n_boot: int = 200, seed: int = 0) -> pd.DataFrame:
+    """The ECDF on a log grid of evaluations with its stratified-bootstrap 10–90 % band, per
+    (budget, entrant): columns budget, entrant, evaluations, fraction, lo, hi."""
+    h = hits if problem is None else hits[hits["problem"] == problem]
+    out = []
+    for (budget, entrant), part in h.groupby(["budget", "entrant"], sort=False):
+        top = max(float(part["spent"].max()), 1.0)
+        grid = np.unique(np.r_[np.geomspace(1.0, top, GRID_POINTS), top])
+        mats, codes = [], []
+        problems = sorted(part["problem"].unique())
+        for code, (p, pp) in enumerate(part.groupby("problem", sort=True)):
+            e = pp.pivot_table(index="run_id", columns="level", values="evaluations", aggfunc="first").to_numpy(float)
+            mats.append((e[:, :, None] <= grid[None, None, :]).mean(axis=1))
+            codes += [code] * len(e)
+        reached_at, codes = np.vstack(mats), np.asarray(codes)
+        point = sum(reached_at[codes == c].mean(axis=0) for c in range(len(problems))) / len(problems)
+        lo, hi = suite_stats.ecdf_band(reached_at, codes, len(problems), n_boot=n_boot, seed=seed)
+        out.append(pd.DataFrame(dict(budget=budget, entrant=entrant, evaluations=grid, fraction=point, lo=lo, hi=hi)))
+    cols = ["budget", "entrant", "evaluations", "fraction", "lo", "hi"]
+    return pd.concat(out, ignore_index=True)[cols] if out else pd.DataFrame(columns=cols)
 
 
-def ranks(runs: pd.DataFrame, finals: pd.DataFrame, alpha: float = metrics.ALPHA) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(per cell and entrant: mean ± std final BSF, rank, Δ to the cell's best, BH-adjusted p of the
-    pair with the best and of the pair with random search; per entrant: mean rank, cells, cells won)."""
-    cells = with_cells(runs).merge(finals[["run_id", "final_bsf"]], on="run_id")
+# ---------------------------------------------------------------- leaderboards
+
+
+def ranks(per_run: pd.DataFrame, alpha: float = metrics.ALPHA, value: str = "bsf_at_budget"
+          ) -> tuple[pd.DataFrame, dict]:
+    """(per cell and entrant: mean ± std of ``value``, rank, Δ to the cell's best, BH-adjusted p of
+    the pair with the best and of the pair with random search; {entrant: [cells won]})."""
     rows, pairs = [], []
-    for (cell, problem, budget), part in cells.groupby(["cell", "problem", "budget"], sort=True):
-        groups = {e: g["final_bsf"].to_numpy(float) for e, g in part.groupby("entrant", sort=False)}
+    data = per_run[per_run[value].notna()]
+    for (cell, problem, budget), part in data.groupby(["cell", "problem", "budget"], sort=True):
+        groups = {e: g[value].to_numpy(float) for e, g in part.groupby("entrant", sort=False)}
         methods = dict(zip(part["entrant"], part["method"]))
         means = pd.Series({e: float(np.mean(v)) for e, v in groups.items()})
         rank = means.rank(method="average")
         best = means.idxmin()
         for e, v in groups.items():
             rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=e, method=methods[e], n=len(v),
-                             mean=means[e],
-                             std=metrics.sample_std(v), rank=float(rank[e]), delta=means[e] - means[best],
-                             best=e == best))
+                             mean=means[e], std=metrics.sample_std(v), rank=float(rank[e]),
+                             delta=means[e] - means[best], best=e == best))
         names = list(groups)
         for i, a in enumerate(names):
             for b in names[i + 1:]:
@@ -209,39 +199,107 @@ def ranks(runs: pd.DataFrame, finals: pd.DataFrame, alpha: float = metrics.ALPHA
     won = {}
     for cell, part in table_.groupby("cell", sort=True):
         others = part[~part["best"]]
-        winner = bests[cell]
         if len(others) and (others["delta"] > 0).all() and (others["p_bh_vs_best"] < alpha).all():
-            won.setdefault(winner, []).append(cell)
-    board = table_.groupby("entrant", sort=False).agg(mean_rank=("rank", "mean"), cells=("cell", "count")).reset_index()
-    board["won"] = [len(won.get(e, [])) for e in board["entrant"]]
-    board["won_cells"] = ["; ".join(won.get(e, [])) for e in board["entrant"]]
-    board = board.sort_values(["mean_rank", "entrant"], kind="stable").reset_index(drop=True)
-    return table_, board
+            won.setdefault(bests[cell], []).append(cell)
+    return table_, won
 
 
-def noise_floors(runs: pd.DataFrame, settings_key: str) -> dict:
-    """problem -> median robustness std at the runs' best designs (NaN where no run has a score)."""
-    scores = load.load_robustness(runs, settings_key)
-    runs = metrics.with_problem(runs)
+def score_matrices(per_run: pd.DataFrame, budget) -> tuple[dict, list]:
+    """({entrant: (runs, problems) score matrix}, problems) at one budget over the problems every
+    entrant of the budget ran, the first n seeds of each (n: the fewest any entrant has there)."""
+    part = per_run[(per_run["budget"] == budget) & per_run["score"].notna()]
+    entrants = sorted(part["entrant"].unique())
+    problems = sorted(set.intersection(*[set(part[part["entrant"] == e]["problem"]) for e in entrants])) \
+        if entrants else []
+    if not problems:
+        return {}, []
+    part = part[part["problem"].isin(problems)].sort_values(["seed", "run_id"], kind="stable")
+    n = int(part.groupby(["entrant", "problem"]).size().min())
     out = {}
-    for problem, part in runs.groupby("problem", sort=True):
-        s = scores[scores["run_id"].isin(part["run_id"])]["robust_std"]
-        s = pd.to_numeric(s, errors="coerce").dropna()
-        out[problem] = float(s.median()) if len(s) else np.nan
-    return out
+    for e in entrants:
+        cols = [part[(part["entrant"] == e) & (part["problem"] == p)]["score"].to_numpy(float)[:n] for p in problems]
+        out[e] = np.column_stack(cols)
+    return out, problems
 
 
-def build(runs: pd.DataFrame, generations: pd.DataFrame, finals: pd.DataFrame, settings_key: str) -> Suite:
-    """The suite frames of the selected runs (``finals``: :func:`analysis.metrics.run_finals`)."""
-    lad = ladder(runs, finals, start_values(runs))
-    hits = runtimes(generations, runs, lad)
-    rank_table, board = ranks(runs, finals)
-    cells = with_cells(runs)
-    entrants = sorted({(e, m, suite_variant(v), k) for e, m, v, k in
-                       zip(cells["entrant"], cells["method"], cells["variant"], cells["entrant_key"])},
+def leaderboard(per_run: pd.DataFrame, won: dict, seed: int = 0) -> pd.DataFrame:
+    """Per budget: rliable's IQM of the scores with its stratified-bootstrap interval, and cells won."""
+    frames = []
+    for budget in sorted(per_run["budget"].dropna().unique()):
+        scores, problems = score_matrices(per_run, budget)
+        if not scores:
+            continue
+        board = suite_stats.iqm_interval(scores, seed=seed).assign(budget=budget)
+        frames.append(board.sort_values(["iqm", "entrant"], ascending=[False, True], kind="stable"))
+    cols = ["budget", "entrant", "iqm", "iqm_lo", "iqm_hi", "runs", "problems", "won", "won_cells"]
+    if not frames:
+        return pd.DataFrame(columns=cols)
+    board = pd.concat(frames, ignore_index=True)
+    cells = {e: [c for c in cs] for e, cs in won.items()}
+    budget_of = per_run.drop_duplicates("cell").set_index("cell")["budget"]
+    board["won_cells"] = ["; ".join(c for c in cells.get(e, []) if budget_of.get(c) == b)
+                          for e, b in zip(board["entrant"], board["budget"])]
+    board["won"] = [len([c for c in w.split("; ") if c]) for w in board["won_cells"]]
+    return board[cols]
+
+
+def critical_difference(per_run: pd.DataFrame, budget, alpha: float = metrics.ALPHA):
+    """autorank's result over the problems (rows) and entrants (columns) of one budget, the mean
+    score per (problem, entrant), Friedman and Nemenyi (``force_mode='nonparametric'``), or the
+    reason there is none."""
+    import autorank
+
+    scores, problems = score_matrices(per_run, budget)
+    if len(scores) < 2 or len(problems) < 2:
+        return None, f"{len(scores)} entrant(s) over {len(problems)} problem(s) ran by all: needs 2 and 2"
+    data = pd.DataFrame({e: m.mean(axis=0) for e, m in scores.items()}, index=problems)
+    try:
+        return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
+                                 force_mode="nonparametric"), ""
+    except (ValueError, TypeError) as exc:
+        return None, f"autorank: {exc}"
+
+
+def spreads(per_run: pd.DataFrame, settings_key: str) -> pd.DataFrame:
+    """problem -> perturbation spread (median robustness std at the runs' best designs; NaN where no
+    run has a score) and seed-to-seed spread (median over cells and entrants of the std over seeds)."""
+    scores = load.load_robustness(per_run, settings_key)
+    rows = []
+    for problem, part in per_run.groupby("problem", sort=True):
+        s = pd.to_numeric(scores[scores["run_id"].isin(part["run_id"])]["robust_std"], errors="coerce").dropna()
+        seed_std = part.groupby(["cell", "entrant"])["bsf_at_budget"].agg(metrics.sample_std).dropna()
+        rows.append(dict(problem=problem, perturbation_spread=float(s.median()) if len(s) else np.nan,
+                         seed_spread=float(seed_std.median()) if len(seed_std) else np.nan))
+    return pd.DataFrame(rows, columns=["problem", "perturbation_spread", "seed_spread"]).set_index("problem")
+
+
+def build(runs: pd.DataFrame, generations: pd.DataFrame, population: pd.DataFrame, settings_key: str,
+          refs: pd.DataFrame | None = None, n_boot: int = suite_stats.N_BOOT, seed: int = 0) -> Suite:
+    """The suite frames of the selected runs; ``refs``: :func:`analysis.references.read` (None: the
+    committed docs/results/suite/references.csv)."""
+    refs = references_mod.read() if refs is None else refs
+    facts = st.run_facts(runs)
+    per_run = _per_run(runs, facts, generations)
+    problems = per_run.groupby("problem", sort=True)["f_opt"].first().reset_index()
+    tg = st.targets(problems, refs)
+    hits, at_budget = st.runtimes(population, generations, per_run.set_index("run_id")["problem"],
+                                  per_run.set_index("run_id")["budget"], tg)
+    per_run = per_run.merge(at_budget[["run_id", "bsf_at_budget", "spent"]], on="run_id", how="left")
+    keep = ["run_id", "seed", "cell", "entrant", "entrant_key", "method", "label"]
+    hits = hits.merge(per_run[keep], on="run_id").merge(tg[["problem", "level", "delta"]], on=["problem", "level"])
+    score = hits.groupby("run_id")["reached"].mean()
+    per_run["score"] = per_run["run_id"].map(score)
+    rank_table, won = ranks(per_run)
+    entrants = sorted({(e, m, v, k) for e, m, v, k in
+                       zip(per_run["entrant"], per_run["method"], per_run["suite_variant"], per_run["entrant_key"])},
                       key=lambda t: t[3])
     order = {e: i for i, (e, *_) in enumerate(entrants)}
     rank_table = rank_table.sort_values(["cell", "entrant"], key=lambda s: s.map(order) if s.name == "entrant" else s,
                                         kind="stable").reset_index(drop=True)
-    return Suite(ladder=lad, hits=hits, ert=ert(hits), ranks=rank_table, leaderboard=board,
-                 noise=noise_floors(runs, settings_key), entrants=[(e, m, v) for e, m, v, _ in entrants])
+    board = leaderboard(per_run, won, seed)
+    return Suite(targets=tg, runs=per_run, hits=hits, ert=ert(hits, n_boot, seed), ranks=rank_table,
+                 leaderboard=board, cd={b: critical_difference(per_run, b) for b in board["budget"].unique()},
+                 no_targets=sorted(set(problems["problem"]) - set(tg["problem"])),
+                 spread=spreads(per_run, settings_key),
+                 recommendation=suite_recommendation.ranking(per_run),
+                 entrants=[(e, m, v) for e, m, v, _ in entrants])

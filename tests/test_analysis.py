@@ -140,6 +140,13 @@ def write_run(run_dir: Path, optimizer: str, objective: str, seed: int, generati
     return run_dir
 
 
+def write_refs(path: Path, problems) -> Path:
+    """A references.csv (python -m analysis.references' columns that the suite reads) for the fake problems,
+    whose optimum is 26.9 (:func:`true_objective`)."""
+    pd.DataFrame([dict(problem=p, f_ref=26.9, f_x0=200.0, resolution=0.01) for p in problems]).to_csv(path, index=False)
+    return path
+
+
 def write_landscape(land_dir: Path, objective: str = "mups_slice", nx: int = 16, ny: int = 12) -> Path:
     space = SPACES[objective]
     (p0, p1), nom = space["params"], np.asarray(space["nominal"])
@@ -744,7 +751,8 @@ def test_report_on_a_problem_sweep_facets_by_problem(tmp_path):
                 write_run(root / str(i), opt, "sphere", seed, generations=4, terms=False,
                           extra_objective=dict(surrogate=dict(kind="rotated", angle_deg=angle)))
                 i += 1
-    rep = report.build([root], tmp_path / "report", n_boot=200)
+    refs = write_refs(tmp_path / "refs.csv", ["sphere (surrogate.angle_deg=0)", "sphere (surrogate.angle_deg=60)"])
+    rep = report.build([root], tmp_path / "report", n_boot=200, references=refs)
     assert not rep.failed, rep.failed
     runs = rep.records.runs
     assert set(runs["label"]) == {"CMA-ES", "SurGE"}
@@ -756,7 +764,7 @@ def test_report_on_a_problem_sweep_facets_by_problem(tmp_path):
     assert "### Objective `sphere`, surrogate.angle_deg=60 " in table_md and "angle_deg=60)" not in table_md
     assert "Per-term cost" not in table_md
     for stem in ("bsf_sphere_surrogate.angle_deg_60", "bsf_evals_sphere_surrogate.angle_deg_0",
-                 "ecdf_sphere_surrogate.angle_deg_60", "params_sphere_surrogate.angle_deg_0", "bias_surrogate.angle_deg"):
+                 "suite_ecdf_sphere_surrogate.angle_deg_60", "params_sphere_surrogate.angle_deg_0", "bias_surrogate.angle_deg"):
         assert (out / f"{stem}.png").stat().st_size > 1000, stem
     figures_md = (out / "figures.md").read_text()
     assert "terms (sphere (surrogate.angle_deg=0)): no term_<t> columns" in figures_md
@@ -791,13 +799,15 @@ def test_cli_end_to_end(sweep, tmp_path, capsys):
     from analysis.__main__ import main
 
     out = tmp_path / "report"
-    code = main([str(sweep), "--out", str(out), "--bootstrap", "200", "--at-generations", "2,5"])
+    refs = write_refs(tmp_path / "refs.csv", ["mups", "mups_slice", "sphere"])
+    code = main([str(sweep), "--out", str(out), "--bootstrap", "200", "--at-generations", "2,5", "--references",
+                 str(refs)])
     captured = capsys.readouterr()
     assert code == 0, captured.out + captured.err
     assert "left out [failed]" in captured.out and "left out [running]" in captured.out
     for name in ("table.md", "table.tex", "figures.md", "runs.md", "runs.csv", "summary.csv"):
         assert (out / name).stat().st_size > 0, name
-    stems = ["bsf_mups", "bsf_evals_mups", "params_mups", "ecdf_mups", "terms_mups", "spring_mups", "bsf_sphere",
+    stems = ["bsf_mups", "bsf_evals_mups", "params_mups", "suite_ecdf_mups", "terms_mups", "spring_mups", "bsf_sphere",
              "landscape_mups_slice", "gradient_fields_mups_slice"]
     for stem in stems:
         for ext in ("png", "pdf"):

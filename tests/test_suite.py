@@ -8,9 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import compose_cfg
-from omegaconf import OmegaConf
 
-from analysis import metrics, suite, suite_table, table
+from analysis import metrics, suite, suite_stats, suite_table, suite_targets
 from surge_bench import robustness
 from surge_bench.records import Recorder, strip_timing
 from surge_bench.run import build, run
@@ -31,76 +30,156 @@ def test_f_x0_is_recorded_and_the_records_are_unchanged(tmp_path):
 
 
 # ---------------------------------------------------------------- the suite numbers, by hand
-# Two problems x two entrants x two seeds, popsize 10, G 2 (evaluations 10, 20). p1 records
-# f(x0) = 10; p2 does not (older records): its ladder starts at the median generation-0 BSF.
-BSF = {("p1", "cmaes", 0): [6, 2], ("p1", "cmaes", 1): [8, 4],
-       ("p1", "random_search", 0): [9, 7], ("p1", "random_search", 1): [11, 9],
-       ("p2", "cmaes", 0): [5, 1], ("p2", "cmaes", 1): [3, 3],
-       ("p2", "random_search", 0): [4, 4], ("p2", "random_search", 1): [6, 2]}
+# Two problems x two entrants x two seeds, two candidates per generation, G 2 (evaluations 2, 4).
+# p1 has no known optimum: its targets come from the reference frame (f_ref 1, f(x0) 10,
+# resolution 0.01); p2 has f_opt 0: COCO's 10^k.
+POP = {("p1", "cmaes", 0): [[6, 9], [3, 2]], ("p1", "cmaes", 1): [[8, 12], [4, 5]],
+       ("p1", "random_search", 0): [[9, 11], [7, 8]], ("p1", "random_search", 1): [[11, 12], [9, 9.5]],
+       ("p2", "cmaes", 0): [[5, 0.5], [1e-3, 2]], ("p2", "cmaes", 1): [[3, 4], [3, 3]],
+       ("p2", "random_search", 0): [[4, 5], [4, 6]], ("p2", "random_search", 1): [[6, 7], [2, 3]]}
 ROBUST_STD = {("p1", "cmaes", 0): 0.1, ("p1", "cmaes", 1): 0.3, ("p1", "random_search", 0): 0.2}
-LABELS = {"cmaes": "CMA-ES", "random_search": "Random search"}
+LABELS = {"cmaes": "CMA-ES", "random_search": "Random search", "gd": "GD"}
+REFS = pd.DataFrame([dict(problem="p1", f_ref=1.0, f_x0=10.0, resolution=0.01)]).set_index("problem")
 
 
-def hand_made(tmp_path, bsf=BSF, generations_planned=2, variant="generations=2"):
+def hand_made(tmp_path, pop=POP, variant="generations=2", budget=None, extra_evals=0):
+    """Runs, generations and population frames of ``pop`` ({(problem, method, seed): [[f, ...] per
+    generation]}); ``extra_evals``: evaluations per generation that population.csv does not list."""
     key = robustness.settings_key(**{k: robustness.defaults()[k] for k in ("k", "sigma", "seed")})
-    runs, gens = [], []
-    for (problem, method, seed), curve in bsf.items():
+    runs, gens, pops = [], [], []
+    for (problem, method, seed), curve in pop.items():
         run_id = f"{problem}_{method}_s{seed}"
         path = tmp_path / run_id
-        path.mkdir()
+        path.mkdir(parents=True, exist_ok=True)
         summary = {"f_x0": 10.0} if problem == "p1" else {}
+        if budget is not None:
+            summary["budget"] = budget
         (path / "summary.json").write_text(json.dumps(summary))
         if (problem, method, seed) in ROBUST_STD:
             (path / "robustness.json").write_text(json.dumps({"scores": {key: {"std": ROBUST_STD[problem, method, seed]}}}))
         runs.append(dict(run_id=run_id, path=str(path), method=method, variant=variant,
                          label=f"{LABELS[method]} ({variant})", objective=problem, problem=problem,
-                         generations_planned=generations_planned, seed=seed))
-        gens += [dict(run_id=run_id, generation=g, bsf=float(b), evaluations=10 * (g + 1)) for g, b in enumerate(curve)]
-    return pd.DataFrame(runs), pd.DataFrame(gens), key
+                         generations_planned=len(curve), seed=seed, f_opt=np.nan if problem == "p1" else 0.0))
+        done, best = 0, np.inf
+        for g, values in enumerate(curve):
+            done += len(values) + extra_evals
+            best = min(best, *values)
+            gens.append(dict(run_id=run_id, generation=g, bsf=float(best), evaluations=done))
+            pops += [dict(run_id=run_id, generation=g, index=i, fitness=float(v)) for i, v in enumerate(values)]
+    return pd.DataFrame(runs), pd.DataFrame(gens), pd.DataFrame(pops), key
 
 
-def test_ladder_runtimes_ert_ecdf_ranks_and_noise_floor_by_hand(tmp_path):
-    runs, gens, key = hand_made(tmp_path)
-    s = suite.build(runs, gens, metrics.run_finals(gens), key)
-    lad = s.ladder.set_index(["problem", "level"])["target"]
-    # p1: f_best 2, f(x0) 10 recorded; p2: f_best 1, f(x0) unrecorded -> median start BSF 4.5
-    np.testing.assert_allclose(lad["p1"].sort_index(ascending=False), [10, 4.4, 2.8, 2.24, 2.08])
-    np.testing.assert_allclose(lad["p2"].sort_index(ascending=False), [4.5, 2.05, 1.35, 1.105, 1.035])
-    assert set(s.ladder[s.ladder.problem == "p2"]["f_x0_source"]) == {"generation-0 BSF (no f_x0 recorded)"}
-    # runtimes: p1 CMA-ES seed 1 reaches 10 at 10 evaluations, 4.4 at 20, never 2.8
-    h = s.hits.set_index(["run_id", "level"])["evaluations"]
-    assert [h["p1_cmaes_s1", lv] for lv in (1.0, 0.3, 0.1)] == [10, 20, np.inf]
-    assert [h["p2_random_search_s1", lv] for lv in (1.0, 0.3, 0.1)] == [20, 20, np.inf]
-    assert set(s.hits["entrant"]) == {"CMA-ES", "Random search"}  # the budget is not part of the entrant
-    # ERT = (evaluations of the successful runs + whole budgets of the others) / successes
-    e = s.ert.set_index(["problem", "entrant", "level"])
-    assert e.loc[("p1", "CMA-ES", 1.0), "ert"] == 10 and e.loc[("p1", "CMA-ES", 0.3), "ert"] == 20
-    assert e.loc[("p1", "CMA-ES", 0.1), "ert"] == 40 and e.loc[("p1", "CMA-ES", 0.1), "successes"] == 1
-    assert e.loc[("p1", "Random search", 1.0), "ert"] == 15
-    assert e.loc[("p1", "Random search", 0.3), "ert"] == np.inf
-    # ECDF: p1 CMA-ES 2/10 pairs at 10 and 7/10 at 20, p2 1/10 and 6/10; the suite averages the problems
-    ecdf = suite.ecdf(s.hits).set_index(["entrant", "evaluations"])["fraction"]
-    assert ecdf["CMA-ES"].to_dict() == pytest.approx({10.0: 0.15, 20.0: 0.65})
-    assert ecdf["Random search"].to_dict() == pytest.approx({10.0: 0.1, 20.0: 0.25})
-    p1 = suite.ecdf(s.hits, "p1").set_index(["entrant", "evaluations"])["fraction"]
-    assert p1["CMA-ES"].to_dict() == pytest.approx({10.0: 0.2, 20.0: 0.7})
-    # ranks of the mean final BSF per cell, the leaderboard, no wins with 2 seeds (p >= 1/3)
-    r = s.ranks.set_index(["cell", "entrant"])
-    assert r.loc[("p1, G 2", "Random search"), "delta"] == 5 and r.loc[("p2, G 2", "Random search"), "delta"] == 1
-    raw = [metrics.rank_sum_p([2, 4], [7, 9]), metrics.rank_sum_p([1, 3], [4, 2])]  # one pair per cell
-    assert raw[0] == pytest.approx(2 / 6)  # fully apart, 2 vs 2 seeds: the smallest p there is
-    assert r.loc[("p1, G 2", "Random search"), "p_bh_vs_best"] == pytest.approx(metrics.bh_adjust(raw)[0])
+def test_targets_come_from_the_references_and_f_opt_never_from_f_x0(tmp_path):
+    runs, gens, pops, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=200)
+    p1 = s.targets[s.targets.problem == "p1"].sort_values("level")
+    deltas = np.geomspace(9.0, 0.01, suite_targets.N_TARGETS + 1)[1:]  # f(x0) − f_ref = 9 down to the resolution
+    np.testing.assert_allclose(p1["target"], 1.0 + deltas, rtol=1e-12)
+    assert (p1["target"] < 10.0).all() and p1["delta"].min() == pytest.approx(0.01)  # never f(x0), never finer
+    p2 = s.targets[s.targets.problem == "p2"].sort_values("level")
+    np.testing.assert_allclose(p2["target"], 10.0 ** np.arange(2, -8.01, -0.2), rtol=1e-9)
+    assert set(p2["source"]) == {"known f_opt (COCO)"} and set(p1["source"]) == {"references.csv"}
+    # a problem with neither has no targets, and the table says so
+    none = suite.build(runs, gens, pops, key, REFS.iloc[0:0], n_boot=50)
+    assert none.no_targets == ["p1"] and "no reference" in suite_table.to_markdown(none)
+
+
+def test_targets_never_move_when_a_method_or_seed_is_added(tmp_path):
+    runs, gens, pops, key = hand_made(tmp_path / "a")
+    more = {**POP, ("p1", "gd", 0): [[0.5], [0.1]], ("p2", "gd", 0): [[1e-9], [0.0]], ("p1", "cmaes", 2): [[1.01, 1]]}
+    runs2, gens2, pops2, _ = hand_made(tmp_path / "b", more)
+    a = suite.build(runs, gens, pops, key, REFS, n_boot=50)
+    b = suite.build(runs2, gens2, pops2, key, REFS, n_boot=50)
+    pd.testing.assert_frame_equal(a.targets, b.targets)  # GD beats f_ref: the targets stay where they were
+    ea = a.ert.set_index(["problem", "entrant", "level"])["ert"].sort_index()
+    eb = b.ert.set_index(["problem", "entrant", "level"])["ert"].sort_index()
+    np.testing.assert_array_equal(ea[("p2", "Random search")], eb[("p2", "Random search")])
+
+
+def test_runtime_is_the_population_index_of_the_first_candidate_strictly_below(tmp_path):
+    # p1 CMA-ES seed 0: f 6, 9 | 3, 2 at evaluations 1, 2 | 3, 4
+    runs, gens, pops, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
+    h = s.hits[s.hits.run_id == "p1_cmaes_s0"].set_index("target")["evaluations"]
+    for target, runtime in h.items():
+        expected = next((i + 1 for i, f in enumerate([6, 9, 3, 2]) if f < target), np.inf)
+        assert runtime == expected
+    # strictly below: a value equal to the target does not reach it
+    tie = {("p1", "cmaes", 0): [[9, 1.0 + float(np.geomspace(9.0, 0.01, suite_targets.N_TARGETS + 1)[1])]]}
+    r2, g2, p2, _ = hand_made(tmp_path / "tie", {**tie, ("p2", "cmaes", 0): [[1.0]]})
+    t = suite.build(r2, g2, p2, key, REFS, n_boot=50).hits
+    first = t[(t.run_id == "p1_cmaes_s0") & (t.level == 0)].iloc[0]
+    assert not first["reached"] and first["evaluations"] == np.inf
+    # evaluations population.csv does not list (SurGE's rollouts) come before the generation's candidates
+    r3, g3, p3, _ = hand_made(tmp_path / "extra", extra_evals=1)
+    h3 = suite.build(r3, g3, p3, key, REFS, n_boot=50).hits
+    h3 = h3[h3.run_id == "p1_cmaes_s0"].set_index("level")["evaluations"]
+    h1 = s.hits[s.hits.run_id == "p1_cmaes_s0"].set_index("level")["evaluations"]
+    assert h1[0] == 3 and h3[0] == 5 and h3.iloc[-1] == np.inf  # f 3 is candidate 1 of generation 1: 2 + 1, 4 + 1
+
+
+def test_a_runtime_past_the_budget_is_not_a_success(tmp_path):
+    runs, gens, pops, key = hand_made(tmp_path, budget=2)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
+    assert s.hits["evaluations"].replace(np.inf, 0).max() <= 2 and (s.hits["spent"] == 2).all()
+    assert set(s.runs["cell"]) == {"p1, 2 evals", "p2, 2 evals"}
+    best = s.runs.set_index("run_id")["bsf_at_budget"]
+    assert best["p1_cmaes_s0"] == 6 and best["p2_cmaes_s0"] == 0.5  # within the first 2 evaluations
+
+
+def test_ert_is_cocos_and_its_interval_brackets_it(tmp_path):
+    from cocopp import toolsstats
+
+    runs, gens, pops, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=500)
+    for row in s.ert.itertuples():
+        part = s.hits[(s.hits.cell == row.cell) & (s.hits.entrant == row.entrant) & (s.hits.level == row.level)]
+        data = np.where(part["reached"], part["evaluations"], part["spent"])
+        assert row.ert == toolsstats.sp(data, issuccessful=part["reached"].to_numpy())[0]
+        if row.successes:
+            assert row.ert_lo <= row.ert <= row.ert_hi
+        else:
+            assert row.ert == row.ert_lo == row.ert_hi == np.inf
+    # the vectorised bootstrap is cocopp.toolsstats.draw(func=sp) at the same np.random draws
+    spent, reached = np.array([10, 20, 40, 40, 15, 80.0]), np.array([1, 1, 0, 1, 0, 1], bool)
+    np.random.seed(3)
+    _, drawn = toolsstats.draw(spent, [10, 90], samplesize=200, func=toolsstats.sp, args=[np.inf, reached])
+    mine = suite_stats.bootstrap_ert(spent, reached, suite_stats.resample_indices(6, 200, 3))
+    np.testing.assert_array_equal(np.asarray(drawn, float), mine)
+
+
+def test_ecdf_band_brackets_the_curve_and_iqm_is_rliables(tmp_path):
+    from rliable import metrics as rl_metrics
+
+    runs, gens, pops, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=200)
+    bands = suite.ecdf_bands(s.hits)
+    assert ((bands["lo"] <= bands["fraction"] + 1e-12) & (bands["fraction"] <= bands["hi"] + 1e-12)).all()
+    exact = suite.ecdf(s.hits).groupby("entrant")["fraction"].max()
+    assert bands.groupby("entrant")["fraction"].max().to_dict() == pytest.approx(exact.to_dict())
+    scores, problems = suite.score_matrices(s.runs, 4.0)
+    assert problems == ["p1", "p2"] and scores["CMA-ES"].shape == (2, 2)
     board = s.leaderboard.set_index("entrant")
-    assert board.loc["CMA-ES", "mean_rank"] == 1 and board.loc["Random search", "mean_rank"] == 2
-    assert board["won"].sum() == 0
-    # noise floor: median robustness std of p1's scored runs; p2 has none
-    assert s.noise["p1"] == pytest.approx(0.2) and np.isnan(s.noise["p2"])
+    assert board.loc["CMA-ES", "iqm"] == pytest.approx(rl_metrics.aggregate_iqm(scores["CMA-ES"]))
+    assert (board["iqm_lo"] <= board["iqm"] + 1e-12).all() and (board["iqm"] <= board["iqm_hi"] + 1e-12).all()
+
+
+def test_spreads_and_the_tables_without_and_with_recommendations(tmp_path):
+    runs, gens, pops, key = hand_made(tmp_path)
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
+    assert s.spread.loc["p1", "perturbation_spread"] == pytest.approx(0.2)
+    assert np.isnan(s.spread.loc["p2", "perturbation_spread"])
+    # seed-to-seed: median over the cell's entrants of the std of the best value (p1: [2, 4] and [7, 9])
+    assert s.spread.loc["p1", "seed_spread"] == pytest.approx(np.std([2, 4], ddof=1))
     md = suite_table.to_markdown(s)
-    bh = table.fmt_p(metrics.bh_adjust(raw)[0])
-    assert f"| Random search | 2 | 8.000 ± 1.4 | 2 | 5.000 | 0.2000 | 25 | {bh} | — |" in md
-    assert f"| Random search | 2 | 3.000 ± 1.4 | 2 | 1.000 | n/a | — | {bh} | — |" in md
-    assert f"| CMA-ES | 2 | 3.000 ± 1.4 | 1 | 0 | 0.2000 | 0 | — | {bh} |" in md  # vs the random-search floor
-    assert "| CMA-ES | 10 (2/2) | 20 (2/2) | 40 (1/2) | 40 (1/2) | 40 (1/2) |" in md
+    assert "no run has a recommendation.json" in md and "| noise floor |" not in md and "perturbation spread" in md
+    for run_id, v in {"p1_cmaes_s0": 3.0, "p1_cmaes_s1": 5.0, "p1_random_search_s0": 8.0}.items():
+        (tmp_path / run_id / "recommendation.json").write_text(json.dumps({"best": {"tolerance": {"mean": v}}}))
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
+    rec = s.recommendation.set_index(["cell", "entrant"])
+    assert rec.loc[("p1, 4 evals", "CMA-ES"), "mean"] == 4.0 and rec.loc[("p1, 4 evals", "CMA-ES"), "with_file"] == 2
+    assert rec.loc[("p1, 4 evals", "Random search"), "with_file"] == 1
+    assert "p1, 4 evals: recommendation ranking (best.tolerance.mean" in suite_table.to_markdown(s)
 
 
 def test_the_budget_is_not_part_of_the_entrant():
@@ -110,20 +189,20 @@ def test_the_budget_is_not_part_of_the_entrant():
 
 
 @pytest.mark.parametrize("p2_random_search, wins", [
-    ([1, 2, 3, 4], {"CMA-ES": "p1, G 2", "Random search": "p2, G 2"}),  # both cells apart: BH p 0.029 each
+    ([1, 2, 3, 4], {"CMA-ES": "p1, 2 evals", "Random search": "p2, 2 evals"}),  # both cells apart: BH p 0.029 each
     ([4, 6, 8, 10], {"CMA-ES": "", "Random search": ""}),  # p1 raw p 0.029 < 0.05, BH over 2 pairs 0.057
 ])
 def test_a_cell_is_won_only_at_bh_adjusted_p_below_alpha(tmp_path, p2_random_search, wins):
-    bsf = {("p1", "cmaes", s): [9, 1 + 0.1 * s] for s in range(4)}
-    bsf.update({("p1", "random_search", s): [9, 5 + s] for s in range(4)})
-    bsf.update({("p2", "cmaes", s): [9, 5 + s] for s in range(4)})
-    bsf.update({("p2", "random_search", s): [9, v] for s, v in enumerate(p2_random_search)})
-    runs, gens, key = hand_made(tmp_path, bsf, variant="")
-    s = suite.build(runs, gens, metrics.run_finals(gens), key)
+    pop = {("p1", "cmaes", s): [[9], [1 + 0.1 * s]] for s in range(4)}
+    pop.update({("p1", "random_search", s): [[9], [5 + s]] for s in range(4)})
+    pop.update({("p2", "cmaes", s): [[9], [5 + s]] for s in range(4)})
+    pop.update({("p2", "random_search", s): [[9], [v]] for s, v in enumerate(p2_random_search)})
+    runs, gens, pops, key = hand_made(tmp_path, pop, variant="")
+    s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
     raw = [metrics.rank_sum_p([1, 1.1, 1.2, 1.3], [5, 6, 7, 8]), metrics.rank_sum_p([5, 6, 7, 8], p2_random_search)]
     assert raw[0] == pytest.approx(2 / 70)  # 4 vs 4 seeds fully apart: 2 / C(8, 4)
     p = s.ranks.set_index(["cell", "entrant"])["p_bh_vs_best"]
-    assert p["p1, G 2", "Random search"] == pytest.approx(metrics.bh_adjust(raw)[0])
+    assert p["p1, 2 evals", "Random search"] == pytest.approx(metrics.bh_adjust(raw)[0])
     board = s.leaderboard.set_index("entrant")
     assert board["won_cells"].to_dict() == wins
     assert board["won"].to_dict() == {e: int(bool(c)) for e, c in wins.items()}
@@ -166,89 +245,39 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
     for d in dirs:
         s = json.loads((d / "summary.json").read_text())
         g = pd.read_csv(d / "generations.csv")
+        p = pd.read_csv(d / "population.csv")
         robust_std = next(iter(json.loads((d / "robustness.json").read_text())["scores"].values()))["std"]
         runs.append(dict(path=str(d), problem=s["objective"], method=s["optimizer"], f_x0=s["f_x0"],
-                         final=s["final_bsf"], bsf=g["bsf"].to_numpy(), evals=g["evaluations"].to_numpy(),
+                         final=s["final_bsf"], f=p["fitness"].to_numpy(), evals=g["evaluations"].to_numpy(),
                          robust_std=robust_std))
     runs = pd.DataFrame(runs)
-    x0 = {"sphere": 4.0, "rosenbrock": 3.0}  # f(x0) of conf/objective: sphere 4 · 1², rosenbrock 3 · 1 (x0 = 0)
-    assert all(runs["f_x0"] == runs["problem"].map(x0))
     targets = pd.read_csv(report / "suite_targets.csv")
-    assert len(targets) == 8 * 5
+    assert len(targets) == 2 * 51 and set(targets["source"]) == {"known f_opt (COCO)"}  # f_opt 0: 10^2 ... 10^-8
     ert = pd.read_csv(report / "suite_ert.csv").set_index(["problem", "entrant", "level"])
-    ecdf = pd.read_csv(report / "suite_ecdf.csv")
+    assert {"ert", "ert_lo", "ert_hi"} <= set(ert.columns)
     label = {"cmaes": "CMA-ES", "random_search": "Random search"}
-    reached_fraction = {}
     for problem, part in runs.groupby("problem"):
-        best = part["final"].min()
-        for level in (1.0, 0.3, 0.1, 0.03, 0.01):
-            target = best + level * (x0[problem] - best)
-            got = targets[(targets.problem == problem) & (targets.level == level)]
-            np.testing.assert_allclose(got["target"], target, rtol=1e-12)
+        got = targets[targets.problem == problem].sort_values("level")
+        np.testing.assert_allclose(got["target"], 10.0 ** np.arange(2, -8.01, -0.2), rtol=1e-9)
+        for level, target in zip(got["level"], got["target"]):
             for method, runs_m in part.groupby("method"):
-                hit = [r.evals[np.argmax(r.bsf <= target)] if (r.bsf <= target).any() else np.inf
-                       for r in runs_m.itertuples()]
+                # cmaes / random_search log every evaluation: the runtime is the population row, 1-based
+                hit = [float(np.argmax(r.f < target) + 1) if (r.f < target).any() else np.inf for r in runs_m.itertuples()]
                 spent = sum(h if np.isfinite(h) else r.evals[-1] for h, r in zip(hit, runs_m.itertuples()))
                 succ = int(np.isfinite(hit).sum())
                 row = ert.loc[(problem, label[method], level)]
                 assert row["successes"] == succ and row["runs"] == 2
-                assert row["ert"] == (spent / succ if succ else np.inf)
-                reached_fraction.setdefault((method, problem), []).extend(np.isfinite(hit))
-    for method in ("cmaes", "random_search"):
-        final = ecdf[(ecdf.scope == "suite") & (ecdf.entrant == label[method])]["fraction"].max()
-        expected = np.mean([np.mean(reached_fraction[method, p]) for p in x0])  # each problem weighs 1/2
-        assert final == pytest.approx(expected) or (expected == 0 and np.isnan(final))
-    # leaderboard: per problem rank of the mean final BSF, averaged
-    means = runs.groupby(["problem", "method"])["final"].mean().unstack()
-    mean_rank = means.rank(axis=1).mean()
-    board = pd.read_csv(report / "suite_leaderboard.csv").set_index("entrant")
-    for method in ("cmaes", "random_search"):
-        assert board.loc[label[method], "mean_rank"] == pytest.approx(mean_rank[method])
-        assert board.loc[label[method], "won"] == 0  # 2 seeds: p >= 1/3, nothing can be won
-    # the noise floor beside every difference: the median robustness std of the problem's runs
+                assert row["ert"] == pytest.approx(spent / succ) if succ else row["ert"] == np.inf
+                assert row["ert_lo"] <= row["ert"] <= row["ert_hi"]
+    board = pd.read_csv(report / "suite_leaderboard.csv")
+    assert set(board["entrant"]) == {"CMA-ES", "Random search"} and (board["won"] == 0).all()  # 2 seeds: no wins
     ranks = pd.read_csv(report / "suite_ranks.csv")
     floor = runs.groupby("problem")["robust_std"].median()
-    np.testing.assert_allclose(ranks["noise_floor"], ranks["problem"].map(floor), rtol=1e-12)
-    assert (floor > 0).all()
+    np.testing.assert_allclose(ranks["perturbation_spread"], ranks["problem"].map(floor), rtol=1e-12)
     md = (report / "suite_table.md").read_text()
-    assert "### sphere, G 3: ERT in evaluations" in md and "| n/a |" not in md
+    assert "### sphere, 48 evals: ERT in evaluations" in md and "no run has a recommendation.json" in md
     for stem in ("suite_ecdf", "suite_ecdf_sphere", "suite_ecdf_rosenbrock"):
         assert (report / f"{stem}.png").stat().st_size > 0
+    assert not list(report.glob("ecdf_*.png"))  # one ECDF definition per folder: the suite's
     html = (report / "index.html").read_text()
     assert 'id="suite"' in html and "Leaderboard" in html
-
-
-# ---------------------------------------------------------------- issue 34: the suite protocol
-
-def _sphere_runs(tmp_path, optimizers=("cmaes", "random_search"), seeds=(0, 1), generations=3):
-    dirs = []
-    for o in optimizers:
-        for s in seeds:
-            cfg = compose_cfg([f"optimizer={o}", "objective=sphere", f"seed={s}", f"generations={generations}"])
-            run(cfg, tmp_path / f"{o}_s{s}")
-            (tmp_path / f"{o}_s{s}" / ".hydra").mkdir()
-            OmegaConf.save(cfg, tmp_path / f"{o}_s{s}" / ".hydra" / "config.yaml", resolve=True)
-            dirs.append(tmp_path / f"{o}_s{s}")
-    return dirs
-
-
-def test_references_hold_the_best_run_its_design_and_the_measured_resolution(tmp_path):
-    from analysis import references
-
-    _sphere_runs(tmp_path / "runs")
-    refs = references.build([tmp_path / "runs"], k=8, sigma=1e-3, seed=0, command="cmd", include_known=True)
-    assert list(refs["problem"]) == ["sphere"] and list(refs.columns) == references.COLUMNS
-    row = refs.iloc[0]
-    finals = {d.name: json.loads((d / "summary.json").read_text()) for d in (tmp_path / "runs").iterdir()}
-    best = min(finals, key=lambda n: finals[n]["final_bsf"])
-    assert row["f_ref"] == finals[best]["final_bsf"] == row["f_ref_reevaluated"] and row["run"].endswith(best)
-    assert json.loads(row["design"]) == finals[best]["best_design"] and row["runs"] == 4
-    assert row["commits"] == finals[best]["git_commit"] and row["f_x0"] == 4.0
-    x = np.asarray(finals[best]["best_x"])  # sphere: sum of squares (lower 0, upper box of conf/objective)
-    objective, _ = build(compose_cfg(["objective=sphere"]))
-    z = robustness.perturbations(x.size, 8, 0)
-    f = objective.evaluate(robustness.perturbed_designs(objective.space, x, z, 1e-3))
-    assert row["resolution"] == pytest.approx(np.std(f, ddof=1), rel=1e-12)
-    # the known-optimum problems need no row by default (their targets are COCO's f_opt + 10^k)
-    assert references.build([tmp_path / "runs"], k=8, sigma=1e-3, seed=0, command="cmd").empty
-    assert references.main([str(tmp_path / "nope"), "--out", str(tmp_path / "r.csv")]) == 2

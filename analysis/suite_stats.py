@@ -1,0 +1,93 @@
+"""Intervals of the suite protocol: bootstrapped ERT, ECDF bands, the IQM leaderboard.
+
+- **ERT** (COCO's expected running time, :func:`cocopp.toolsstats.sp`): the evaluations all runs
+  spent until they reached the target or their budget, over the successes (inf: none). Its 10–90 %
+  interval is COCO's bootstrap of it (:func:`cocopp.toolsstats.draw` with ``func=sp``: the runs
+  resampled with replacement, the ERT of each resample; percentiles by
+  :func:`cocopp.toolsstats.prctile`), here vectorised over the resamples: ``draw`` loops in Python
+  (0.2 s per 1,000 resamples and cell, minutes for a suite); :func:`bootstrap_ert` gives the same
+  values as ``draw`` from the same ``np.random`` state (tests/test_suite.py).
+- **ECDF bands**: the runs resampled with replacement within each problem (stratified), the ECDF
+  of each resample read on a grid of evaluations; 10–90 % of those.
+- **IQM leaderboard** (Agarwal et al. 2021, rliable): per entrant the interquartile mean
+  (:func:`rliable.metrics.aggregate_iqm`) of its runs' scores over the problems, with a stratified
+  bootstrap (runs resampled within each problem) 10–90 % interval. The bootstrap is written here
+  because ``rliable.library`` fails to import with the installed ``arch`` and pandas 3 (a
+  ``TypeError`` in ``arch.univariate.base``); the statistic is rliable's own.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+from rliable import metrics as rl_metrics
+from scipy import stats
+
+with warnings.catch_warnings():  # cocopp's import looks for its online data archive; the analysis is offline
+    warnings.simplefilter("ignore")
+    from cocopp import toolsstats
+
+PERCENTILES = (10, 90)
+N_BOOT = 1000  # resamples of the ERT and ECDF bootstraps
+
+
+def ert_point(spent: np.ndarray, reached: np.ndarray) -> float:
+    """COCO's ERT of one (cell, entrant, target): :func:`cocopp.toolsstats.sp`."""
+    return float(toolsstats.sp(np.asarray(spent, float), issuccessful=np.asarray(reached, bool))[0])
+
+
+def resample_indices(n: int, n_boot: int = N_BOOT, seed: int = 0) -> np.ndarray:
+    """(n_boot, n) run indices, drawn as :func:`cocopp.toolsstats.draw` draws them (``randint(n, size=n)``
+    per resample) from ``np.random.RandomState(seed)``."""
+    rs = np.random.RandomState(seed)
+    return rs.randint(n, size=(int(n_boot), int(n)))
+
+
+def bootstrap_ert(spent, reached, idx: np.ndarray) -> np.ndarray:
+    """The ERT of every resample (rows of ``idx``), sorted (inf where a resample has no success)."""
+    spent, reached = np.asarray(spent, float), np.asarray(reached, bool)
+    sums = spent[idx].sum(axis=1)
+    succ = reached[idx].sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.where(succ > 0, sums / np.maximum(succ, 1), np.inf)
+    return np.sort(values)
+
+
+def ert_interval(spent, reached, idx: np.ndarray, percentiles=PERCENTILES) -> tuple[float, float]:
+    """(lo, hi) percentiles of :func:`bootstrap_ert` by :func:`cocopp.toolsstats.prctile`."""
+    values = bootstrap_ert(spent, reached, idx)
+    lo, hi = toolsstats.prctile(list(values), list(percentiles), issorted=True)
+    return float(lo), float(hi)
+
+
+def ecdf_band(reached_at: np.ndarray, problem_codes: np.ndarray, weights_per_problem: int, n_boot: int = N_BOOT,
+              seed: int = 0, percentiles=PERCENTILES) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the ECDF on a grid: ``reached_at`` is (runs, grid), each run's fraction of its
+    problem's targets reached by each grid point; runs resampled within each problem, every problem
+    weighted equally (``weights_per_problem``: the number of problems)."""
+    rng = np.random.default_rng(seed)
+    curves = np.zeros((n_boot, reached_at.shape[1]))
+    for code in np.unique(problem_codes):
+        rows = np.flatnonzero(problem_codes == code)
+        pick = rows[rng.integers(0, len(rows), size=(n_boot, len(rows)))]
+        curves += reached_at[pick].mean(axis=1) / weights_per_problem
+    lo, hi = np.percentile(curves, percentiles, axis=0)
+    return lo, hi
+
+
+def iqm_interval(scores: dict[str, np.ndarray], n_boot: int = 2000, seed: int = 0,
+                 percentiles=PERCENTILES) -> pd.DataFrame:
+    """entrant -> IQM of its (runs, problems) score matrix and the stratified-bootstrap interval."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for entrant, m in scores.items():
+        m = np.asarray(m, float)
+        point = float(rl_metrics.aggregate_iqm(m))
+        n, k = m.shape
+        pick = rng.integers(0, n, size=(n_boot, n, k))  # runs resampled within each problem (column)
+        boot = m[pick, np.arange(k)[None, None, :]]
+        values = stats.trim_mean(boot.reshape(n_boot, -1), 0.25, axis=1)  # aggregate_iqm, per resample
+        lo, hi = np.percentile(values, percentiles)
+        rows.append(dict(entrant=entrant, iqm=point, iqm_lo=float(lo), iqm_hi=float(hi), runs=n, problems=k))
+    return pd.DataFrame(rows, columns=["entrant", "iqm", "iqm_lo", "iqm_hi", "runs", "problems"])
