@@ -209,6 +209,9 @@ def _add_suite(report: Report, sel: load.Records, problems, references, asked, b
         refs = None if references is None else references_mod.read(references)
         report.suite = suite.build(sel.runs, sel.generations, sel.population, report.robust_settings["key"], refs)
         suite_table.write(report.suite, report.out_dir)
+    except ModuleNotFoundError as exc:  # the suite extra is not installed
+        report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", str(exc)))
+        return
     except Exception as exc:  # like a figure: a broken suite section must not cost the rest of the report
         report.suite = None
         report.failed.append(("suite (targets, runtime ECDF, ERT, leaderboard)", f"{type(exc).__name__}: {exc}"))

@@ -247,12 +247,14 @@ def critical_difference(per_run: pd.DataFrame, budget, alpha: float = metrics.AL
     """autorank's result over the problems (rows) and entrants (columns) of one budget, the mean
     score per (problem, entrant), Friedman and Nemenyi (``force_mode='nonparametric'``), or the
     reason there is none."""
-    import autorank
-
     scores, problems = score_matrices(per_run, budget)
     if len(scores) < 2 or len(problems) < 2:
         return None, f"{len(scores)} entrant(s) over {len(problems)} problem(s) ran by all: needs 2 and 2"
     data = pd.DataFrame({e: m.mean(axis=0) for e, m in scores.items()}, index=problems)
+    try:
+        import autorank
+    except ModuleNotFoundError:
+        return None, f"autorank is not installed: {suite_stats.INSTALL}"
     try:
         return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
                                  force_mode="nonparametric"), ""

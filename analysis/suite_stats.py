@@ -17,24 +17,42 @@
 """
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
 import pandas as pd
-from rliable import metrics as rl_metrics
 from scipy import stats
 
-with warnings.catch_warnings():  # cocopp's import looks for its online data archive; the analysis is offline
-    warnings.simplefilter("ignore")
-    from cocopp import toolsstats
-
 PERCENTILES = (10, 90)
+INSTALL = "pip install -e '.[suite]'"  # cocopp, rliable, autorank
+
+
+@functools.cache
+def toolsstats():
+    """cocopp.toolsstats, imported on first use (the ``suite`` extra; its import looks for cocopp's
+    online data archive and warns offline: silenced)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from cocopp import toolsstats as ts
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(f"the suite statistics need cocopp: {INSTALL}") from exc
+    return ts
+
+
+def _iqm(m: np.ndarray) -> float:
+    try:
+        from rliable import metrics as rl_metrics
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(f"the suite leaderboard needs rliable: {INSTALL}") from exc
+    return float(rl_metrics.aggregate_iqm(m))
 N_BOOT = 1000  # resamples of the ERT and ECDF bootstraps
 
 
 def ert_point(spent: np.ndarray, reached: np.ndarray) -> float:
     """COCO's ERT of one (cell, entrant, target): :func:`cocopp.toolsstats.sp`."""
-    return float(toolsstats.sp(np.asarray(spent, float), issuccessful=np.asarray(reached, bool))[0])
+    return float(toolsstats().sp(np.asarray(spent, float), issuccessful=np.asarray(reached, bool))[0])
 
 
 def resample_indices(n: int, n_boot: int = N_BOOT, seed: int = 0) -> np.ndarray:
@@ -57,7 +75,7 @@ def bootstrap_ert(spent, reached, idx: np.ndarray) -> np.ndarray:
 def ert_interval(spent, reached, idx: np.ndarray, percentiles=PERCENTILES) -> tuple[float, float]:
     """(lo, hi) percentiles of :func:`bootstrap_ert` by :func:`cocopp.toolsstats.prctile`."""
     values = bootstrap_ert(spent, reached, idx)
-    lo, hi = toolsstats.prctile(list(values), list(percentiles), issorted=True)
+    lo, hi = toolsstats().prctile(list(values), list(percentiles), issorted=True)
     return float(lo), float(hi)
 
 
@@ -83,7 +101,7 @@ def iqm_interval(scores: dict[str, np.ndarray], n_boot: int = 2000, seed: int = 
     rows = []
     for entrant, m in scores.items():
         m = np.asarray(m, float)
-        point = float(rl_metrics.aggregate_iqm(m))
+        point = _iqm(m)
         n, k = m.shape
         pick = rng.integers(0, n, size=(n_boot, n, k))  # runs resampled within each problem (column)
         boot = m[pick, np.arange(k)[None, None, :]]
