@@ -482,7 +482,7 @@ def load_robustness(runs: pd.DataFrame, key: str) -> pd.DataFrame:
         if not isinstance(entry, dict):
             continue
         rows.append({"run_id": run_id, "robust_raw": entry.get("raw"), "robust_mean": entry.get("mean"),
-                     "robust_std": entry.get("std"), "robust_worst": entry.get("worst"), "robust_k": entry.get("k"),
+                     "robust_std": entry.get("local_sensitivity", entry.get("std")), "robust_worst": entry.get("worst"), "robust_k": entry.get("k"),
                      "robust_sigma": entry.get("sigma"),
                      "robust_raw_matches_record": entry.get("raw_matches_record")})
     return pd.DataFrame(rows, columns=list(ROBUST_COLUMNS))

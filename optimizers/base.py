@@ -130,6 +130,9 @@ class Optimizer(ABC):
     """Base class. Subclasses are built by Hydra with ``space`` and ``rng`` given by the harness."""
 
     needs_surrogate: bool = False
+    # whether ``sampling_mean`` is a point the method recommends (its final mean, scored beside the best
+    # design by ``python -m surge_bench.robustness --tolerance``); False where it is fixed (random search)
+    has_mean: bool = True
 
     def __init__(self, space: DesignSpace, rng: np.random.Generator, popsize: int = 16, name: str | None = None):
         if isinstance(popsize, bool) or not isinstance(popsize, (int, np.integer)) or popsize < 2:

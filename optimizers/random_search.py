@@ -20,6 +20,8 @@ from optimizers.base import Optimizer
 
 
 class RandomSearch(Optimizer):
+    has_mean = False  # its sampling mean is the box centre, never learned: no recommendation
+
     def __init__(self, space: DesignSpace, rng: np.random.Generator, popsize: int = 16, name: str | None = None):
         super().__init__(space, rng, popsize, name)
         self._centre = (space.lower + space.upper) / 2.0

@@ -8,7 +8,9 @@ under a small perturbation, e.g. a manufacturing tolerance:
 
 with x* the run's best design (``best_x`` of summary.json, normalised units x = d / nominal), σ in
 normalised units and Π the projection onto the objective's box (the optimizers' own projection).
-Recorded per run: mean (1), sample std, worst (max) and best (min) of the K values, median,
+Recorded per run: mean (1), sample std (also under ``local_sensitivity``: what it measures, the
+spread of f within σ of the design; the suite report once called its median the "noise floor", and
+records written before the key existed are read from ``std``), worst (max) and best (min) of the K values, median,
 flagged count, all K values, and f(x*) re-evaluated (``raw``; on a deterministic objective it
 equals the recorded final BSF, which ``raw_matches_record`` checks: a mismatch means the
 objective changed since the run).
@@ -21,6 +23,10 @@ per run, batched over all runs that share an objective config (``batch`` rows pe
 Each run's scores go into ``<run>/robustness.json`` under the key of their settings
 (``k=32,sigma=0.0001,seed=0``), so scores with other settings are added beside, never replace
 them; scores that exist are kept unless ``--force`` (which recomputes those settings only).
+With ``--tolerance`` the command scores what gets built instead: each run's best design and final mean
+under a manufacturing tolerance and from held-out start states, into ``<run>/recommendation.json``
+(:mod:`surge_bench.recommendation`).
+
 Defaults (K 32, σ 1e-4, seed 0, batch 512) live in ``conf/robustness.yaml``; ``python -m
 analysis`` shows the robust mean beside the raw BSF and ranks the methods on both.
 """
@@ -87,7 +93,8 @@ def perturbed_designs(space: DesignSpace, x: np.ndarray, z: np.ndarray, sigma: f
 def score(raw: float, values: np.ndarray, flagged: np.ndarray) -> dict:
     """Statistics of the K perturbed values (eq. 1 and its spread); NaN-free by the objective contract."""
     v = np.asarray(values, dtype=float)
-    return {"raw": float(raw), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+    std = float(v.std(ddof=1)) if v.size > 1 else 0.0
+    return {"raw": float(raw), "mean": float(v.mean()), "std": std, "local_sensitivity": std,
             "worst": float(v.max()), "best": float(v.min()), "median": float(np.median(v)),
             "excess": float(v.mean() - raw), "n_flagged": int(np.sum(flagged)), "values": v.tolist()}
 
@@ -210,6 +217,16 @@ def parser(d: dict) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=d["seed"], help="seed of the perturbations (default: %(default)s)")
     p.add_argument("--batch", type=int, default=d["batch"], help="designs per evaluate call (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="recompute runs that already have scores for these settings")
+    g = p.add_argument_group(
+        "recommendation scores (--tolerance)",
+        "score what gets built instead: each run's best design and final mean (where the method has one) at "
+        "nominal, under a manufacturing tolerance (K common draws of sigma = TOLERANCE x each parameter's nominal "
+        "value, projected onto the box) and from held-out start states (MUPS); writes <run>/recommendation.json")
+    g.add_argument("--tolerance", type=float, default=None,
+                   help="tolerance as a fraction of each parameter's nominal value, e.g. 0.01 for 1 %%")
+    g.add_argument("--draws", type=int, default=d["draws"], help="tolerance draws per design, >= 32 (default: %(default)s)")
+    g.add_argument("--heldout-starts", type=int, default=d["heldout_starts"],
+                   help="held-out start states per design, 0 for none (default: %(default)s)")
     return p
 
 
@@ -222,16 +239,29 @@ def main(argv=None) -> int:
     try:
         if missing:
             raise ConfigError(f"RUN_OR_SWEEP_DIRS: not a folder: {', '.join(missing)}")
-        result = score_runs(args.dirs, args.k, args.sigma, args.seed, args.batch, args.force)
+        if args.tolerance is not None:
+            from surge_bench import recommendation
+
+            result = recommendation.score_recommendations(args.dirs, args.tolerance, args.draws, args.heldout_starts,
+                                                          args.seed, args.batch, args.force)
+        else:
+            result = score_runs(args.dirs, args.k, args.sigma, args.seed, args.batch, args.force)
     except ConfigError as exc:
         print(f"surge-bench: config error: {exc}", file=sys.stderr)
         return CONFIG_ERROR_EXIT
     scored, kept, skipped = result["scored"], result["kept"], result["skipped"]
+    if args.tolerance is not None:
+        print("\n".join(recommendation.report(result)))
+        if not scored and not kept:
+            print("robustness: no complete runs found", file=sys.stderr)
+            return 1
+        return 0
     if scored:
-        print(f"{'run':<44} {'raw':>10} {'robust mean':>12} {'std':>9} {'worst':>10}")
+        print(f"{'run':<44} {'raw':>10} {'robust mean':>12} {'local sensitivity (std)':>24} {'worst':>10}")
         for t, e in scored:
             note = "" if e["raw_matches_record"] else f"  (recorded BSF {e['recorded_bsf']}: objective changed?)"
-            print(f"{t.label:<44} {e['raw']:10.4f} {e['mean']:12.4f} {e['std']:9.4f} {e['worst']:10.4f}{note}")
+            print(f"{t.label:<44} {e['raw']:10.4f} {e['mean']:12.4f} {e['local_sensitivity']:24.4f} "
+                  f"{e['worst']:10.4f}{note}")
     print(f"robustness [{result['key']}]: {len(scored)} runs scored, {len(kept)} already had scores "
           f"(--force recomputes), {len(skipped)} skipped")
     for path, why in skipped:

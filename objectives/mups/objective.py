@@ -15,7 +15,9 @@ Settings under `surrogate:` (srb: model | original, contact: sim | srb, detail: 
 """
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -90,6 +92,13 @@ class MupsObjective(Objective):
     base_design = property(lambda self: self.model.base_design)
     n_steps = property(lambda self: self.model.n_steps)
     fall_penalty_per_step = property(lambda self: self.model.fall_penalty_per_step)
+
+    def with_starts(self, offsets: Sequence[float]) -> MupsObjective:
+        """This objective evaluated from other start states: the initial hip-height offsets ``offsets`` (m)
+        instead of ``objective.starts``'s (held-out starts, ``python -m surge_bench.robustness --tolerance``)."""
+        other = copy.copy(self)
+        other.model = replace(self.model, starts=tuple(float(v) for v in offsets))
+        return other
 
     def full_design(self, X: np.ndarray) -> np.ndarray:
         """Normalised active parameters (P, n) -> physical (P, 4) with the fixed ones filled in."""

@@ -75,3 +75,23 @@ def average_pass(sp, K: int):
     return replace(sp, values=_mean(sp.values, K), grads=_mean(sp.grads, K), grad_paths=mean_dict(sp.grad_paths),
                    grad_terms=mean_dict(sp.grad_terms), grad_term_paths=mean_dict(sp.grad_term_paths),
                    terms=mean_dict(sp.terms) or {})
+
+
+HELDOUT_STREAM = 0x4E1D  # the held-out starts' own random stream, apart from every other use of a seed
+DEFAULT_HEIGHT = 0.01  # m: conf/objective/mups.yaml's starts.height, for records written before the key existed
+
+
+def heldout_offsets(starts: Mapping | None, count: int, seed: int) -> tuple[float, ...]:
+    """``count`` held-out start offsets (m) for an ``objective.starts`` mapping: drawn uniformly over
+    [−height, +height] (the range the optimisation's starts span) from ``seed``, none equal to one of the
+    optimisation's own offsets (:func:`offsets_from`). The same for every run of the config and seed."""
+    used = offsets_from(starts)
+    K = validate.integer("heldout_starts", count, minimum=1)
+    h = validate.positive("objective.starts.height", dict(starts or {}).get("height", DEFAULT_HEIGHT))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), HELDOUT_STREAM]))
+    out: list[float] = []
+    while len(out) < K:
+        v = float(rng.uniform(-h, h))
+        if min(abs(v - u) for u in (*used, *out)) > 1e-9 * h:
+            out.append(v)
+    return tuple(out)
