@@ -81,3 +81,25 @@ def test_start_averaged_runs_are_deterministic(designs):
 def test_bad_start_settings_name_the_field(starts, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         MupsObjective(threads=1, starts=starts)
+
+
+def test_heldout_offsets_are_fixed_inside_the_range_and_never_an_optimisation_start():
+    from objectives.mups.starts import heldout_offsets, offsets_from
+
+    for starts in ({"count": 1, "height": 0.01}, {"count": 5, "height": 0.02}, None):
+        held = heldout_offsets(starts, 8, seed=0)
+        h = (starts or {}).get("height", 0.01)
+        assert len(set(held)) == 8 and all(-h <= v <= h for v in held)
+        assert not set(held) & set(offsets_from(starts))  # held out: none is a start the optimisation used
+        assert held == heldout_offsets(starts, 8, seed=0) != heldout_offsets(starts, 8, seed=1)
+        assert heldout_offsets(starts, 4, seed=0) == held[:4]  # the first H of a larger H
+    with pytest.raises(ConfigError, match="objective.starts.height"):
+        heldout_offsets({"count": 1, "height": 0.0}, 8, seed=0)
+
+
+def test_with_starts_evaluates_from_the_given_offsets_and_leaves_the_objective_alone(designs):
+    plain = MupsObjective(threads=1)
+    three = MupsObjective(threads=1, starts={"count": 3, "height": 0.01}).evaluate_detailed(designs)
+    moved = plain.with_starts(start_offsets(3, 0.01)).evaluate_detailed(designs)
+    assert np.array_equal(moved.fitness, three.fitness)
+    assert plain.model.starts == (0.0,)
