@@ -486,3 +486,36 @@ def load_robustness(runs: pd.DataFrame, key: str) -> pd.DataFrame:
                      "robust_sigma": entry.get("sigma"),
                      "robust_raw_matches_record": entry.get("raw_matches_record")})
     return pd.DataFrame(rows, columns=list(ROBUST_COLUMNS))
+
+
+# ---------------------------------------------------------------- recommendation scores (surge_bench.recommendation)
+
+RECOMMENDATION_FIELDS = ("f_nominal", "f_tolerance_mean", "f_tolerance_std", "f_heldout_mean")
+
+
+def load_recommendations(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per run with a ``recommendation.json`` (``python -m surge_bench.robustness --tolerance``):
+    run_id, tolerance, draws, n_heldout and, for design in (best, mean), ``<design>_<field>`` for the
+    fields of :data:`RECOMMENDATION_FIELDS` (NaN where the run has no mean or no held-out starts); an
+    unreadable file counts as none."""
+    import json
+
+    columns = ["run_id", "tolerance", "draws", "n_heldout",
+               *[f"{d}_{f}" for d in ("best", "mean") for f in RECOMMENDATION_FIELDS]]
+    rows = []
+    for run_id, path in zip(runs["run_id"], runs["path"]):
+        try:
+            doc = json.loads((Path(path) / "recommendation.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if not isinstance(doc, dict) or doc.get("kind") != "recommendation":
+            continue
+        row = {"run_id": run_id, "tolerance": doc.get("tolerance"), "draws": doc.get("draws"),
+               "n_heldout": len(doc.get("heldout_starts") or [])}
+        for design in ("best", "mean"):
+            entry = doc.get(design) or {}
+            for f in RECOMMENDATION_FIELDS:
+                value = entry.get(f)
+                row[f"{design}_{f}"] = np.nan if value is None else float(value)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=columns)

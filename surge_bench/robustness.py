@@ -62,7 +62,7 @@ RAW_TOLERANCE = 1e-9  # relative: re-evaluated f(x*) vs the recorded final BSF
 
 
 def defaults() -> dict:
-    """k, sigma, seed, batch from conf/robustness.yaml (the one place the defaults live)."""
+    """k, sigma, seed, batch, draws, heldout_starts from conf/robustness.yaml (the one place the defaults live)."""
     text = resources.files("surge_bench.conf").joinpath("robustness.yaml").read_text()
     return dict(OmegaConf.to_container(OmegaConf.create(text)))
 

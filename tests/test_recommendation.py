@@ -97,3 +97,17 @@ def test_mups_recommendation_from_heldout_starts_the_optimisation_never_used(tmp
     assert best["f_nominal"] == f and best["nominal_matches_record"]
     assert best["design"] == pytest.approx(dict(zip(objective.space.names, x * objective.space.nominal)))
     assert len(best["f_tolerance_values"]) == 32 and doc["mean"] is None  # this record has no generations.csv
+
+
+def test_the_analysis_reads_the_scores_back(sphere_runs, tmp_path):
+    from analysis import load
+
+    assert score([str(sphere_runs), "--tolerance", "0.01"], tmp_path).returncode == 0
+    records = load.load([sphere_runs])
+    frame = load.load_recommendations(records.runs).set_index("run_id")
+    assert len(frame) == 3 and set(frame["draws"]) == {32} and set(frame["n_heldout"]) == {0}
+    for run_id, path in zip(records.runs["run_id"], records.runs["path"]):
+        doc = json.loads((Path(path) / recommendation.FILENAME).read_text())
+        assert frame.loc[run_id, "best_f_tolerance_mean"] == doc["best"]["f_tolerance_mean"]
+        assert np.isnan(frame.loc[run_id, "best_f_heldout_mean"])
+        assert np.isnan(frame.loc[run_id, "mean_f_nominal"]) == (doc["mean"] is None)
