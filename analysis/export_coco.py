@@ -9,7 +9,7 @@ improves the best f − f_opt (a superset of the observer's target triggers, so 
 exact) and the last; ``.tdat`` rows: evaluations ⌊10^(i/20)⌋ and {1, 2, 5}·D·10^k (the observer's
 evaluation triggers) and the last. The last row of a block holds the best design, as the observer's
 finalisation does. Numbers carry 17 significant digits (the observer's 10 would round the records).
-Instances are pycma's numbering, which is COCO's (rseed = function + 10^4 · instance); values are the
+Only COCO's dimensions (2, 3, 5, 10, 20, 40): cocopp stops on any other. Instances are pycma's numbering, which is COCO's (rseed = function + 10^4 · instance); values are the
 project's f (``objectives/bbob.py``).
 """
 from __future__ import annotations
@@ -23,14 +23,18 @@ from analysis.export import ExportRun, slug
 
 WHAT = "BBOB runs (objective=bbob)"
 PRECISION = 1e-8  # COCO's final target f − f_opt
+DIMENSIONS = (2, 3, 5, 10, 20, 40)  # COCO's bbob suite: cocopp's reference data (best 2009) has no others
 
 
 def select(runs: list[ExportRun]) -> tuple[list[ExportRun], list[tuple[str, str]]]:
-    """(BBOB runs whose candidates are evaluations 1..N, [(folder, why left out)])."""
+    """(BBOB runs at COCO's dimensions whose candidates are evaluations 1..N, [(folder, why left out)])."""
     kept, left = [], []
     for run in runs:
         if not run.is_bbob:
             left.append((run.path, f"problem {run.problem} is not BBOB (the coco export takes objective=bbob)"))
+        elif run.dim not in DIMENSIONS:
+            left.append((run.path, f"dimension {run.dim} is not one of COCO's BBOB dimensions {DIMENSIONS} "
+                                   "(cocopp's reference data has no other; run objective.dim=5 or another of them)"))
         elif not np.array_equal(run.evaluations, np.arange(1, len(run.evaluations) + 1)) or run.total != len(
                 run.evaluations):
             left.append((run.path, "evaluations without a candidate (COCO logs every evaluation's value)"))

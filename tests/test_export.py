@@ -23,12 +23,13 @@ BBOB = [(opt, fn, inst) for opt in ("cmaes", "random_search") for fn in (1, 7) f
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> Path:
-    """8 small BBOB runs (2 methods x f1, f7 x instances 1, 2; 2-D, 4 x 6 evaluations) and SurGE / GD on a
-    sphere (a surrogate rollout before each generation's candidates)."""
+    """8 small BBOB runs (2 methods x f1, f7 x instances 1, 2; 2-D, 4 x 6 evaluations), SurGE / GD on a
+    sphere (a surrogate rollout before each generation's candidates) and one 4-D BBOB run (not COCO's)."""
     root = tmp_path_factory.mktemp("export_runs")
     jobs = [([f"optimizer={o}", "objective=bbob", f"objective.function={f}", f"objective.instance={i}",
               "objective.dim=2", "optimizer.popsize=6", "generations=4"], f"{o}_f{f}_i{i}") for o, f, i in BBOB]
     jobs += [([f"optimizer={o}", "objective=sphere", "generations=3"], f"{o}_sphere") for o in ("surge", "gd")]
+    jobs.append((["optimizer=cmaes", "objective=bbob", "optimizer.popsize=6", "generations=4"], "bbob_4d"))  # 4-D
     for overrides, name in jobs:
         cfg = compose_cfg([*overrides, "seed=0"])
         run(cfg, root / name)
@@ -70,7 +71,8 @@ def test_coco_export_is_read_by_cocopp_offline_with_the_records_runtimes(runs, t
     out = tmp_path / "coco"
     res = run_cli(["coco", str(runs), "--out", str(out)], tmp_path, module="analysis.export", in_process=True)
     assert res.returncode == 0, res.stderr
-    assert "left out" in res.stdout and "sphere is not BBOB" in res.stdout  # the sphere runs are not exported
+    assert "sphere is not BBOB" in res.stdout  # the sphere runs are not exported, nor the 4-D one
+    assert "dimension 4 is not one of COCO's BBOB dimensions" in res.stdout
     info = (out / "CMA-ES" / "bbobexp_f7.info").read_text().splitlines()
     assert info[0].startswith("suite = 'bbob', funcId = 7, DIM = 2, Precision = 1.000e-08, algId = 'CMA-ES'")
     assert info[2].startswith("data_f7/bbobexp_f7_DIM2.dat, 1:24|") and ", 2:24|" in info[2]
@@ -108,11 +110,11 @@ def test_ioh_export_is_read_back_by_iohinspector_with_the_records_counts_and_bsf
     out = tmp_path / "ioh"
     res = run_cli(["ioh", str(runs), "--out", str(out)], tmp_path, module="analysis.export", in_process=True)
     assert res.returncode == 0, res.stderr
-    assert "10 runs" in res.stdout
+    assert "11 runs" in res.stdout
     dm = iohinspector.DataManager()
     dm.add_folder(str(out))
     overview = dm.overview
-    assert len(overview) == 10
+    assert len(overview) == 11
     assert set(overview["function_id"]) == {1, 7, 1001} and set(overview["suite"]) == {"BBOB", "surge-bench"}
     # which record each IOH run is: the JSON's run order (the scenario's runs are its run_ids 1, 2, ...)
     record_of = {}
@@ -146,6 +148,7 @@ def test_bad_input_is_one_line_and_exit_2(runs, tmp_path):
     for args, needle in (
             (["coco", str(tmp_path / "nowhere"), "--out", str(tmp_path / "x")], "not a folder"),
             (["coco", str(runs / "surge_sphere"), "--out", str(tmp_path / "y")], "no complete BBOB runs"),
+            (["coco", str(runs / "bbob_4d"), "--out", str(tmp_path / "w")], "no complete BBOB runs"),
             (["ioh", str(runs), "--out", str(runs / "gd_sphere")], "is not empty"),
             (["ioh", str(runs), "--out", str(runs / "gd_sphere" / "summary.json")], "is a file")):
         res = run_cli(args, tmp_path, module="analysis.export", in_process=True)
