@@ -31,7 +31,8 @@ def select(runs: list[ExportRun]) -> tuple[list[ExportRun], list[tuple[str, str]
     kept, left = [], []
     for run in runs:
         if not run.is_bbob:
-            left.append((run.path, f"problem {run.problem} is not BBOB (the coco export takes objective=bbob)"))
+            left.append((run.path, f"problem {run.problem} is not BBOB (summary.json's objective_info.suite is not "
+                                   "'bbob'; the coco export takes objective=bbob)"))
         elif run.dim not in DIMENSIONS:
             left.append((run.path, f"dimension {run.dim} is not one of COCO's BBOB dimensions {DIMENSIONS} "
                                    "(cocopp's reference data has no other; run objective.dim=5 or another of them)"))
