@@ -67,6 +67,8 @@ def distributions(optuna, space: DesignSpace) -> dict:
 
 
 class OptunaPeer(Optimizer):
+    has_mean = False  # its "mean" is its best trial so far: the best design, no second recommendation
+
     def __init__(self, space: DesignSpace, rng: np.random.Generator, popsize: int = 16, sampler: str = "gp",
                  name: str | None = None):
         super().__init__(space, rng, popsize, name or f"optuna_{sampler}")
