@@ -77,11 +77,16 @@ def test_fall_is_flagged_and_costed_not_raised(objective):
 
 
 def test_diverged_candidate_is_flagged_and_others_unaffected(objective):
+    """The rollout of a diverging design (outside the box: ``evaluate`` flags it before any rollout,
+    design_check.py) is flagged diverged and penalised by the cost rule; the batch's other row is unaffected."""
     broken = np.array([1.0, 1.0, 0.1, 1.0])  # l_r = 0.01 m: the slider-crank root goes imaginary
-    ev = objective.evaluate_detailed(np.stack([broken, NOMINAL]))
+    ev = objective.evaluation_from(objective.rollout(np.stack([broken, NOMINAL])))
     assert ev.flagged[0] and "diverged" in ev.reasons[0]
     assert ev.fitness[0] == objective.penalty and np.isfinite(ev.fitness).all()
     assert not ev.flagged[1] and ev.fitness[1] == objective.evaluate_detailed(NOMINAL[None]).fitness[0]
+    checked = objective.evaluate_detailed(np.stack([broken, NOMINAL]))
+    assert checked.flagged[0] and checked.reasons[0].startswith("outside the box: l_r = 0.01")
+    assert checked.fitness[0] == objective.penalty and checked.fitness[1] == ev.fitness[1]
 
 
 def test_cost_example_from_the_facts():

@@ -15,13 +15,16 @@ Settings under `surrogate:` (srb: model | original, contact: sim | srb, detail: 
 """
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from objectives import validate
 from objectives.base import Evaluation, Objective, SurrogateResult
 from objectives.mups import constants as C
+from objectives.mups import design_check
 from objectives.mups.formulas.cost import COST_TERMS, CostSettings, step_costs
 from objectives.mups.leg import LegModels
 from objectives.mups.model import MupsModel
@@ -59,6 +62,8 @@ class MupsObjective(Objective):
         if x0.shape != (len(self.active),):
             raise ConfigError(f"objective.x0_physical: expected {len(self.active)} values for {list(self.active)}, got {list(x0_physical)}")
         nominal = ps.nominal[list(idx)]
+        if x0_physical is not None:
+            design_check.start_in_box(self.active, x0 / nominal, ps.lower[list(idx)], ps.upper[list(idx)], nominal)
         self.space = DesignSpace(names=self.active, nominal=nominal, lower=ps.lower[list(idx)],
                                  upper=ps.upper[list(idx)], x0=x0 / nominal,
                                  units=tuple(ps.units[i] for i in idx),
@@ -93,6 +98,13 @@ class MupsObjective(Objective):
     n_steps = property(lambda self: self.model.n_steps)
     fall_penalty_per_step = property(lambda self: self.model.fall_penalty_per_step)
 
+    def with_starts(self, offsets: Sequence[float]) -> MupsObjective:
+        """This objective evaluated from other start states: the initial hip-height offsets ``offsets`` (m)
+        instead of ``objective.starts``'s (held-out starts, ``python -m surge_bench.robustness --tolerance``)."""
+        other = copy.copy(self)
+        other.model = replace(self.model, starts=tuple(float(v) for v in offsets))
+        return other
+
     def full_design(self, X: np.ndarray) -> np.ndarray:
         """Normalised active parameters (P, n) -> physical (P, 4) with the fixed ones filled in."""
         return self.model.physical(self.space.check_batch(X))
@@ -125,7 +137,9 @@ class MupsObjective(Objective):
         return None if self.leg_models is None else self.leg_models.models(design[:, self.parameters.morphology])
 
     def evaluate_detailed(self, X: np.ndarray) -> Evaluation:
-        return self.evaluation_from(self.rollout(X))
+        """A candidate that cannot be evaluated (non-finite, outside the box, a morphology MjSpec
+        cannot compile) is flagged with its reason, not an error (design_check.py)."""
+        return design_check.evaluate_valid(self, self.space.check_batch(X), lambda X: self.evaluation_from(self.rollout(X)))
 
     def motor_torque(self, tr: Trajectory) -> np.ndarray:
         """(P, N, 2) torque of the heat term, as chosen by cost.torque."""
@@ -155,6 +169,7 @@ class MupsObjective(Objective):
         for callers that need only values and gradients: right after a rollout its numpy costs several times
         its warm time, ``scripts/after_rollout_cost.py``)."""
         X = self.space.check_batch(X)  # the one input check of a surrogate call
+        design_check.require_finite(self, X)
         detail = self.model.surrogate.detail if detail is None else bool(detail)
         tr = self._rollout(X, activations=not detail and supported(self.model) is None)  # the compiled pass's
         rows, _ = expand(X, self.model.starts)  # the rollout's rows: each design once per start

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from objectives.mups import acceleration
+from objectives.mups import acceleration, numba_cache
 from objectives.mups import constants as C
 from objectives.mups.formulas import watch
 from objectives.mups.formulas.actor import back, elu_slope, encode
@@ -285,3 +285,6 @@ def _backward(base, base_vel, q, qd, contact, action, fell, diverged, fail_step,
             for j in range(e0.shape[1]):
                 acc += e0[c, j] * g_e0[j]
             g_pol[p, i] = acc / nominal[i]
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 
 # Column layout of Trajectory.base / base_vel and of the controller's observation.
 BASE_FIELDS = ("x", "z", "pitch")
@@ -326,3 +327,6 @@ def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com,
     last = np.empty(fail_step.shape[0], np.int64)
     last_real_rows(fail_step, diverged, a.shape[1], last)
     freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

@@ -24,6 +24,7 @@ from numba import njit
 from torch import nn
 
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 from objectives.mups.formulas import watch
 from objectives.mups.formulas.frame import (
     ANG_VEL_SCALE,
@@ -471,3 +472,6 @@ def encode(priv0, design_cols, design, nominal, e0, f0, e1, f1, h_e0, h_e1):
         affine(a0, e1, f1, a1)
         for j in range(a1.shape[0]):
             a1[j] = max(a1[j], math.expm1(min(a1[j], 0.0)))
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

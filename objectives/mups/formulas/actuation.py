@@ -23,6 +23,7 @@ from __future__ import annotations
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 from objectives.mups.arraymath import xp_for
 from objectives.mups.formulas import watch
 
@@ -94,3 +95,6 @@ def pd_adjoint(a, q0, q, qd, kp, kd, scale, action_clip, torque_clip):
 def pd_vjp(g_tm, m_u, m_a, kp, scale):
     """∂l/∂a of one joint from ∂l/∂τ_m and :func:`pd_adjoint`'s masks: g · 1[τ inside] · K_p · 0.25 · 1[a inside]."""
     return g_tm * m_u * kp * scale * m_a
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

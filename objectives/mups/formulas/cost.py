@@ -25,6 +25,7 @@ from numba import njit
 
 from objectives import validate
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 from objectives.mups.arraymath import xp_for
 from objectives.mups.formulas import watch
 from objectives.mups.formulas.actuation import pd_torque  # noqa: F401  (re-exported: the cost's PD)
@@ -116,3 +117,6 @@ def torque_vjp(g, tm, qd_next, g_sq, g_m):
     """g + ∂l/∂τ_m of one joint (the heat and mech terms' share, :func:`step_terms_adjoint`), added to the
     gradient ``g`` that reaches τ_m through the SRB."""
     return g + 2.0 * g_sq * tm + g_m * qd_next
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from objectives.mups import numba_cache
 from objectives.mups.arraymath import xp_for
 from objectives.mups.constants import L1_PARALLELOGRAM, L5_SLIDER_OFFSET, L6_SLIDER_SHIFT
 from objectives.mups.constants import THIGH_LENGTH as L3_THIGH
@@ -126,3 +127,6 @@ def torque_adjoint(q_knee, ks, l0, l2, l4, beta, threshold, dtau):
                + d_ds * (cos_t - sin_t * offset / root + c * sin_t * cos_t / root
                          + c * sin_t * offset * offset * cos_t / r3))
     return tau
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

@@ -40,6 +40,7 @@ import torch
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 from objectives.mups.formulas import watch
 from objectives.mups.formulas.actuation import clip_adjoint
 from objectives.mups.formulas.spring import DEFAULT_SPRING, SpringParams, spring_torque
@@ -303,3 +304,6 @@ def step_vjp(g_z, g_vx, tau0, tau1, q_hip, q_knee, contact, l_thigh, l_shank, ma
     g_fz = -(g_z * dt * dt / mass) * contact  # f = −(fx', fz')
     g_fx = -(g_vx * dt / mass) * contact
     return (g_fx * jd - g_fz * jb) / det * m_t0, (g_fz * ja - g_fx * jc) / det * m_t1
+
+
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash
