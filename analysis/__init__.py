@@ -19,6 +19,7 @@ page: :mod:`analysis.html_report` (``index.html``).
 ``python -m analysis.query "SQL" [DIRS]`` (:mod:`analysis.query`) runs DuckDB SQL over the records
 of every run in place (tables ``runs``, ``generations``, ``population``); ``python -m analysis
 --where SQL`` selects runs with the same conditions. ``python -m analysis.export {coco,ioh} DIRS --out X``
-(:mod:`analysis.export`, :mod:`analysis.export_coco`, :mod:`analysis.export_ioh`) writes the runs in COCO's and
+(:mod:`analysis.export`; the runs in :mod:`analysis.export_runs`, written by :mod:`analysis.export_coco` and
+:mod:`analysis.export_ioh`) in COCO's and
 IOHprofiler's data formats, for cocopp, IOHanalyzer and iohinspector.
 """

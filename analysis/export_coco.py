@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.export import ExportRun, slug
+from analysis.export_runs import ExportRun, slug
 
 WHAT = "BBOB runs (objective=bbob)"
 PRECISION = 1e-8  # COCO's final target f − f_opt

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.export import ExportRun, slug
+from analysis.export_runs import ExportRun, slug
 from surge_bench.provenance import versions
 
 WHAT = "runs"

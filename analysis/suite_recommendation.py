@@ -5,7 +5,7 @@ docs/records.md) holds its final best design (and, where the method has one, its
 re-evaluated under a manufacturing tolerance and from held-out starts. The ranking takes one
 number per run, the first of :data:`KEYS` (dotted paths into the file) the run's file has, and
 ranks the entrants of each cell on its mean exactly as the BSF ranking does
-(:func:`analysis.suite.ranks`). Runs without the file have no value; the table says how many
+(:func:`analysis.suite_ranks.ranks`). Runs without the file have no value; the table says how many
 of a cell's runs have one, and a report with none says so instead of a table.
 """
 from __future__ import annotations
@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from analysis.suite_ranks import ranks  # the one ranking rule, on another value
 
 FILENAME = "recommendation.json"
 # the value ranked, first found: the best design's mean under the tolerance, else its held-out mean
@@ -52,8 +54,6 @@ def read_values(paths) -> pd.DataFrame:
 def ranking(per_run: pd.DataFrame) -> pd.DataFrame:
     """Per cell and entrant: the recommendation values' mean ± std, rank, Δ and BH p (as the BSF
     ranking), ``with_file`` runs that have one of ``runs``; empty where no run has a file."""
-    from analysis.suite import ranks  # the one ranking rule, on another value
-
     values = read_values(per_run["path"])
     runs = per_run.assign(recommendation=values["recommendation"].to_numpy(),
                           recommendation_key=values["recommendation_key"].to_numpy())

@@ -9,7 +9,7 @@ none, ``Optimizer.has_mean``). Each is evaluated
 - nominally: f(x), with the run's objective config (the BSF again for the best design);
 - under tolerance: f(Π(x + τ z_k)), k = 1..K, τ the tolerance as a fraction of each parameter's nominal
   value (normalised units x = d / nominal, so τ 0.01 is 1 % of the nominal), z_k ~ N(0, I) the same K
-  draws for every run of the same dimension (:func:`surge_bench.robustness.perturbations`: common random
+  draws for every run of the same dimension (:func:`surge_bench.score_targets.perturbations`: common random
   numbers) and Π the projection onto the box; K ≥ 32;
 - from held-out starts (objectives with start states, MUPS): f(x) from each of H start offsets drawn
   uniformly over [−h, +h] (h = ``objective.starts.height``, 0.01 m) from the seed, none of them an
@@ -32,7 +32,7 @@ from omegaconf import OmegaConf
 from objectives.space import ConfigError
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import GENERATIONS, now_iso, read_csv, read_summary, write_json
-from surge_bench.robustness import Target, find_targets, perturbations, perturbed_designs
+from surge_bench.score_targets import Target, find_targets, perturbations, perturbed_designs
 from surge_bench.seeding import generators
 
 FILENAME = "recommendation.json"

@@ -35,26 +35,23 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 from omegaconf import OmegaConf
 
-from objectives.space import ConfigError, DesignSpace
+from objectives.space import ConfigError
+from surge_bench import recommendation
 from surge_bench.provenance import git_commit, versions
 from surge_bench.records import (
     ROBUSTNESS,
-    find_record_dirs,
     now_iso,
-    read_config,
     read_scores,
-    read_summary,
     settings_key,
-    upgrade_objective,
     write_json,
 )
+from surge_bench.score_targets import Target, find_targets, perturbations, perturbed_designs  # noqa: F401 (also robustness.*)
 from surge_bench.seeding import generators
 
 FILENAME = ROBUSTNESS  # the record format's name for it (surge_bench.records)
@@ -80,16 +77,6 @@ def check_settings(k, sigma, seed, batch=1) -> None:
             raise ConfigError(f"{field}: must be {allowed}, got {value!r}")
 
 
-def perturbations(dim: int, k: int, seed: int) -> np.ndarray:
-    """z_1..z_K (K, n) ~ N(0, I): the same for every run of dimension n (common random numbers)."""
-    return np.random.default_rng(np.random.SeedSequence(int(seed))).standard_normal((int(k), int(dim)))
-
-
-def perturbed_designs(space: DesignSpace, x: np.ndarray, z: np.ndarray, sigma: float) -> np.ndarray:
-    """Π(x + σ z_k) for every row of z, projected onto the box."""
-    return space.clip(np.asarray(x, dtype=float)[None, :] + float(sigma) * np.asarray(z, dtype=float))
-
-
 def score(raw: float, values: np.ndarray, flagged: np.ndarray) -> dict:
     """Statistics of the K perturbed values (eq. 1 and its spread); NaN-free by the objective contract."""
     v = np.asarray(values, dtype=float)
@@ -100,44 +87,6 @@ def score(raw: float, values: np.ndarray, flagged: np.ndarray) -> dict:
 
 
 # ---------------------------------------------------------------- run folders
-
-
-@dataclass
-class Target:
-    """One run to score: its folder, best design and the objective config that produced it."""
-
-    path: Path
-    best_x: np.ndarray
-    recorded_bsf: float | None
-    objective_cfg: dict
-    label: str
-
-
-def find_targets(paths) -> tuple[list[Target], list[tuple[str, str]]]:
-    """(runs to score, [(folder, why skipped)]) under ``paths``: complete optimisation runs with a
-    best design and a recorded objective config; other tools' records and unfinished runs are skipped."""
-    run_dirs, _ = find_record_dirs(paths)
-    targets, skipped = [], []
-    for run_dir in run_dirs:
-        summary, problem = read_summary(run_dir)
-        if problem:
-            skipped.append((str(run_dir), problem))
-            continue
-        if summary.get("kind", "run") != "run":
-            skipped.append((str(run_dir), f"a '{summary.get('kind')}' record, not an optimisation run"))
-            continue
-        if summary.get("status") != "complete":
-            skipped.append((str(run_dir), f"status {summary.get('status')!r}, not complete"))
-            continue
-        cfg = read_config(run_dir)
-        if not isinstance(cfg.get("objective"), dict) or not summary.get("best_x"):
-            skipped.append((str(run_dir), "no best_x in summary.json or no objective in .hydra/config.yaml"))
-            continue
-        label = f"{summary.get('optimizer')}/{summary.get('objective')} seed {summary.get('seed')}"
-        targets.append(Target(path=Path(run_dir), best_x=np.asarray(summary["best_x"], dtype=float),
-                              recorded_bsf=summary.get("final_bsf"), objective_cfg=upgrade_objective(cfg["objective"]),
-                              label=label))
-    return targets, skipped
 
 
 def _write_score(run_dir: Path, key: str, entry: dict) -> None:
@@ -240,8 +189,6 @@ def main(argv=None) -> int:
         if missing:
             raise ConfigError(f"RUN_OR_SWEEP_DIRS: not a folder: {', '.join(missing)}")
         if args.tolerance is not None:
-            from surge_bench import recommendation
-
             result = recommendation.score_recommendations(args.dirs, args.tolerance, args.draws, args.heldout_starts,
                                                           args.seed, args.batch, args.force)
         else:
