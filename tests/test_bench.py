@@ -184,7 +184,8 @@ def test_diverging_rollout_writes_nothing_into_the_cwd(tmp_path, monkeypatch, ca
     monkeypatch.chdir(tmp_path)
     obj = MupsObjective(threads=threads, n_steps=10)
     with caplog.at_level(logging.WARNING, logger="objectives.mups.sim"):
-        ev = obj.evaluate_detailed(np.stack([BROKEN, np.ones(4), np.ones(4), BROKEN]))  # both threads diverge one
+        # both threads diverge one; the rollout itself (BROKEN is outside the box, which evaluate flags first)
+        ev = obj.evaluation_from(obj.rollout(np.stack([BROKEN, np.ones(4), np.ones(4), BROKEN])))
     assert ev.flagged.tolist() == [True, False, False, True] and "MuJoCo warning" in ev.reasons[0]
     assert os.listdir(tmp_path) == []
     assert not mujoco.MjLogConfig.get().logto_file
