@@ -2,67 +2,43 @@
 
 Each run's ``recommendation.json`` (written by ``python -m surge_bench.robustness``; its keys in
 docs/records.md) holds its final best design (and, where the method has one, its final mean)
-re-evaluated under a manufacturing tolerance and from held-out starts. The ranking takes one
-number per run, the first of :data:`KEYS` (dotted paths into the file) the run's file has, and
-ranks the entrants of each cell on its mean exactly as the BSF ranking does
-(:func:`analysis.suite.ranks`). Runs without the file have no value; the table says how many
-of a cell's runs have one, and a report with none says so instead of a table.
+re-evaluated under a manufacturing tolerance and from held-out starts, read by the one reader of
+those files (:func:`analysis.load.load_recommendations`). The ranking takes one number per run,
+the best design's mean under the tolerance (:data:`VALUE`), and ranks the entrants of each cell on
+its mean exactly as the BSF ranking does (:func:`analysis.suite.ranks`); the held-out starts' mean
+and the final mean's score are shown beside it. Runs without the file have no value; the table says
+how many of a cell's runs have one, and a report with none says so instead of a table.
 """
 from __future__ import annotations
-
-import json
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-FILENAME = "recommendation.json"
-# the value ranked, first found: the best design's mean under the tolerance, else its held-out mean
-KEYS = ("best.tolerance.mean", "best_design.tolerance.mean", "best.mean", "tolerance.best.mean",
-        "best.held_out.mean", "best_design.held_out.mean")
+from analysis import load
 
-
-def _flat(node, prefix: str = "") -> dict:
-    out = {}
-    if isinstance(node, dict):
-        for k, v in node.items():
-            out.update(_flat(v, f"{prefix}{k}."))
-    elif isinstance(node, (int, float)) and not isinstance(node, bool):
-        out[prefix[:-1]] = float(node)
-    return out
-
-
-def read_values(paths) -> pd.DataFrame:
-    """run path -> (value, key) of :data:`KEYS` (NaN, "" where the run has no usable file)."""
-    rows = []
-    for path in paths:
-        value, key = np.nan, ""
-        try:
-            flat = _flat(json.loads((Path(path) / FILENAME).read_text()))
-        except (OSError, ValueError):
-            flat = {}
-        for k in KEYS:
-            if k in flat and np.isfinite(flat[k]):
-                value, key = flat[k], k
-                break
-        rows.append(dict(path=str(path), recommendation=value, recommendation_key=key))
-    return pd.DataFrame(rows, columns=["path", "recommendation", "recommendation_key"])
+VALUE = "best_f_tolerance_mean"  # the value ranked: the best design's mean under the tolerance
+BESIDE = {"best_f_heldout_mean": "heldout", "mean_f_tolerance_mean": "mean_tolerance"}  # shown beside it
 
 
 def ranking(per_run: pd.DataFrame) -> pd.DataFrame:
-    """Per cell and entrant: the recommendation values' mean ± std, rank, Δ and BH p (as the BSF
-    ranking), ``with_file`` runs that have one of ``runs``; empty where no run has a file."""
+    """Per cell and entrant: the mean ± std of the best design under the tolerance (:data:`VALUE`), rank,
+    Δ and BH p (as the BSF ranking), ``with_file`` runs that have a score of ``runs``, the tolerance and
+    draws the files used, and the means of :data:`BESIDE` (the best design from the held-out starts, the
+    final mean under the tolerance: NaN where no run of the entrant has one); empty where no run has a file."""
     from analysis.suite import ranks  # the one ranking rule, on another value
 
-    values = read_values(per_run["path"])
-    runs = per_run.assign(recommendation=values["recommendation"].to_numpy(),
-                          recommendation_key=values["recommendation_key"].to_numpy())
+    scores = load.load_recommendations(per_run[["run_id", "path"]]).set_index("run_id")
+    runs = per_run.assign(**{c: per_run["run_id"].map(scores[c]) if len(scores) else np.nan
+                             for c in (VALUE, *BESIDE, "tolerance", "draws")})
+    runs["recommendation"] = runs[VALUE].astype(float)
     if runs["recommendation"].notna().sum() == 0:
         return pd.DataFrame()
     table_, _ = ranks(runs, value="recommendation")
-    counts = runs.groupby(["cell", "entrant"]).agg(with_file=("recommendation", "count"), runs=("run_id", "size"))
-    keys = runs[runs["recommendation_key"] != ""].groupby("cell")["recommendation_key"].agg(
-        lambda s: ", ".join(sorted(set(s))))
-    table_ = table_.merge(counts.reset_index(), on=["cell", "entrant"], how="left")
-    table_["key"] = table_["cell"].map(keys)
+    agg = runs.groupby(["cell", "entrant"]).agg(
+        with_file=("recommendation", "count"), runs=("run_id", "size"),
+        **{name: (column, "mean") for column, name in BESIDE.items()},
+        tolerance=("tolerance", lambda t: ", ".join(f"{v:g}" for v in sorted(set(t.dropna())))),
+        draws=("draws", lambda t: ", ".join(f"{v:g}" for v in sorted(set(t.dropna())))))
+    table_ = table_.merge(agg.reset_index(), on=["cell", "entrant"], how="left")
+    table_["key"] = VALUE
     return table_

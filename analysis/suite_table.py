@@ -105,13 +105,16 @@ def tables(suite: Suite) -> list[tuple[str, list[str], list[list[str]]]]:
                     [["no run has a recommendation.json (python -m surge_bench.robustness writes it): BSF ranking only"]]))
     else:
         for cell, part in rec.groupby("cell", sort=True):
-            out.append((f"{cell}: recommendation ranking ({part['key'].iloc[0]} of recommendation.json)",
-                        ["entrant", "runs with the file", "recommendation", "rank", "Δ to best", "p (BH) vs best"],
+            out.append((f"{cell}: recommendation ranking, the best design under a tolerance of "
+                        f"{part['tolerance'].iloc[0]} of each nominal ({part['draws'].iloc[0]} common draws)",
+                        ["entrant", "runs with the file", "best design under tolerance", "rank", "Δ to best",
+                         "p (BH) vs best", "best design, held-out starts", "final mean under tolerance"],
                         [[e, f"{w}/{n}", table.fmt_bsf(m, s), f"{r:g}", table.fmt_num(d),
-                          DASH if b else table.fmt_p(p)]
-                         for e, w, n, m, s, r, d, b, p in zip(part["entrant"], part["with_file"], part["runs"],
-                                                              part["mean"], part["std"], part["rank"], part["delta"],
-                                                              part["best"], part["p_bh_vs_best"])]))
+                          DASH if b else table.fmt_p(p), _num(h), _num(mt)]
+                         for e, w, n, m, s, r, d, b, p, h, mt in zip(
+                             part["entrant"], part["with_file"], part["runs"], part["mean"], part["std"],
+                             part["rank"], part["delta"], part["best"], part["p_bh_vs_best"], part["heldout"],
+                             part["mean_tolerance"])]))
     order = {e: i for i, (e, *_) in enumerate(suite.entrants)}
     for cell, part in suite.ert.groupby("cell", sort=True):
         shown = _shown_levels(part["level"].unique())

@@ -174,13 +174,21 @@ def test_spreads_and_the_tables_without_and_with_recommendations(tmp_path):
     assert s.spread.loc["p1", "seed_spread"] == pytest.approx(np.std([2, 4], ddof=1))
     md = suite_table.to_markdown(s)
     assert "no run has a recommendation.json" in md and "| noise floor |" not in md and "perturbation spread" in md
-    for run_id, v in {"p1_cmaes_s0": 3.0, "p1_cmaes_s1": 5.0, "p1_random_search_s0": 8.0}.items():
-        (tmp_path / run_id / "recommendation.json").write_text(json.dumps({"best": {"tolerance": {"mean": v}}}))
+    # the file's layout as surge_bench.recommendation writes it (tests/test_recommendation.py runs the writer)
+    for run_id, (v, held, mean) in {"p1_cmaes_s0": (3.0, 3.5, 6.0), "p1_cmaes_s1": (5.0, 5.5, 8.0),
+                                    "p1_random_search_s0": (8.0, 8.5, None)}.items():
+        doc = {"kind": "recommendation", "tolerance": 0.01, "draws": 32, "heldout_starts": [0.004],
+               "best": {"f_nominal": v - 1, "f_tolerance_mean": v, "f_tolerance_std": 0.1, "f_heldout_mean": held},
+               "mean": None if mean is None else {"f_nominal": mean - 1, "f_tolerance_mean": mean}}
+        (tmp_path / run_id / "recommendation.json").write_text(json.dumps(doc))
     s = suite.build(runs, gens, pops, key, REFS, n_boot=50)
     rec = s.recommendation.set_index(["cell", "entrant"])
-    assert rec.loc[("p1, 4 evals", "CMA-ES"), "mean"] == 4.0 and rec.loc[("p1, 4 evals", "CMA-ES"), "with_file"] == 2
-    assert rec.loc[("p1, 4 evals", "Random search"), "with_file"] == 1
-    assert "p1, 4 evals: recommendation ranking (best.tolerance.mean" in suite_table.to_markdown(s)
+    cma, rs = rec.loc[("p1, 4 evals", "CMA-ES")], rec.loc[("p1, 4 evals", "Random search")]
+    assert cma["mean"] == 4.0 and cma["with_file"] == 2 and cma["heldout"] == 4.5 and cma["mean_tolerance"] == 7.0
+    assert rs["with_file"] == 1 and rs["mean"] == 8.0 and np.isnan(rs["mean_tolerance"])  # random search: no mean
+    assert cma["rank"] == 1 and rs["rank"] == 2 and cma["tolerance"] == "0.01" and cma["draws"] == "32"
+    md = suite_table.to_markdown(s)
+    assert "p1, 4 evals: recommendation ranking, the best design under a tolerance of 0.01 of each nominal (32" in md
 
 
 def test_the_budget_is_not_part_of_the_entrant():
