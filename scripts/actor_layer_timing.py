@@ -7,13 +7,14 @@ the compiled kernel run on the recorded states, which reproduces the recorded ac
 times in one numba loop over those inputs (best of 7 rounds of ``--repeats`` passes):
 
 - the whole kernel step (frame, the three hidden layers, the output layer), as the callback calls it;
-- the three hidden layers (``compiled_kernels.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU the kernel
-  uses in this process (``compiled_kernels.elu_mode``: the inlined ``expm1_nonpositive`` where it returns the C
+- the three hidden layers (``formulas.actor.dense_layer``, 32 -> 128 -> 64 -> 32) with the ELU the kernel
+  uses in this process (``formulas.actor.elu_mode``: the inlined ``expm1_nonpositive`` where it returns the C
   library's ``expm1`` bit for bit, else the C library's calls) and without it.
 
 It prints the time per step of each and how many hidden units are not > 0 on average (the units whose ELU
 is expm1). ``--kernel-only`` times the kernel step alone, using nothing but the policy's
-``compiled_kernel()``, so it also runs on older trees of the project (their kernels had other layer
+compiled kernel (``objectives.mups.acceleration.compiled_kernel``; before issue 32 the policy's own
+``compiled_kernel()``), so it also runs on older trees of the project (their kernels had other layer
 loops): ``git worktree add /tmp/base <commit> && cd /tmp/base && PYTHONPATH=. python
 <this checkout>/scripts/actor_layer_timing.py --kernel-only``. The difference of the last two is the ELU.
 """
@@ -27,10 +28,24 @@ import numpy as np
 from numba import njit
 
 from mups_tools import bench
+from objectives.mups.formulas.actor import elu as _elu
 from objectives.mups.learned.networks import LATENT_SIZE
-from objectives.mups.learned.policy import _elu
 from objectives.mups.objective import MupsObjective
 from objectives.mups.starts import expand
+
+
+def _kernel_of(pol):
+    """The policy's CompiledKernel: the simulator's registry (this tree) or the policy's own method (older trees)."""
+    try:
+        from objectives.mups import acceleration
+    except ImportError:  # a tree before issue 32: the kernel was a Policy method
+        return pol.compiled_kernel()
+    return acceleration.compiled_kernel(pol)
+
+
+def _numpy_actor(pol):
+    """The learned policy's numpy actor (``numpy_actor``; ``_np`` on trees before issue 32)."""
+    return getattr(pol, "numpy_actor", None) or pol._np
 
 
 def _recorded_inputs():
@@ -41,11 +56,11 @@ def _recorded_inputs():
     design, heights = expand(obj.model.physical(obj.space.check_batch(X)), obj.model.starts)
     pol = obj.model.policy
     rec, _ = obj.simulator.compiled_records(design, pol, obj.n_steps, heights)
-    kernel = pol.compiled_kernel()
+    kernel = _kernel_of(pol)
     action = kernel.build()
     aux, clock = kernel.aux(design), kernel.step(obj.n_steps)
     q, v, x, a = rec["q"], rec["v"], rec["x"], rec["a"]
-    n_in = pol._np.body[0][0].shape[0]
+    n_in = _numpy_actor(pol).body[0][0].shape[0]
 
     @njit(nogil=True)
     def steps(q, v, x, a, design, aux, clock, out, inputs, repeats):
@@ -67,8 +82,8 @@ def _recorded_inputs():
 
 def _layers_loop(widths):
     """The three layers over a table of inputs, widths and scratch offsets compiled in as constants, as
-    ``compiled_kernels.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
-    from objectives.mups.compiled_kernels import dense_layer  # here: --kernel-only runs on trees without it
+    ``formulas.actor.learned_kernel`` compiles them (with runtime offsets numba builds a slower loop)."""
+    from objectives.mups.formulas.actor import dense_layer  # here: --kernel-only runs on trees without it
 
     n_in, n0, n1, n2 = (int(v) for v in widths)
     s0, s1, s2 = n_in, n_in + n0, n_in + n0 + n1
@@ -108,22 +123,22 @@ def main() -> None:
         print(f"{pol.source}: kernel step {_best(kernel_steps, args.repeats, xs.shape[0]):.3f} us "
               f"({xs.shape[0]} recorded steps)")
         return
-    from objectives.mups.compiled_kernels import weight_storage
+    from objectives.mups.formulas.actor import weight_storage
 
-    body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in pol._np.body]
+    body = [(weight_storage(w), np.ascontiguousarray(b, dtype=np.float64)) for w, b in _numpy_actor(pol).body]
     (W0, b0), (W1, b1), (W2, b2) = body
     widths = (W0.shape[0], W0.shape[1], W1.shape[1], W2.shape[1])
     loop, width = _layers_loop(widths)
     buf = np.zeros(width)
     n = xs.shape[0]
     kernel_us = _best(kernel_steps, args.repeats, n)
-    from objectives.mups.compiled_kernels import ELU_NONE, elu_mode
+    from objectives.mups.formulas.actor import ELU_NONE, elu_mode
 
     mode = elu_mode()  # the ELU the kernel uses in this process (the inlined expm1 where it matches libm)
     times = {elu: _best(lambda r, elu=elu: loop(buf, W0, b0, W1, b1, W2, b2, elu, xs, r), args.repeats, n)
              for elu in (mode, ELU_NONE)}
     h, negative = xs, 0
-    for w, b in pol._np.body:
+    for w, b in _numpy_actor(pol).body:
         y = h @ w + b
         negative += (y <= 0).sum(axis=1)
         h = _elu(y)

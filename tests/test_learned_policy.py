@@ -12,10 +12,7 @@ import pytest
 import torch
 
 from objectives.mups import constants as C
-from objectives.mups.learned import checkpoint as ckpt
-from objectives.mups.learned import rewards as R
-from objectives.mups.learned.env import HopperEnv
-from objectives.mups.learned.frame import (
+from objectives.mups.formulas.frame import (
     FRAME_SIZE,
     History,
     frame,
@@ -23,6 +20,9 @@ from objectives.mups.learned.frame import (
     privileged,
     stance_wanted,
 )
+from objectives.mups.learned import checkpoint as ckpt
+from objectives.mups.learned import rewards as R
+from objectives.mups.learned.env import HopperEnv
 from objectives.mups.learned.networks import PrivilegedActor
 from objectives.mups.learned.policy import LearnedPolicy
 from objectives.mups.trajectory import Observation
@@ -65,7 +65,7 @@ def test_frame_is_the_same_formula_in_torch():
 def test_frame_with_a_given_zero_and_clock_is_the_same_frame():
     """The compiled policy's frame (constants as a design-derived zero + c, the clock from a buffer)
     equals the plain frame of the step counter bit for bit."""
-    from objectives.mups.learned.frame import clock
+    from objectives.mups.formulas.frame import clock
 
     o = _obs(pitch=-0.1, vx=-0.4, vz=0.2, rate=0.5, z=0.33, q=(1.1, -1.4), qd=(-1.0, 6.0))
     last = np.array([[-0.3, 0.4]])
@@ -77,7 +77,7 @@ def test_frame_with_a_given_zero_and_clock_is_the_same_frame():
 def test_numpy_elu_is_torch_elu():
     """The actor's numpy ELU (three passes) equals max(x, 0) + expm1(min(x, 0)) bit for bit and
     torch's ELU to rounding, over many scales, subnormals, ±0, ±inf and NaN."""
-    from objectives.mups.learned.policy import _elu
+    from objectives.mups.formulas.actor import elu as _elu
 
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.normal(size=20000) * s for s in (1e-12, 1e-6, 1e-2, 1.0, 30.0)]
@@ -374,14 +374,15 @@ def test_reward_scale_overrides_replace_one_term_and_name_bad_ones():
 
 def test_learned_policy_compiles_and_gives_the_per_step_trajectories():
     """The Python loop (objective.sim.compiled=false) compiles the learned policy's step
-    (Policy.compiled_step: frame, latent and actor traced) and the rollout is the per-step act's bit
-    for bit, a diverging design (NaN spring) included. (The C loop: tests/test_compiled.py.)"""
+    (acceleration.compiled_step: frame, latent and actor traced) and the rollout is the per-step act's bit
+    for bit, a diverging design (NaN spring) included. A subclass does not inherit its base's registered
+    fast forms (acceleration's lookup is by the exact type), so it runs the per-step act. (The C loop:
+    tests/test_compiled.py.)"""
     from objectives.mups.learned.policy import LearnedPolicy
     from objectives.mups.objective import MupsObjective
 
     class PerStep(LearnedPolicy):
-        def compiled_step(self):
-            return None
+        """The learned policy, unregistered: no compiled step, no kernel, no adjoint."""
 
     obj = MupsObjective(policy=LearnedPolicy.from_task, threads=1, sim={"compiled": False})
     per_step = PerStep(obj.policy.actor, obj.policy.source, obj.policy.meta)

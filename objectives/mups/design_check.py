@@ -42,7 +42,7 @@ def _morphology_problem(objective, x: np.ndarray) -> str:
         return ""
     design = objective.model.physical(x[None])[0]
     try:
-        objective.leg_models.model(design[4:])
+        objective.leg_models.model(design[objective.parameters.morphology])
     except Exception as exc:  # noqa: BLE001 - MuJoCo's compiler says what is wrong (ValueError)
         return f"invalid morphology: {' '.join(str(exc).split())}"
     return ""

@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 
 from objectives.mups import constants as C
+from objectives.mups.sim import configure
 
 NAMES = ("l_shank", "r_foot", "m_weight", "x_weight")
 UNITS = ("m", "m", "kg", "m")
@@ -85,14 +86,14 @@ def edit(spec: mujoco.MjSpec, morph) -> mujoco.MjSpec:
     return spec
 
 
-def shank_and_foot(design) -> tuple[np.ndarray, np.ndarray]:
-    """(P,) shank length l_shank (knee → foot centre, m) and foot radius r_foot (m) of physical designs
-    (P, ndesign): columns 4 and 5 of a mups_leg design (spring's four, then :data:`NAMES`), the
-    hardware's (facts §1.2) for the spring-only designs of every other problem."""
-    design = np.asarray(design, dtype=float).reshape(-1, np.shape(design)[-1])
-    if design.shape[1] >= 4 + len(NAMES):
-        return design[:, 4 + NAMES.index("l_shank")].copy(), design[:, 4 + NAMES.index("r_foot")].copy()
-    return np.full(design.shape[0], C.SHANK_FOOT_LENGTH), np.full(design.shape[0], C.FOOT_RADIUS)
+def shank_and_foot(morph) -> tuple[np.ndarray, np.ndarray]:
+    """(P,) shank length l_shank (knee → foot centre, m) and foot radius r_foot (m) of the morphology columns
+    (P, k) of physical designs (``design[:, ParameterSet.morphology]``, in :data:`NAMES`' order): a mups_leg
+    design's, the hardware's (facts §1.2) for the spring-only designs of every other problem (k = 0)."""
+    morph = np.atleast_2d(np.asarray(morph, dtype=float))
+    if morph.shape[1] >= len(NAMES):
+        return morph[:, NAMES.index("l_shank")].copy(), morph[:, NAMES.index("r_foot")].copy()
+    return np.full(morph.shape[0], C.SHANK_FOOT_LENGTH), np.full(morph.shape[0], C.FOOT_RADIUS)
 
 
 class LegModels:
@@ -111,8 +112,6 @@ class LegModels:
 
     def _entry(self, morph) -> tuple[mujoco.MjModel, float]:
         """(the cached configured model, its start-height offset) of one morphology (physical (4,))."""
-        from objectives.mups.sim import configure
-
         key = tuple(float(v) for v in morph)
         entry = self._cache.get(key)
         if entry is None:

@@ -1,6 +1,6 @@
 """A damaged numba cache is recompiled, not a crash.
 
-The ``cache=True`` kernels (``trajectory``, ``compiled_kernels``, ``surrogate_adjoint``) load their
+The ``cache=True`` kernels (``trajectory``, ``surrogate_adjoint`` and the formula files of ``formulas/``) load their
 machine code from numba's cache folder (``NUMBA_CACHE_DIR``, else ``__pycache__`` beside the source).
 numba does not survive a damaged entry there (an index or data file cut short, emptied or
 overwritten: ``UnpicklingError``, ``EOFError``, ... on the first call). :func:`drop_damaged`, called

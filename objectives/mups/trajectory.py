@@ -15,7 +15,7 @@
 The simulator (:mod:`sim`) writes these; the objective, the surrogate and the renderer read them.
 The passes over the records are numba loops (``cache=True``, their callees in this file, so numba's
 disk cache, which watches the cached function's own file, stays valid): numpy needs a dozen calls for
-each, and right after a rollout every numpy call costs several times its warm time (docs/objectives.md).
+each, and right after a rollout every numpy call costs several times its warm time (docs/engine_room.md).
 """
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from objectives.mups import constants as C
+from objectives.mups import numba_cache
 
 # Column layout of Trajectory.base / base_vel and of the controller's observation.
 BASE_FIELDS = ("x", "z", "pitch")
@@ -328,6 +329,4 @@ def _fill(q, v, x, a, s, codes, base, joint, base_vel, qd, contact, angmom, com,
     freeze_rows(fail_step, last, base, base_vel, joint, qd, com, contact, angmom, action, tau_motor, tau_spring)
 
 
-from objectives.mups import numba_cache  # noqa: E402 - after the kernels it checks
-
-numba_cache.drop_damaged(__name__)  # a damaged on-disk entry of this module's kernels is recompiled, not a crash
+numba_cache.drop_damaged(__name__)  # after the kernels it checks: a damaged on-disk entry is recompiled, not a crash

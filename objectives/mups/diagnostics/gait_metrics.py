@@ -32,8 +32,11 @@ import numpy as np
 from scipy import stats
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action
-from objectives.mups.spring import spring_torque
+from objectives.mups.formulas.actuation import clip_action
+from objectives.mups.formulas.spring import spring_torque
+from objectives.mups.leg import shank_and_foot
+from objectives.mups.parameters import ParameterSet
+from objectives.mups.policy import leg_length
 from objectives.mups.trajectory import Observation, Trajectory
 
 NAMED_DESIGNS = {  # physical (k_s, l_0, l_r, l_c): docs/policies.md, "Design set"
@@ -71,14 +74,11 @@ def foot_clearance(tr: Trajectory) -> np.ndarray:
     mups_leg shank of another length l_shank adds (l_shank − 0.22 m) along the knee → foot-centre
     direction θ₂ = pitch + q_hip + q_knee + the foot's offset angle; less the design's foot radius.
     (The equal-link leg is the hardware's formula to the bit: its shank term is not added.)"""
-    from objectives.mups.leg import shank_and_foot
-    from objectives.mups.policy import leg_length
-
     pitch, q1, q2 = tr.base[:, :, 2], tr.q[:, :, 0], tr.q[:, :, 1]
     ell, _ = leg_length(q2, np)
     psi = pitch + q1 + 0.5 * (q2 + C.FOOT_OFFSET_ANGLE)
     foot_z = tr.base[:, :, 1] - ell * np.cos(psi)
-    l_shank, r_foot = shank_and_foot(tr.design)
+    l_shank, r_foot = shank_and_foot(np.asarray(tr.design)[:, ParameterSet.morphology])
     extra = l_shank - C.SHANK_FOOT_LENGTH
     if np.any(extra != 0.0):
         foot_z = foot_z - extra[:, None] * np.cos(pitch + q1 + q2 + C.FOOT_OFFSET_ANGLE)
@@ -239,7 +239,7 @@ def spring_correlation(objective, X: np.ndarray, seed: int = 0) -> dict:
     m = hop_metrics(tr)
     tau = spring_probe(tr.design)
     design = np.asarray(tr.design)
-    others = design[:, 4:]
+    others = design[:, ParameterSet.morphology]
     gait = {"stance_time": m["stance_time"], "apex": m["apex"] - objective.standing_offsets(design)}
     out = {}
     for key, y in gait.items():

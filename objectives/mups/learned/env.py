@@ -34,11 +34,13 @@ import torch
 from tensordict import TensorDict
 
 from objectives.mups import constants as C
-from objectives.mups.actuation import clip_action, pd_torque
+from objectives.mups.formulas.actuation import clip_action, pd_torque
+from objectives.mups.formulas.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.commands import CommandSettings
-from objectives.mups.learned.frame import History, base_frame, frame, privileged
 from objectives.mups.learned.rewards import HEIGHT_KERNELS, RewardState, scales_with, total_reward
-from objectives.mups.parameters import nominal_of
+from objectives.mups.leg import LegModels
+from objectives.mups.parameters import ParameterSet, nominal_of
+from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
 from objectives.mups.policy_api import Policy, ReferencePolicy
 from objectives.mups.sim import SimSettings, Simulator
 from objectives.mups.torch_threads import torch_single_thread
@@ -122,7 +124,7 @@ class HopperEnv:
         """mups_leg: the reset envs' own models (leg.LegModels, one MjSpec compile each) set on the batch
         (the first reset is of every env); returns their start-height offsets (leg.start_offset)."""
         models = list(self.ws.models) if self.ws.models is not None else [None] * self.num_envs
-        new, offsets = self.leg.models_and_offsets(design[:, 4:])
+        new, offsets = self.leg.models_and_offsets(design[:, ParameterSet.morphology])
         for i, m in zip(ids, new):
             models[int(i)] = m
         self.ws.set_models(models)
@@ -236,8 +238,6 @@ def _leg_builder(sim: SimSettings, leg: bool, ndesign: int):
         return None
     if ndesign != 8:
         raise ConfigError(f"HopperEnv: leg=True needs the 8-D box of mups_leg, got {ndesign}-D")
-    from objectives.mups.leg import LegModels
-
     return LegModels(sim)
 
 
@@ -247,8 +247,6 @@ def _payload_simulator(sim: SimSettings, threads: int, payload, B: int, seed: in
     Each env gets its own payload, drawn once at creation as the original's mass randomisation
     (facts §9.6), and its own model (``Simulator.env_models``); the draws use their own stream, so
     the design draws are those of a run without payload."""
-    from objectives.mups.payload import PayloadRange, payload_model, payload_models, privileged_entries
-
     payload = payload if isinstance(payload, PayloadRange) or payload is None else PayloadRange.from_config(payload)
     if payload is None:
         return Simulator(sim, threads=threads, ndesign=ndesign), None
