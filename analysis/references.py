@@ -8,12 +8,15 @@ folders given (a reference campaign, e.g. ``+experiment=suite_reference``):
   ``run_command``: the run that found it; ``design`` (physical values, JSON) and ``best_x``
   (normalised) its design;
 - ``f_x0``: the objective at the start design (summary.json ``f_x0``, the median over the runs);
-- ``resolution``: the spread of the objective at the reference design, measured: the sample std of
-  f over K Gaussian perturbations Π(x_ref + σ z_k) (σ in normalised units x = d / nominal, so
-  σ 1e-4 is 0.01 % of each parameter's nominal; z_k the common draws of
-  :func:`surge_bench.robustness.perturbations`; Π the box projection), ``resolution_rule`` says K,
-  σ and the seed; ``f_ref_reevaluated``: f(x_ref) evaluated again (equal to ``f_ref`` on a
-  deterministic objective);
+- ``resolution``: the spread of the objective at the reference design, measured over K Gaussian
+  perturbations Π(x_ref + σ z_k) (σ in normalised units x = d / nominal, so σ 1e-4 is 0.01 % of each
+  parameter's nominal; z_k the common draws of :func:`surge_bench.robustness.perturbations`; Π the
+  box projection): a robust std, 1.4826 × the median absolute deviation of the K values from their
+  median (:func:`robust_spread`), so that a cliff a minority of the neighbours fall off (a hop that
+  fails: ``mups_forward``'s reference, 14 of 32 neighbours at +4.8) does not swallow the target
+  ladder; the sample std beside it (``resolution_std``) and the share of neighbours more than
+  ten resolutions worse than f(x_ref) (``cliff_share``); ``resolution_rule`` says K, σ and the seed;
+  ``f_ref_reevaluated``: f(x_ref) evaluated again (equal to ``f_ref`` on a deterministic objective);
 - ``runs``, ``commits`` (every ``git_commit`` of the problem's runs), ``campaign_end`` (the latest
   run end time), ``command`` (this command line) and ``date`` (when the file was written).
 
@@ -38,7 +41,8 @@ from analysis import load, metrics
 from surge_bench import robustness
 from surge_bench.records import read_summary
 
-COLUMNS = ["problem", "objective", "f_ref", "f_x0", "resolution", "resolution_rule", "f_ref_reevaluated",
+COLUMNS = ["problem", "objective", "f_ref", "f_x0", "resolution", "resolution_std", "cliff_share", "resolution_rule",
+           "f_ref_reevaluated",
            "design", "best_x", "run", "method", "seed", "run_command", "runs", "commits", "campaign_end",
            "command", "date"]
 DEFAULT_PATH = Path("docs/results/suite/references.csv")
@@ -52,8 +56,19 @@ def read(path=DEFAULT_PATH) -> pd.DataFrame:
     return pd.read_csv(path, keep_default_na=True).set_index("problem")
 
 
-def resolution(run_dir: Path, k: int, sigma: float, seed: int) -> tuple[float, float]:
-    """(std of f over the K perturbations of the run's best design, f(best design) re-evaluated)."""
+MAD_TO_STD = 1.4826  # the median absolute deviation of a normal sample times this estimates its std
+
+
+def robust_spread(values) -> float:
+    """1.4826 × median |v − median(v)|: the std of the values' central half, blind to a minority of outliers."""
+    v = np.asarray(values, dtype=float)
+    return float(MAD_TO_STD * np.median(np.abs(v - np.median(v))))
+
+
+def resolution(run_dir: Path, k: int, sigma: float, seed: int) -> dict:
+    """The spread of f over the K perturbations of the run's best design: ``resolution`` (robust spread;
+    the sample std where more than half the neighbours tie), ``std`` (sample std), ``cliff_share`` and
+    ``raw`` (f of the best design re-evaluated)."""
     from surge_bench.run import instantiate_plugin  # the objective factory of the runs themselves
 
     targets, skipped = robustness.find_targets([run_dir])
@@ -67,7 +82,9 @@ def resolution(run_dir: Path, k: int, sigma: float, seed: int) -> tuple[float, f
     X = np.vstack([space.clip(t.best_x)[None, :], robustness.perturbed_designs(space, t.best_x, z, sigma)])
     f = np.asarray(objective.evaluate_detailed(X).fitness, dtype=float)
     s = robustness.score(f[0], f[1:], np.zeros(k, dtype=bool))
-    return float(s["std"]), float(s["raw"])
+    res = robust_spread(f[1:]) or float(s["std"])
+    return {"resolution": res, "std": float(s["std"]), "raw": float(s["raw"]),
+            "cliff_share": float(np.mean(f[1:] > f[0] + 10 * res)) if res > 0 else 0.0}
 
 
 def _overrides(run_dir: Path) -> str:
@@ -87,7 +104,7 @@ def build(dirs, k: int, sigma: float, seed: int, command: str, include_known: bo
     finals = metrics.run_finals(records.generations, records.population)
     f = runs.merge(finals[["run_id", "final_bsf"]], on="run_id")
     f = f[(f["f_opt"].isna() | include_known) & f["final_bsf"].notna()]
-    rule = (f"sample std of f over K {k} perturbations x_ref + sigma z_k, sigma {sigma:g} (normalised units x = "
+    rule = (f"1.4826 x median absolute deviation of f over K {k} perturbations x_ref + sigma z_k, sigma {sigma:g} (normalised units x = "
             f"d / nominal: {100 * sigma:g} % of each nominal), z_k ~ N(0, I) seed {seed} (common draws), "
             "projected on the box")
     date = datetime.now(timezone.utc).strftime("%Y-%m-%d")
@@ -95,7 +112,7 @@ def build(dirs, k: int, sigma: float, seed: int, command: str, include_known: bo
     for problem, part in f.groupby("problem", sort=True):
         best = part.sort_values(["final_bsf", "run_id"], kind="stable").iloc[0]
         summary, _ = read_summary(Path(best["path"]))
-        res, raw = resolution(Path(best["path"]), k, sigma, seed)
+        spread = resolution(Path(best["path"]), k, sigma, seed)
         starts, ends, commits = [], [], set()
         for path in part["path"]:
             s, _ = read_summary(Path(path))
@@ -106,8 +123,9 @@ def build(dirs, k: int, sigma: float, seed: int, command: str, include_known: bo
             if s.get("git_commit"):
                 commits.add(str(s["git_commit"]))
         rows.append(dict(problem=problem, objective=best["objective"], f_ref=float(best["final_bsf"]),
-                         f_x0=float(np.median(starts)) if starts else np.nan, resolution=res,
-                         resolution_rule=rule, f_ref_reevaluated=raw,
+                         f_x0=float(np.median(starts)) if starts else np.nan, resolution=spread["resolution"],
+                         resolution_std=spread["std"], cliff_share=spread["cliff_share"],
+                         resolution_rule=rule, f_ref_reevaluated=spread["raw"],
                          design=json.dumps(summary.get("best_design") or {}, sort_keys=True),
                          best_x=json.dumps(summary.get("best_x") or []), run=str(best["path"]),
                          method=best["method"], seed=int(best["seed"]), run_command=_overrides(Path(best["path"])),
@@ -144,7 +162,8 @@ def main(argv=None) -> int:
     table_.to_csv(args.out, index=False)
     for r in table_.itertuples():
         print(f"  {r.problem}: f_ref {r.f_ref:.6g} ({r.method} seed {r.seed}), f(x0) {r.f_x0:.6g}, "
-              f"resolution {r.resolution:.3g}, {r.runs} runs")
+              f"resolution {r.resolution:.3g} (sample std {r.resolution_std:.3g}, {100 * r.cliff_share:.0f} % of the "
+              f"neighbours off a cliff), {r.runs} runs")
     print(f"analysis.references: {len(table_)} problems -> {args.out}")
     return 0
 

@@ -291,3 +291,23 @@ def test_tiny_suite_through_the_cli_then_the_analysis(tmp_path):
     assert not list(report.glob("ecdf_*.png"))  # one ECDF definition per folder: the suite's
     html = (report / "index.html").read_text()
     assert 'id="suite"' in html and "Leaderboard" in html
+
+
+def test_the_resolution_is_a_robust_spread_that_a_cliff_does_not_swallow(tmp_path):
+    from analysis import references
+
+    rng = np.random.default_rng(0)
+    smooth = 21.0 + 0.03 * rng.standard_normal(32)
+    assert references.robust_spread(smooth) == pytest.approx(0.03, rel=0.35)
+    cliff = np.concatenate([smooth[:18], 25.8 + 0.05 * rng.standard_normal(14)])  # 14 of 32 neighbours fall off
+    assert cliff.std(ddof=1) > 2 and references.robust_spread(cliff) < 0.2
+    # a real run: the row's spreads are what the K perturbations of its best design give
+    cfg = compose_cfg(["optimizer=cmaes", "objective=rosenbrock", "seed=0", "generations=3"])
+    run(cfg, tmp_path / "run")
+    (tmp_path / "run" / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / "run" / ".hydra" / "config.yaml")  # what Hydra writes beside a run
+    row = references.build([tmp_path], 8, 1e-4, 0, "test", include_known=True).iloc[0]
+    spread = references.resolution(tmp_path / "run", 8, 1e-4, 0)
+    assert row["resolution"] == spread["resolution"] > 0 and row["resolution_std"] == spread["std"] > 0
+    assert row["f_ref_reevaluated"] == pytest.approx(row["f_ref"], rel=1e-12) and row["cliff_share"] == 0.0
+    assert "median absolute deviation" in row["resolution_rule"]
