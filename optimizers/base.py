@@ -149,6 +149,13 @@ class Optimizer(ABC):
         (what :class:`CountingObjective` counts; a ``budget`` divides by it, surge_bench/budget.py)."""
         return self.popsize
 
+    @property
+    def min_evaluations_per_generation(self) -> int:
+        """The fewest evaluations one generation may spend: equal to :attr:`evaluations_per_generation`
+        for a fixed spend; fewer where it varies (lq-CMA-ES evaluates only part of a population), and
+        then a ``budget`` runs generations until the next one could overrun it (surge_bench/budget.py)."""
+        return self.evaluations_per_generation
+
     def check_objective(self, objective: Objective) -> None:
         """Fail before the run if this optimizer needs a gradient the objective cannot give."""
         if objective.space.dim != self.space.dim:

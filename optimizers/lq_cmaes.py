@@ -17,6 +17,9 @@ is injected into the next population. The generation loop is pycma's ``fmin_lq_s
 - Not pycma's defaults: none of the surrogate's settings is changed. The one difference to
   ``fmin_lq_surr2`` is that there is no restart and no stopping rule: the harness runs its
   ``generations`` (``maxiter`` inf, as for ``cmaes``).
+- Budget: a generation spends 1 to ``popsize`` true evaluations, so with ``budget`` B the run goes on
+  while the evaluations spent plus ``popsize`` fit in B (it spends B − 15 to B at popsize 16, as the
+  fixed-spend methods spend G · e ≤ B), not ⌊B / popsize⌋ generations (surge_bench/budget.py).
 - Records: only truly evaluated designs are candidates (population.csv, ``evaluations``), in the
   order they were evaluated; generations.csv's ``lq_true_evaluations`` says how many of the
   population that was (16 = all). ``time_eval_s`` is the time inside the objective;
@@ -55,6 +58,11 @@ class LQCMAES(CMAES):
         self._rows: list[Evaluation] = []
         self._order: list[int] = []
         self._values: list | None = None
+
+    @property
+    def min_evaluations_per_generation(self) -> int:
+        """One: the surrogate evaluates at least the member it ranks best (at most the population)."""
+        return 1
 
     def _true_fitness(self, x) -> float:
         """One true evaluation (what SurrogatePopulation calls), counted and recorded."""

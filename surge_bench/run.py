@@ -19,7 +19,7 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from objectives.space import ConfigError
-from surge_bench.budget import budget_generations
+from surge_bench.budget import budget_generations, next_overruns, open_ended
 from surge_bench.config_check import check_run_config
 from surge_bench.gradcheck import gradient_check
 from surge_bench.provenance import git_commit, versions
@@ -237,8 +237,11 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
     record = cfg.get("record") or {}
     check_step = float(record.get("gradient_check_step", 0.02)) if record.get("gradient_check") and objective.has_surrogate else 0.0
     try:
+        stop_at_budget = cfg.get("budget") is not None and open_ended(optimizer)
         with job_signals(), _Progress(cfg.generations, meta, progress) as bar:
             for g in range(cfg.generations):
+                if stop_at_budget and next_overruns(recorder.evaluations, cfg.budget, optimizer):
+                    break
                 gen = optimizer.step(objective, g)
                 if check_step:
                     gen.extras.update({f"gc_{k}": v for k, v in gradient_check(objective, gen.mean[None], check_step)[0].items()})
@@ -252,6 +255,8 @@ def run(cfg: DictConfig, run_dir: Path, progress: bool = False, choices: dict | 
             exit_interrupted(exc, f"{run_dir}: {exc}; recorded interrupted after {recorder.summary['generations_done']} "
                                   f"generations")
         raise
+    if stop_at_budget:  # the generations the budget let it run (summary.json's plan = what ran)
+        recorder.summary["generations"] = recorder.summary["generations_done"]
     stop = getattr(getattr(optimizer, "es", None), "stop", None)
     recorder.finish("complete", pycma_stop=dict(stop()) if callable(stop) else None, f_x0=start_value(objective))
     return recorder.summary

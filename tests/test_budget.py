@@ -90,3 +90,17 @@ def test_the_population_evaluation_index_is_the_order_of_evaluation(method, tmp_
     assert len(seen) == evals[-1]
     x = pop[[f"x_{p}" for p in objective.space.names]].to_numpy()
     np.testing.assert_array_equal(np.stack(seen)[index - 1], x)
+
+
+@pytest.mark.parametrize("objective", ["sphere", "rosenbrock"])
+def test_lq_cmaes_spends_the_budget_in_true_evaluations_not_in_generations(objective, tmp_path):
+    """lq-CMA-ES evaluates 1 to popsize members per generation: the budget stops it before a generation
+    that could overrun B, so it spends B - 15 to B like the others, not (B // 16) generations' worth."""
+    budget = 160
+    summary = run(compose_cfg(["optimizer=lq_cmaes", f"objective={objective}", "seed=3", f"budget={budget}"]), tmp_path)
+    gens = pd.read_csv(tmp_path / "generations.csv")
+    pop = pd.read_csv(tmp_path / "population.csv")
+    spent = int(gens["evaluations"].iloc[-1])
+    assert budget - 16 < spent <= budget and spent == summary["evaluations"] == len(pop)
+    assert len(gens) > budget // 16 and (gens["lq_true_evaluations"] < 16).any()  # fewer than 16 per generation
+    assert summary["status"] == "complete" and summary["generations"] == summary["generations_done"] == len(gens)
