@@ -5,6 +5,8 @@ the critical-difference diagram per budget (``suite_cd``, autorank). Each ECDF c
 entrant's budget (×)."""
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +83,8 @@ def plot_cd(suite: suite_mod.Suite, out_dir: Path) -> style.Written:
     style.apply_theme()
     fig, axes = plt.subplots(len(ok), 1, figsize=(7.5, 2.4 * len(ok)), squeeze=False, layout="constrained")
     for ax, (budget, result) in zip(axes[:, 0], ok):
-        autorank.plot_stats(result, ax=ax, allow_insignificant=True)
+        with contextlib.redirect_stdout(io.StringIO()):  # autorank prints while it draws
+            autorank.plot_stats(result, ax=ax, allow_insignificant=True)
         ax.set_title(f"budget {budget:g} evaluations: Friedman p {result.pvalue:.2g}, Nemenyi CD {result.cd:.2f}",
                      fontsize="medium")
     caption = ("Critical-difference diagrams (autorank: Friedman test, Nemenyi post-hoc, α 0.05) of the entrants' "

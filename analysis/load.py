@@ -32,6 +32,8 @@ are in ``Records.record_issues`` and runs.md.
 """
 from __future__ import annotations
 
+import functools
+import io
 import math
 import sys
 from dataclasses import dataclass, field
@@ -39,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
@@ -53,11 +56,12 @@ from surge_bench.records import (  # the record format's home; names kept here f
     job_key,
     live_status,
     load_plan,
-    read_config,
-    read_csv,
     read_scores,
     read_summary,
 )
+from surge_bench.records import read_config as _records_read_config
+from surge_bench.records import read_csv as _records_read_csv
+from surge_bench.records.reading import HYDRA_CONFIG, TEXT_COLUMNS
 from surge_bench.run_dir import HASH_EXCLUDED
 
 # Config keys that never make a variant: the seed (it is what varies across repetitions),
@@ -148,6 +152,114 @@ def _first(*values):
         if value is not None and not (isinstance(value, float) and math.isnan(value)) and value != "":
             return value
     return None
+
+
+# ---------------------------------------------------------------- fast readers, same results
+# surge_bench.records reads every record file defensively (each CSV parsed by the csv module and
+# written again before pandas reads it; each config through OmegaConf): 6-10 ms a run, most of a
+# 1,000-run report's loading. For the files that need none of that care the readers below give
+# the same frames and dicts directly and hand everything else to surge_bench.records
+# (tests/test_analysis_bench.py holds both to each other).
+
+CSV_FIELD_LIMIT = 131_072  # csv's default field_size_limit: longer lines go the careful way
+
+
+def read_csv(path: Path, notes: list[str] | None = None, key: str | None = None) -> pd.DataFrame:
+    """:func:`surge_bench.records.read_csv`, read straight by pandas when the file is plainly
+    well-formed (newline-terminated, no quotes, carriage returns, NUL bytes or blank lines, every
+    row with the header's field count, a header of distinct non-empty names with ``key``, at least
+    one row, every column but the text columns numeric): then the csv module's round trip there
+    writes back the very same text, so pandas reads the same bytes. Anything else goes the careful
+    way (torn rows dropped and noted, CorruptRecord with the reason)."""
+    path = Path(path)
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return _records_read_csv(path, notes, key)
+    frame = _plain_csv(text, key)
+    return _records_read_csv(path, notes, key) if frame is None else frame
+
+
+def _plain_csv(text: str, key: str | None) -> pd.DataFrame | None:
+    """The frame of a plainly well-formed record CSV (:func:`read_csv`), None for any other."""
+    if (not text.endswith("\n") or "\n\n" in text or any(c in text for c in ('"', "\r", "\x00"))
+            or text.startswith("\n")):
+        return None
+    head, _, body = text.partition("\n")
+    header = head.split(",")
+    if (len(header) < 2 or not body or any(not c.strip() for c in header) or len(set(header)) != len(header)
+            or (key is not None and key not in header)):
+        return None
+    rows = body.count("\n")
+    if body.count(",") != rows * (len(header) - 1) or len(text) > CSV_FIELD_LIMIT and max(
+            map(len, text.split("\n"))) >= CSV_FIELD_LIMIT:
+        return None
+    if any(line.count(",") != len(header) - 1 for line in body[:-1].split("\n")):
+        return None
+    try:
+        frame = pd.read_csv(io.StringIO(text))
+    except (ValueError, pd.errors.ParserError):
+        return None
+    if len(frame) != rows or any(not (c in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(dtype))
+                                 for c, dtype in frame.dtypes.items()):
+        return None
+    return frame
+
+
+@functools.cache
+def _yaml_loader():
+    """OmegaConf's YAML loader (its float rule, no timestamps, duplicate keys refused) on libyaml's
+    C parser; None without libyaml."""
+    if not getattr(yaml, "__with_libyaml__", False):
+        return None
+    from omegaconf._utils import get_yaml_loader
+
+    omega = get_yaml_loader()
+
+    class Loader(yaml.CSafeLoader):
+        yaml_implicit_resolvers = {k: list(v) for k, v in omega.yaml_implicit_resolvers.items()}
+        yaml_constructors = dict(omega.yaml_constructors)
+
+        def construct_mapping(self, node, deep=False):
+            keys = set()
+            for key_node, _ in node.value:
+                if key_node.tag != yaml.resolver.BaseResolver.DEFAULT_SCALAR_TAG:
+                    continue
+                if key_node.value in keys:
+                    raise yaml.constructor.ConstructorError("while constructing a mapping", node.start_mark,
+                                                            f"found duplicate key {key_node.value}",
+                                                            key_node.start_mark)
+                keys.add(key_node.value)
+            return super().construct_mapping(node, deep=deep)
+
+    return Loader
+
+
+def _plain(value) -> bool:
+    """A YAML value OmegaConf keeps as it is: str, int, float, bool and None in lists and str-keyed dicts."""
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    if isinstance(value, list):
+        return all(_plain(v) for v in value)
+    return value is None or isinstance(value, (str, int, float, bool))
+
+
+def read_config(run_dir: Path) -> dict:
+    """:func:`surge_bench.records.read_config`, parsed by libyaml with OmegaConf's rules when the file
+    has no interpolation (``${``) and holds only plain values, a mapping of them: then OmegaConf
+    would return the same dict. Anything else (interpolations, damage, tags) goes through OmegaConf."""
+    path = Path(run_dir) / HYDRA_CONFIG
+    loader = _yaml_loader()
+    if loader is not None and path.is_file():
+        try:
+            text = path.read_text()
+            if "${" not in text and "\\" not in text:
+                data = yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader (CSafeLoader)
+                if isinstance(data, dict) and data and _plain(data):
+                    return data
+        except (OSError, ValueError, yaml.YAMLError):
+            pass
+    return _records_read_config(run_dir)
 
 
 def _params_from_columns(columns) -> list[str]:
@@ -404,9 +516,9 @@ def load(paths, statuses: tuple[str, ...] = (STATUS_COMPLETE,)) -> Records:
         rows.append(row)
         configs[row["run_id"]] = cfg
         if not g.empty:
-            gens.append(g.assign(run_id=row["run_id"]))
+            gens.append((row["run_id"], g))
         if not p.empty:
-            pops.append(p.assign(run_id=row["run_id"]))
+            pops.append((row["run_id"], p))
     for row in sorted(rows, key=lambda r: r["path"]):
         register_display(row)
     naming.disambiguate(r["method"] for r in rows)
@@ -455,12 +567,16 @@ def register_display(row: dict) -> None:
         naming.register(row["method"], found)
 
 
-def _concat(frames: list[pd.DataFrame], columns: list[str]) -> pd.DataFrame:
+def _concat(frames: list[tuple[str, pd.DataFrame]], columns: list[str]) -> pd.DataFrame:
+    """(run_id, frame) pairs as one frame: run_id first, then the frames' columns in the order they
+    first appear (what concatenating the frames with a run_id column each would give)."""
     if not frames:
         return pd.DataFrame(columns=columns)
-    frame = pd.concat(frames, ignore_index=True)
-    first = [c for c in ("run_id",) if c in frame]
-    return frame[first + [c for c in frame.columns if c not in first]]
+    frame = pd.concat([f for _, f in frames], ignore_index=True)
+    frame = frame.drop(columns="run_id") if "run_id" in frame else frame  # a recorded run_id column is replaced
+    ids = np.repeat(np.array([r for r, _ in frames], dtype=object), [len(f) for _, f in frames])
+    frame.insert(0, "run_id", pd.Series(ids, index=frame.index).astype(str))
+    return frame
 
 
 # ---------------------------------------------------------------- robust scores (surge_bench.robustness)

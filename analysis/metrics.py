@@ -251,11 +251,16 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     f = _with_groups(finals, runs)
     if "uses_gradient" not in f:
         f = f.assign(uses_gradient=f["time_grad_s"].fillna(0) > 0)
+    used = ["run_id", *GROUP, "final_bsf", "final_gap", "time_s", "time_grad_s", "time_eval_s", "evaluations",
+            "uses_gradient"]
+    f = f[[c for c in used if c in f]]  # the columns read below: row selections stay cheap on wide finals
     rows = []
     budgets = _budgets(runs)
+    by_problem = dict(iter(f.groupby("problem", sort=False)))  # each group's comparisons stay on its problem
+    base_of = {p: part[part["method"] == baseline] for p, part in by_problem.items()}
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
+        base = baseline_runs(base_of[g["problem"]], g, part["run_id"], baseline, budgets)
         is_base = g["method"] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()
@@ -286,8 +291,9 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
             part = out.loc[idx]
             if col == "time_grad":
                 part = part[part["uses_gradient"]]
-            samples = {lab: f[(f["problem"] == problem) & (f["label"] == lab)][value].to_numpy(float)
-                       for lab in part["label"]}
+            mine = by_problem[problem]
+            rows_of, column = mine.groupby("label", sort=False).indices, mine[value].to_numpy(float)
+            samples = {lab: column[rows_of[lab]] if lab in rows_of else column[:0] for lab in part["label"]}
             flags = not_worse_than_best(samples, dict(zip(part["label"], part[centre].astype(float))), alpha)
             out.loc[part.index, f"bold_{col}"] = [flags[lab] for lab in part["label"]]
     return out
@@ -497,8 +503,10 @@ def _term_rank(column: str) -> tuple:
 def term_columns(population: pd.DataFrame, run_ids=None) -> list[str]:
     """``term_<t>`` columns with at least one finite value (among the runs ``run_ids`` if given),
     in :func:`term_order`, then alphabetically."""
-    p = population if run_ids is None else population[population["run_id"].isin(set(run_ids))]
-    cols = [c for c in p.columns if c.startswith(TERM_PREFIX)]
+    cols = [c for c in population.columns if c.startswith(TERM_PREFIX)]
+    if not cols:
+        return []
+    p = population[cols] if run_ids is None else population.loc[population["run_id"].isin(set(run_ids)), cols]
     cols = [c for c in cols if np.isfinite(pd.to_numeric(p[c], errors="coerce").to_numpy(float)).any()]
     return sorted(cols, key=_term_rank)
 
@@ -557,9 +565,11 @@ def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFram
     f = _with_groups(finals[["run_id", "final_bsf"]].merge(robust, on="run_id", how="inner"), runs)
     rows = []
     budgets = _budgets(runs)
+    by_problem = dict(iter(f.groupby("problem", sort=False)))  # each group's comparisons stay on its problem
+    base_of = {p: part[part["method"] == baseline] for p, part in by_problem.items()}
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
+        base = baseline_runs(base_of[g["problem"]], g, part["run_id"], baseline, budgets)
         rows.append(dict(
             g, seeds=int(part["robust_mean"].notna().sum()),
             bsf_mean=part["final_bsf"].mean(), bsf_std=sample_std(part["final_bsf"]),

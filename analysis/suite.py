@@ -33,6 +33,8 @@ The tables and files: :mod:`analysis.suite_table`; the figures: :mod:`analysis.f
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from dataclasses import dataclass, field
 
@@ -95,22 +97,48 @@ def _per_run(runs: pd.DataFrame, facts: pd.DataFrame, generations: pd.DataFrame)
 # ---------------------------------------------------------------- ERT and ECDF
 
 
+ERT_KEYS = ["cell", "problem", "budget", "entrant", "level"]
+ERT_COLUMNS = [*ERT_KEYS, "delta", "target", "ert", "ert_lo", "ert_hi", "successes", "runs"]
+
+
 def ert(hits: pd.DataFrame, n_boot: int = suite_stats.N_BOOT, seed: int = 0) -> pd.DataFrame:
-    """COCO's ERT per (cell, entrant, level) with its bootstrapped 10–90 % interval."""
-    rows, draws = [], {}
-    for (cell, problem, budget, entrant, level), part in hits.groupby(
-            ["cell", "problem", "budget", "entrant", "level"], sort=False):
-        spent = np.where(part["reached"], part["evaluations"], part["spent"]).astype(float)
-        reached = part["reached"].to_numpy(bool)
-        if len(part) not in draws:  # common resamples for every cell of that many runs
-            draws[len(part)] = suite_stats.resample_indices(len(part), n_boot, seed)
-        value = suite_stats.ert_point(spent, reached)
-        lo, hi = suite_stats.ert_interval(spent, reached, draws[len(part)])
-        rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=entrant, level=level,
-                         delta=float(part["delta"].iloc[0]), target=float(part["target"].iloc[0]),
-                         ert=value, ert_lo=lo, ert_hi=hi, successes=int(reached.sum()), runs=len(part)))
-    return pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "level", "delta", "target", "ert",
-                                       "ert_lo", "ert_hi", "successes", "runs"])
+    """COCO's ERT per (cell, entrant, level) with its bootstrapped 10–90 % interval, one row per
+    group in the order the groups first appear in ``hits``. Every group of n runs is resampled by
+    the same n-run draw (:func:`analysis.suite_stats.resample_indices`); the groups of one size are
+    computed together (:func:`analysis.suite_stats.ert_intervals`), a group with a NaN one by one
+    (:func:`analysis.suite_stats.ert_point`, which drops NaN as cocopp does)."""
+    if hits.empty:
+        return pd.DataFrame(columns=ERT_COLUMNS)
+    groups = hits.groupby(ERT_KEYS, sort=False)
+    code = groups.ngroup().to_numpy()
+    first = groups.head(1)  # the first row of each group, in group order
+    reached_all = hits["reached"].to_numpy(bool)
+    spent_all = np.where(reached_all, hits["evaluations"].to_numpy(float), hits["spent"].to_numpy(float))
+    order = np.argsort(code, kind="stable")  # rows by group, in their order within each group
+    sizes = np.bincount(code)
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    n_groups = len(sizes)
+    value, lo, hi = np.empty(n_groups), np.empty(n_groups), np.empty(n_groups)
+    successes = np.zeros(n_groups, int)
+    for n in np.unique(sizes):
+        members = np.flatnonzero(sizes == n)
+        rows = order[starts[members][:, None] + np.arange(n)[None, :]]
+        spent, reached = spent_all[rows], reached_all[rows]
+        successes[members] = reached.sum(axis=1)
+        idx = suite_stats.resample_indices(int(n), n_boot, seed)  # common resamples for every group of n runs
+        clean = ~np.isnan(spent).any(axis=1)
+        value[members[clean]] = suite_stats.ert_points(spent[clean], reached[clean])
+        lo[members[clean]], hi[members[clean]] = suite_stats.ert_intervals(spent[clean], reached[clean], idx)
+        for g, s_, r_ in zip(members[~clean], spent[~clean], reached[~clean]):
+            value[g] = suite_stats.ert_point(s_, r_)
+            lo[g], hi[g] = suite_stats.ert_interval(s_, r_, idx)
+    out = pd.DataFrame({k: first[k].to_numpy() for k in ERT_KEYS})
+    out["level"] = out["level"].astype(int)
+    out["delta"] = first["delta"].to_numpy(float)
+    out["target"] = first["target"].to_numpy(float)
+    out["ert"], out["ert_lo"], out["ert_hi"] = value, lo, hi
+    out["successes"], out["runs"] = successes, sizes
+    return out[ERT_COLUMNS]
 
 
 def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
@@ -256,8 +284,9 @@ def critical_difference(per_run: pd.DataFrame, budget, alpha: float = metrics.AL
     except ModuleNotFoundError:
         return None, f"autorank is not installed: {suite_stats.INSTALL}"
     try:
-        return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
-                                 force_mode="nonparametric"), ""
+        with contextlib.redirect_stdout(io.StringIO()):  # autorank prints its rank frame and test choice
+            return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
+                                     force_mode="nonparametric"), ""
     except (ValueError, TypeError) as exc:
         return None, f"autorank: {exc}"
 

@@ -6,7 +6,10 @@
   resampled with replacement, the ERT of each resample; percentiles by
   :func:`cocopp.toolsstats.prctile`), here vectorised over the resamples: ``draw`` loops in Python
   (0.2 s per 1,000 resamples and cell, minutes for a suite); :func:`bootstrap_ert` gives the same
-  values as ``draw`` from the same ``np.random`` state (tests/test_suite.py).
+  values as ``draw`` from the same ``np.random`` state (tests/test_suite.py), and
+  :func:`ert_points` / :func:`ert_intervals` the same numbers as :func:`ert_point` /
+  :func:`ert_interval` for every cell, target and entrant at once (every group of n runs resampled by
+  the same n-run draw, one numpy pass per chunk of groups instead of a Python loop per group).
 - **ECDF bands**: the runs resampled with replacement within each problem (stratified), the ECDF
   of each resample read on a grid of evaluations; 10–90 % of those.
 - **IQM leaderboard** (Agarwal et al. 2021, rliable): per entrant the interquartile mean
@@ -77,6 +80,53 @@ def ert_interval(spent, reached, idx: np.ndarray, percentiles=PERCENTILES) -> tu
     values = bootstrap_ert(spent, reached, idx)
     lo, hi = toolsstats().prctile(list(values), list(percentiles), issorted=True)
     return float(lo), float(hi)
+
+
+def ert_points(spent: np.ndarray, reached: np.ndarray) -> np.ndarray:
+    """COCO's ERT (:func:`cocopp.toolsstats.sp`) of every row of (groups, runs) matrices without NaN:
+    the sum over the runs of the evaluations spent over the successes (inf: none)."""
+    spent, reached = np.asarray(spent, float), np.asarray(reached, bool)
+    succ = reached.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(succ > 0, spent.sum(axis=1) / np.maximum(succ, 1), np.inf)
+
+
+def prctile_sorted(x: np.ndarray, p: float) -> np.ndarray:
+    """:func:`cocopp.toolsstats.prctile` of every row of ``x`` (sorted rows without NaN), row-wise:
+    the same interpolation (by proximity where a neighbour is infinite) and the same arithmetic."""
+    n = float(x.shape[1])
+    i = -0.5 + (p / 100.0) * n
+    ilow, ihigh = int(np.floor(i)), int(np.ceil(i))
+    if i <= 0:
+        return x[:, 0].copy()
+    if i >= n - 1:
+        return x[:, -1].copy()
+    if ilow == ihigh:
+        return x[:, ilow].copy()
+    a, b = x[:, ilow], x[:, ihigh]
+    near = b if ihigh - i <= 0.5 else a
+    with np.errstate(invalid="ignore"):
+        linear = (ihigh - i) * a + (i - ilow) * b
+    return np.where(np.isfinite(a) & np.isfinite(b), linear, near)
+
+
+def ert_intervals(spent, reached, idx: np.ndarray, percentiles=PERCENTILES,
+                  chunk_elements: int = 4_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ert_interval` of every row of (groups, runs) matrices without NaN, all resampled by the
+    same ``idx`` (n_boot, runs): identical values, one numpy pass per chunk of groups."""
+    spent, reached = np.asarray(spent, float), np.asarray(reached, bool)
+    groups = spent.shape[0]
+    lo, hi = np.empty(groups), np.empty(groups)
+    step = max(1, chunk_elements // max(1, idx.size))
+    for start in range(0, groups, step):
+        rows = slice(start, start + step)
+        sums = spent[rows][:, idx].sum(axis=2)  # (groups, n_boot): each resample's sum, as bootstrap_ert
+        succ = reached[rows][:, idx].sum(axis=2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            values = np.where(succ > 0, sums / np.maximum(succ, 1), np.inf)
+        values.sort(axis=1)
+        lo[rows], hi[rows] = (prctile_sorted(values, p) for p in percentiles)
+    return lo, hi
 
 
 def ecdf_band(reached_at: np.ndarray, problem_codes: np.ndarray, weights_per_problem: int, n_boot: int = N_BOOT,
