@@ -55,6 +55,7 @@ def plot_bias(points: pd.DataFrame, runs: pd.DataFrame, out_dir: Path) -> style.
         logs.append(log)
         if log:
             ax.set_yscale("log")
+            style.plain_log_labels(ax.yaxis)
         ax.set_xticks(values)
         ax.set_xticklabels([f"{v:g}" for v in values])
         ax.set_xlabel(key)

@@ -118,6 +118,7 @@ def plot_bsf(curves: pd.DataFrame, runs: pd.DataFrame, problem: str, out_dir: Pa
         ax.xaxis.set_minor_formatter(NullFormatter())
     if logy:
         ax.set_yscale("log")
+        style.plain_log_labels(ax.yaxis)
     ax.set_xlabel(xlabel + (" (log scale)" if logx else ""))
     what = "BSF − f*" if f_opt is not None else "best-so-far objective (BSF)"
     ax.set_ylabel(what + (" (log scale)" if logy else ""))

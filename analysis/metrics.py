@@ -388,6 +388,11 @@ def ecdf(hits: pd.DataFrame) -> pd.DataFrame:
 def _nan_stats(M: np.ndarray) -> dict[str, np.ndarray]:
     """Column statistics over the finite entries of M (rows: runs), as :func:`_aggregate` gives them."""
     n = np.isfinite(M).sum(axis=0)
+    if M.size and n.min() == M.shape[0]:  # every entry finite: each column's numbers at once, the same values
+        T = np.ascontiguousarray(M.T)  # one row per column of M, as the loop below reads them
+        q25, q75 = np.quantile(T, [0.25, 0.75], axis=1)
+        return dict(n=n, mean=T.mean(axis=1), std=T.std(axis=1, ddof=1) if M.shape[0] > 1 else np.full(M.shape[1], np.nan),
+                    median=np.median(T, axis=1), q25=q25, q75=q75)
     out = dict(n=n, mean=np.full(M.shape[1], np.nan), std=np.full(M.shape[1], np.nan),
                median=np.full(M.shape[1], np.nan), q25=np.full(M.shape[1], np.nan), q75=np.full(M.shape[1], np.nan))
     for j in np.flatnonzero(n > 0):
@@ -412,12 +417,16 @@ def bsf_vs_evaluations(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.Data
     g = _with_groups(generations, runs)
     if g.empty or "evaluations" not in g:
         return pd.DataFrame(columns=cols)
-    g = g.sort_values(["run_id", "generation"])
+    g = g[["run_id", *GROUP, "generation", "evaluations", "bsf"]].sort_values(["run_id", "generation"])
+    run_ids = g["run_id"].to_numpy(object)
+    evaluations, bsf = g["evaluations"].to_numpy(float), g["bsf"].to_numpy(float)
+    groups = sorted(g.groupby(GROUP, sort=False).indices.items(), key=lambda kv: kv[1][0])  # first appearance
     frames = []
-    for key, part in g.groupby(GROUP, sort=False):
+    for key, rows in groups:
         per_run = []
-        for _, p in part.groupby("run_id", sort=True):
-            e, b = p["evaluations"].to_numpy(float), p["bsf"].to_numpy(float)
+        starts = np.flatnonzero(np.r_[True, run_ids[rows][1:] != run_ids[rows][:-1]])  # rows are by run_id
+        for part in np.split(rows, starts[1:]):
+            e, b = evaluations[part], bsf[part]
             ok = np.isfinite(e)
             if ok.any():
                 per_run.append((e[ok], b[ok]))
@@ -429,8 +438,16 @@ def bsf_vs_evaluations(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.Data
             idx = np.searchsorted(e, grid, side="right") - 1
             inside = (idx >= 0) & (grid <= e[-1])
             M[i, inside] = b[idx[inside]]
-        frames.append(pd.DataFrame({**dict(zip(GROUP, key)), "evaluations": grid, **_nan_stats(M)})[cols])
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+        frames.append((key, grid, _nan_stats(M)))
+    if not frames:
+        return pd.DataFrame(columns=cols)
+    sizes = [len(grid) for _, grid, _ in frames]
+    out = {c: np.repeat(np.array([key[i] for key, _, _ in frames], dtype=object), sizes) for i, c in enumerate(GROUP)}
+    out["evaluations"] = np.concatenate([grid for _, grid, _ in frames])
+    for c in ("n", "mean", "std", "median", "q25", "q75"):
+        out[c] = np.concatenate([stats_[c] for _, _, stats_ in frames])
+    frame = pd.DataFrame(out)[cols]
+    return frame.astype({c: str for c in GROUP})
 
 
 # ---------------------------------------------------------------- problem sweeps (e.g. surrogate bias)

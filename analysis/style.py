@@ -37,6 +37,7 @@ from analysis.naming import (  # noqa: F401
 matplotlib.use("Agg")  # headless: the report runs on servers and in tests
 import matplotlib.colors as mcolors  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker as mticker  # noqa: E402
 import seaborn as sns  # noqa: E402
 
 # Fallbacks only: a method's label, colour and order come from its optimizer YAML's ``display``
@@ -204,14 +205,46 @@ def safe_name(text: str) -> str:
 
 
 def save(fig, out_dir: Path, stem: str, caption: str) -> Written:
-    """Write PNG and PDF, close the figure, return the record for figures.md."""
+    """Write PNG and PDF, close the figure, return the record for figures.md.
+
+    The layout engine runs once and both files share its result and one tight bounding box
+    (``bbox_inches="tight"`` per file would lay the figure out and draw it twice for each)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = tuple(out_dir / f"{stem}.{ext}" for ext in ("png", "pdf"))
+    fig.draw_without_rendering()  # constrained layout, once
+    bbox = fig.get_tightbbox().padded(plt.rcParams["savefig.pad_inches"])
+    fig.set_layout_engine("none")  # keep the positions just computed
     for path in paths:
-        fig.savefig(path, bbox_inches="tight")
+        fig.savefig(path, bbox_inches=bbox)
     plt.close(fig)
     return Written(stem=stem, paths=paths, caption=caption)
+
+
+_SUPERSCRIPT = str.maketrans("-−0123456789", "⁻⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHTEXT_POWER = re.compile(r"^\$\\mathdefault\{(?:([-−]?[0-9.]+)\\times\s*)?10\^\{([-−]?[0-9]+)\}\}\$$")
+
+
+class PlainLogFormatter(mticker.LogFormatterSciNotation):
+    """Matplotlib's log tick labels (10^k, and 2×10^k where a log axis spans few decades) as plain
+    text with Unicode superscripts instead of mathtext: the same labels, without parsing and
+    laying out TeX for every tick in every draw (a fifth of a BSF figure's time)."""
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        m = _MATHTEXT_POWER.match(label)
+        if m is None:
+            return label
+        mantissa, exponent = m.groups()
+        power = "10" + exponent.translate(_SUPERSCRIPT)
+        return f"{mantissa}×{power}" if mantissa else power
+
+
+def plain_log_labels(axis) -> None:
+    """Use :class:`PlainLogFormatter` (matplotlib's defaults otherwise) for the major and minor tick
+    labels of a log ``axis``; call it after setting the log scale, which resets the formatters."""
+    axis.set_major_formatter(PlainLogFormatter())
+    axis.set_minor_formatter(PlainLogFormatter())
 
 
 def legend_above(fig, axes, ncol: int | None = None, title: str | None = None) -> None:

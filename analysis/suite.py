@@ -166,6 +166,21 @@ def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["budget", "entrant", "evaluations", "fraction", "max_evaluations"])
 
 
+def _runs_by_levels(run_ids: np.ndarray, levels: np.ndarray, evaluations: np.ndarray) -> np.ndarray | None:
+    """(runs, levels) matrix of evaluations, rows by run_id and columns by level in sorted order, NaN
+    where a run has no row for a level: ``pivot_table(index="run_id", columns="level",
+    aggfunc="first")`` for rows without NaN and without repeats (None for any other)."""
+    if np.isnan(evaluations).any():
+        return None
+    runs, r = np.unique(run_ids, return_inverse=True)
+    cols, c = np.unique(levels, return_inverse=True)
+    if len(np.unique(r * len(cols) + c)) != len(r):
+        return None
+    e = np.full((len(runs), len(cols)), np.nan)
+    e[r, c] = evaluations
+    return e
+
+
 def ecdf_bands(hits: pd.DataFrame, problem: str | None = None, n_boot: int = 200, seed: int = 0) -> pd.DataFrame:
     """The ECDF on a log grid of evaluations with its stratified-bootstrap 10–90 % band, per
     (budget, entrant): columns budget, entrant, evaluations, fraction, lo, hi."""
@@ -176,8 +191,13 @@ def ecdf_bands(hits: pd.DataFrame, problem: str | None = None, n_boot: int = 200
         grid = np.unique(np.r_[np.geomspace(1.0, top, GRID_POINTS), top])
         mats, codes = [], []
         problems = sorted(part["problem"].unique())
-        for code, (p, pp) in enumerate(part.groupby("problem", sort=True)):
-            e = pp.pivot_table(index="run_id", columns="level", values="evaluations", aggfunc="first").to_numpy(float)
+        run_ids = part["run_id"].to_numpy(object)
+        levels, evaluations = part["level"].to_numpy(), part["evaluations"].to_numpy(float)
+        for code, (p, rows) in enumerate(sorted(part.groupby("problem", sort=True).indices.items())):
+            e = _runs_by_levels(run_ids[rows], levels[rows], evaluations[rows])
+            if e is None:  # NaN or repeated (run, level) rows: pandas' own pivot and its rules
+                e = part.iloc[rows].pivot_table(index="run_id", columns="level", values="evaluations",
+                                                aggfunc="first").to_numpy(float)
             mats.append((e[:, :, None] <= grid[None, None, :]).mean(axis=1))
             codes += [code] * len(e)
         reached_at, codes = np.vstack(mats), np.asarray(codes)
