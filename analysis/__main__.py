@@ -74,6 +74,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--problems", default=None, metavar="P[,P...]",
                    help="draw per-problem figures for these problems only (comma-separated labels; default: the "
                         f"first {report.MAX_PROBLEM_FIGURES}); suite-level figures are always drawn")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="processes that draw the figures (forked, when there are at least "
+                        f"{report.MIN_PARALLEL_FIGURES}; 1: all in this process; default: the cores available, at most 4: "
+                        f"{report.default_jobs()} here); the files are the same either way")
     p.add_argument("--allow-dirty", action="store_true",
                    help="write into docs/results/ even when this checkout or a run it reads records a -dirty git "
                         "commit (refused by default: committed results come from committed code)")
@@ -120,6 +124,8 @@ def main(argv=None) -> int:
         return 2
     if args.bootstrap < 1:
         p.error(f"--bootstrap: must be an integer >= 1, got {args.bootstrap}")
+    if args.jobs is not None and args.jobs < 1:
+        p.error(f"--jobs: must be an integer >= 1, got {args.jobs}")
     parts = [g.strip() for g in args.at_generations.split(",") if g.strip()]
     if not all(g.isdigit() for g in parts):
         p.error(f"--at-generations: must be comma-separated integers >= 0 (e.g. 5,10,20), got {args.at_generations!r}")
@@ -142,7 +148,8 @@ def main(argv=None) -> int:
                            n_boot=args.bootstrap, seed=args.seed, evals_logx=_SCALE[args.evals_axis],
                            bsf_logy=_SCALE[args.bsf_yscale], where=args.where, at_generations=at_generations,
                            robust={"k": args.robust_k, "sigma": args.robust_sigma, "seed": args.robust_seed},
-                           references=args.references, figure_problems=figure_problems)
+                           references=args.references, figure_problems=figure_problems,
+                           jobs=report.default_jobs() if args.jobs is None else args.jobs)
     except query.QueryError as exc:
         print(f"analysis: --where: {exc}", file=sys.stderr)
         return 2

@@ -21,8 +21,13 @@ comparison (:mod:`analysis.suite`: target ladder, runtime ECDF, ERT, leaderboard
 """
 from __future__ import annotations
 
+import functools
+import multiprocessing
+import os
 import sys
 import traceback
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,15 +81,110 @@ class Report:
         return part if part is not None and not part.empty else None
 
 
-def _try(report: Report, name: str, make) -> None:
-    """Run one figure; absent inputs are a skip, anything else is reported and the report goes on."""
+def _draw(make) -> tuple:
+    """("ok", Written) | ("skip", why) | ("fail", error, traceback text) of one figure function: absent
+    inputs are a skip, anything else is reported and the report goes on."""
     try:
-        report.figures.append(make())
+        return ("ok", make())
     except style.SkipFigure as exc:
-        report.skipped.append((name, str(exc)))
+        return ("skip", str(exc))
     except Exception as exc:  # one broken figure must not cost the tables and the other figures
-        report.failed.append((name, f"{type(exc).__name__}: {exc}"))
-        traceback.print_exc(file=sys.stderr)
+        return ("fail", f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+
+def _apply(report: Report, name: str, outcome: tuple) -> None:
+    if outcome[0] == "ok":
+        report.figures.append(outcome[1])
+    elif outcome[0] == "skip":
+        report.skipped.append((name, outcome[1]))
+    else:
+        report.failed.append((name, outcome[1]))
+        print(outcome[2], end="", file=sys.stderr)
+
+
+def _in_formats(exts: tuple, make):
+    with style.formats(exts):
+        return make()
+
+
+MIN_PARALLEL_FIGURES = 8  # fewer figures are drawn in this process: forking would cost more than it saves
+_PENDING: list = []  # the figure functions a forked worker draws (by index; fork copies them)
+
+
+def _draw_pending(i: int) -> tuple:
+    return _draw(_PENDING[i])
+
+
+def default_jobs() -> int:
+    """Processes that draw the figures by default: the cores this process may use, at most 4."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
+@dataclass
+class FigureQueue:
+    """The report's figures and the notes about them, in report order, drawn at the end: in this
+    process, or by ``jobs`` forked workers when there are many (each figure is a function of the
+    report's frames alone, so a worker draws the very same file; results are taken in order)."""
+
+    entries: list = field(default_factory=list)  # ("draw", name, make) | ("skip", name, why) | ("fail", name, error)
+
+    def draw(self, name: str, make, exts=style.FORMATS) -> None:
+        """Queue a figure function; ``exts``: the files it writes (:func:`analysis.style.formats`)."""
+        self.entries.append(("draw", name, make if tuple(exts) == style.FORMATS else
+                             functools.partial(_in_formats, tuple(exts), make)))
+
+    def skip(self, name: str, why: str) -> None:
+        self.entries.append(("skip", name, why))
+
+    def fail(self, name: str, error: str) -> None:
+        self.entries.append(("fail", name, error))
+
+    def run(self, report: Report, jobs: int = 1) -> None:
+        """Draw the queued figures (``jobs`` > 1: in forked workers when there are at least
+        :data:`MIN_PARALLEL_FIGURES`) and record every entry in ``report``, in queue order."""
+        draws = [e[2] for e in self.entries if e[0] == "draw"]
+        progress = tqdm(total=len(draws), desc="analysis: figures", unit="figure", disable=None, leave=False)
+        outcomes = (self._parallel(draws, jobs, progress) if jobs > 1 and len(draws) >= MIN_PARALLEL_FIGURES
+                    else None)
+        done = iter(outcomes or [])
+        for kind, name, what in self.entries:
+            if kind == "draw":
+                if outcomes is None:
+                    _apply(report, name, _draw(what))
+                    progress.update()
+                else:
+                    _apply(report, name, next(done))
+            elif kind == "skip":
+                report.skipped.append((name, what))
+            else:
+                report.failed.append((name, what))
+        progress.close()
+        self.entries = []
+
+    @staticmethod
+    def _parallel(draws: list, jobs: int, progress) -> list | None:
+        """Every figure's outcome, drawn by forked workers; None where forking is not available or a
+        worker died (the figures are then drawn here)."""
+        global _PENDING
+        if "fork" not in multiprocessing.get_all_start_methods():
+            return None
+        _PENDING = draws
+        try:
+            with ProcessPoolExecutor(min(jobs, len(draws)), mp_context=multiprocessing.get_context("fork")) as pool:
+                outcomes = []
+                for outcome in pool.map(_draw_pending, range(len(draws))):
+                    outcomes.append(outcome)
+                    progress.update()
+                return outcomes
+        except (BrokenProcessPool, OSError):
+            progress.reset()
+            return None
+        finally:
+            _PENDING = []
 
 
 def _problem_params(runs: pd.DataFrame, problem: str) -> tuple[tuple, tuple]:
@@ -107,7 +207,7 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
           n_boot: int = 10_000, seed: int = 0, evals_logx: bool | None = None,
           bsf_logy: bool | None = None, robust: dict | None = None, where: str | None = None,
           at_generations=(), references=None, figure_problems=None,
-          max_problem_figures: int = MAX_PROBLEM_FIGURES) -> Report:
+          max_problem_figures: int = MAX_PROBLEM_FIGURES, jobs: int = 1) -> Report:
     """``evals_logx``: log x-axis of the BSF-vs-evaluations figures (None: when they span 2 decades);
     ``bsf_logy``: log y-axis of both BSF figures (None: when the mean curves span 3 decades);
     ``robust``: {k, sigma, seed} of the robust scores to show (None: the defaults of
@@ -118,7 +218,8 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     table.md, ``bsf_at_generations.csv``; none by default);
     ``references``: the suite's reference file (None: docs/results/suite/references.csv);
     ``figure_problems``: the problems that get per-problem figures (None: the first
-    ``max_problem_figures`` in order; suite-level figures always)."""
+    ``max_problem_figures`` in order; suite-level figures always);
+    ``jobs``: processes that draw the figures (:class:`FigureQueue`; 1: this one, the default)."""
     out_dir = Path(out_dir)
     selected = query.select_run_ids(where, paths) if where else None  # a bad condition fails before any work
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -140,58 +241,68 @@ def build(paths, out_dir, statuses=(load.STATUS_COMPLETE,), baseline: str = styl
     curves = metrics.bsf_curves(sel.generations, sel.runs)
     ecurves = metrics.bsf_vs_evaluations(sel.generations, sel.runs)
     targets = metrics.ecdf_targets(finals, sel.runs)
-    hits = metrics.evaluations_to_target(sel.generations, sel.runs, targets)
-    ecdf = metrics.ecdf(hits)
+    if len(problems) < 2:  # its ECDF figure is the only reader (one ECDF definition per folder)
+        ecdf = metrics.ecdf(metrics.evaluations_to_target(sel.generations, sel.runs, targets))
+    figures = FigureQueue()
     drawn = figure_set(problems, figure_problems, max_problem_figures)
+    exts = preview_formats(len(problems), figure_problems, max_problem_figures)
     if len(drawn) < len(problems):
-        report.skipped.append((f"per-problem figures of {len(problems) - len(drawn)} problems",
-                               f"drawn for {len(drawn)} (--problems names them; at most {max_problem_figures} by "
-                               "default)"))
-    for problem, _, _ in tqdm([t for t in problems if t[0] in drawn], desc="analysis: figures", unit="problem",
-                              disable=None, leave=False):
+        figures.skip(f"per-problem figures of {len(problems) - len(drawn)} problems",
+                     f"drawn for {len(drawn)} (--problems names them; at most {max_problem_figures} by default"
+                     + (", as PNG previews: --problems adds their PDFs)" if exts != style.FORMATS else ")"))
+    for problem, _, _ in [t for t in problems if t[0] in drawn]:
         params, units = _problem_params(sel.runs, problem)
         pcurves = metrics.param_curves(sel.generations, style.select_problem(sel.runs, problem), params)
-        _try(report, f"bsf ({problem})", lambda: fig_bsf.plot_bsf(curves, all_runs, problem, out_dir, logy=bsf_logy))
-        _try(report, f"bsf vs evaluations ({problem})",
-             lambda: fig_bsf.plot_bsf(ecurves, all_runs, problem, out_dir, x="evaluations", logx=evals_logx,
-                                      logy=bsf_logy))
-        _try(report, f"params ({problem})",
-             lambda: fig_params.plot_params(pcurves, all_runs, problem, params, units, out_dir))
+        pick = functools.partial  # each figure's inputs bound now: the figures are drawn after the loop
+        draw = functools.partial(figures.draw, exts=exts)
+        draw(f"bsf ({problem})", pick(fig_bsf.plot_bsf, style.select_problem(curves, problem), all_runs, problem,
+                                      out_dir, logy=bsf_logy))
+        draw(f"bsf vs evaluations ({problem})",
+             pick(fig_bsf.plot_bsf, style.select_problem(ecurves, problem), all_runs, problem, out_dir,
+                  x="evaluations", logx=evals_logx, logy=bsf_logy))
+        draw(f"params ({problem})", pick(fig_params.plot_params, pcurves, all_runs, problem, params, units, out_dir))
         if len(problems) < 2:  # one ECDF definition per folder: the suite's (fixed targets) when there is one
-            _try(report, f"ecdf ({problem})",
-                 lambda: fig_ecdf.plot_ecdf(ecdf, all_runs, problem, targets.get(problem, []), out_dir))
+            draw(f"ecdf ({problem})",
+                 pick(fig_ecdf.plot_ecdf, ecdf, all_runs, problem, targets.get(problem, []), out_dir))
         else:
-            report.skipped.append((f"ecdf ({problem})", "the suite's ECDF with fixed targets is suite_ecdf_*"))
-        _try(report, f"terms ({problem})",
-             lambda: fig_terms.plot_terms(sel.population, sel.runs, problem, out_dir, all_runs))
+            figures.skip(f"ecdf ({problem})", "the suite's ECDF with fixed targets is suite_ecdf_*")
+        draw(f"terms ({problem})", pick(fig_terms.plot_terms, sel.population, sel.runs, problem, out_dir, all_runs))
         if fig_spring.eligible(params):
-            _try(report, f"spring ({problem})",
-                 lambda: fig_spring.plot_spring(sel.runs, sel.generations, finals, problem, out_dir, all_runs))
+            draw(f"spring ({problem})",
+                 pick(fig_spring.plot_spring, sel.runs, sel.generations, finals, problem, out_dir, all_runs))
         else:
-            report.skipped.append((f"spring ({problem})",
-                                   f"parameters {params} are not a subset of {fig_spring.SPRING_PARAMS}"))
+            figures.skip(f"spring ({problem})", f"parameters {params} are not a subset of {fig_spring.SPRING_PARAMS}")
     if not problems:
-        report.skipped.append(("bsf, bsf vs evaluations, params, ecdf, terms, spring", "no complete runs"))
+        figures.skip("bsf, bsf vs evaluations, params, ecdf, terms, spring", "no complete runs")
     sweeps = metrics.problem_sweeps(sel.runs)
     bias = metrics.bias_points(finals, sel.runs, sweeps)
-    _try(report, "bias (final BSF vs swept objective key)", lambda: fig_bias.plot_bias(bias, all_runs, out_dir))
+    figures.draw("bias (final BSF vs swept objective key)", functools.partial(fig_bias.plot_bias, bias, all_runs,
+                                                                             out_dir))
     if not records.landscapes:
-        report.skipped.append(("landscape, gradient fields", "no landscape.csv under the given folders"))
+        figures.skip("landscape, gradient fields", "no landscape.csv under the given folders")
     names = [land.objective or "landscape" for land in records.landscapes]
     for i, (land, name) in enumerate(zip(records.landscapes, names)):
         suffix = f"_{names[:i].count(name) + 1}" if names.count(name) > 1 else ""  # several on one objective
-        _try(report, f"landscape ({name}{suffix})",
-             lambda: fig_landscape.plot_landscape(land, sel.generations, sel.runs, out_dir, all_runs, suffix))
-        _try(report, f"gradient fields ({name}{suffix})",
-             lambda: fig_landscape.plot_gradient_fields(land, out_dir, suffix))
+        figures.draw(f"landscape ({name}{suffix})", functools.partial(
+            fig_landscape.plot_landscape, land, sel.generations, sel.runs, out_dir, all_runs, suffix))
+        figures.draw(f"gradient fields ({name}{suffix})",
+                     functools.partial(fig_landscape.plot_gradient_fields, land, out_dir, suffix))
 
-    _add_suite(report, sel, problems, references, figure_problems, max_problem_figures)
+    _add_suite(report, figures, sel, problems, references, figure_problems, max_problem_figures)
     _write_tables(report, sel.runs, problems)
+    _write_frames(report, finals, curves, ecurves, bias, best)
+    figures.run(report, jobs)
     _write_figures_md(report)
     _write_runs_md(report)
-    _write_frames(report, finals, curves, ecurves, bias, best)
     html_report.write(report, problems, sel.runs, significance_note(report.summary), where)
     return report
+
+
+def preview_formats(n_problems: int, asked, bound: int) -> tuple:
+    """The files of each per-problem figure: PNG and PDF, but PNG only (a preview) for the first
+    ``bound`` problems drawn by default when there are more (no --problems): a report over many
+    problems then spends its time on the suite-level figures, and --problems adds the PDFs."""
+    return ("png",) if asked is None and n_problems > bound else style.FORMATS
 
 
 def figure_set(problems, asked, bound: int) -> set:
@@ -200,28 +311,32 @@ def figure_set(problems, asked, bound: int) -> set:
     return set(names) & set(asked) if asked is not None else set(names[:bound])
 
 
-def _add_suite(report: Report, sel: load.Records, problems, references, asked, bound: int) -> None:
+def _add_suite(report: Report, figures: FigureQueue, sel: load.Records, problems, references, asked,
+               bound: int) -> None:
     """The suite-level comparison (:mod:`analysis.suite`) when the runs span two problems or more."""
+    name = "suite (targets, runtime ECDF, ERT, leaderboard)"
     if len(problems) < 2:
-        report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", "the runs span one problem"))
+        figures.skip(name, "the runs span one problem")
         return
     try:
         refs = None if references is None else references_mod.read(references)
         report.suite = suite.build(sel.runs, sel.generations, sel.population, report.robust_settings["key"], refs)
         suite_table.write(report.suite, report.out_dir)
     except ModuleNotFoundError as exc:  # the suite extra is not installed
-        report.skipped.append(("suite (targets, runtime ECDF, ERT, leaderboard)", str(exc)))
+        figures.skip(name, str(exc))
         return
     except Exception as exc:  # like a figure: a broken suite section must not cost the rest of the report
         report.suite = None
-        report.failed.append(("suite (targets, runtime ECDF, ERT, leaderboard)", f"{type(exc).__name__}: {exc}"))
+        figures.fail(name, f"{type(exc).__name__}: {exc}")
         traceback.print_exc(file=sys.stderr)
         return
-    _try(report, "suite ecdf", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir))
+    figures.draw("suite ecdf", functools.partial(fig_suite_ecdf.plot, report.suite, report.out_dir))
     suite_problems = [(p, "", "") for p in sorted(report.suite.hits["problem"].unique())]
+    exts = preview_formats(len(suite_problems), asked, bound)
     for problem in sorted(figure_set(suite_problems, asked, bound)):
-        _try(report, f"suite ecdf ({problem})", lambda: fig_suite_ecdf.plot(report.suite, report.out_dir, problem))
-    _try(report, "suite critical difference", lambda: fig_suite_ecdf.plot_cd(report.suite, report.out_dir))
+        figures.draw(f"suite ecdf ({problem})",
+                     functools.partial(fig_suite_ecdf.plot, report.suite, report.out_dir, problem), exts)
+    figures.draw("suite critical difference", functools.partial(fig_suite_ecdf.plot_cd, report.suite, report.out_dir))
 
 
 def _add_robust(report: Report, runs: pd.DataFrame, finals: pd.DataFrame, baseline: str, settings) -> None:
@@ -309,8 +424,8 @@ def significance_note(summary: pd.DataFrame, alpha: float = metrics.ALPHA) -> st
 def _write_figures_md(report: Report) -> None:
     lines = ["# Figures", ""]
     for fig in report.figures:
-        png, pdf = fig.paths
-        lines.append(f"- **{fig.stem}** ([png]({png.name}), [pdf]({pdf.name})): {fig.caption}")
+        links = ", ".join(f"[{p.suffix[1:]}]({p.name})" for p in fig.paths)
+        lines.append(f"- **{fig.stem}** ({links}): {fig.caption}")
     if report.skipped:
         lines += ["", "## Skipped", ""] + [f"- {name}: {why}" for name, why in report.skipped]
     if report.failed:

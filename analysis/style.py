@@ -12,6 +12,7 @@ styled: each gets its own figures; :func:`problem_label` / :func:`stem_name` nam
 from __future__ import annotations
 
 import colorsys
+import contextlib
 import re
 import zlib
 from dataclasses import dataclass
@@ -204,16 +205,37 @@ def safe_name(text: str) -> str:
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in str(text))
 
 
+FORMATS = ("png", "pdf")  # what :func:`save` writes unless :func:`formats` says otherwise
+_formats = list(FORMATS)
+
+
+@contextlib.contextmanager
+def formats(exts):
+    """Inside the block :func:`save` writes only ``exts`` (e.g. ``("png",)``: a preview)."""
+    before = list(_formats)
+    _formats[:] = list(exts)
+    try:
+        yield
+    finally:
+        _formats[:] = before
+
+
 def save(fig, out_dir: Path, stem: str, caption: str) -> Written:
-    """Write PNG and PDF, close the figure, return the record for figures.md.
+    """Write PNG and PDF (the :func:`formats` in force), close the figure, return the record for
+    figures.md.
 
     The layout engine runs once and both files share its result and one tight bounding box
     (``bbox_inches="tight"`` per file would lay the figure out and draw it twice for each)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = tuple(out_dir / f"{stem}.{ext}" for ext in ("png", "pdf"))
+    paths = tuple(out_dir / f"{stem}.{ext}" for ext in _formats)
+    dpi = plt.rcParams["savefig.dpi"]
+    screen = fig.dpi
+    if isinstance(dpi, (int, float)):
+        fig.set_dpi(dpi)  # text is measured as the PNG renders it (hinting makes it wider than at 100 dpi)
     fig.draw_without_rendering()  # constrained layout, once
     bbox = fig.get_tightbbox().padded(plt.rcParams["savefig.pad_inches"])
+    fig.set_dpi(screen)
     fig.set_layout_engine("none")  # keep the positions just computed
     for path in paths:
         fig.savefig(path, bbox_inches=bbox)
