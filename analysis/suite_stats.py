@@ -120,7 +120,9 @@ def ert_intervals(spent, reached, idx: np.ndarray, percentiles=PERCENTILES,
     step = max(1, chunk_elements // max(1, idx.size))
     for start in range(0, groups, step):
         rows = slice(start, start + step)
-        sums = spent[rows][:, idx].sum(axis=2)  # (groups, n_boot): each resample's sum, as bootstrap_ert
+        g = len(spent[rows])
+        # (groups x n_boot, runs) summed along its rows: each resample's sum in bootstrap_ert's order
+        sums = spent[rows][:, idx].reshape(g * idx.shape[0], idx.shape[1]).sum(axis=1).reshape(g, idx.shape[0])
         succ = reached[rows][:, idx].sum(axis=2)
         with np.errstate(divide="ignore", invalid="ignore"):
             values = np.where(succ > 0, sums / np.maximum(succ, 1), np.inf)

@@ -18,6 +18,7 @@ ENTRIES = {
     "surge-bench-bench": "mups_tools.bench",
     "surge-bench-survey": "mups_tools.survey",
     "surge-bench-analysis": "analysis",
+    "surge-bench-analysis-bench": "analysis.bench",
     "surge-bench-train-policy": "mups_tools.train_policy",
     "surge-bench-policy-report": "mups_tools.policy_report",
     "surge-bench-study": "mups_tools.study",
@@ -39,6 +40,8 @@ def test_every_entry_has_a_correct_help(tmp_path, script):
     text = res.stdout
     if script == "surge-bench-analysis":  # argparse
         assert text.startswith("usage: python -m analysis") and "--baseline" in text and "display" in text
+    elif script == "surge-bench-analysis-bench":  # argparse
+        assert text.startswith("usage: python -m analysis.bench") and "--runs" in text and "--keep" in text
     elif script == "surge-bench-study":  # subcommands, each argparse
         assert text.startswith("usage: surge-bench-study {checkpoints,policies,apex-budget,frontier}")
     else:  # Hydra: our header naming the script and its module, then the groups and the config

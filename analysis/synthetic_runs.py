@@ -1,4 +1,4 @@
-"""``python scripts/synthetic_runs.py OUT [--runs 1000] [--problems 75] [--popsize 16] [--generations 10]``:
+"""``python -m analysis.synthetic_runs OUT [--runs 1000] [--problems 75] [--popsize 16] [--generations 10]``:
 write realistic BBOB-like run folders fast, for timing the analysis at scale (``python -m analysis.bench``).
 
 Each folder is what ``python -m surge_bench`` writes for a value-only method on ``objective=bbob``
@@ -75,22 +75,55 @@ def write_run(out: Path, method: str, function: int, dim: int, instance: int, se
     (run_dir / "summary.json").write_text(json.dumps(summary))
 
 
+def problem_list(problems: int) -> list[tuple[int, int]]:
+    """The first ``problems`` (function, dimension) pairs: f1 in 2, 3, 5, 10, 20-D, then f2, ..."""
+    return list(itertools.product(range(1, 25), DIMS))[:problems]
+
+
+def write_runs(out: Path, runs: int = 1000, problems: int = 75, popsize: int = 16, generations: int = 10) -> int:
+    """Write ``runs`` run folders over the first ``problems`` problems into ``out``, seed-major (every
+    problem and method at seed 0, then seed 1, ...; instance 1 + seed % 5); the number written (at
+    most 100 seeds of each problem and method)."""
+    pairs = problem_list(problems)
+    jobs = itertools.product(range(100), pairs, METHODS)  # seed-major: every problem and method before seed 2
+    n = 0
+    for n, (seed, (function, dim), method) in enumerate(itertools.islice(jobs, runs), start=1):
+        write_run(Path(out), method, function, dim, 1 + seed % 5, seed, popsize, generations)
+    return n
+
+
+MAX_PROBLEMS = 24 * len(DIMS)
+
+
 def main(argv=None) -> int:
     """Write ``--runs`` run folders over ``--problems`` (function, dimension) problems."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m analysis.synthetic_runs", description=__doc__.split("\n\n")[0])
     ap.add_argument("out", type=Path)
-    ap.add_argument("--runs", type=int, default=1000)
-    ap.add_argument("--problems", type=int, default=75, help="(function, dimension) pairs, at most 24 x 5")
-    ap.add_argument("--popsize", type=int, default=16)
-    ap.add_argument("--generations", type=int, default=10)
+    ap.add_argument("--runs", type=int, default=1000, help="run folders to write, >= 1 (default: %(default)s)")
+    ap.add_argument("--problems", type=int, default=75,
+                    help=f"(function, dimension) pairs, 1 to {MAX_PROBLEMS} (default: %(default)s)")
+    ap.add_argument("--popsize", type=int, default=16, help="candidates per generation, >= 1 (default: %(default)s)")
+    ap.add_argument("--generations", type=int, default=10, help="generations per run, >= 1 (default: %(default)s)")
     args = ap.parse_args(argv)
-    problems = list(itertools.product(range(1, 25), DIMS))[:args.problems]
-    jobs = itertools.product(range(100), problems, METHODS)  # seed-major: every problem and method before seed 2
-    for n, (seed, (function, dim), method) in zip(range(args.runs), jobs):
-        write_run(args.out, method, function, dim, 1 + seed % 5, seed, args.popsize, args.generations)
-    print(f"synthetic_runs: {min(args.runs, 100 * len(problems) * len(METHODS))} runs over {len(problems)} "
-          f"problems -> {args.out}")
+    bad = check(args.runs, args.problems, args.popsize, args.generations)
+    if bad:
+        ap.error(bad)
+    n = write_runs(args.out, args.runs, args.problems, args.popsize, args.generations)
+    print(f"synthetic_runs: {n} runs over {args.problems} problems -> {args.out}")
     return 0
+
+
+def check(runs: int, problems: int, popsize: int = 16, generations: int = 10) -> str | None:
+    """The one-line complaint about bad sizes, or None."""
+    if runs < 1:
+        return f"--runs: must be an integer >= 1, got {runs}"
+    if not 1 <= problems <= MAX_PROBLEMS:
+        return f"--problems: must be an integer from 1 to {MAX_PROBLEMS}, got {problems}"
+    if popsize < 1:
+        return f"--popsize: must be an integer >= 1, got {popsize}"
+    if generations < 1:
+        return f"--generations: must be an integer >= 1, got {generations}"
+    return None
 
 
 if __name__ == "__main__":
