@@ -26,6 +26,7 @@ import multiprocessing
 import os
 import sys
 import traceback
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -174,7 +175,11 @@ class FigureQueue:
             return None
         _PENDING = draws
         try:
-            with ProcessPoolExecutor(min(jobs, len(draws)), mp_context=multiprocessing.get_context("fork")) as pool:
+            with warnings.catch_warnings(), ProcessPoolExecutor(
+                    min(jobs, len(draws)), mp_context=multiprocessing.get_context("fork")) as pool:
+                # Python >= 3.12 warns about forking a process with threads (pyarrow's, BLAS's): the
+                # workers only draw with matplotlib and numpy, and a dead one sends the figures back here
+                warnings.simplefilter("ignore", DeprecationWarning)
                 outcomes = []
                 for outcome in pool.map(_draw_pending, range(len(draws))):
                     outcomes.append(outcome)

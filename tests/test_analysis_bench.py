@@ -5,14 +5,16 @@ in report order), PNG previews for a bounded set of per-problem figures. No timi
 the 60 s bar is the bench's to check."""
 from __future__ import annotations
 
+import functools
 import json
+import os
 
 import numpy as np
 import pandas as pd
 import pytest
 from conftest import run_cli
 
-from analysis import bench, load, metrics, report, suite, suite_stats, synthetic_runs
+from analysis import bench, load, metrics, report, style, suite, suite_stats, synthetic_runs
 from surge_bench import records
 from surge_bench.records import CorruptRecord
 
@@ -280,8 +282,6 @@ def test_autorank_prints_nothing(tmp_path, capfd):
 def test_plain_log_labels_are_matplotlibs_without_mathtext():
     import matplotlib.pyplot as plt
 
-    from analysis import style
-
     fig, ax = plt.subplots()
     ax.set_yscale("log")
     ax.set_ylim(1e-7, 30)
@@ -293,3 +293,24 @@ def test_plain_log_labels_are_matplotlibs_without_mathtext():
     plt.close(fig)
     assert all(b.startswith("$") for b in before if b) and not any("$" in a for a in after)
     assert "10⁻⁶" in after and "10¹" in after and len(before) == len(after)
+
+
+def test_a_dead_worker_sends_the_figures_back_to_the_main_process(tmp_path):
+    parent = os.getpid()
+
+    def make(i):
+        if os.getpid() != parent:  # a worker that dies mid-figure
+            os._exit(3)
+        return style.Written(stem=f"f{i}", paths=(), caption=f"figure {i}")
+
+    queue = report.FigureQueue()
+    queue.skip("first", "noted before any figure")
+    for i in range(report.MIN_PARALLEL_FIGURES):
+        queue.draw(f"f{i}", functools.partial(make, i))
+    queue.fail("suite", "ValueError: noted between figures")
+    queue.draw("last", functools.partial(make, 99))
+    rep = report.Report(out_dir=tmp_path, records=None, summary=pd.DataFrame())
+    queue.run(rep, jobs=2)
+    assert [f.stem for f in rep.figures] == [f"f{i}" for i in range(report.MIN_PARALLEL_FIGURES)] + ["f99"]
+    assert rep.skipped == [("first", "noted before any figure")]
+    assert rep.failed == [("suite", "ValueError: noted between figures")]
