@@ -73,7 +73,8 @@ def parser() -> argparse.ArgumentParser:
                         "docs/results/suite/references.csv)")
     p.add_argument("--problems", default=None, metavar="P[,P...]",
                    help="draw per-problem figures for these problems only (comma-separated labels; default: the "
-                        f"first {report.MAX_PROBLEM_FIGURES}); suite-level figures are always drawn")
+                        f"first {report.MAX_PROBLEM_FIGURES}, as PNG previews without PDF when there are more); "
+                        "suite-level figures are always drawn")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="processes that draw the figures (forked, when there are at least "
                         f"{report.MIN_PARALLEL_FIGURES}; 1: all in this process; default: the cores available, at most 4: "

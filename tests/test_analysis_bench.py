@@ -58,6 +58,8 @@ def test_bench_refuses_bad_input_in_one_line(tmp_path):
         assert res.returncode == 2, (args, res.stderr)
         assert field in res.stderr.strip().splitlines()[-1] and "Traceback" not in res.stderr
     assert not (tmp_path / "o.json").exists()
+    res = run_cli([str(tmp_path), "--jobs", "0"], cwd=tmp_path, module="analysis")
+    assert res.returncode == 2 and res.stderr.strip().splitlines()[-1].endswith("--jobs: must be an integer >= 1, got 0")
 
 
 def test_synthetic_runs_are_the_record_format_and_deterministic(tmp_path):
