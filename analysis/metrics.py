@@ -251,11 +251,16 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
     f = _with_groups(finals, runs)
     if "uses_gradient" not in f:
         f = f.assign(uses_gradient=f["time_grad_s"].fillna(0) > 0)
+    used = ["run_id", *GROUP, "final_bsf", "final_gap", "time_s", "time_grad_s", "time_eval_s", "evaluations",
+            "uses_gradient"]
+    f = f[[c for c in used if c in f]]  # the columns read below: row selections stay cheap on wide finals
     rows = []
     budgets = _budgets(runs)
+    by_problem = dict(iter(f.groupby("problem", sort=False)))  # each group's comparisons stay on its problem
+    base_of = {p: part[part["method"] == baseline] for p, part in by_problem.items()}
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
+        base = baseline_runs(base_of[g["problem"]], g, part["run_id"], baseline, budgets)
         is_base = g["method"] == baseline
         lo, hi = bootstrap_ci(part["final_bsf"], n_boot=n_boot, seed=seed)
         gaps = part["final_gap"].dropna()
@@ -286,8 +291,9 @@ def summarise(runs: pd.DataFrame, finals: pd.DataFrame, baseline: str = "cmaes",
             part = out.loc[idx]
             if col == "time_grad":
                 part = part[part["uses_gradient"]]
-            samples = {lab: f[(f["problem"] == problem) & (f["label"] == lab)][value].to_numpy(float)
-                       for lab in part["label"]}
+            mine = by_problem[problem]
+            rows_of, column = mine.groupby("label", sort=False).indices, mine[value].to_numpy(float)
+            samples = {lab: column[rows_of[lab]] if lab in rows_of else column[:0] for lab in part["label"]}
             flags = not_worse_than_best(samples, dict(zip(part["label"], part[centre].astype(float))), alpha)
             out.loc[part.index, f"bold_{col}"] = [flags[lab] for lab in part["label"]]
     return out
@@ -382,6 +388,11 @@ def ecdf(hits: pd.DataFrame) -> pd.DataFrame:
 def _nan_stats(M: np.ndarray) -> dict[str, np.ndarray]:
     """Column statistics over the finite entries of M (rows: runs), as :func:`_aggregate` gives them."""
     n = np.isfinite(M).sum(axis=0)
+    if M.size and n.min() == M.shape[0]:  # every entry finite: each column's numbers at once, the same values
+        T = np.ascontiguousarray(M.T)  # one row per column of M, as the loop below reads them
+        q25, q75 = np.quantile(T, [0.25, 0.75], axis=1)
+        return dict(n=n, mean=T.mean(axis=1), std=T.std(axis=1, ddof=1) if M.shape[0] > 1 else np.full(M.shape[1], np.nan),
+                    median=np.median(T, axis=1), q25=q25, q75=q75)
     out = dict(n=n, mean=np.full(M.shape[1], np.nan), std=np.full(M.shape[1], np.nan),
                median=np.full(M.shape[1], np.nan), q25=np.full(M.shape[1], np.nan), q75=np.full(M.shape[1], np.nan))
     for j in np.flatnonzero(n > 0):
@@ -406,12 +417,16 @@ def bsf_vs_evaluations(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.Data
     g = _with_groups(generations, runs)
     if g.empty or "evaluations" not in g:
         return pd.DataFrame(columns=cols)
-    g = g.sort_values(["run_id", "generation"])
+    g = g[["run_id", *GROUP, "generation", "evaluations", "bsf"]].sort_values(["run_id", "generation"])
+    run_ids = g["run_id"].to_numpy(object)
+    evaluations, bsf = g["evaluations"].to_numpy(float), g["bsf"].to_numpy(float)
+    groups = sorted(g.groupby(GROUP, sort=False).indices.items(), key=lambda kv: kv[1][0])  # first appearance
     frames = []
-    for key, part in g.groupby(GROUP, sort=False):
+    for key, rows in groups:
         per_run = []
-        for _, p in part.groupby("run_id", sort=True):
-            e, b = p["evaluations"].to_numpy(float), p["bsf"].to_numpy(float)
+        starts = np.flatnonzero(np.r_[True, run_ids[rows][1:] != run_ids[rows][:-1]])  # rows are by run_id
+        for part in np.split(rows, starts[1:]):
+            e, b = evaluations[part], bsf[part]
             ok = np.isfinite(e)
             if ok.any():
                 per_run.append((e[ok], b[ok]))
@@ -423,8 +438,16 @@ def bsf_vs_evaluations(generations: pd.DataFrame, runs: pd.DataFrame) -> pd.Data
             idx = np.searchsorted(e, grid, side="right") - 1
             inside = (idx >= 0) & (grid <= e[-1])
             M[i, inside] = b[idx[inside]]
-        frames.append(pd.DataFrame({**dict(zip(GROUP, key)), "evaluations": grid, **_nan_stats(M)})[cols])
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+        frames.append((key, grid, _nan_stats(M)))
+    if not frames:
+        return pd.DataFrame(columns=cols)
+    sizes = [len(grid) for _, grid, _ in frames]
+    out = {c: np.repeat(np.array([key[i] for key, _, _ in frames], dtype=object), sizes) for i, c in enumerate(GROUP)}
+    out["evaluations"] = np.concatenate([grid for _, grid, _ in frames])
+    for c in ("n", "mean", "std", "median", "q25", "q75"):
+        out[c] = np.concatenate([stats_[c] for _, _, stats_ in frames])
+    frame = pd.DataFrame(out)[cols]
+    return frame.astype({c: str for c in GROUP})
 
 
 # ---------------------------------------------------------------- problem sweeps (e.g. surrogate bias)
@@ -497,8 +520,10 @@ def _term_rank(column: str) -> tuple:
 def term_columns(population: pd.DataFrame, run_ids=None) -> list[str]:
     """``term_<t>`` columns with at least one finite value (among the runs ``run_ids`` if given),
     in :func:`term_order`, then alphabetically."""
-    p = population if run_ids is None else population[population["run_id"].isin(set(run_ids))]
-    cols = [c for c in p.columns if c.startswith(TERM_PREFIX)]
+    cols = [c for c in population.columns if c.startswith(TERM_PREFIX)]
+    if not cols:
+        return []
+    p = population[cols] if run_ids is None else population.loc[population["run_id"].isin(set(run_ids)), cols]
     cols = [c for c in cols if np.isfinite(pd.to_numeric(p[c], errors="coerce").to_numpy(float)).any()]
     return sorted(cols, key=_term_rank)
 
@@ -557,9 +582,11 @@ def robust_summary(runs: pd.DataFrame, finals: pd.DataFrame, robust: pd.DataFram
     f = _with_groups(finals[["run_id", "final_bsf"]].merge(robust, on="run_id", how="inner"), runs)
     rows = []
     budgets = _budgets(runs)
+    by_problem = dict(iter(f.groupby("problem", sort=False)))  # each group's comparisons stay on its problem
+    base_of = {p: part[part["method"] == baseline] for p, part in by_problem.items()}
     for key, part in f.groupby(GROUP, sort=False):
         g = dict(zip(GROUP, key))
-        base = baseline_runs(f, g, part["run_id"], baseline, budgets)
+        base = baseline_runs(base_of[g["problem"]], g, part["run_id"], baseline, budgets)
         rows.append(dict(
             g, seeds=int(part["robust_mean"].notna().sum()),
             bsf_mean=part["final_bsf"].mean(), bsf_std=sample_std(part["final_bsf"]),

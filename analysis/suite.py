@@ -33,6 +33,8 @@ The tables and files: :mod:`analysis.suite_table`; the figures: :mod:`analysis.f
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from dataclasses import dataclass, field
 
@@ -95,22 +97,48 @@ def _per_run(runs: pd.DataFrame, facts: pd.DataFrame, generations: pd.DataFrame)
 # ---------------------------------------------------------------- ERT and ECDF
 
 
+ERT_KEYS = ["cell", "problem", "budget", "entrant", "level"]
+ERT_COLUMNS = [*ERT_KEYS, "delta", "target", "ert", "ert_lo", "ert_hi", "successes", "runs"]
+
+
 def ert(hits: pd.DataFrame, n_boot: int = suite_stats.N_BOOT, seed: int = 0) -> pd.DataFrame:
-    """COCO's ERT per (cell, entrant, level) with its bootstrapped 10–90 % interval."""
-    rows, draws = [], {}
-    for (cell, problem, budget, entrant, level), part in hits.groupby(
-            ["cell", "problem", "budget", "entrant", "level"], sort=False):
-        spent = np.where(part["reached"], part["evaluations"], part["spent"]).astype(float)
-        reached = part["reached"].to_numpy(bool)
-        if len(part) not in draws:  # common resamples for every cell of that many runs
-            draws[len(part)] = suite_stats.resample_indices(len(part), n_boot, seed)
-        value = suite_stats.ert_point(spent, reached)
-        lo, hi = suite_stats.ert_interval(spent, reached, draws[len(part)])
-        rows.append(dict(cell=cell, problem=problem, budget=budget, entrant=entrant, level=level,
-                         delta=float(part["delta"].iloc[0]), target=float(part["target"].iloc[0]),
-                         ert=value, ert_lo=lo, ert_hi=hi, successes=int(reached.sum()), runs=len(part)))
-    return pd.DataFrame(rows, columns=["cell", "problem", "budget", "entrant", "level", "delta", "target", "ert",
-                                       "ert_lo", "ert_hi", "successes", "runs"])
+    """COCO's ERT per (cell, entrant, level) with its bootstrapped 10–90 % interval, one row per
+    group in the order the groups first appear in ``hits``. Every group of n runs is resampled by
+    the same n-run draw (:func:`analysis.suite_stats.resample_indices`); the groups of one size are
+    computed together (:func:`analysis.suite_stats.ert_intervals`), a group with a NaN one by one
+    (:func:`analysis.suite_stats.ert_point`, which drops NaN as cocopp does)."""
+    if hits.empty:
+        return pd.DataFrame(columns=ERT_COLUMNS)
+    groups = hits.groupby(ERT_KEYS, sort=False)
+    code = groups.ngroup().to_numpy()
+    first = groups.head(1)  # the first row of each group, in group order
+    reached_all = hits["reached"].to_numpy(bool)
+    spent_all = np.where(reached_all, hits["evaluations"].to_numpy(float), hits["spent"].to_numpy(float))
+    order = np.argsort(code, kind="stable")  # rows by group, in their order within each group
+    sizes = np.bincount(code)
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    n_groups = len(sizes)
+    value, lo, hi = np.empty(n_groups), np.empty(n_groups), np.empty(n_groups)
+    successes = np.zeros(n_groups, int)
+    for n in np.unique(sizes):
+        members = np.flatnonzero(sizes == n)
+        rows = order[starts[members][:, None] + np.arange(n)[None, :]]
+        spent, reached = spent_all[rows], reached_all[rows]
+        successes[members] = reached.sum(axis=1)
+        idx = suite_stats.resample_indices(int(n), n_boot, seed)  # common resamples for every group of n runs
+        clean = ~np.isnan(spent).any(axis=1)
+        value[members[clean]] = suite_stats.ert_points(spent[clean], reached[clean])
+        lo[members[clean]], hi[members[clean]] = suite_stats.ert_intervals(spent[clean], reached[clean], idx)
+        for g, s_, r_ in zip(members[~clean], spent[~clean], reached[~clean]):
+            value[g] = suite_stats.ert_point(s_, r_)
+            lo[g], hi[g] = suite_stats.ert_interval(s_, r_, idx)
+    out = pd.DataFrame({k: first[k].to_numpy() for k in ERT_KEYS})
+    out["level"] = out["level"].astype(int)
+    out["delta"] = first["delta"].to_numpy(float)
+    out["target"] = first["target"].to_numpy(float)
+    out["ert"], out["ert_lo"], out["ert_hi"] = value, lo, hi
+    out["successes"], out["runs"] = successes, sizes
+    return out[ERT_COLUMNS]
 
 
 def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
@@ -138,6 +166,21 @@ def ecdf(hits: pd.DataFrame, problem: str | None = None) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["budget", "entrant", "evaluations", "fraction", "max_evaluations"])
 
 
+def _runs_by_levels(run_ids: np.ndarray, levels: np.ndarray, evaluations: np.ndarray) -> np.ndarray | None:
+    """(runs, levels) matrix of evaluations, rows by run_id and columns by level in sorted order, NaN
+    where a run has no row for a level: ``pivot_table(index="run_id", columns="level",
+    aggfunc="first")`` for rows without NaN and without repeats (None for any other)."""
+    if np.isnan(evaluations).any():
+        return None
+    runs, r = np.unique(run_ids, return_inverse=True)
+    cols, c = np.unique(levels, return_inverse=True)
+    if len(np.unique(r * len(cols) + c)) != len(r):
+        return None
+    e = np.full((len(runs), len(cols)), np.nan)
+    e[r, c] = evaluations
+    return e
+
+
 def ecdf_bands(hits: pd.DataFrame, problem: str | None = None, n_boot: int = 200, seed: int = 0) -> pd.DataFrame:
     """The ECDF on a log grid of evaluations with its stratified-bootstrap 10–90 % band, per
     (budget, entrant): columns budget, entrant, evaluations, fraction, lo, hi."""
@@ -148,8 +191,13 @@ def ecdf_bands(hits: pd.DataFrame, problem: str | None = None, n_boot: int = 200
         grid = np.unique(np.r_[np.geomspace(1.0, top, GRID_POINTS), top])
         mats, codes = [], []
         problems = sorted(part["problem"].unique())
-        for code, (p, pp) in enumerate(part.groupby("problem", sort=True)):
-            e = pp.pivot_table(index="run_id", columns="level", values="evaluations", aggfunc="first").to_numpy(float)
+        run_ids = part["run_id"].to_numpy(object)
+        levels, evaluations = part["level"].to_numpy(), part["evaluations"].to_numpy(float)
+        for code, (p, rows) in enumerate(sorted(part.groupby("problem", sort=True).indices.items())):
+            e = _runs_by_levels(run_ids[rows], levels[rows], evaluations[rows])
+            if e is None:  # NaN or repeated (run, level) rows: pandas' own pivot and its rules
+                e = part.iloc[rows].pivot_table(index="run_id", columns="level", values="evaluations",
+                                                aggfunc="first").to_numpy(float)
             mats.append((e[:, :, None] <= grid[None, None, :]).mean(axis=1))
             codes += [code] * len(e)
         reached_at, codes = np.vstack(mats), np.asarray(codes)
@@ -215,8 +263,9 @@ def critical_difference(per_run: pd.DataFrame, budget, alpha: float = metrics.AL
     except ModuleNotFoundError:
         return None, f"autorank is not installed: {suite_stats.INSTALL}"
     try:
-        return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
-                                 force_mode="nonparametric"), ""
+        with contextlib.redirect_stdout(io.StringIO()):  # autorank prints its rank frame and test choice
+            return autorank.autorank(data, alpha=alpha, verbose=False, order="descending",
+                                     force_mode="nonparametric"), ""
     except (ValueError, TypeError) as exc:
         return None, f"autorank: {exc}"
 
