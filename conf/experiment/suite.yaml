@@ -10,11 +10,12 @@
 # A new problem is one more name in `objective` below (its conf/objective/<name>.yaml); any list can
 # be narrowed on the command line, e.g. objective=mups_slice budget=160 'seed=range(3)'.
 # A budget B gives each method the whole generations that fit (surge_bench/budget.py): at popsize 16
-# CMA-ES / random search / Nevergrad / lq-CMA-ES / Optuna 16 evaluations per generation (B 160: G 10,
-# B 800: G 50), SurGE / Guided ES 17 with the surrogate rollout (G 9 / 47), GD 1 (160 / 800 steps).
+# CMA-ES / random search / Nevergrad / Optuna 16 evaluations per generation (B 160: G 10,
+# B 800: G 50), SurGE / Guided ES 17 with the surrogate rollout (G 9 / 47), GD 1 (160 / 800 steps);
+# lq-CMA-ES 1 to 16 true evaluations per generation: it runs until the next one could overrun B.
 # ng_de / ng_ngopt / lq_cmaes / optuna_tpe need pip install -e '.[peers]'. Optuna's GPSampler
-# (optuna_gp) is not in the grid: its own time per generation of 16 trials is tens of seconds
-# already at 32-48 trials (docs/optimizers.md), beyond the other methods' whole runs; run it alone:
+# (optuna_gp) is not in the grid: its own time per generation of 16 trials is 14-16 s already at
+# 16-48 trials, growing with the trials (docs/optimizers.md), beyond the other methods' whole runs; run it alone:
 #   python -m surge_bench -m +experiment=suite optimizer=optuna_gp budget=160
 # objective.threads stays null: each job's simulator
 # gets cores // parallel jobs threads (surge_bench/resources.py), and synthetic objectives have none.
