@@ -118,6 +118,12 @@ def require_positive(field_name: str, value, allowed: str = "> 0") -> None:
         raise ConfigError(f"{field_name}: must be a number {allowed}, got {value!r}")
 
 
+def batch_spread(X: np.ndarray) -> float:
+    """The spread of an asked batch: the RMS over axes of the per-axis sample std (normalised units),
+    the ``sigma`` of the peers that have no step size of their own (Nevergrad, Optuna)."""
+    return float(np.sqrt(np.mean(np.var(X, axis=0, ddof=1))))
+
+
 def clip_norm(g: np.ndarray, max_norm: float | None) -> np.ndarray:
     """Rescale g to norm max_norm if it is longer (torch's clip_grad_norm_ rule)."""
     norm = float(np.linalg.norm(g))

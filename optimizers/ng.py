@@ -54,7 +54,7 @@ import numpy as np
 
 from objectives.base import Evaluation
 from objectives.space import ConfigError, DesignSpace
-from optimizers.base import Optimizer, require_positive
+from optimizers.base import Optimizer, batch_spread, require_positive
 
 log = logging.getLogger("surge_bench")
 
@@ -241,7 +241,7 @@ class Nevergrad(Optimizer):
         with self._nevergrad():
             self._asked = [self.opt.ask() for _ in range(self.popsize)]
         X = self.space.clip(np.stack([np.asarray(c.value, dtype=float) for c in self._asked]))
-        self._spread = float(np.sqrt(np.mean(np.var(X, axis=0, ddof=1))))
+        self._spread = batch_spread(X)
         return X
 
     def _tell(self, X: np.ndarray, evaluation: Evaluation) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 
 from objectives.base import Evaluation
 from objectives.space import ConfigError, DesignSpace
-from optimizers.base import Optimizer
+from optimizers.base import Optimizer, batch_spread
 
 EXTRA_HINT = "pip install -e '.[peers]' (optuna)"
 SAMPLERS = ("gp", "tpe")
@@ -96,7 +96,7 @@ class OptunaPeer(Optimizer):
             self._trials = [self.study.ask(self.distributions) for _ in range(self.popsize)]
         X = np.array([[t.params[n] for n in self.space.names] for t in self._trials], dtype=float)
         self.own_s += time.perf_counter() - t0
-        self._spread = float(np.sqrt(np.mean(np.var(X, axis=0, ddof=1))))
+        self._spread = batch_spread(X)
         return self.space.clip(X)
 
     def _tell(self, X: np.ndarray, evaluation: Evaluation) -> None:
